@@ -1,0 +1,51 @@
+# gransuspension: the two commands a new user needs are `make demo` and `make test`.
+# Each builds the virtual environment .venv from nothing when it is missing.
+
+SHELL := /bin/bash
+# python3.12 (or newer): the first interpreter that actually runs (a pyenv shim may exist but fail).
+PYTHON ?= $(shell for p in python3.12 python3.13 $$HOME/.pyenv/versions/3.12*/bin/python3.12 /usr/bin/python3.12 /usr/local/bin/python3.12; do \
+             if command -v $$p >/dev/null 2>&1 && $$p -c 'import sys; sys.exit(sys.version_info < (3, 12))' 2>/dev/null; then echo $$p; break; fi; done)
+VENV := .venv
+PY := $(VENV)/bin/python
+MIGFLOW_VENV := .venv-migflow
+# One thread per process: timings and results do not depend on BLAS threading.
+export OMP_NUM_THREADS := 1
+export OPENBLAS_NUM_THREADS := 1
+export MKL_NUM_THREADS := 1
+export PYTHONUNBUFFERED := 1
+
+.PHONY: all demo test test-mpi bench venv migflow-venv clean
+
+all: test
+
+$(VENV)/.installed: pyproject.toml
+	@test -n "$(PYTHON)" || { echo "error: no Python >= 3.12 found (set PYTHON=/path/to/python3.12)"; exit 1; }
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[test]"
+	touch $@
+
+venv: $(VENV)/.installed
+
+demo: $(VENV)/.installed
+	$(PY) demos/pour_box.py
+
+test: $(VENV)/.installed
+	$(PY) -m pytest -q tests
+
+bench: $(VENV)/.installed $(MIGFLOW_VENV)/.installed
+	$(PY) benchmarks/grains.py
+
+# The peer code (MigFlow, GPL) lives in its own venv, only to be run side by side.
+# mkl<2026: MigFlow's Pardiso solver needs MKL 2025's libmkl_rt.so.2; without it
+# MigFlow silently falls back to a 30x slower SciPy solver.
+$(MIGFLOW_VENV)/.installed:
+	@test -n "$(PYTHON)" || { echo "error: no Python >= 3.12 found"; exit 1; }
+	test -x $(MIGFLOW_VENV)/bin/python || $(PYTHON) -m venv $(MIGFLOW_VENV)
+	$(MIGFLOW_VENV)/bin/python -m pip install -q migflow gmsh scipy "mkl<2026"
+	touch $@
+
+migflow-venv: $(MIGFLOW_VENV)/.installed
+
+clean:
+	rm -rf $(VENV) $(MIGFLOW_VENV) output build *.egg-info

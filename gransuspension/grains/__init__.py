@@ -1,0 +1,13 @@
+"""Grains: Nonsmooth Contact Dynamics for disks (2D) and spheres (3D).
+
+Split as a particle code is (after JAX-MD): the state (:mod:`.state`), the
+space and its walls (:mod:`.boundaries`), neighbour lists (:mod:`.neighbours`),
+the interactions (:mod:`.contacts`, :mod:`.nscd`) and the integrator
+(:mod:`.solver`).
+"""
+
+from gransuspension.grains.boundaries import Boundaries
+from gransuspension.grains.solver import ContactSet, GrainSolver, StepReport
+from gransuspension.grains.state import Grains
+
+__all__ = ["Boundaries", "ContactSet", "GrainSolver", "Grains", "StepReport"]

@@ -1,0 +1,408 @@
+"""The grain time integrator: one NSCD step (Eq. 10) with sub-steps and splitting.
+
+:class:`GrainSolver` advances a :class:`~gransuspension.grains.state.Grains`
+set among :class:`~gransuspension.grains.boundaries.Boundaries`:
+
+1. sub-steps: a step ``dt`` is cut into ``n`` equal parts when a grain (or a
+   boundary) would move more than ``max_displacement`` times the smallest
+   radius in one part, so that no contact is missed between detections;
+2. in each part ``h``: contacts within the alert distance are detected,
+   the free velocities ``u + h (g + f/m)`` are formed (Eq. 10, explicit
+   external forces), the impulses of the previous step are the warm start,
+   the queue Gauss-Seidel solves the contacts (:mod:`~gransuspension.grains.nscd`),
+   and positions advance with the new velocities, ``q += h u``;
+3. if the queue does not empty within ``max_sweeps`` solves per contact, the
+   part is undone and done as two halves with half the tolerance, recursively,
+   up to ``max_splits`` levels; past that the step goes on and the report says
+   it did not converge.
+
+Each call of :meth:`GrainSolver.step` returns a :class:`StepReport`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gransuspension.grains.boundaries import KIND_GRAIN, Boundaries
+from gransuspension.grains.contacts import contact_gaps, detect_contacts, warm_start
+from gransuspension.grains.nscd import apply_impulses, solve_contacts_2d, solve_contacts_3d
+from gransuspension.grains.state import Grains
+
+__all__ = ["GrainSolver", "StepReport", "ContactSet"]
+
+
+@dataclass
+class StepReport:
+    """What one :meth:`GrainSolver.step` did.
+
+    Attributes
+    ----------
+    time: simulated time at the end of the step [s].
+    contacts: potential contacts (within the alert distance) of the last part.
+    active: contacts with a positive normal impulse.
+    solves: single-contact solves over the whole step.
+    sweeps: solves per contact (``solves / contacts``) of the last part.
+    converged: every part's queue emptied.
+    splits: deepest splitting level used (0: none).
+    substeps: parts the step was cut into before any splitting.
+    max_overlap: largest interpenetration after the step [m] (0: none).
+    """
+
+    time: float
+    contacts: int
+    active: int
+    solves: int
+    sweeps: float
+    converged: bool
+    splits: int
+    substeps: int
+    max_overlap: float
+
+    def __str__(self) -> str:
+        state = "converged" if self.converged else "NOT converged"
+        return (
+            f"t={self.time:.6g} s  contacts={self.contacts} (active {self.active})  solves={self.solves} "
+            f"({self.sweeps:.1f} sweeps)  {state}  splits={self.splits}  substeps={self.substeps}  "
+            f"max overlap={self.max_overlap:.3g} m"
+        )
+
+
+@dataclass
+class ContactSet:
+    """The contacts of the last part of a step, as flat arrays.
+
+    ``a`` grain index; ``code`` partner code (``< n_grains``: grain ``b``;
+    else a boundary entity or plane); ``kind`` (0 grain, 1 plane, 2 segment,
+    3 vertex, 4 triangle); ``group`` boundary group (-1: grain); ``normal``
+    (M, dim) unit vector from ``a`` to its partner; ``gap`` [m] at the start
+    of the part; ``pn``, ``pt`` normal (scalar) and tangential (vector)
+    impulses [N s] on the partner (the grain ``a`` gets the opposite);
+    ``h`` the part's length [s].
+    """
+
+    a: np.ndarray
+    code: np.ndarray
+    kind: np.ndarray
+    group: np.ndarray
+    normal: np.ndarray
+    gap: np.ndarray
+    pn: np.ndarray
+    pt: np.ndarray
+    h: float
+    n_grains: int
+
+    @property
+    def impulse(self) -> np.ndarray:
+        """(M, dim) total contact impulse on the partner [N s]."""
+        return self.pn[:, None] * self.normal + self.pt
+
+    @property
+    def force(self) -> np.ndarray:
+        """(M, dim) mean contact force on the partner over the part [N]."""
+        return self.impulse / self.h
+
+    def __len__(self) -> int:
+        return len(self.a)
+
+
+def _empty_contacts(dim: int, n_grains: int) -> ContactSet:
+    i = np.zeros(0, dtype=np.int64)
+    return ContactSet(i, i, i, i, np.zeros((0, dim)), np.zeros(0), np.zeros(0), np.zeros((0, dim)), 1.0, n_grains)
+
+
+def _friction_matrix(friction) -> np.ndarray:
+    mu = np.atleast_2d(np.asarray(friction, dtype=float))
+    if mu.shape[0] != mu.shape[1] or not np.all(np.isfinite(mu)) or np.any(mu < 0):
+        raise ValueError(
+            f"friction must be >= 0: a scalar or a symmetric (materials x materials) table, got {friction!r}"
+        )
+    if not np.allclose(mu, mu.T):
+        raise ValueError(f"friction table must be symmetric, got {mu.tolist()}")
+    return mu
+
+
+class GrainSolver:
+    """NSCD time integrator for grains among boundaries.
+
+    Parameters
+    ----------
+    grains: the grain set (modified in place by :meth:`step`).
+    boundaries: walls, obstacles, planes (optional).
+    gravity: acceleration vector [m/s^2], e.g. ``(0, -9.81)``.
+    friction: grain-grain Coulomb coefficient ``mu_p``: a scalar, or a
+        symmetric table indexed by the grains' ``material``. Grain-boundary
+        friction is the boundary group's own.
+    tolerance: geometric tolerance ``zeta`` of Eq. 15 [m] (the paper: 1e-6 m).
+    max_sweeps: the queue gives up after ``max_sweeps`` times the number of
+        contacts single-contact solves (then the part is split).
+    max_splits: deepest recursive halving of a part that does not converge.
+    alert: alert distance [m]: pairs closer than this at the start of a part
+        are potential contacts. Default: ``2 * max_displacement * r_min``.
+    max_displacement: sub-step so that no grain moves more than this fraction
+        of the smallest radius in one part (0 < value <= 1).
+    rotations: solve grain rotations. Default (None): only when some friction
+        coefficient is positive (frictionless scenes skip them).
+    """
+
+    def __init__(
+        self,
+        grains: Grains,
+        boundaries: Boundaries | None = None,
+        *,
+        gravity=None,
+        friction=0.0,
+        tolerance: float = 1e-6,
+        max_sweeps: int = 2000,
+        max_splits: int = 4,
+        alert: float | None = None,
+        max_displacement: float = 0.25,
+        rotations: bool | None = None,
+    ):
+        if not isinstance(grains, Grains):
+            raise TypeError(f"grains must be a Grains, got {type(grains).__name__}")
+        dim = grains.dim
+        if boundaries is None:
+            boundaries = Boundaries(dim)
+        if boundaries.dim != dim:
+            raise ValueError(f"boundaries are {boundaries.dim}D but grains are {dim}D")
+        g = np.zeros(dim) if gravity is None else np.asarray(gravity, dtype=float)
+        if g.shape != (dim,) or not np.all(np.isfinite(g)):
+            raise ValueError(f"gravity must be a finite vector of length {dim} [m/s^2], got {gravity!r}")
+        if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and tolerance > 0):
+            raise ValueError(f"tolerance (zeta, Eq. 15) must be > 0 [m], got {tolerance!r}")
+        if not (int(max_sweeps) == max_sweeps and max_sweeps >= 1):
+            raise ValueError(f"max_sweeps must be an integer >= 1, got {max_sweeps!r}")
+        if not (int(max_splits) == max_splits and max_splits >= 0):
+            raise ValueError(f"max_splits must be an integer >= 0, got {max_splits!r}")
+        if not (0 < max_displacement <= 1):
+            raise ValueError(f"max_displacement must lie in (0, 1] (a fraction of the radius), got {max_displacement!r}")
+        if alert is not None and not (math.isfinite(alert) and alert > 0):
+            raise ValueError(f"alert must be > 0 [m], got {alert!r}")
+        self.grains = grains
+        self.boundaries = boundaries
+        self.dim = dim
+        self.gravity = g
+        self.friction = _friction_matrix(friction)
+        self.tolerance = float(tolerance)
+        self.max_sweeps = int(max_sweeps)
+        self.max_splits = int(max_splits)
+        self.alert = alert
+        self.max_displacement = float(max_displacement)
+        self._rotations = rotations
+        self.time = 0.0
+        self.step_count = 0
+        self.contacts = _empty_contacts(dim, grains.n)
+        self._prev = None  # (a, code, pn, pt, h, n_grains, revision) for the warm start
+        grains.take_index_map()
+        self._revision = grains.revision
+        self.last_report: StepReport | None = None
+
+    # ------------------------------------------------------------ properties
+    @property
+    def rotations(self) -> bool:
+        """Whether rotations are solved (see the constructor)."""
+        if self._rotations is not None:
+            return bool(self._rotations)
+        wall_mu = [np.max(g.friction) for g in self.boundaries.groups]
+        return bool(np.max(self.friction) > 0 or (wall_mu and max(wall_mu) > 0))
+
+    def _alert(self) -> float:
+        if self.alert is not None:
+            return self.alert
+        r = self.grains.r
+        return 2.0 * self.max_displacement * float(r.min()) if len(r) else 1.0
+
+    # ----------------------------------------------------------------- step
+    def step(self, dt: float, forces=None) -> StepReport:
+        """Advance by ``dt`` [s] with external ``forces`` (N, dim) [N] on the
+        grains (besides gravity; 2D: N per metre), constant over the step.
+
+        Returns the :class:`StepReport` of the step.
+        """
+        if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be > 0 [s], got {dt!r}")
+        gr = self.grains
+        n = gr.n
+        if forces is None:
+            f = np.zeros((n, self.dim))
+        else:
+            f = np.asarray(forces, dtype=float)
+            if f.shape != (n, self.dim):
+                raise ValueError(f"forces must have shape ({n}, {self.dim}) [N], got {f.shape}")
+            if not np.all(np.isfinite(f)):
+                raise ValueError("forces contain NaN or infinite values")
+        self._remap_warm_start()
+        for grp in self.boundaries.groups:
+            grp.impulse[:] = 0.0
+            grp.dt = dt
+        invm = gr.inverse_mass
+        accel = np.where(gr.fixed[:, None], 0.0, self.gravity[None, :] + f * invm[:, None])
+        # sub-steps from the largest displacement the free velocities allow
+        free = ~gr.fixed
+        vmax = float(np.sqrt(np.max(np.sum((gr.u + dt * accel) ** 2, axis=1)))) if n else 0.0
+        vmax = max(vmax, float(np.sqrt(np.max(np.sum(gr.u**2, axis=1)))) if n else 0.0)
+        bv = self.boundaries.velocity(self.time)
+        if len(bv):
+            vmax += float(np.max(np.linalg.norm(bv, axis=1)))
+        rmin = float(gr.r.min()) if n else 1.0
+        substeps = max(1, int(math.ceil(vmax * dt / (self.max_displacement * rmin)))) if n else 1
+        h = dt / substeps
+        stats = {"solves": 0, "converged": True, "splits": 0}
+        for _ in range(substeps):
+            self._advance(h, self.tolerance, 0, accel, invm, stats)
+        self.step_count += 1
+        c = self.contacts
+        report = StepReport(
+            time=self.time,
+            contacts=len(c),
+            active=int(np.count_nonzero(c.pn > 0)),
+            solves=stats["solves"],
+            sweeps=stats["last_solves"] / max(len(c), 1) if "last_solves" in stats else 0.0,
+            converged=stats["converged"],
+            splits=stats["splits"],
+            substeps=substeps,
+            max_overlap=self._max_overlap(),
+        )
+        self.last_report = report
+        return report
+
+    def _advance(self, h, zeta, depth, accel, invm, stats):
+        gr = self.grains
+        bd = self.boundaries
+        u0 = gr.u.copy()
+        w0 = gr.omega.copy()
+        c = self._detect()
+        m = len(c)
+        # warm start: last step's impulses, scaled to this part's length
+        if self._prev is not None and m:
+            pa, pc, ppn, ppt, ph = self._prev
+            S = gr.n + len(bd.entity_kind) + len(bd.plane_group)
+            pn, pt = warm_start(c.a * S + c.code, pa * S + pc, ppn, ppt, c.normal, h / ph)
+        else:
+            pn, pt = np.zeros(m), np.zeros((m, self.dim))
+        c.pn, c.pt, c.h = pn, pt, h
+        # free velocities (Eq. 10), then the warm-start impulses
+        gr.u += h * accel
+        rot = self.rotations
+        invI = gr.inverse_inertia
+        cb = np.where(c.kind == KIND_GRAIN, c.code, 0)
+        omega = gr.omega.reshape(gr.n, -1)  # (N, 1) view in 2D
+        apply_impulses(gr.u, omega, invm, invI, gr.r, c.a, cb, c.kind, c.normal, pn, pt, rot)
+        mu = self._contact_friction(c)
+        vb = np.zeros((m, self.dim))
+        bvel = bd.velocity(self.time)
+        nb = c.kind != KIND_GRAIN
+        if len(bvel) and np.any(nb):
+            vb[nb] = bvel[c.group[nb]]
+        solve = solve_contacts_2d if self.dim == 2 else solve_contacts_3d
+        solves, ok = solve(
+            gr.u, omega, invm, invI, gr.r, c.a, cb, c.kind, c.normal, c.gap, mu, vb, pn, pt,
+            h, zeta, self.max_sweeps * max(m, 1), rot,
+        )  # fmt: skip
+        stats["solves"] += solves
+        stats["last_solves"] = solves
+        if not ok and depth < self.max_splits:
+            gr.u[:] = u0
+            gr.omega[:] = w0
+            stats["splits"] = max(stats["splits"], depth + 1)
+            for _ in range(2):
+                self._advance(0.5 * h, 0.5 * zeta, depth + 1, accel, invm, stats)
+            return
+        if not ok:
+            stats["converged"] = False
+        # positions (Eq. 10: q^{n+1} = q^n + h u^{n+1}); fixed grains move at their prescribed u
+        gr.x += h * gr.u
+        if len(bvel):
+            for i, grp in enumerate(bd.groups):
+                if grp.velocity is not None:
+                    grp.displacement += h * bvel[i]
+            if np.any(nb):
+                imp = c.pn[nb, None] * c.normal[nb] + c.pt[nb]
+                acc = np.zeros((len(bd.groups), self.dim))
+                np.add.at(acc, c.group[nb], imp)
+                for i, grp in enumerate(bd.groups):
+                    grp.impulse += acc[i]
+        self.time += h
+        self.contacts = c
+        self._prev = (c.a, c.code, pn, pt, h)
+
+    def _contact_friction(self, c: ContactSet) -> np.ndarray:
+        mat = self.grains.material
+        nmat = max(int(mat.max()) + 1 if len(mat) else 1, self.friction.shape[0])
+        table = self.friction
+        if table.shape[0] == 1 and nmat > 1:
+            table = np.full((nmat, nmat), table[0, 0])
+        elif table.shape[0] < nmat:
+            raise ValueError(f"friction table is {table.shape[0]}x{table.shape[0]} but grains use material {nmat - 1}")
+        mu = np.empty(len(c))
+        gg = c.kind == KIND_GRAIN
+        ma = mat[c.a]
+        mu[gg] = table[ma[gg], mat[c.code[gg]]]
+        if np.any(~gg):
+            wall = self.boundaries.friction_table(nmat)
+            mu[~gg] = wall[c.group[~gg], ma[~gg]]
+        return mu
+
+    def _detect(self) -> ContactSet:
+        gr = self.grains
+        bd = self.boundaries
+        alert = self._alert()
+        rmax = float(gr.r.max()) if gr.n else 0.0
+        grid = bd.grid(rmax + alert)
+        disp = bd.displacement() if bd.groups else np.zeros((1, self.dim))
+        pg = bd.plane_group if len(bd.plane_group) else np.zeros(0, dtype=np.int64)
+        cap = getattr(self, "_capacity", 8 * gr.n + 64)
+        while True:
+            out = detect_contacts(
+                gr.x, gr.r, gr.fixed, alert, cap,
+                bd.points, bd.entity_kind, bd.entity_nodes, bd.entity_group,
+                *grid, disp, bd.plane_point, bd.plane_normal, pg,
+            )  # fmt: skip
+            if out[-1] >= 0:
+                break
+            cap = int(1.5 * -out[-1]) + 64
+        self._capacity = max(cap, int(1.25 * out[-1]) + 64)
+        a, code, kind, group, normal, gap, _ = out
+        return ContactSet(a, code, kind, group, normal, gap, np.zeros(len(a)), np.zeros((len(a), self.dim)), 1.0, gr.n)
+
+    def _max_overlap(self) -> float:
+        c = self.contacts
+        if len(c) == 0:
+            return 0.0
+        bd = self.boundaries
+        disp = bd.displacement() if bd.groups else np.zeros((1, self.dim))
+        gaps = contact_gaps(
+            self.grains.x, self.grains.r, c.a, c.code, c.kind, bd.points, bd.entity_nodes, disp,
+            bd.entity_group, bd.plane_point, bd.plane_normal, bd.plane_group,
+        )  # fmt: skip
+        return float(max(0.0, -gaps.min()))
+
+    def _remap_warm_start(self) -> None:
+        """After grains were added or removed, renumber the stored contacts."""
+        gr = self.grains
+        if gr.revision == self._revision:
+            return
+        if self._prev is None:
+            gr.take_index_map()
+            self._revision = gr.revision
+            return
+        mp = gr.take_index_map()
+        pa, pc, ppn, ppt, ph = self._prev
+        n_old = len(mp)
+        keep_a = mp[pa]
+        grain = pc < n_old
+        code = np.where(grain, mp[np.minimum(pc, n_old - 1)], pc - n_old + gr.n)
+        ok = (keep_a >= 0) & (~grain | (code >= 0))
+        self._prev = (keep_a[ok], code[ok], ppn[ok], ppt[ok], ph)
+        self._revision = gr.revision
+
+    # ------------------------------------------------------------- outputs
+    def contact_forces(self):
+        """Grain-grain contact network of the last step: (a, b, force (M, dim) [N])
+        with only active contacts; the force is the one on ``b``."""
+        c = self.contacts
+        sel = (c.kind == KIND_GRAIN) & (c.pn > 0)
+        return c.a[sel], c.code[sel], c.force[sel]

@@ -1,0 +1,228 @@
+"""Grain state: flat arrays of disks (2D) or spheres (3D).
+
+One :class:`Grains` object holds every grain of a scene as flat NumPy arrays,
+the layout the Numba kernels work on directly:
+
+========================  ===========  ========================================
+attribute                 shape        meaning [unit]
+========================  ===========  ========================================
+``x``                     (N, dim)     centre position [m]
+``u``                     (N, dim)     velocity [m/s]
+``omega``                 (N,) / (N,3) angular velocity [rad/s] (scalar in 2D)
+``r``                     (N,)         radius [m]
+``m``                     (N,)         mass [kg] (2D: kg per metre of depth)
+``inertia``               (N,)         moment of inertia ``a m r^2`` [kg m^2]
+``fixed``                 (N,)         True for a grain of prescribed velocity
+``material``              (N,)         material index (selects the friction)
+========================  ===========  ========================================
+
+Conventions. In 3D a grain is a sphere of mass ``rho 4/3 pi r^3``. In 2D a grain
+is a disk of unit depth, mass ``rho pi r^2`` (kg per metre), as in MigFlow.
+The moment of inertia is ``I = a m r^2`` with ``a = 2/5`` by default (the solid
+sphere; the reference paper uses it in 2D too), settable per grain for hollow
+grains. Fixed grains (the "fixed bed") have infinite mass for the contact
+solver: they move at the velocity stored in ``u``, which the user prescribes,
+and external forces do not act on them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["Grains"]
+
+
+def _require_finite(name: str, value: np.ndarray) -> None:
+    if not np.all(np.isfinite(value)):
+        bad = np.flatnonzero(~np.isfinite(np.asarray(value).reshape(len(value), -1)).all(axis=1))
+        raise ValueError(f"{name} must be finite; entries {bad[:5].tolist()} are not (e.g. {value[bad[0]]})")
+
+
+def _broadcast(name: str, value, n: int, dtype=float) -> np.ndarray:
+    arr = np.asarray(value, dtype=dtype)
+    if arr.ndim == 0:
+        arr = np.full(n, arr, dtype=dtype)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or an array of shape ({n},), got shape {arr.shape}")
+    return arr
+
+
+class Grains:
+    """All grains of a scene, as flat arrays (see the module docstring).
+
+    Parameters
+    ----------
+    dim:
+        2 (disks) or 3 (spheres).
+
+    Grains are added with :meth:`add` and removed with :meth:`remove`, also
+    during a run (reloading): the solver keeps the warm-start impulses of the
+    grains that stay.
+    """
+
+    def __init__(self, dim: int):
+        if dim not in (2, 3):
+            raise ValueError(f"dim must be 2 or 3, got {dim!r}")
+        self.dim = dim
+        self.x = np.zeros((0, dim))
+        self.u = np.zeros((0, dim))
+        self.omega = np.zeros(0) if dim == 2 else np.zeros((0, 3))
+        self.r = np.zeros(0)
+        self.m = np.zeros(0)
+        self.inertia = np.zeros(0)
+        self.fixed = np.zeros(0, dtype=bool)
+        self.material = np.zeros(0, dtype=np.int64)
+        #: Incremented whenever grains are added or removed; the solver uses it
+        #: to remap its warm-start contacts.
+        self.revision = 0
+        self._map: np.ndarray | None = None  # old -> new indices since the last take
+        self._n_taken = 0
+
+    # ------------------------------------------------------------------ size
+    def __len__(self) -> int:
+        return len(self.r)
+
+    @property
+    def n(self) -> int:
+        """Number of grains."""
+        return len(self.r)
+
+    @property
+    def volume(self) -> np.ndarray:
+        """Grain volumes [m^3] (2D: disk areas [m^2], per metre of depth)."""
+        if self.dim == 2:
+            return np.pi * self.r**2
+        return 4.0 / 3.0 * np.pi * self.r**3
+
+    @property
+    def inverse_mass(self) -> np.ndarray:
+        """1/m [1/kg], zero for fixed grains (infinite mass)."""
+        inv = np.zeros_like(self.m)
+        free = ~self.fixed
+        inv[free] = 1.0 / self.m[free]
+        return inv
+
+    @property
+    def inverse_inertia(self) -> np.ndarray:
+        """1/I [1/(kg m^2)], zero for fixed grains."""
+        inv = np.zeros_like(self.inertia)
+        free = ~self.fixed
+        inv[free] = 1.0 / self.inertia[free]
+        return inv
+
+    # ------------------------------------------------------------- add/remove
+    def add(
+        self,
+        positions,
+        radii,
+        density,
+        velocities=None,
+        *,
+        fixed=False,
+        material=0,
+        inertia_factor=0.4,
+    ) -> np.ndarray:
+        """Append grains and return their indices.
+
+        Parameters
+        ----------
+        positions: (n, dim) centres [m].
+        radii: scalar or (n,) radii [m], > 0 (polydisperse radii welcome).
+        density: scalar or (n,) density [kg/m^3], > 0.
+        velocities: (n, dim) initial velocities [m/s], zero by default. For a
+            fixed grain this is its prescribed velocity.
+        fixed: scalar or (n,) bool: grains of infinite mass moving at their
+            prescribed velocity (a "fixed bed").
+        material: scalar or (n,) int >= 0, index into the solver's friction table.
+        inertia_factor: ``a`` in ``I = a m r^2`` (2/5: solid sphere), in (0, 1].
+        """
+        x = np.asarray(positions, dtype=float)
+        if x.ndim == 1 and x.size == self.dim:
+            x = x.reshape(1, self.dim)
+        if x.ndim != 2 or x.shape[1] != self.dim:
+            raise ValueError(f"positions must have shape (n, {self.dim}), got {x.shape}")
+        n = len(x)
+        _require_finite("positions", x)
+        r = _broadcast("radii", radii, n)
+        if not np.all(np.isfinite(r)) or np.any(r <= 0):
+            i = int(np.flatnonzero(~(np.isfinite(r) & (r > 0)))[0])
+            raise ValueError(f"radii must be finite and > 0 [m]; radii[{i}] = {r[i]}")
+        rho = _broadcast("density", density, n)
+        if not np.all(np.isfinite(rho)) or np.any(rho <= 0):
+            i = int(np.flatnonzero(~(np.isfinite(rho) & (rho > 0)))[0])
+            raise ValueError(f"density must be finite and > 0 [kg/m^3]; density[{i}] = {rho[i]}")
+        a = _broadcast("inertia_factor", inertia_factor, n)
+        if np.any(~(a > 0) | (a > 1)):
+            raise ValueError(f"inertia_factor must lie in (0, 1], got {a[~(a > 0) | (a > 1)][0]}")
+        if velocities is None:
+            v = np.zeros((n, self.dim))
+        else:
+            v = np.array(velocities, dtype=float)
+            if v.ndim == 1 and v.size == self.dim:
+                v = np.tile(v, (n, 1))
+            if v.shape != (n, self.dim):
+                raise ValueError(f"velocities must have shape ({n}, {self.dim}), got {v.shape}")
+            _require_finite("velocities", v)
+        fx = _broadcast("fixed", fixed, n, dtype=bool)
+        mat = _broadcast("material", material, n, dtype=np.int64)
+        if np.any(mat < 0):
+            raise ValueError(f"material must be >= 0, got {mat[mat < 0][0]}")
+        vol = np.pi * r**2 if self.dim == 2 else 4.0 / 3.0 * np.pi * r**3
+        m = rho * vol
+        start = self.n
+        self.x = np.concatenate([self.x, x])
+        self.u = np.concatenate([self.u, v])
+        om = np.zeros(n) if self.dim == 2 else np.zeros((n, 3))
+        self.omega = np.concatenate([self.omega, om])
+        self.r = np.concatenate([self.r, r])
+        self.m = np.concatenate([self.m, m])
+        self.inertia = np.concatenate([self.inertia, a * m * r**2])
+        self.fixed = np.concatenate([self.fixed, fx])
+        self.material = np.concatenate([self.material, mat])
+        self.revision += 1
+        return np.arange(start, start + n)
+
+    def remove(self, mask) -> np.ndarray:
+        """Remove the grains where ``mask`` is True (or the given indices).
+
+        Returns the map from old to new indices (-1 for removed grains), which
+        the solver uses to keep the warm start of the remaining contacts.
+        """
+        mask = np.asarray(mask)
+        if mask.dtype != bool:
+            idx = mask.astype(np.int64)
+            mask = np.zeros(self.n, dtype=bool)
+            mask[idx] = True
+        if mask.shape != (self.n,):
+            raise ValueError(f"mask must have shape ({self.n},), got {mask.shape}")
+        keep = ~mask
+        new_index = np.full(self.n, -1, dtype=np.int64)
+        new_index[keep] = np.arange(int(keep.sum()))
+        for name in ("x", "u", "omega", "r", "m", "inertia", "fixed", "material"):
+            setattr(self, name, getattr(self, name)[keep])
+        prev = self._map if self._map is not None else np.arange(self._n_taken)
+        self._map = np.where(prev >= 0, new_index[np.maximum(prev, 0)], -1) if len(prev) else prev
+        self.revision += 1
+        return new_index
+
+    def take_index_map(self) -> np.ndarray:
+        """Map from the indices at the previous call to the current ones (-1:
+        removed since), and start a new record. Used by the solver."""
+        m = self._map if self._map is not None else np.arange(self._n_taken)
+        self._map = None
+        self._n_taken = self.n
+        return m
+
+    # ------------------------------------------------------------- summaries
+    def kinetic_energy(self) -> float:
+        """Translational + rotational kinetic energy of the free grains [J]."""
+        free = ~self.fixed
+        e = 0.5 * np.sum(self.m[free] * np.sum(self.u[free] ** 2, axis=1))
+        om = self.omega[free]
+        w2 = om**2 if self.dim == 2 else np.sum(om**2, axis=1)
+        return float(e + 0.5 * np.sum(self.inertia[free] * w2))
+
+    def momentum(self) -> np.ndarray:
+        """Total linear momentum of the free grains [kg m/s]."""
+        free = ~self.fixed
+        return (self.m[free, None] * self.u[free]).sum(axis=0)

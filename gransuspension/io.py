@@ -1,0 +1,157 @@
+"""Output that ParaView opens: VTK XML files (.vtu) gathered in a .pvd time series.
+
+:class:`GrainWriter` writes, every call, two unstructured grids:
+
+* ``grains_NNNNNN.vtu``: one vertex per grain with ``radius`` [m],
+  ``velocity`` [m/s], ``omega`` [rad/s], ``fixed`` (0/1) — in ParaView, a
+  *Glyph* filter with a sphere source scaled by ``radius`` shows the grains;
+* ``contacts_NNNNNN.vtu``: one line per active grain-grain contact, between
+  the two centres, with the contact ``force`` vector [N] (2D: N/m) and its
+  norm ``force_norm`` — the contact network of the paper's Fig. 4;
+
+and keeps ``grains.pvd`` and ``contacts.pvd`` up to date after each write, so
+a run stopped at any time leaves a readable series. Files are written to a
+temporary name and renamed, so no half-written file is ever referenced.
+Data are raw little-endian binary in an appended section (compact, exact).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["write_vtu", "PVDSeries", "GrainWriter"]
+
+_VTK_VERTEX, _VTK_LINE = 1, 3
+
+
+def _as3(points: np.ndarray) -> np.ndarray:
+    p = np.zeros((len(points), 3))
+    p[:, : points.shape[1]] = points
+    return p
+
+
+def write_vtu(path, points, cells, cell_type, point_data=None, cell_data=None) -> None:
+    """Write an unstructured grid (one cell type) as VTK XML with appended raw data.
+
+    points: (n, 2|3) coordinates [m]; cells: (m, k) point indices;
+    point_data / cell_data: dicts name -> (n,) or (n, c) arrays (2-component
+    vectors are padded to 3 so ParaView treats them as vectors).
+    """
+    path = Path(path)
+    pts = _as3(np.asarray(points, dtype=float))
+    cells = np.asarray(cells, dtype=np.int64).reshape(len(cells), -1)
+    blocks: list[bytes] = []
+    headers: list[str] = []
+    offset = 0
+
+    def add(arr: np.ndarray, name: str, vtype: str, ncomp: int) -> str:
+        nonlocal offset
+        raw = np.ascontiguousarray(arr).astype("<" + arr.dtype.str[1:], copy=False).tobytes()
+        blocks.append(np.uint64(len(raw)).tobytes() + raw)
+        tag = (
+            f'<DataArray type="{vtype}" Name="{name}" NumberOfComponents="{ncomp}" '
+            f'format="appended" offset="{offset}"/>'
+        )
+        offset += 8 + len(raw)
+        return tag
+
+    def data_section(data, tag):
+        if not data:
+            return ""
+        parts = []
+        for name, arr in data.items():
+            a = np.asarray(arr)
+            if a.dtype == bool:
+                a = a.astype(np.uint8)
+            if a.ndim == 2 and a.shape[1] == 2:
+                a = _as3(a)
+            ncomp = 1 if a.ndim == 1 else a.shape[1]
+            vtype = {"f": "Float64", "i": "Int64", "u": "UInt8"}[a.dtype.kind]
+            a = a.astype({"f": np.float64, "i": np.int64, "u": np.uint8}[a.dtype.kind])
+            parts.append(add(a, name, vtype, ncomp))
+        return f"<{tag}>" + "".join(parts) + f"</{tag}>"
+
+    pd = data_section(point_data, "PointData")
+    cd = data_section(cell_data, "CellData")
+    ptag = add(pts, "Points", "Float64", 3)
+    conn = add(cells.ravel(), "connectivity", "Int64", 1)
+    offs = add(np.arange(1, len(cells) + 1, dtype=np.int64) * cells.shape[1], "offsets", "Int64", 1)
+    types = add(np.full(len(cells), cell_type, dtype=np.uint8), "types", "UInt8", 1)
+    xml = (
+        '<?xml version="1.0"?>\n'
+        '<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">\n'
+        f'<UnstructuredGrid><Piece NumberOfPoints="{len(pts)}" NumberOfCells="{len(cells)}">'
+        f"{pd}{cd}<Points>{ptag}</Points><Cells>{conn}{offs}{types}</Cells></Piece></UnstructuredGrid>\n"
+        '<AppendedData encoding="raw">_'
+    )
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(xml.encode())
+        for b in blocks:
+            f.write(b)
+        f.write(b"\n</AppendedData>\n</VTKFile>\n")
+    os.replace(tmp, path)
+
+
+class PVDSeries:
+    """A ParaView collection (.pvd) listing files by time; rewritten atomically."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.entries: list[tuple[float, str]] = []
+
+    def add(self, time: float, filename: str) -> None:
+        self.entries.append((float(time), filename))
+        body = "".join(f'<DataSet timestep="{t:.12g}" part="0" file="{f}"/>\n' for t, f in self.entries)
+        text = f'<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n<Collection>\n{body}</Collection>\n</VTKFile>\n'
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text(text)
+        os.replace(tmp, self.path)
+
+
+class GrainWriter:
+    """Write the grains and their contact network every call (see module docstring).
+
+    Parameters
+    ----------
+    directory: output folder (created).
+    prefix: file name prefix (``grains``/``contacts`` by default).
+    """
+
+    def __init__(self, directory, prefix: str = ""):
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.prefix = prefix
+        self.grains_series = PVDSeries(self.directory / f"{prefix}grains.pvd")
+        self.contacts_series = PVDSeries(self.directory / f"{prefix}contacts.pvd")
+        self.count = 0
+
+    def write(self, solver) -> None:
+        """Write the state of ``solver`` (a GrainSolver) at its current time."""
+        g = solver.grains
+        name = f"{self.prefix}grains_{self.count:06d}.vtu"
+        omega = g.omega if g.dim == 3 else g.omega.reshape(-1, 1)
+        write_vtu(
+            self.directory / name,
+            g.x,
+            np.arange(g.n).reshape(-1, 1),
+            _VTK_VERTEX,
+            point_data={"radius": g.r, "velocity": g.u, "omega": omega, "fixed": g.fixed},
+        )
+        self.grains_series.add(solver.time, name)
+        a, b, f = solver.contact_forces()
+        cname = f"{self.prefix}contacts_{self.count:06d}.vtu"
+        pts = np.concatenate([g.x[a], g.x[b]]) if len(a) else np.zeros((0, g.dim))
+        lines = np.column_stack([np.arange(len(a)), len(a) + np.arange(len(a))])
+        write_vtu(
+            self.directory / cname,
+            pts,
+            lines,
+            _VTK_LINE,
+            cell_data={"force": f, "force_norm": np.linalg.norm(f, axis=1)},
+        )
+        self.contacts_series.add(solver.time, cname)
+        self.count += 1

@@ -1,0 +1,395 @@
+"""The NSCD grain solver against cases whose answer the physics fixes."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gransuspension import Boundaries, GrainSolver, Grains
+
+G = 9.81
+
+
+def unit(dim, axis):
+    e = np.zeros(dim)
+    e[axis] = 1.0
+    return e
+
+
+# ---------------------------------------------------------------- impacts
+@pytest.mark.parametrize("dim", [2, 3])
+def test_head_on_impact_is_perfectly_inelastic_and_conserves_momentum(dim):
+    """Two grains of different mass collide head on: after the contact they
+    move together (U_N+ = 0, Eq. 4) with the centre-of-mass velocity."""
+    g = Grains(dim)
+    r1, r2 = 1e-3, 1.5e-3
+    g.add(np.zeros(dim), r1, 2500, unit(dim, 0) * 0.8)
+    g.add(unit(dim, 0) * (r1 + r2 + 5e-5), r2, 1200, -unit(dim, 0) * 0.3)
+    p0 = g.momentum()
+    s = GrainSolver(g, tolerance=1e-12)
+    for _ in range(20):
+        s.step(1e-4)
+    vcm = p0 / g.m.sum()
+    np.testing.assert_allclose(g.momentum(), p0, rtol=0, atol=1e-15 * np.abs(p0).max())
+    np.testing.assert_allclose(g.u[0], vcm, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(g.u[1], vcm, rtol=1e-12, atol=1e-15)
+    # touching, not overlapping beyond the tolerance
+    gap = np.linalg.norm(g.x[1] - g.x[0]) - r1 - r2
+    assert -1e-12 < gap < 1e-9
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_oblique_impact_keeps_tangential_velocity_without_friction(dim):
+    g = Grains(dim)
+    g.add(np.zeros(dim), 1e-3, 2500, unit(dim, 0) * 1.0 + unit(dim, 1) * 0.4)
+    g.add(unit(dim, 0) * 2.0e-3, 1e-3, 2500)  # touching: the first step resolves it
+    s = GrainSolver(g, tolerance=1e-12)
+    assert not s.rotations
+    s.step(1e-4)
+    # normal along x at contact: y velocity untouched, x velocities equal
+    assert g.u[0, 1] == pytest.approx(0.4, rel=1e-12)
+    assert g.u[1, 1] == 0.0
+    assert g.u[0, 0] == pytest.approx(g.u[1, 0], rel=1e-12)
+
+
+# -------------------------------------------------------------- at rest
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("wall", ["plane", "mesh"])
+def test_grain_at_rest_on_a_wall(dim, wall):
+    """No drift over many steps; the impulse per step is the weight times dt."""
+    b = Boundaries(dim)
+    up = unit(dim, dim - 1)
+    if wall == "plane":
+        b.add_plane("floor", np.zeros(dim), up, friction=0.3)
+    elif dim == 2:
+        b.add_segments("floor", [[-1, 0], [0.3, 0], [1, 0]], [[0, 1], [1, 2]], friction=0.3)
+    else:
+        b.add_triangles("floor", [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], [[0, 1, 2], [0, 2, 3]], friction=0.3)
+    g = Grains(dim)
+    r = 1e-3
+    x0 = np.full(dim, 0.0123)
+    x0[-1] = r
+    g.add(x0, r, 2500)
+    zeta = 1e-9
+    s = GrainSolver(g, b, gravity=-G * up, tolerance=zeta)
+    dt = 1e-3
+    for _ in range(500):
+        rep = s.step(dt)
+        weight_impulse = g.m[0] * G * dt
+        # round-off only: the mesh normal is exact to ~1e-14
+        np.testing.assert_allclose(b.impulse("floor"), -weight_impulse * up, rtol=1e-12, atol=1e-12 * weight_impulse)
+    assert rep.converged and rep.active == 1
+    assert np.abs(g.x[0] - x0).max() < zeta
+    np.testing.assert_allclose(b.force("floor"), -g.m[0] * G * up, rtol=1e-12, atol=1e-12 * g.m[0] * G)
+
+
+# ---------------------------------------------------------------- incline
+def incline(dim, angle, mu, rotations, n_steps=200, dt=1e-3):
+    """A grain starting at rest on a plane tilted by ``angle``; returns its
+    velocity along the slope, its spin times r, and the elapsed time."""
+    n = np.array([-math.sin(angle), math.cos(angle)] + [0.0] * (dim - 2))
+    tangent = np.array([math.cos(angle), math.sin(angle)] + [0.0] * (dim - 2))
+    b = Boundaries(dim)
+    b.add_plane("slope", np.zeros(dim), n, friction=mu)
+    g = Grains(dim)
+    r = 2e-3
+    g.add(r * n, r, 2500)
+    s = GrainSolver(g, b, gravity=-G * unit(dim, 1), tolerance=1e-12, rotations=rotations)
+    for _ in range(n_steps):
+        s.step(dt)
+    v_down = -g.u[0] @ tangent
+    spin = g.omega[0] if dim == 2 else g.omega[0][2]
+    # height above the plane stays r: the grain neither sinks nor jumps
+    assert (g.x[0] @ n) == pytest.approx(r, abs=1e-10)
+    return v_down, spin * r, n_steps * dt
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_incline_sticks_below_the_friction_threshold(dim):
+    angle = math.radians(20)  # tan = 0.364
+    v, _, _ = incline(dim, angle, mu=0.4, rotations=False)
+    assert abs(v) < 1e-12
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("rotations", [False, True])
+def test_incline_slides_with_the_coulomb_acceleration(dim, rotations):
+    """mu below tan(angle) (and, rolling, below a tan/(1+a)): a = g (sin - mu cos)."""
+    angle, mu = math.radians(30), 0.1
+    v, spin_r, t = incline(dim, angle, mu, rotations)
+    assert v / t == pytest.approx(G * (math.sin(angle) - mu * math.cos(angle)), rel=1e-10)
+    if rotations:
+        # friction spins the grain up: d(omega r)/dt = mu g cos / a  (a = 2/5)
+        assert spin_r / t == pytest.approx(mu * G * math.cos(angle) / 0.4, rel=1e-10)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_incline_rolls_without_slipping_with_rotations(dim):
+    """With rotations and enough friction the grain rolls: a = g sin / (1 + a)."""
+    angle, mu = math.radians(30), 0.5
+    v, spin_r, t = incline(dim, angle, mu, rotations=True)
+    assert v / t == pytest.approx(G * math.sin(angle) / 1.4, rel=1e-10)
+    assert spin_r == pytest.approx(v, rel=1e-10)
+
+
+# ------------------------------------------------------------ convergence
+def column_of_grains(dim, n_side=6, n_layers=12, seed=1):
+    rng = np.random.default_rng(seed)
+    r = 1e-3
+    idx = np.stack(np.meshgrid(*[np.arange(n_side)] * (dim - 1), np.arange(n_layers), indexing="ij"), -1).reshape(-1, dim)
+    x = (idx + 0.5) * 2.1 * r
+    x[:, :-1] += rng.uniform(-0.02, 0.02, (len(x), dim - 1)) * r
+    g = Grains(dim)
+    g.add(x, rng.uniform(0.95, 1.0, len(x)) * r, 2500)
+    b = Boundaries(dim)
+    hi = np.full(dim, n_side * 2.1 * r)
+    hi[-1] = 3 * n_layers * 2.1 * r
+    b.add_box(np.zeros(dim), hi, friction=0.2)
+    return g, b
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_residual_overlap_follows_the_tolerance(dim):
+    """In a settled packing the overlap left after a converged step is of the
+    order of zeta and falls with it.
+
+    Eq. 15 bounds the last change of each contact, not its residual: the
+    contacts of its two grains may still change by up to zeta each after it
+    was solved, without re-queuing it. Measured here: 1.0-1.5 zeta at
+    zeta = 1e-6 m and 1.2-4.6 zeta at 1e-8 m (2D and 3D), hence the bound of
+    5 zeta. (In a collapsing packing the constant local frame of Eq. 10 adds
+    an overlap ~ (v_t dt)^2 / (r_a + r_b) that no tolerance removes.)"""
+    overlaps = []
+    for zeta in (1e-6, 1e-8):
+        g, b = column_of_grains(dim)
+        s = GrainSolver(g, b, gravity=-G * unit(dim, dim - 1), friction=0.3, tolerance=1e-7, max_sweeps=100000)
+        for _ in range(300):  # settle
+            s.step(1e-3)
+        s.tolerance = zeta
+        for _ in range(5):
+            s.step(1e-3)
+        worst = 0.0
+        for _ in range(30):
+            rep = s.step(1e-3)
+            assert rep.converged and rep.splits == 0
+            worst = max(worst, rep.max_overlap)
+        assert rep.active > len(g)  # a real packing carries the load
+        assert worst < 5 * zeta
+        overlaps.append(worst)
+    assert overlaps[1] < overlaps[0] / 10
+
+
+def test_splitting_triggers_and_stops_at_the_maximum():
+    g, b = column_of_grains(2)
+    s = GrainSolver(g, b, gravity=(0, -G), friction=0.3, tolerance=1e-12, max_sweeps=1, max_splits=3)
+    for _ in range(5):
+        rep = s.step(1e-3)
+    assert rep.splits == 3 and not rep.converged
+    # a step that converges does not split
+    s = GrainSolver(g, b, gravity=(0, -G), friction=0.3, tolerance=1e-6, max_sweeps=10000, max_splits=3)
+    rep = s.step(1e-3)
+    assert rep.converged and rep.splits == 0
+
+
+def test_splitting_recovers_convergence():
+    """A budget too small for the whole step is enough for its halves."""
+    g, b = column_of_grains(2, n_layers=6)
+    s = GrainSolver(g, b, gravity=(0, -G), friction=0.0, tolerance=1e-7, max_sweeps=3000, max_splits=6)
+    for _ in range(20):
+        s.step(1e-3)  # settle
+    s.max_sweeps = 2
+    reps = [s.step(1e-3) for _ in range(3)]
+    assert any(r.splits > 0 for r in reps)
+    assert all(r.splits <= 6 for r in reps)
+
+
+# --------------------------------------------------------- gmsh boundaries
+def _box_obstacle_mesh(path, size=0.02):
+    """A 3D cube obstacle [0, size]^3 with physical surface 'obstacle'."""
+    import gmsh
+
+    gmsh.initialize()
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add("cube")
+    gmsh.model.occ.addBox(0, 0, 0, size, size, size)
+    gmsh.model.occ.synchronize()
+    surfaces = [t for _, t in gmsh.model.getEntities(2)]
+    gmsh.model.addPhysicalGroup(2, surfaces, name="obstacle")
+    gmsh.model.addPhysicalGroup(3, [1], name="solid")
+    gmsh.option.setNumber("Mesh.MeshSizeMax", size / 3)
+    gmsh.model.mesh.generate(2)
+    gmsh.write(str(path))
+    gmsh.finalize()
+
+
+@pytest.mark.parametrize(
+    "target,out,kind",
+    [((0.0123, 0.0117, 0.02), (0, 0, 1), 4), ((0.0123, 0.02, 0.02), (0, 1, 1), 2), ((0.02, 0.02, 0.02), (1, 1, 1), 3)],
+    ids=["face", "edge", "vertex"],
+)
+def test_grain_is_stopped_by_each_kind_of_mesh_entity(tmp_path, target, out, kind):
+    """A grain thrown at a face, an edge and a corner of a meshed cube stops
+    at contact: gap zero within the tolerance, along the entity's normal."""
+    path = tmp_path / "cube.msh"
+    _box_obstacle_mesh(path)
+    b = Boundaries(3)
+    b.add_gmsh("obstacle", source=path)
+    target = np.array(target)  # away from the mesh nodes of edges and faces
+    out = np.array(out, dtype=float) / np.linalg.norm(out)
+    r = 1e-3
+    g = Grains(3)
+    g.add(target + out * (r + 2e-4), r, 2500, -out * 0.5)
+    zeta = 1e-10
+    s = GrainSolver(g, b, tolerance=zeta)
+    kinds = set()
+    for _ in range(10):
+        s.step(1e-3)
+        kinds |= set(s.contacts.kind[s.contacts.pn > 0].tolist())
+    assert kinds == {kind}
+    np.testing.assert_allclose(g.u[0], 0.0, atol=1e-12)
+    dist = np.linalg.norm(g.x[0] - target)
+    assert dist == pytest.approx(r, abs=zeta)
+
+
+def test_gmsh_2d_segments_and_vertex(tmp_path):
+    import gmsh
+
+    gmsh.initialize()
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add("sq")
+    gmsh.model.occ.addRectangle(0, 0, 0, 0.02, 0.02)
+    gmsh.model.occ.synchronize()
+    gmsh.model.addPhysicalGroup(1, [t for _, t in gmsh.model.getEntities(1)], name="block")
+    gmsh.model.addPhysicalGroup(2, [1], name="inside")
+    gmsh.model.mesh.generate(1)
+    b = Boundaries(2)
+    b.add_gmsh(["block"])  # the live model
+    gmsh.finalize()
+    r = 1e-3
+    for target, out, kind in (((0.0123, 0.02), (0, 1), 2), ((0.02, 0.02), (1, 1), 3)):
+        g = Grains(2)
+        out = np.array(out, dtype=float) / np.linalg.norm(out)
+        g.add(np.array(target) + out * 1.2 * r, r, 2500, -out)
+        s = GrainSolver(g, b, tolerance=1e-10)
+        kinds = set()
+        for _ in range(5):
+            s.step(1e-3)
+            kinds |= set(s.contacts.kind[s.contacts.pn > 0].tolist())
+        assert kinds == {kind}
+        np.testing.assert_allclose(g.u[0], 0.0, atol=1e-12)
+        assert np.linalg.norm(g.x[0] - target) == pytest.approx(r, abs=1e-10)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_moving_boundary_drags_and_pushes_grains(dim):
+    up = unit(dim, dim - 1)
+    belt = 0.2 * unit(dim, 0)
+    b = Boundaries(dim)
+    b.add_plane("belt", np.zeros(dim), up, friction=0.5)
+    b.set_velocity("belt", belt)
+    g = Grains(dim)
+    r = 1e-3
+    g.add(r * up, r, 2500)
+    s = GrainSolver(g, b, gravity=-G * up, tolerance=1e-12, rotations=False)
+    dt = 1e-3
+    for _ in range(100):
+        s.step(dt)
+    # friction mu g accelerates the grain up to the belt's speed, then it sticks
+    np.testing.assert_allclose(g.u[0], belt, atol=1e-12)
+    # a floor moving up lifts the grain at its speed
+    b2 = Boundaries(dim)
+    b2.add_plane("lift", np.zeros(dim), up)
+    b2.set_velocity("lift", lambda t: 0.05 * up)
+    g2 = Grains(dim)
+    g2.add(r * up, r, 2500)
+    s2 = GrainSolver(g2, b2, gravity=-G * up, tolerance=1e-12)
+    for _ in range(50):
+        s2.step(dt)
+    np.testing.assert_allclose(g2.u[0], 0.05 * up, atol=1e-12)
+    assert g2.x[0] @ up == pytest.approx(r + 50 * dt * 0.05, abs=1e-10)
+
+
+def test_fixed_grains_move_at_their_velocity_and_push():
+    g = Grains(2)
+    r = 1e-3
+    g.add([[0.0, 0.0]], r, 2500, [[0.1, 0.0]], fixed=True)
+    g.add([[2.2 * r, 0.0]], r, 2500)
+    s = GrainSolver(g, tolerance=1e-12)
+    for _ in range(10):
+        s.step(1e-3)
+    assert g.x[0, 0] == pytest.approx(10 * 1e-3 * 0.1, rel=1e-12)
+    np.testing.assert_allclose(g.u[1], [0.1, 0.0], atol=1e-12)
+    np.testing.assert_allclose(g.u[0], [0.1, 0.0], atol=0)
+
+
+def test_add_and_remove_keep_the_warm_start():
+    g, b = column_of_grains(2, n_layers=6)
+    s = GrainSolver(g, b, gravity=(0, -G), friction=0.3, tolerance=1e-7, max_sweeps=100000)
+    for _ in range(40):
+        rep = s.step(1e-3)
+    warm = s.step(1e-3).solves
+    # removing a grain at the top and adding one far above keeps the rest warm
+    top = int(np.argmax(g.x[:, 1]))
+    g.remove(np.arange(g.n) == top)
+    g.add([[5e-3, 0.1]], 1e-3, 2500)
+    rep = s.step(1e-3)
+    cold = GrainSolver(g, b, gravity=(0, -G), friction=0.3, tolerance=1e-7, max_sweeps=100000).step(1e-3)
+    assert rep.solves < 0.5 * cold.solves
+    assert warm < 0.5 * cold.solves
+
+
+def test_substeps_when_grains_move_fast():
+    g = Grains(2)
+    g.add([[0.0, 0.0]], 1e-3, 2500, [[2.0, 0.0]])
+    s = GrainSolver(g, max_displacement=0.25)
+    rep = s.step(1e-3)  # 2 mm per step = 2 radii
+    assert rep.substeps == math.ceil(2.0e-3 / (0.25e-3))
+
+
+# ------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"radii": 0.0}, "radii"),
+        ({"radii": -1e-3}, "radii"),
+        ({"density": 0.0}, "density"),
+        ({"density": -5.0}, "density"),
+        ({"positions": [[np.nan, 0.0]]}, "positions"),
+    ],
+)
+def test_bad_grain_input(kwargs, match):
+    args = {"positions": [[0.0, 0.0]], "radii": 1e-3, "density": 2500}
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        Grains(2).add(**args)
+
+
+def test_bad_solver_and_boundary_input(tmp_path):
+    g = Grains(2)
+    g.add([[0.0, 0.0]], 1e-3, 2500)
+    with pytest.raises(ValueError, match="friction"):
+        GrainSolver(g, friction=-0.1)
+    b = Boundaries(2)
+    with pytest.raises(ValueError, match="friction"):
+        b.add_plane("floor", (0, 0), (0, 1), friction=-0.2)
+    s = GrainSolver(g)
+    for dt in (0.0, -1e-3, float("nan")):
+        with pytest.raises(ValueError, match="dt"):
+            s.step(dt)
+    with pytest.raises(ValueError, match="tolerance"):
+        GrainSolver(g, tolerance=0)
+    # unknown physical group name, with the names that exist
+    import gmsh
+
+    gmsh.initialize()
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add("sq")
+    gmsh.model.occ.addRectangle(0, 0, 0, 1, 1)
+    gmsh.model.occ.synchronize()
+    gmsh.model.addPhysicalGroup(1, [1, 2, 3, 4], name="walls")
+    gmsh.model.mesh.generate(1)
+    gmsh.write(str(tmp_path / "sq.msh"))
+    gmsh.finalize()
+    with pytest.raises(ValueError, match=r"unknown physical group.*'cylinder'.*walls"):
+        Boundaries(2).add_gmsh(["walls", "cylinder"], source=tmp_path / "sq.msh")
+    assert b.names == []  # nothing half-added
