@@ -42,7 +42,8 @@ def write_vtu(path, points, cells, cell_type, point_data=None, cell_data=None) -
     """
     path = Path(path)
     pts = _as3(np.asarray(points, dtype=float))
-    cells = np.asarray(cells, dtype=np.int64).reshape(len(cells), -1)
+    cells = np.asarray(cells, dtype=np.int64)
+    cells = cells.reshape(-1, 1) if cells.ndim == 1 else cells
     blocks: list[bytes] = []
     headers: list[str] = []
     offset = 0

@@ -1,0 +1,131 @@
+# # Pouring grains into a hopper (dry)
+#
+# Glass beads (radius 3 mm +- 5 %, density 2500 kg/m^3, friction 0.3) are
+# poured into a small 2D hopper meshed with gmsh and settle to rest under
+# gravity. The grains are solved by Nonsmooth Contact Dynamics; no fluid is
+# built for a dry scene. The run writes a ParaView time series and a PNG of
+# the final contact network, coloured and sized by force (the paper's Fig. 4).
+#
+# Run it with `make demo` or `python demos/pour_box.py`; open
+# `output/pour_box/grains.pvd` and `contacts.pvd` in ParaView (Glyph filter,
+# sphere source, scale by `radius`).
+
+import sys
+import time
+from pathlib import Path
+
+import gmsh
+import numpy as np
+
+from gransuspension import Boundaries, GrainSolver, Grains
+from gransuspension.io import GrainWriter
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "meshes"))
+from hopper import hopper_2d  # noqa: E402
+
+
+def main(n_grains=800, t_end=1.5, dt=1e-3, tolerance=1e-7, output="output/pour_box", seed=1, plot=True, verbose=True):
+    """Run the scene; returns the solver (its grains and boundaries)."""
+    out = Path(output)
+    out.mkdir(parents=True, exist_ok=True)
+
+    # ## The hopper
+    # The walls come from the gmsh model's physical group "walls": segments and
+    # their vertices, of infinite mass, with their own friction coefficient.
+    width, height = 0.15, 0.4
+    gmsh.initialize()
+    gmsh.option.setNumber("General.Terminal", 0)
+    hopper_2d(width=width, height=height, outlet=0.03, angle=30.0, mesh_size=0.02)
+    gmsh.write(str(out / "hopper.msh"))
+    walls = Boundaries(dim=2)
+    walls.add_gmsh("walls", friction=0.3)  # from the live gmsh model
+    gmsh.finalize()
+
+    # ## The grains
+    # A loose random lattice above the funnel; the seed fixes the packing.
+    rng = np.random.default_rng(seed)
+    r = 3e-3
+    spacing = 2.2 * r
+    per_row = int((width - 2 * spacing) / spacing)
+    rows = -(-n_grains // per_row)
+    i, j = np.divmod(np.arange(n_grains), per_row)
+    x = np.column_stack([-0.5 * width + spacing * (1 + j), 0.06 + spacing * (0.5 + i)])
+    x += rng.uniform(-0.1, 0.1, x.shape) * r
+    if x[:, 1].max() + r > height:
+        raise ValueError(f"n_grains={n_grains} does not fit in the hopper ({rows} rows of {per_row})")
+    grains = Grains(dim=2)
+    grains.add(x, rng.uniform(0.95, 1.05, n_grains) * r, density=2500.0)
+
+    # ## The solver
+    # Grain-grain friction 0.3. The geometric tolerance zeta (Eq. 15) is
+    # 1e-7 m (3e-5 r): the normal law max(0, U_N - d/dt) pushes any residual
+    # overlap d out within one step, and the push-out velocity ~ zeta/dt
+    # stays in the grains. At the paper's 1e-6 m this keeps a pile of 3 mm
+    # beads jittering (kinetic energy ~1e-2 J/m, wall load off by 40 %); at
+    # 1e-7 m it comes to rest (wall load within 2 % of the weight).
+    solver = GrainSolver(grains, walls, gravity=(0.0, -9.81), friction=0.3, tolerance=tolerance)
+    writer = GrainWriter(out)
+    n_steps = int(round(t_end / dt))
+    every = max(1, n_steps // 40)
+    energy = []
+    start = time.perf_counter()
+    for step in range(1, n_steps + 1):
+        report = solver.step(dt)
+        energy.append((solver.time, grains.kinetic_energy()))
+        if not report.converged and verbose:
+            print(f"warning: step {step} did not converge: {report}")
+        if step % every == 0 or step == n_steps:
+            writer.write(solver)
+            if verbose:
+                print(f"step {step}/{n_steps}  {report}  E_kin={energy[-1][1]:.3e} J/m  "
+                      f"[{time.perf_counter() - start:.1f} s]", flush=True)
+    solver.energy = np.array(energy)
+
+    # ## Static check
+    # At rest, the walls carry the whole weight of the grains.
+    weight = grains.m.sum() * 9.81
+    wall_force = walls.force("walls")
+    if verbose:
+        print(f"weight {weight:.4f} N/m, vertical force on the walls {-wall_force[1]:.4f} N/m")
+
+    if plot:
+        plot_network(solver, out / "contact_network.png")
+        if verbose:
+            print(f"wrote {out / 'contact_network.png'} and the ParaView series in {out}/")
+    return solver
+
+
+def plot_network(solver, path):
+    """The grains and their contact network, line width and colour by force."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection, PatchCollection
+    from matplotlib.patches import Circle
+
+    g = solver.grains
+    a, b, f = solver.contact_forces()
+    norm = np.linalg.norm(f, axis=1)
+    fig, ax = plt.subplots(figsize=(5, 8))
+    ax.add_collection(PatchCollection([Circle(p, r) for p, r in zip(g.x, g.r)], facecolor="0.9", edgecolor="0.6", lw=0.3))
+    if len(a):
+        scale = norm / norm.max()
+        segs = np.stack([g.x[a], g.x[b]], axis=1)
+        lc = LineCollection(segs, linewidths=0.3 + 3 * scale, cmap="Reds", array=norm)
+        ax.add_collection(lc)
+        fig.colorbar(lc, ax=ax, label="contact force [N/m]", shrink=0.6)
+    bd = solver.boundaries
+    seg = bd.entity_nodes[bd.entity_kind == 2][:, :2]
+    ax.add_collection(LineCollection(bd.points[seg], colors="k", linewidths=1.5))
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_title(f"contact network at t = {solver.time:.2f} s")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    fig.savefig(path, dpi=150, bbox_inches="tight")
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
