@@ -28,7 +28,7 @@ __all__ = ["detect_contacts", "warm_start", "contact_gaps"]
 _BUFFER = 512  # most partners of one grain within the alert distance
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _entity_gap(p, r, kind, e, nodes, points, n_out):
     """Gap [m] between a grain (centre p, radius r) and entity e; writes the
     unit normal from the centre to the entity into n_out. Returns +inf when
@@ -102,7 +102,7 @@ def _entity_gap(p, r, kind, e, nodes, points, n_out):
     return dist - r
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def detect_contacts(
     x, r, fixed, alert, capacity,
     points, entity_kind, entity_nodes, entity_group,
@@ -255,7 +255,7 @@ def detect_contacts(
     return ca[:m], cc[:m], ck[:m], cg[:m], cn[:m], cd[:m], m
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def contact_gaps(
     x, r, ca, code, kind, points, entity_nodes, displacement, entity_group,
     plane_point, plane_normal, plane_group,
@@ -298,7 +298,7 @@ def contact_gaps(
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _clamped_gap(p, r, kind, e, nodes, points):
     """Distance from p to the closest point of a segment/triangle (clamped), minus r."""
     dim = p.shape[0]
@@ -336,7 +336,7 @@ def _clamped_gap(p, r, kind, e, nodes, points):
     return best - r
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def warm_start(key, prev_key, prev_pn, prev_pt, cn, scale):
     """Impulses of the new contacts from the previous step's (both key lists
     sorted): matched contacts keep ``scale`` times their impulse (scale = new

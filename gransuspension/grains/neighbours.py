@@ -16,7 +16,7 @@ import numpy as np
 __all__ = ["cell_list"]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def cell_list(x, cell_size):
     """Sort grains into a uniform grid.
 

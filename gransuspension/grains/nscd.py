@@ -19,12 +19,25 @@ with the queue Gauss-Seidel of Sect. 2.1.5:
   correction of a solved contact changed by more than the tolerance
   (Eq. 15: ``|dP_N| W_NN h > zeta`` or ``|dP_T| W_TT h > zeta``), the contacts
   sharing one of its (finite-mass) grains are queued again if they are not in
-  it. The queue empties at convergence; ``max_solves`` bounds the work.
+  it. When the queue is empty, one sweep over all contacts verifies Eq. 15
+  for every one of them (the queue alone lets a contact's neighbours change
+  it by many sub-threshold amounts: measured, residual overlaps of 1 to 6
+  zeta); any contact off the tolerance restarts the queue. Converged means
+  that a whole sweep changed no contact by more than zeta, so the
+  linearised gap at the end of the step is within zeta of zero.
+  ``max_solves`` bounds the work.
 
-Impulses are stored per contact: ``pn`` [N s] (scalar, >= 0, pushes ``a``
-away from its partner along ``-n``) and ``pt`` (dim,) [N s], the tangential
-impulse on the partner (on ``a`` it is ``-pt``). In 2D they are per metre of
-depth.
+Layout, for speed: the solver packs each contact into one row of a float
+array (normal, d/h, mu, 1/W, thresholds, impulses, partner velocity, lever
+arms, inverse masses: one or two cache lines) and each grain's velocity and
+spin into one row of ``V`` ((N, 3) in 2D, (N, 6) in 3D), so that a contact
+solve touches three rows instead of a dozen arrays. Measured on a 16k-grain
+2D packing this halved the cost of a solve against one array per quantity.
+
+Impulses: ``pn`` [N s] (scalar, >= 0, pushes ``a`` away from its partner
+along ``-n``) and ``pt`` [N s], the tangential impulse on the partner (on
+``a`` it is ``-pt``); in 2D the tangential impulse is a scalar along
+``t = (-n_y, n_x)``. In 2D they are per metre of depth.
 """
 
 from __future__ import annotations
@@ -34,106 +47,238 @@ import numpy as np
 
 from gransuspension.grains.boundaries import KIND_GRAIN
 
-__all__ = ["contact_adjacency", "apply_impulses", "solve_contacts_2d", "solve_contacts_3d"]
+__all__ = ["pack_contacts", "unpack_contacts", "apply_impulses", "solve_contacts", "NCOL"]
+
+# column layout of a packed contact row
+NX = 0  # normal: 2 or 3 columns, then
+# (offsets below are relative to dim)
+#   dim+0 d/h, dim+1 mu, dim+2 1/W_NN, dim+3 1/W_TT, dim+4 thr_N, dim+5 thr_T,
+#   dim+6 P_N, dim+7.. P_T (1 column in 2D, 3 in 3D), then partner velocity (dim),
+#   then r_a, r_b, r_a/I_a, r_b/I_b, 1/m_a, 1/m_b
+NCOL = {2: 2 + 6 + 1 + 1 + 2 + 6, 3: 3 + 6 + 1 + 3 + 3 + 6}
 
 
-@nb.njit(cache=True)
-def contact_adjacency(n_grains, ca, cb, kind, invm):
+@nb.njit(cache=True, error_model="numpy")
+def pack_contacts(a, code, kind, normal, gap, mu, vb, pn, pt, u, omega, invm, invI, r, h, zeta, rotations):
+    """Rows of contact data and of grain velocities for the solve kernels.
+
+    ``omega`` is (N,) in 2D, (N, 3) in 3D; ``pt`` is (M, dim) (the 2D
+    tangential impulse is stored as a vector, projected here on ``t``).
+    Returns ``(C, ends, V)``: C (M, NCOL) floats, ends (M, 2) grain indices
+    (-1: boundary), V grain rows.
+    """
+    m, dim = normal.shape
+    n = u.shape[0]
+    nt = 1 if dim == 2 else 3
+    ncol = dim + 6 + 1 + nt + dim + 6
+    C = np.zeros((m, ncol))
+    ends = np.empty((m, 2), dtype=np.int64)
+    nw = 1 if dim == 2 else 3
+    V = np.empty((n, dim + nw))
+    for i in range(n):
+        for d in range(dim):
+            V[i, d] = u[i, d]
+        if dim == 2:
+            V[i, 2] = omega[i, 0]
+        else:
+            for d in range(3):
+                V[i, 3 + d] = omega[i, d]
+    o = dim
+    ov = dim + 7 + nt
+    for k in range(m):
+        ia = a[k]
+        grain = kind[k] == KIND_GRAIN
+        ib = code[k] if grain else -1
+        ends[k, 0] = ia
+        ends[k, 1] = ib
+        for d in range(dim):
+            C[k, d] = normal[k, d]
+        ima = invm[ia]
+        imb = invm[ib] if grain else 0.0
+        ra = r[ia]
+        rb = r[ib] if grain else 0.0
+        fa = invI[ia] * ra if rotations else 0.0
+        fb = (invI[ib] * rb if grain else 0.0) if rotations else 0.0
+        wn = ima + imb
+        wt = wn + ra * fa + rb * fb
+        C[k, o + 0] = gap[k] / h
+        C[k, o + 1] = mu[k]
+        if wn > 0.0:
+            C[k, o + 2] = 1.0 / wn
+            C[k, o + 3] = 1.0 / wt
+            C[k, o + 4] = zeta / (wn * h)
+            C[k, o + 5] = zeta / (wt * h)
+        C[k, o + 6] = pn[k]
+        if dim == 2:
+            C[k, o + 7] = -pt[k, 0] * normal[k, 1] + pt[k, 1] * normal[k, 0]
+        else:
+            for d in range(3):
+                C[k, o + 7 + d] = pt[k, d]
+        if not grain:
+            for d in range(dim):
+                C[k, ov + d] = vb[k, d]
+        C[k, ov + dim + 0] = ra
+        C[k, ov + dim + 1] = rb
+        C[k, ov + dim + 2] = fa
+        C[k, ov + dim + 3] = fb
+        C[k, ov + dim + 4] = ima
+        C[k, ov + dim + 5] = imb
+    return C, ends, V
+
+
+@nb.njit(cache=True, error_model="numpy")
+def unpack_contacts(C, V, pn, pt, u, omega):
+    """Impulses and velocities back from the packed rows (inverse of pack)."""
+    m, dim = pt.shape
+    o = dim
+    for k in range(m):
+        pn[k] = C[k, o + 6]
+        if dim == 2:
+            t = C[k, o + 7]
+            pt[k, 0] = -t * C[k, 1]
+            pt[k, 1] = t * C[k, 0]
+        else:
+            for d in range(3):
+                pt[k, d] = C[k, o + 7 + d]
+    for i in range(u.shape[0]):
+        for d in range(dim):
+            u[i, d] = V[i, d]
+        if dim == 2:
+            omega[i, 0] = V[i, 2]
+        else:
+            for d in range(3):
+                omega[i, d] = V[i, 3 + d]
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _apply(C, ends, V, k, dpn, dt0, dt1, dt2, dim):
+    """Add the impulse change (normal dpn, tangential dt*) of contact k to
+    the velocities of its grains."""
+    a = ends[k, 0]
+    b = ends[k, 1]
+    nt = 1 if dim == 2 else 3
+    ov = dim + 7 + nt
+    fa = C[k, ov + dim + 2]
+    fb = C[k, ov + dim + 3]
+    ima = C[k, ov + dim + 4]
+    imb = C[k, ov + dim + 5]
+    if dim == 2:
+        nx = C[k, 0]
+        ny = C[k, 1]
+        jx = dpn * nx - dt0 * ny
+        jy = dpn * ny + dt0 * nx
+        V[a, 0] -= ima * jx
+        V[a, 1] -= ima * jy
+        V[a, 2] -= fa * dt0
+        if b >= 0:
+            V[b, 0] += imb * jx
+            V[b, 1] += imb * jy
+            V[b, 2] -= fb * dt0
+    else:
+        nx = C[k, 0]
+        ny = C[k, 1]
+        nz = C[k, 2]
+        V[a, 0] -= ima * (dpn * nx + dt0)
+        V[a, 1] -= ima * (dpn * ny + dt1)
+        V[a, 2] -= ima * (dpn * nz + dt2)
+        cx = ny * dt2 - nz * dt1
+        cy = nz * dt0 - nx * dt2
+        cz = nx * dt1 - ny * dt0
+        V[a, 3] -= fa * cx
+        V[a, 4] -= fa * cy
+        V[a, 5] -= fa * cz
+        if b >= 0:
+            V[b, 0] += imb * (dpn * nx + dt0)
+            V[b, 1] += imb * (dpn * ny + dt1)
+            V[b, 2] += imb * (dpn * nz + dt2)
+            V[b, 3] -= fb * cx
+            V[b, 4] -= fb * cy
+            V[b, 5] -= fb * cz
+
+
+@nb.njit(cache=True, error_model="numpy")
+def apply_impulses(C, ends, V):
+    """Add the velocity changes of the packed impulses (the warm start)."""
+    m = C.shape[0]
+    dim = 2 if V.shape[1] == 3 else 3
+    o = dim
+    for k in range(m):
+        if C[k, o + 6] == 0.0:
+            continue
+        if dim == 2:
+            _apply(C, ends, V, k, C[k, o + 6], C[k, o + 7], 0.0, 0.0, 2)
+        else:
+            _apply(C, ends, V, k, C[k, o + 6], C[k, o + 7], C[k, o + 8], C[k, o + 9], 3)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def contact_adjacency(n_grains, ends, C):
     """CSR lists of the contacts of each grain of finite mass (the contacts
     whose solution changes when that grain's velocity changes)."""
-    m = ca.shape[0]
+    m = ends.shape[0]
+    dim = 2 if C.shape[1] == 18 else 3  # NCOL[2]
+    nt = 1 if dim == 2 else 3
+    oi = dim + 7 + nt + dim + 4
     start = np.zeros(n_grains + 1, dtype=np.int64)
     for k in range(m):
-        if invm[ca[k]] > 0:
-            start[ca[k] + 1] += 1
-        if kind[k] == KIND_GRAIN and invm[cb[k]] > 0:
-            start[cb[k] + 1] += 1
+        if C[k, oi] > 0:
+            start[ends[k, 0] + 1] += 1
+        if ends[k, 1] >= 0 and C[k, oi + 1] > 0:
+            start[ends[k, 1] + 1] += 1
     for i in range(n_grains):
         start[i + 1] += start[i]
     fill = start[:-1].copy()
     lst = np.empty(start[n_grains], dtype=np.int64)
     for k in range(m):
-        if invm[ca[k]] > 0:
-            lst[fill[ca[k]]] = k
-            fill[ca[k]] += 1
-        if kind[k] == KIND_GRAIN and invm[cb[k]] > 0:
-            lst[fill[cb[k]]] = k
-            fill[cb[k]] += 1
+        if C[k, oi] > 0:
+            lst[fill[ends[k, 0]]] = k
+            fill[ends[k, 0]] += 1
+        if ends[k, 1] >= 0 and C[k, oi + 1] > 0:
+            lst[fill[ends[k, 1]]] = k
+            fill[ends[k, 1]] += 1
     return start, lst
 
 
-@nb.njit(cache=True)
-def apply_impulses(u, omega, invm, invI, r, ca, cb, kind, cn, pn, pt, rotations):
-    """Add the velocity changes of the impulses ``pn``, ``pt`` (warm start).
-    ``omega`` is (N, 1) in 2D (a view of the scalar angular velocities)."""
-    m, dim = cn.shape
-    for k in range(m):
-        if pn[k] == 0.0:
-            continue
-        a = ca[k]
-        b = cb[k]
-        grain = kind[k] == KIND_GRAIN
-        for d in range(dim):
-            j = pn[k] * cn[k, d] + pt[k, d]
-            u[a, d] -= invm[a] * j
-            if grain:
-                u[b, d] += invm[b] * j
-        if rotations:
-            if dim == 2:
-                c = cn[k, 0] * pt[k, 1] - cn[k, 1] * pt[k, 0]
-                omega[a, 0] -= invI[a] * r[a] * c
-                if grain:
-                    omega[b, 0] -= invI[b] * r[b] * c
-            else:
-                cx = cn[k, 1] * pt[k, 2] - cn[k, 2] * pt[k, 1]
-                cy = cn[k, 2] * pt[k, 0] - cn[k, 0] * pt[k, 2]
-                cz = cn[k, 0] * pt[k, 1] - cn[k, 1] * pt[k, 0]
-                omega[a, 0] -= invI[a] * r[a] * cx
-                omega[a, 1] -= invI[a] * r[a] * cy
-                omega[a, 2] -= invI[a] * r[a] * cz
-                if grain:
-                    omega[b, 0] -= invI[b] * r[b] * cx
-                    omega[b, 1] -= invI[b] * r[b] * cy
-                    omega[b, 2] -= invI[b] * r[b] * cz
+@nb.njit(cache=True, error_model="numpy")
+def solve_contacts(C, ends, V, max_solves):
+    """Queue Gauss-Seidel over packed contacts (see the module docstring).
 
-
-@nb.njit(cache=True, inline="always")
-def _requeue(k, a, b, grain, invm, adj_start, adj, queue, inq, tail, count, m):
-    for side in range(2):
-        g = a if side == 0 else b
-        if side == 1 and not grain:
-            break
-        if invm[g] == 0.0:
-            continue
-        for s in range(adj_start[g], adj_start[g + 1]):
-            j = adj[s]
-            if j != k and not inq[j]:
+    Updates ``C`` (impulses) and ``V`` (velocities) in place; returns
+    (number of single-contact solves, converged).
+    """
+    m = C.shape[0]
+    if m == 0:
+        return 0, True
+    dim = 2 if V.shape[1] == 3 else 3
+    nt = 1 if dim == 2 else 3
+    o = dim
+    ov = dim + 7 + nt
+    adj_start, adj = contact_adjacency(V.shape[0], ends, C)
+    queue = np.arange(m)
+    inq = np.ones(m, dtype=np.bool_)
+    head = 0
+    count = m
+    solves = 0
+    violated = False  # did the current verification sweep find a contact off Eq. 15?
+    verifying = m  # contacts left in the first sweep (the first one verifies nothing)
+    while True:
+        if count == 0:
+            if not violated and verifying == 0:
+                break
+            # the queue is empty: one more sweep over every contact verifies
+            # that none would change by more than the tolerance (the queue
+            # alone leaves the sum of sub-threshold changes of neighbours)
+            for j in range(m):
+                queue[j] = j
                 inq[j] = True
-                queue[tail] = j
-                tail += 1
-                if tail == m:
-                    tail = 0
-                count += 1
-    return tail, count
-
-
-@nb.njit(cache=True)
-def solve_contacts_2d(u, omega, invm, invI, r, ca, cb, kind, cn, cd, cmu, cvb, pn, pt, h, zeta, max_solves, rotations):
-    """Queue Gauss-Seidel for disks (``omega`` as an (N, 1) view). Updates ``u``, ``omega``, ``pn``, ``pt``
-    in place; returns (number of contact solves, converged)."""
-    m = ca.shape[0]
-    if m == 0:
-        return 0, True
-    adj_start, adj = contact_adjacency(u.shape[0], ca, cb, kind, invm)
-    queue = np.arange(m)
-    inq = np.ones(m, dtype=np.bool_)
-    head = 0
-    tail = 0
-    count = m
-    solves = 0
-    while count > 0:
+            head = 0
+            count = m
+            verifying = m
+            violated = False
         if solves >= max_solves:
             return solves, False
+        if verifying > 0:
+            verifying -= 1
         k = queue[head]
         head += 1
         if head == m:
@@ -141,199 +286,117 @@ def solve_contacts_2d(u, omega, invm, invI, r, ca, cb, kind, cn, cd, cmu, cvb, p
         count -= 1
         inq[k] = False
         solves += 1
-        a = ca[k]
-        b = cb[k]
-        grain = kind[k] == KIND_GRAIN
-        nx = cn[k, 0]
-        ny = cn[k, 1]
-        ima = invm[a]
-        ra = r[a]
-        if grain:
-            imb = invm[b]
-            rb = r[b]
-            iib = invI[b]
-            vbx = u[b, 0]
-            vby = u[b, 1]
-            wb = omega[b, 0]
-        else:
-            imb = 0.0
-            rb = 0.0
-            iib = 0.0
-            vbx = cvb[k, 0]
-            vby = cvb[k, 1]
-            wb = 0.0
-        wn = ima + imb
-        if wn == 0.0:
+        iwn = C[k, o + 2]
+        if iwn == 0.0:
             continue
-        # relative velocity of the contact points, a minus partner (t = (-ny, nx))
-        wa = omega[a, 0]
-        sx = u[a, 0] - vbx - (wa * ra + wb * rb) * ny
-        sy = u[a, 1] - vby + (wa * ra + wb * rb) * nx
-        un = sx * nx + sy * ny  # approach velocity
-        p_old = pn[k]
-        p_new = (un + wn * p_old - cd[k] / h) / wn
-        if p_new < 0.0:
-            p_new = 0.0
-        dpn = p_new - p_old
-        mu = cmu[k]
-        dpt = 0.0
-        wt = wn
-        t_old = 0.0
-        t_new = 0.0
-        if mu > 0.0:
-            if rotations:
-                wt = wn + ra * ra * invI[a] + rb * rb * iib
-            t_old = -pt[k, 0] * ny + pt[k, 1] * nx
-            st = -sx * ny + sy * nx
-            t_new = (st + wt * t_old) / wt
-            lim = mu * p_new
-            if t_new > lim:
-                t_new = lim
-            elif t_new < -lim:
-                t_new = -lim
-            dpt = t_new - t_old
-        if dpn != 0.0 or dpt != 0.0:
-            jx = dpn * nx - dpt * ny
-            jy = dpn * ny + dpt * nx
-            u[a, 0] -= ima * jx
-            u[a, 1] -= ima * jy
-            if rotations:
-                omega[a, 0] -= invI[a] * ra * dpt
-            if grain:
-                u[b, 0] += imb * jx
-                u[b, 1] += imb * jy
-                if rotations:
-                    omega[b, 0] -= iib * rb * dpt
-            pn[k] = p_new
-            pt[k, 0] = -t_new * ny
-            pt[k, 1] = t_new * nx
-        if abs(dpn) * wn * h > zeta or abs(dpt) * wt * h > zeta:
-            tail, count = _requeue(k, a, b, grain, invm, adj_start, adj, queue, inq, (head + count) % m, count, m)
-    return solves, True
-
-
-@nb.njit(cache=True)
-def solve_contacts_3d(u, omega, invm, invI, r, ca, cb, kind, cn, cd, cmu, cvb, pn, pt, h, zeta, max_solves, rotations):
-    """Queue Gauss-Seidel for spheres. Updates ``u``, ``omega``, ``pn``, ``pt``
-    in place; returns (number of contact solves, converged)."""
-    m = ca.shape[0]
-    if m == 0:
-        return 0, True
-    adj_start, adj = contact_adjacency(u.shape[0], ca, cb, kind, invm)
-    queue = np.arange(m)
-    inq = np.ones(m, dtype=np.bool_)
-    head = 0
-    count = m
-    solves = 0
-    while count > 0:
-        if solves >= max_solves:
-            return solves, False
-        k = queue[head]
-        head += 1
-        if head == m:
-            head = 0
-        count -= 1
-        inq[k] = False
-        solves += 1
-        a = ca[k]
-        b = cb[k]
-        grain = kind[k] == KIND_GRAIN
-        nx = cn[k, 0]
-        ny = cn[k, 1]
-        nz = cn[k, 2]
-        ima = invm[a]
-        ra = r[a]
-        if grain:
-            imb = invm[b]
-            rb = r[b]
-            iib = invI[b]
-            vbx = u[b, 0]
-            vby = u[b, 1]
-            vbz = u[b, 2]
-            wbx = omega[b, 0]
-            wby = omega[b, 1]
-            wbz = omega[b, 2]
+        a = ends[k, 0]
+        b = ends[k, 1]
+        ra = C[k, ov + dim + 0]
+        rb = C[k, ov + dim + 1]
+        mu = C[k, o + 1]
+        p_old = C[k, o + 6]
+        if dim == 2:
+            nx = C[k, 0]
+            ny = C[k, 1]
+            if b >= 0:
+                vbx = V[b, 0]
+                vby = V[b, 1]
+                wb = V[b, 2]
+            else:
+                vbx = C[k, ov]
+                vby = C[k, ov + 1]
+                wb = 0.0
+            w = V[a, 2] * ra + wb * rb
+            sx = V[a, 0] - vbx - w * ny
+            sy = V[a, 1] - vby + w * nx
+            p_new = (sx * nx + sy * ny - C[k, o]) * iwn + p_old
+            if p_new < 0.0:
+                p_new = 0.0
+            dpn = p_new - p_old
+            dt0 = 0.0
+            if mu > 0.0:
+                t_old = C[k, o + 7]
+                t_new = (sy * nx - sx * ny) * C[k, o + 3] + t_old
+                lim = mu * p_new
+                if t_new > lim:
+                    t_new = lim
+                elif t_new < -lim:
+                    t_new = -lim
+                dt0 = t_new - t_old
+                C[k, o + 7] = t_new
+            dt1 = 0.0
+            dt2 = 0.0
+            dtn = abs(dt0)
         else:
-            imb = 0.0
-            rb = 0.0
-            iib = 0.0
-            vbx = cvb[k, 0]
-            vby = cvb[k, 1]
-            vbz = cvb[k, 2]
-            wbx = 0.0
-            wby = 0.0
-            wbz = 0.0
-        wn = ima + imb
-        if wn == 0.0:
-            continue
-        # contact point velocities: u_a + w_a x (r_a n) and u_b - w_b x (r_b n)
-        ox = omega[a, 0] * ra + wbx * rb
-        oy = omega[a, 1] * ra + wby * rb
-        oz = omega[a, 2] * ra + wbz * rb
-        sx = u[a, 0] - vbx + (oy * nz - oz * ny)
-        sy = u[a, 1] - vby + (oz * nx - ox * nz)
-        sz = u[a, 2] - vbz + (ox * ny - oy * nx)
-        un = sx * nx + sy * ny + sz * nz
-        p_old = pn[k]
-        p_new = (un + wn * p_old - cd[k] / h) / wn
-        if p_new < 0.0:
-            p_new = 0.0
-        dpn = p_new - p_old
-        mu = cmu[k]
-        dtx = 0.0
-        dty = 0.0
-        dtz = 0.0
-        dpt = 0.0
-        wt = wn
-        if mu > 0.0:
-            if rotations:
-                wt = wn + ra * ra * invI[a] + rb * rb * iib
-            # free slip = current slip + W_TT * own old impulse
-            tx = sx - un * nx + wt * pt[k, 0]
-            ty = sy - un * ny + wt * pt[k, 1]
-            tz = sz - un * nz + wt * pt[k, 2]
-            tx /= wt
-            ty /= wt
-            tz /= wt
-            norm = np.sqrt(tx * tx + ty * ty + tz * tz)
-            lim = mu * p_new
-            if norm > lim:
-                f = lim / norm
-                tx *= f
-                ty *= f
-                tz *= f
-            dtx = tx - pt[k, 0]
-            dty = ty - pt[k, 1]
-            dtz = tz - pt[k, 2]
-            dpt = np.sqrt(dtx * dtx + dty * dty + dtz * dtz)
-        if dpn != 0.0 or dpt != 0.0:
-            jx = dpn * nx + dtx
-            jy = dpn * ny + dty
-            jz = dpn * nz + dtz
-            u[a, 0] -= ima * jx
-            u[a, 1] -= ima * jy
-            u[a, 2] -= ima * jz
-            if grain:
-                u[b, 0] += imb * jx
-                u[b, 1] += imb * jy
-                u[b, 2] += imb * jz
-            if rotations and dpt != 0.0:
-                cx = ny * dtz - nz * dty
-                cy = nz * dtx - nx * dtz
-                cz = nx * dty - ny * dtx
-                fa = invI[a] * ra
-                omega[a, 0] -= fa * cx
-                omega[a, 1] -= fa * cy
-                omega[a, 2] -= fa * cz
-                if grain:
-                    fb = iib * rb
-                    omega[b, 0] -= fb * cx
-                    omega[b, 1] -= fb * cy
-                    omega[b, 2] -= fb * cz
-            pn[k] = p_new
-            pt[k, 0] += dtx
-            pt[k, 1] += dty
-            pt[k, 2] += dtz
-        if abs(dpn) * wn * h > zeta or dpt * wt * h > zeta:
-            tail, count = _requeue(k, a, b, grain, invm, adj_start, adj, queue, inq, (head + count) % m, count, m)
+            nx = C[k, 0]
+            ny = C[k, 1]
+            nz = C[k, 2]
+            if b >= 0:
+                vbx = V[b, 0]
+                vby = V[b, 1]
+                vbz = V[b, 2]
+                ox = V[a, 3] * ra + V[b, 3] * rb
+                oy = V[a, 4] * ra + V[b, 4] * rb
+                oz = V[a, 5] * ra + V[b, 5] * rb
+            else:
+                vbx = C[k, ov]
+                vby = C[k, ov + 1]
+                vbz = C[k, ov + 2]
+                ox = V[a, 3] * ra
+                oy = V[a, 4] * ra
+                oz = V[a, 5] * ra
+            # relative velocity of the contact points: u_a - u_b + (w_a r_a + w_b r_b) x n
+            sx = V[a, 0] - vbx + (oy * nz - oz * ny)
+            sy = V[a, 1] - vby + (oz * nx - ox * nz)
+            sz = V[a, 2] - vbz + (ox * ny - oy * nx)
+            un = sx * nx + sy * ny + sz * nz
+            p_new = (un - C[k, o]) * iwn + p_old
+            if p_new < 0.0:
+                p_new = 0.0
+            dpn = p_new - p_old
+            dt0 = 0.0
+            dt1 = 0.0
+            dt2 = 0.0
+            dtn = 0.0
+            if mu > 0.0:
+                iwt = C[k, o + 3]
+                t0 = C[k, o + 7]
+                t1 = C[k, o + 8]
+                t2 = C[k, o + 9]
+                tx = (sx - un * nx) * iwt + t0
+                ty = (sy - un * ny) * iwt + t1
+                tz = (sz - un * nz) * iwt + t2
+                norm2 = tx * tx + ty * ty + tz * tz
+                lim = mu * p_new
+                if norm2 > lim * lim:
+                    f = lim / np.sqrt(norm2)
+                    tx *= f
+                    ty *= f
+                    tz *= f
+                dt0 = tx - t0
+                dt1 = ty - t1
+                dt2 = tz - t2
+                C[k, o + 7] = tx
+                C[k, o + 8] = ty
+                C[k, o + 9] = tz
+                dtn = np.sqrt(dt0 * dt0 + dt1 * dt1 + dt2 * dt2)
+        C[k, o + 6] = p_new
+        if dpn != 0.0 or dtn != 0.0:
+            _apply(C, ends, V, k, dpn, dt0, dt1, dt2, dim)
+        if abs(dpn) > C[k, o + 4] or dtn > C[k, o + 5]:
+            violated = True
+            # Eq. 15 not met: queue again the contacts of both grains
+            for side in range(2):
+                g = a if side == 0 else b
+                if g < 0:
+                    continue
+                for s in range(adj_start[g], adj_start[g + 1]):
+                    j = adj[s]
+                    if j != k and not inq[j]:
+                        inq[j] = True
+                        tail = head + count
+                        if tail >= m:
+                            tail -= m
+                        queue[tail] = j
+                        count += 1
     return solves, True

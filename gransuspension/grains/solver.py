@@ -28,7 +28,7 @@ import numpy as np
 
 from gransuspension.grains.boundaries import KIND_GRAIN, Boundaries
 from gransuspension.grains.contacts import contact_gaps, detect_contacts, warm_start
-from gransuspension.grains.nscd import apply_impulses, solve_contacts_2d, solve_contacts_3d
+from gransuspension.grains.nscd import apply_impulses, pack_contacts, solve_contacts, unpack_contacts
 from gransuspension.grains.state import Grains
 
 __all__ = ["GrainSolver", "StepReport", "ContactSet"]
@@ -287,21 +287,19 @@ class GrainSolver:
         # free velocities (Eq. 10), then the warm-start impulses
         gr.u += h * accel
         rot = self.rotations
-        invI = gr.inverse_inertia
-        cb = np.where(c.kind == KIND_GRAIN, c.code, 0)
-        omega = gr.omega.reshape(gr.n, -1)  # (N, 1) view in 2D
-        apply_impulses(gr.u, omega, invm, invI, gr.r, c.a, cb, c.kind, c.normal, pn, pt, rot)
         mu = self._contact_friction(c)
         vb = np.zeros((m, self.dim))
         bvel = bd.velocity(self.time)
         nb = c.kind != KIND_GRAIN
         if len(bvel) and np.any(nb):
             vb[nb] = bvel[c.group[nb]]
-        solve = solve_contacts_2d if self.dim == 2 else solve_contacts_3d
-        solves, ok = solve(
-            gr.u, omega, invm, invI, gr.r, c.a, cb, c.kind, c.normal, c.gap, mu, vb, pn, pt,
-            h, zeta, self.max_sweeps * max(m, 1), rot,
+        omega = gr.omega.reshape(gr.n, -1)  # (N, 1) view in 2D
+        C, ends, V = pack_contacts(
+            c.a, c.code, c.kind, c.normal, c.gap, mu, vb, pn, pt, gr.u, omega,
+            invm, gr.inverse_inertia, gr.r, h, zeta, rot,
         )  # fmt: skip
+        apply_impulses(C, ends, V)
+        solves, ok = solve_contacts(C, ends, V, self.max_sweeps * max(m, 1))
         stats["solves"] += solves
         stats["last_solves"] = solves
         if not ok and depth < self.max_splits:
@@ -313,6 +311,7 @@ class GrainSolver:
             return
         if not ok:
             stats["converged"] = False
+        unpack_contacts(C, V, pn, pt, gr.u, omega)
         # positions (Eq. 10: q^{n+1} = q^n + h u^{n+1}); fixed grains move at their prescribed u
         gr.x += h * gr.u
         if len(bvel):
