@@ -59,10 +59,11 @@ def main(n_grains=800, t_end=1.5, dt=1e-3, tolerance=1e-7, output="output/pour_b
     # ## The solver
     # Grain-grain friction 0.3. The geometric tolerance zeta (Eq. 15) is
     # 1e-7 m (3e-5 r): the normal law max(0, U_N - d/dt) pushes any residual
-    # overlap d out within one step, and the push-out velocity ~ zeta/dt
-    # stays in the grains. At the paper's 1e-6 m this keeps a pile of 3 mm
-    # beads jittering (kinetic energy ~1e-2 J/m, wall load off by 40 %); at
-    # 1e-7 m it comes to rest (wall load within 2 % of the weight).
+    # overlap d (below zeta at convergence) out within one step, and that
+    # push-out velocity, up to zeta/dt, stays in the grains. Measured on 400
+    # grains after 1.5 s: at the paper's 1e-6 m the pile keeps a jitter
+    # (kinetic energy ~1e-4 J/m, wall load 3 % above the weight); at 1e-7 m
+    # it is at rest (~1e-6 J/m, wall load within 0.3 % of the weight).
     solver = GrainSolver(grains, walls, gravity=(0.0, -9.81), friction=0.3, tolerance=tolerance)
     writer = GrainWriter(out)
     n_steps = int(round(t_end / dt))

@@ -390,3 +390,19 @@ def test_bad_solver_and_boundary_input(tmp_path):
     with pytest.raises(ValueError, match=r"unknown physical group.*'cylinder'.*walls"):
         Boundaries(2).add_gmsh(["walls", "cylinder"], source=tmp_path / "sq.msh")
     assert b.names == []  # nothing half-added
+
+
+@pytest.mark.parametrize("recovery", [1.0, 0.5, 0.0])
+def test_overlap_recovery_pushes_out_the_given_fraction(recovery):
+    """Two grains overlapping by d at rest: the normal law max(0, U_N - f d/dt)
+    separates them by f |d| in one step (f = overlap_recovery), momentum kept."""
+    g = Grains(2)
+    d = 1e-5
+    g.add([[0.0, 0.0], [2e-3 - d, 0.0]], 1e-3, 2500)
+    s = GrainSolver(g, tolerance=1e-14, overlap_recovery=recovery)
+    s.step(1e-3)
+    gap = np.linalg.norm(g.x[1] - g.x[0]) - 2e-3
+    assert gap == pytest.approx(-(1 - recovery) * d, abs=1e-15)
+    np.testing.assert_allclose(g.momentum(), 0.0, atol=1e-18)
+    with pytest.raises(ValueError, match="overlap_recovery"):
+        GrainSolver(g, overlap_recovery=1.5)

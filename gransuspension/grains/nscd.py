@@ -240,7 +240,7 @@ def contact_adjacency(n_grains, ends, C):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def solve_contacts(C, ends, V, max_solves):
+def solve_contacts(C, ends, V, max_solves, verify=True):
     """Queue Gauss-Seidel over packed contacts (see the module docstring).
 
     Updates ``C`` (impulses) and ``V`` (velocities) in place; returns
@@ -263,7 +263,7 @@ def solve_contacts(C, ends, V, max_solves):
     verifying = m  # contacts left in the first sweep (the first one verifies nothing)
     while True:
         if count == 0:
-            if not violated and verifying == 0:
+            if not verify or (not violated and verifying == 0):
                 break
             # the queue is empty: one more sweep over every contact verifies
             # that none would change by more than the tolerance (the queue

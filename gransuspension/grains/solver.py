@@ -145,6 +145,16 @@ class GrainSolver:
         of the smallest radius in one part (0 < value <= 1).
     rotations: solve grain rotations. Default (None): only when some friction
         coefficient is positive (frictionless scenes skip them).
+    overlap_recovery: fraction of an existing overlap (negative gap ``d``)
+        pushed out within a step, in [0, 1]. 1 (default) is the normal law
+        ``max(0, U_N - d/dt)`` of Algorithm 1 as written; 0 only forbids any
+        further approach of overlapping grains (MigFlow 1.4's behaviour).
+        Push-out leaves a velocity up to ``zeta/dt`` in the grains: a pile at
+        a loose tolerance keeps a small jitter (see ``demos/pour_box.py``).
+    verify: end the queue on a sweep over all contacts that confirms Eq. 15
+        for every one (default). False stops when the queue empties, as the
+        paper's algorithm does: cheaper, but the residual overlap then
+        reaches several zeta (the sum of neighbours' sub-threshold changes).
     """
 
     def __init__(
@@ -160,6 +170,8 @@ class GrainSolver:
         alert: float | None = None,
         max_displacement: float = 0.25,
         rotations: bool | None = None,
+        overlap_recovery: float = 1.0,
+        verify: bool = True,
     ):
         if not isinstance(grains, Grains):
             raise TypeError(f"grains must be a Grains, got {type(grains).__name__}")
@@ -179,6 +191,8 @@ class GrainSolver:
             raise ValueError(f"max_splits must be an integer >= 0, got {max_splits!r}")
         if not (0 < max_displacement <= 1):
             raise ValueError(f"max_displacement must lie in (0, 1] (a fraction of the radius), got {max_displacement!r}")
+        if not (0.0 <= overlap_recovery <= 1.0):
+            raise ValueError(f"overlap_recovery must lie in [0, 1], got {overlap_recovery!r}")
         if alert is not None and not (math.isfinite(alert) and alert > 0):
             raise ValueError(f"alert must be > 0 [m], got {alert!r}")
         self.grains = grains
@@ -192,6 +206,8 @@ class GrainSolver:
         self.alert = alert
         self.max_displacement = float(max_displacement)
         self._rotations = rotations
+        self.verify = bool(verify)
+        self.overlap_recovery = float(overlap_recovery)
         self.time = 0.0
         self.step_count = 0
         self.contacts = _empty_contacts(dim, grains.n)
@@ -295,11 +311,11 @@ class GrainSolver:
             vb[nb] = bvel[c.group[nb]]
         omega = gr.omega.reshape(gr.n, -1)  # (N, 1) view in 2D
         C, ends, V = pack_contacts(
-            c.a, c.code, c.kind, c.normal, c.gap, mu, vb, pn, pt, gr.u, omega,
+            c.a, c.code, c.kind, c.normal, self._effective_gap(c.gap), mu, vb, pn, pt, gr.u, omega,
             invm, gr.inverse_inertia, gr.r, h, zeta, rot,
         )  # fmt: skip
         apply_impulses(C, ends, V)
-        solves, ok = solve_contacts(C, ends, V, self.max_sweeps * max(m, 1))
+        solves, ok = solve_contacts(C, ends, V, self.max_sweeps * max(m, 1), self.verify)
         stats["solves"] += solves
         stats["last_solves"] = solves
         if not ok and depth < self.max_splits:
@@ -327,6 +343,12 @@ class GrainSolver:
         self.time += h
         self.contacts = c
         self._prev = (c.a, c.code, pn, pt, h)
+
+    def _effective_gap(self, gap: np.ndarray) -> np.ndarray:
+        """The gap the normal law sees: overlaps scaled by ``overlap_recovery``."""
+        if self.overlap_recovery == 1.0:
+            return gap
+        return np.where(gap < 0, self.overlap_recovery * gap, gap)
 
     def _contact_friction(self, c: ContactSet) -> np.ndarray:
         mat = self.grains.material
