@@ -33,8 +33,10 @@ demo: $(VENV)/.installed
 test: $(VENV)/.installed
 	$(PY) -m pytest -q tests
 
+# Timings against MigFlow, written to benchmarks/results/*.json (tens of minutes).
 bench: $(VENV)/.installed $(MIGFLOW_VENV)/.installed
 	$(PY) benchmarks/grains.py
+	$(PY) benchmarks/fluid.py
 
 # The peer code (MigFlow, GPL) lives in its own venv, only to be run side by side.
 # mkl<2026: MigFlow's Pardiso solver needs MKL 2025's libmkl_rt.so.2; without it
