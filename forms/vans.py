@@ -1,0 +1,251 @@
+r"""UFL forms of one implicit step of the volume-averaged Navier-Stokes equations.
+
+The step is Eq. 20-21 of the reference paper (Coppin et al., Comput. Part. Mech.
+2021), for the superficial (volume-averaged) fluid velocity :math:`v` [m/s] and the
+pressure :math:`p` [Pa], the porosity :math:`\phi` (fluid volume fraction, -) being
+given at the two last steps:
+
+.. math::
+
+    \frac{\phi^n - \phi^{n-1}}{\Delta t} + \nabla\cdot v^{n+1} = 0
+
+    \rho\Big(\frac{v^{n+1} - v^n}{\Delta t}
+        + \nabla\cdot\frac{v^{n+1}\otimes v^n}{\phi^n}\Big)
+    = \nabla\cdot\big(2\eta\phi^n d(v^{n+1}/\phi^n)\big) - \phi^n\nabla p^{n+1}
+      + F - G\,v^{n+1} + \phi^n\rho g
+
+with :math:`d(u) = (\nabla u + \nabla u^T)/2`. The fluid-grain interaction of the
+Patankar scheme (Eq. 22-23) enters as an implicit drag-coefficient density
+:math:`G` [kg/(m^3 s)] multiplying the new velocity and an explicit force density
+:math:`F` [N/m^3] (both held by the coupling, typically DG fields); with
+:math:`\gamma_k` the drag coefficient of grain k and :math:`u^*_k` its predicted
+velocity, :math:`G = \sum_k \gamma_k/(\phi V)` and :math:`F = \sum_k \gamma_k u^*_k / V`
+per cell of volume V. F leaves out the :math:`-V_p\nabla p` part of the grain force
+(Eq. 18): the fluid's :math:`-\phi\nabla p` term already carries it (Eq. 21).
+
+Space: equal-order P1-P1 in one blocked space ``("Lagrange", 1, (gdim + 1,))``,
+components ``0..gdim-1`` the velocity and component ``gdim`` the pressure.
+
+Stabilisation (residual based: every term vanishes for the exact solution except
+the viscous term of the residual, which is zero in each P1 cell and dropped, as
+usual). That leaves an O(tau nu |lap v|) inconsistency: negligible in the
+time-dominated regime of granular flows (2 nu dt / h^2 << 1), it lowers the
+observed L2 rates when viscous and time terms of tau are comparable (measured in
+tests/fluid_mms.py: 3D, 2 nu dt / h^2 ~ 1, velocity 1.1 and pressure 0.5). With
+:math:`h` the cell diameter [m], :math:`a = v^n/\phi^n` the advecting (interstitial)
+velocity [m/s], :math:`\nu = \eta/\rho` [m^2/s] and :math:`\sigma = G/\rho` [1/s]:
+
+.. math::
+
+    \tau = \Big[\Big(\frac{2}{\Delta t}\Big)^2 + \Big(\frac{2|a|}{h}\Big)^2
+                + \Big(\frac{4\nu}{h^2}\Big)^2 + \sigma^2\Big]^{-1/2}\quad[s]
+
+    \tau_{LSIC} = \frac{h^2}{12}\Big[\Big(\frac{2|a|}{h}\Big)^2
+                + \Big(\frac{4\nu}{h^2}\Big)^2\Big]^{1/2}
+                = \Big[\Big(\frac{|a|h}{6}\Big)^2 + \Big(\frac{\nu}{3}\Big)^2\Big]^{1/2}
+                \quad[m^2/s]
+
+and with :math:`R` the strong momentum residual [N/m^3] (left minus right side of
+the momentum equation without the viscous term) and :math:`w, q` the test
+functions:
+
+- SUPG: :math:`\int \tau\,((a\cdot\nabla) w)\cdot R`
+- PSPG: :math:`\int (\tau/\rho)\,R\cdot\nabla q`
+- LSIC: :math:`\int \rho\,\tau_{LSIC}\,(\nabla\cdot v + (\phi^n-\phi^{n-1})/\Delta t)\,\nabla\cdot w`
+
+The pressure term is kept as :math:`\int\phi\nabla p\cdot w` (not integrated by
+parts, as in Eq. 21). An outlet gets the do-nothing term
+:math:`-\int_{out}\phi\,(p - p_{out})\,w\cdot n`, which makes the natural condition
+"pressure equals :math:`p_{out}`, no viscous traction" and keeps every pressure
+(continuity) row: summing them gives the global mass balance
+:math:`\int(\phi^n-\phi^{n-1})/\Delta t + \oint v\cdot n = 0` exactly.
+
+Everything that changes in time is a coefficient or a ``Constant``, so nothing is
+recompiled when values change. This module imports UFL only.
+"""
+
+from __future__ import annotations
+
+import typing
+
+import ufl
+
+__all__ = ["VANSForms", "Outlet", "schur_approximation", "split_velocity_pressure", "stabilisation", "vans_step"]
+
+
+class Outlet(typing.NamedTuple):
+    """An outlet: its boundary measure and the pressure imposed there.
+
+    Args:
+        ds: boundary measure restricted to the outlet facets (``ds(tag)``).
+        pressure: UFL expression of the imposed (dynamic) pressure [Pa], or
+            ``None`` for the natural outlet (pressure 0).
+    """
+
+    ds: ufl.Measure
+    pressure: typing.Any = None
+
+
+class VANSForms(typing.NamedTuple):
+    """The UFL forms of one VANS step.
+
+    Attributes:
+        a: bilinear form (system matrix) on the blocked space.
+        L: linear form (right-hand side).
+        a_schur: bilinear form on a scalar P1 pressure space approximating the
+            pressure Schur complement (for a FieldSplit preconditioner).
+        mass_source: the term :math:`(\\phi^n-\\phi^{n-1})/\\Delta t` [1/s] (UFL), 0
+            when the porosity is constant.
+    """
+
+    a: ufl.Form
+    L: ufl.Form
+    a_schur: ufl.Form | None
+    mass_source: typing.Any
+
+
+def split_velocity_pressure(u, gdim: int):
+    """Split a blocked (gdim+1)-vector argument/function into (velocity, pressure)."""
+    return ufl.as_vector([u[i] for i in range(gdim)]), u[gdim]
+
+
+def stabilisation(h, a, rho, eta, dt, drag=None):
+    """The stabilisation parameters (tau [s], tau_lsic [m^2/s]) of the module docstring.
+
+    Args:
+        h: element size [m] (UFL, e.g. ``ufl.CellDiameter(mesh)``).
+        a: advecting velocity [m/s] (UFL vector).
+        rho: fluid density [kg/m^3]; eta: dynamic viscosity [Pa s]; dt: time step [s].
+        drag: implicit drag-coefficient density G [kg/(m^3 s)] or None.
+    """
+    nu = eta / rho
+    a2 = ufl.dot(a, a)
+    steady = 4.0 * a2 / h**2 + (4.0 * nu / h**2) ** 2
+    unsteady = steady + (2.0 / dt) ** 2
+    if drag is not None:
+        unsteady = unsteady + (drag / rho) ** 2
+    tau = 1.0 / ufl.sqrt(unsteady)
+    tau_lsic = h**2 / 12.0 * ufl.sqrt(steady)
+    return tau, tau_lsic
+
+
+def vans_step(
+    W,
+    u_old,
+    phi,
+    rho,
+    eta,
+    dt,
+    *,
+    phi_old=None,
+    gravity=None,
+    drag=None,
+    force=None,
+    outlets: typing.Sequence[Outlet] = (),
+    quadrature_degree: int = 2,
+    pressure_space=None,
+    continuity_scale=1.0,
+) -> VANSForms:
+    """Forms of the VANS step (Eq. 20-21) on the blocked P1 space ``W``.
+
+    Args:
+        W: blocked space ``("Lagrange", 1, (gdim+1,))`` (a dolfinx FunctionSpace or
+            anything ``ufl.TrialFunction`` accepts).
+        u_old: the previous solution on ``W`` (its velocity part is :math:`v^n`).
+        phi: porosity :math:`\\phi^n` (-), in (0, 1] (DG coefficient or Constant).
+        rho: fluid density [kg/m^3] (Constant); eta: dynamic viscosity [Pa s];
+        dt: time step [s] (Constant).
+        phi_old: porosity :math:`\\phi^{n-1}`; ``None`` when the porosity does not
+            change (the :math:`\\partial\\phi/\\partial t` terms are then left out).
+        gravity: gravity g [m/s^2] (Constant vector) or ``None`` when it is absorbed
+            in a dynamic pressure :math:`p - \\rho g\\cdot x` (exact here, since the
+            weight :math:`\\phi\\rho g` and the pressure term :math:`\\phi\\nabla p`
+            share the factor :math:`\\phi`).
+        drag: implicit drag-coefficient density G [kg/(m^3 s)] or ``None``.
+        force: explicit force density F on the fluid [N/m^3] (UFL vector) or ``None``.
+        outlets: :class:`Outlet` boundaries (do-nothing term with imposed pressure).
+        quadrature_degree: quadrature degree of every integral (2 integrates the
+            P1 mass matrix exactly; without a fixed degree assembly is ~6x slower).
+        pressure_space: scalar P1 space; when given, ``a_schur`` is built on it.
+        continuity_scale: factor [kg/(m^2 s)] multiplying the continuity equation
+            (Eq. 20 with its PSPG term) and ``a_schur``. It does not change the
+            solution; ``rho l / dt`` (l a cell size) balances the momentum and
+            continuity rows, so that a Krylov tolerance on the whole residual also
+            bounds the mass balance (with 1: 4e-5 relative mass error at rtol 1e-8).
+    """
+    mesh = W.mesh
+    gdim = mesh.geometry.dim
+    dx = ufl.dx(metadata={"quadrature_degree": quadrature_degree})
+    U, T = ufl.TrialFunction(W), ufl.TestFunction(W)
+    u, p = split_velocity_pressure(U, gdim)
+    w, q = split_velocity_pressure(T, gdim)
+    v_old, _ = split_velocity_pressure(u_old, gdim)
+
+    h = ufl.CellDiameter(mesh)
+    adv = v_old / phi
+    tau, tau_lsic = stabilisation(h, adv, rho, eta, dt, drag)
+    mass_source = 0 if phi_old is None else (phi - phi_old) / dt
+
+    def convection(z):
+        # rho div(z (x) a) = rho (grad z) a + rho z div(a), cellwise
+        return rho * (ufl.dot(ufl.grad(z), adv) + z * ufl.div(adv))
+
+    # strong momentum residual, trial part and data part [N/m^3]
+    r_lhs = rho * u / dt + convection(u) + phi * ufl.grad(p)
+    r_rhs = rho * v_old / dt
+    if drag is not None:
+        r_lhs = r_lhs + drag * u
+    if force is not None:
+        r_rhs = r_rhs + force
+    if gravity is not None:
+        r_rhs = r_rhs + phi * rho * gravity
+
+    viscous = 2.0 * eta * phi * ufl.sym(ufl.grad(u / phi))
+    supg = tau * ufl.dot(ufl.grad(w), adv)
+    pspg = continuity_scale * (tau / rho) * ufl.grad(q)
+    lsic = rho * tau_lsic * ufl.div(w)
+
+    a = (
+        ufl.dot(r_lhs, w) * dx
+        + ufl.inner(viscous, ufl.grad(w)) * dx
+        + continuity_scale * ufl.div(u) * q * dx
+        + ufl.dot(r_lhs, supg + pspg) * dx
+        + ufl.div(u) * lsic * dx
+    )
+    L = ufl.dot(r_rhs, w + supg + pspg) * dx
+    if phi_old is not None:
+        L = L - mass_source * (continuity_scale * q + lsic) * dx
+
+    n = ufl.FacetNormal(mesh)
+    for outlet in outlets:
+        a = a - phi * p * ufl.dot(w, n) * outlet.ds
+        if outlet.pressure is not None:
+            L = L - phi * outlet.pressure * ufl.dot(w, n) * outlet.ds
+
+    a_schur = None
+    if pressure_space is not None:
+        a_schur = continuity_scale * schur_approximation(pressure_space, phi, rho, eta, dt, tau, h, dx, outlets, drag)
+    return VANSForms(a, L, a_schur, mass_source)
+
+
+def schur_approximation(Q, phi, rho, eta, dt, tau, h, dx, outlets=(), drag=None):
+    r"""Pressure Schur-complement approximation on the scalar P1 space ``Q``.
+
+    :math:`S \approx \int \phi\,(c + \tau/\rho)\nabla p\cdot\nabla q
+    + \int \frac{c}{(10^3 h)^2}\,p\,q` with :math:`c = 1/(\rho/\Delta t + 2\eta/h^2 + G)`
+    [m^3 s/kg] (the inverse of the velocity block for element-scale modes, time-,
+    viscosity- or drag-dominated) and :math:`\tau/\rho` the PSPG block. The mass term, 1e-6 of
+    the Laplacian at the element scale, removes the Laplacian's constant null space.
+    On each outlet, where the do-nothing term fixes the pressure, a penalty
+    :math:`\int_{out}\phi\,(c + \tau/\rho)\,(4/h)\,p\,q` plays the Dirichlet
+    condition the true Schur complement has there (without it FGMRES needed ~160
+    iterations on a 1.5k-vertex channel).
+    """
+    p, q = ufl.TrialFunction(Q), ufl.TestFunction(Q)
+    block = rho / dt + 2.0 * eta / h**2
+    c = 1.0 / (block if drag is None else block + drag)
+    k = phi * (c + tau / rho)
+    form = k * ufl.dot(ufl.grad(p), ufl.grad(q)) * dx + c / (1.0e3 * h) ** 2 * p * q * dx
+    for outlet in outlets:
+        form = form + k * (4.0 / h) * p * q * outlet.ds
+    return form

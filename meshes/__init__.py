@@ -1,0 +1,7 @@
+"""gmsh geometry scripts: each function builds a meshed gmsh model (the current one)
+and optionally writes it to a ``.msh`` file. Lengths in metres."""
+
+from meshes.box import box
+from meshes.channel_cylinder import channel_cylinder_2d, channel_cylinder_3d
+
+__all__ = ["box", "channel_cylinder_2d", "channel_cylinder_3d"]

@@ -1,0 +1,71 @@
+"""Channels with a cylinder across them (the obstacle of the paper's scenes, D = 38.1 mm).
+
+Physical groups: "inlet" (x = 0), "outlet" (x = length), "wall" (the channel's
+other sides), "cylinder" (its surface) and the domain "fluid".
+"""
+
+from __future__ import annotations
+
+from meshes import _gmsh
+
+DIAMETER = 0.0381  # m, the cylinder of Chehata et al. and of the paper
+
+
+def channel_cylinder_2d(
+    h: float,
+    path=None,
+    *,
+    length: float = 0.6,
+    width: float = 0.2,
+    diameter: float = DIAMETER,
+    center=(0.2, 0.1),
+) -> dict[str, int]:
+    """2D channel [0, length] x [0, width] [m] minus a disk of ``diameter`` at ``center``.
+
+    Meshed with a uniform size ``h`` [m]; written to ``path`` (.msh) when given.
+    Returns ``{"vertices": n}``.
+    """
+    _gmsh.start("channel_cylinder_2d")
+    occ = _gmsh.gmsh.model.occ
+    rect = occ.addRectangle(0, 0, 0, length, width)
+    disk = occ.addDisk(center[0], center[1], 0, diameter / 2, diameter / 2)
+    out, _ = occ.cut([(2, rect)], [(2, disk)])
+    occ.synchronize()
+    groups = _sides(1, length, width, 0.0, center, diameter)
+    groups["fluid"] = [t for _, t in out]
+    _gmsh.finish(2, groups, h, path)
+    return {"vertices": _gmsh.num_nodes()}
+
+
+def channel_cylinder_3d(
+    h: float,
+    path=None,
+    *,
+    length: float = 0.3,
+    width: float = 0.1,
+    depth: float = 0.05,
+    diameter: float = DIAMETER,
+    center=(0.1, 0.05),
+) -> dict[str, int]:
+    """3D channel [0, length] x [0, width] x [0, depth] [m] minus a cylinder of
+    ``diameter`` along z through ``center`` (x, y). Uniform size ``h`` [m]."""
+    _gmsh.start("channel_cylinder_3d")
+    occ = _gmsh.gmsh.model.occ
+    box = occ.addBox(0, 0, 0, length, width, depth)
+    cyl = occ.addCylinder(center[0], center[1], 0, 0, 0, depth, diameter / 2)
+    out, _ = occ.cut([(3, box)], [(3, cyl)])
+    occ.synchronize()
+    groups = _sides(2, length, width, depth, center, diameter)
+    groups["fluid"] = [t for _, t in out]
+    _gmsh.finish(3, groups, h, path)
+    return {"vertices": _gmsh.num_nodes()}
+
+
+def _sides(fdim, length, width, depth, center, diameter):
+    r = diameter / 2
+    inlet = _gmsh.in_box(fdim, (0, 0, 0), (0, width, depth))
+    outlet = _gmsh.in_box(fdim, (length, 0, 0), (length, width, depth))
+    cyl = _gmsh.in_box(fdim, (center[0] - r, center[1] - r, 0), (center[0] + r, center[1] + r, depth))
+    every = _gmsh.in_box(fdim, (0, 0, 0), (length, width, depth))
+    wall = [t for t in every if t not in inlet + outlet + cyl]
+    return {"inlet": inlet, "outlet": outlet, "wall": wall, "cylinder": cyl}

@@ -1,0 +1,264 @@
+"""The fluid (VANS) solver: numbers the physics fixes.
+
+- manufactured solution, porosity varying in space and time: L2 rates in 2D and 3D;
+- Poiseuille (phi = 1) and Brinkman (constant phi, drag) channels vs analytic profiles;
+- global mass balance every step, direct and iterative solvers;
+- 1 vs 2 MPI ranks;
+- bad input.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "tests" / "mpi"))
+
+import fluid_mms  # noqa: E402
+import fluid_parallel  # noqa: E402
+import gmsh  # noqa: E402
+import gransuspension.fluid as fluid  # noqa: E402
+from mpi4py import MPI  # noqa: E402
+
+import meshes  # noqa: E402
+
+# ------------------------------------------------------------------ helpers
+
+
+def channel(h, length=0.4, width=0.1):
+    """Rectangle channel [0, length] x [0, width] from gmsh (left/right/bottom/top)."""
+    meshes.box(h, 2, (length, width))
+    md = fluid.read_mesh(gmsh, MPI.COMM_WORLD, gdim=2)
+    gmsh.model.remove()
+    return md
+
+
+def channel_solver(md, profile, **kw):
+    bcs = {"left": fluid.VelocityInlet(profile), "right": fluid.Outlet(), "bottom": fluid.Wall(), "top": fluid.Wall()}
+    return fluid.FluidSolver(md, boundaries=bcs, **kw)
+
+
+def fit_gradient(x, y):
+    """Slope of the least-squares line through (x, y)."""
+    return np.polyfit(x, y, 1)[0]
+
+
+# --------------------------------------------------------- manufactured
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_mms_convergence_rates(dim):
+    """L2 rates over three refinements: velocity ~2, pressure >= 1.5.
+
+    Measured (this machine): 2D velocity 1.77, 1.92 and pressure 1.59, 1.66;
+    3D velocity 2.00, 1.81 and pressure 2.46, 1.85 (see tests/fluid_mms.py for the
+    parameters and for the viscous-dominated regime where rates drop).
+    """
+    res = [fluid_mms.run_mms(dim, h) for h in fluid_mms.MESH_SIZES[dim]]
+    rv = fluid_mms.rates(res, "velocity_l2_error")
+    rp = fluid_mms.rates(res, "pressure_l2_error")
+    print(f"MMS {dim}D velocity rates {rv}, pressure rates {rp}")
+    assert rv[-1] > 1.75, rv
+    assert min(rp) >= 1.5, rp
+    # errors decrease monotonically and are small on the finest mesh
+    assert res[-1]["velocity_l2_error"] < res[0]["velocity_l2_error"] / 9
+
+
+# ----------------------------------------------------- analytic channels
+
+H, L = 0.1, 0.4
+
+
+def steady(solver, steps=6, dt=1e3):
+    """Large implicit steps: the fixed point is the steady state."""
+    for _ in range(steps):
+        solver.step(dt)
+    return solver
+
+
+def test_poiseuille():
+    """Plane Poiseuille flow, phi = 1, with gravity: parabolic profile and
+    dp_dyn/dx = -8 eta U / H^2. P1 errors are O(h^2): measured 3.2 %, 0.84 %,
+    0.20 % for h = H/10, H/20, H/40; h = H/20 here, tolerance 1.2 %."""
+    umax, eta, rho = 0.01, 1.0, 1000.0
+    prof = lambda x, t: np.vstack([4 * umax * x[1] * (H - x[1]) / H**2, 0 * x[0]])  # noqa: E731
+    s = steady(channel_solver(channel(H / 20), prof, density=rho, viscosity=eta, gravity=(0.0, -9.81)))
+    x = s.V.tabulate_dof_coordinates()
+    v = s.v.x.array.reshape(-1, 2)
+    mid = (x[:, 0] > L / 4) & (x[:, 0] < L / 2)  # away from inlet and outlet
+    exact = 4 * umax * x[mid, 1] * (H - x[mid, 1]) / H**2
+    assert np.abs(v[mid, 0] - exact).max() / umax < 0.012
+    assert np.abs(v[mid, 1]).max() / umax < 0.012
+    dpdx = fit_gradient(x[mid, 0], s.pressure_dynamic[mid])
+    assert dpdx == pytest.approx(-8 * eta * umax / H**2, rel=0.012)
+    # the total pressure carries the hydrostatic part exactly
+    assert np.allclose(s.p.x.array - s.pressure_dynamic, rho * -9.81 * x[:, 1])
+
+
+def brinkman_errors(n):
+    """Porous channel with h = H/n, constant phi = 0.6, drag G = 100 eta / H^2:
+    (max relative velocity error, relative dp/dx error) in the middle third."""
+    vc, eta, rho, phi = 0.01, 1.0, 1000.0, 0.6
+    G = 100 * eta / H**2
+    k = np.sqrt(G / eta)
+    prof1 = lambda y: vc * (1 - np.cosh(k * (y - H / 2)) / np.cosh(k * H / 2))  # noqa: E731
+    prof = lambda x, t: np.vstack([prof1(x[1]), 0 * x[0]])  # noqa: E731
+    s = channel_solver(channel(H / n), prof, density=rho, viscosity=eta, interaction=True)
+    s.porosity.x.array[:] = phi
+    s.drag_coefficient.x.array[:] = G
+    steady(s)
+    x = s.V.tabulate_dof_coordinates()
+    v = s.v.x.array.reshape(-1, 2)
+    mid = (x[:, 0] > L / 4) & (x[:, 0] < L / 2)
+    ev = np.abs(v[mid, 0] - prof1(x[mid, 1])).max() / vc
+    dpdx = fit_gradient(x[mid, 0], s.pressure_dynamic[mid])
+    return ev, abs(dpdx / (-G * vc / phi) - 1)
+
+
+def test_brinkman():
+    """eta v'' - G v = phi dp/dx: v = v_c (1 - cosh(k (y - H/2)) / cosh(k H / 2)),
+    k = sqrt(G / eta), dp/dx = -G v_c / phi. The boundary layers (1/k = H/10) are
+    resolved by few cells, so the O(h^2) error is checked on two meshes: measured
+    1.94 % -> 0.46 % (velocity) and 1.93 % -> 0.48 % (dp/dx) for h = H/20 -> H/40."""
+    coarse, fine = brinkman_errors(20), brinkman_errors(40)
+    for c, f in zip(coarse, fine):
+        assert np.log2(c / f) > 1.8  # second order
+        assert f < 0.006
+
+
+# ------------------------------------------------------------ mass balance
+
+
+@pytest.mark.parametrize("solver,tol", [("direct", 1e-12), ("iterative", 1e-8)])
+def test_mass_balance(solver, tol):
+    """int (phi^n - phi^{n-1})/dt + oint v.n = 0 each step (a growing porosity blob
+    in a channel with a cylinder and gravity), relative to the inflow: round-off
+    with MUMPS (measured 3e-14), the Krylov tolerance (rtol 1e-10: measured 5e-11)."""
+    res = fluid_parallel.run(MPI.COMM_WORLD, solver=solver)
+    for st in res["steps"]:
+        assert abs(st["source"]) > 0.1 * st["inflow"]  # the porosity term matters
+        assert abs(st["source"] + st["flux"]) / st["inflow"] < tol
+
+
+# --------------------------------------------------------------------- MPI
+
+
+def test_mpi_two_ranks_match_one(tmp_path):
+    """mpirun -n 2 gives the 1-rank solution to solver tolerance (rtol 1e-10)."""
+    one = fluid_parallel.run(MPI.COMM_WORLD, solver="iterative")
+    out = tmp_path / "two.json"
+    mpirun = Path(sys.executable).parent / "mpirun"
+    script = ROOT / "tests" / "mpi" / "fluid_parallel.py"
+    proc = subprocess.run(
+        [str(mpirun), "-n", "2", sys.executable, str(script), str(out), "iterative"],
+        capture_output=True, text=True, timeout=300, cwd=ROOT,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    two = json.loads(out.read_text())
+    assert two["ranks"] == 2 and two["vertices"] == one["vertices"]
+    v1, v2 = np.array(one["velocity"]), np.array(two["velocity"])
+    p1, p2 = np.array(one["pressure"]), np.array(two["pressure"])
+    assert not np.isnan(v2).any()
+    dv = np.abs(v1 - v2).max() / np.abs(v1).max()
+    dp = np.abs(p1 - p2).max() / np.abs(p1).max()
+    print(f"1 vs 2 ranks: velocity {dv:.2e}, pressure {dp:.2e}")
+    assert dv < 1e-8 and dp < 1e-8  # measured 1.1e-10, 1.8e-10
+    for st in two["steps"]:
+        assert abs(st["source"] + st["flux"]) / st["inflow"] < 1e-8
+
+
+# --------------------------------------------------------------- bad input
+
+
+@pytest.fixture(scope="module")
+def small():
+    return channel(H / 5)
+
+
+def make(md, **kw):
+    args = dict(density=1000.0, viscosity=1e-3, boundaries={"left": fluid.Wall(), "right": fluid.Outlet(),
+                "bottom": fluid.Wall(), "top": fluid.Wall()})  # fmt: skip
+    args.update(kw)
+    return fluid.FluidSolver(md, **args)
+
+
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(density=0.0), "density"),
+        (dict(density=-1.0), "density"),
+        (dict(viscosity=0.0), "viscosity"),
+        (dict(viscosity=float("nan")), "viscosity"),
+        (dict(boundaries={"inlet": fluid.Wall()}), "unknown physical name 'inlet'"),
+        (dict(boundaries={"left": fluid.Wall()}), "exterior facets have no condition"),
+        (dict(gravity=(0.0, 0.0, -9.81)), "gravity"),
+    ],
+)
+def test_bad_construction(small, kw, match):
+    with pytest.raises(ValueError, match=match):
+        make(small, **kw)
+
+
+@pytest.mark.parametrize("value", [0.0, -0.1, 1.2])
+def test_bad_porosity(small, value):
+    s = make(small, varying_porosity=True)
+    s.porosity.x.array[3] = value
+    with pytest.raises(ValueError, match=r"porosity: values in .*allowed \(0, 1\]"):
+        s.step(1e-3)
+    assert s.t == 0.0  # nothing was done
+
+
+def test_bad_drag(small):
+    s = make(small, interaction=True)
+    s.drag_coefficient.x.array[0] = -1.0
+    with pytest.raises(ValueError, match="drag_coefficient"):
+        s.step(1e-3)
+
+
+@pytest.mark.parametrize("dt", [0.0, -1e-3, float("inf")])
+def test_bad_dt(small, dt):
+    with pytest.raises(ValueError, match="dt"):
+        make(small).step(dt)
+
+
+def test_solver_failure_is_reported(small):
+    """A Krylov solve that cannot converge stops the step with a clear error."""
+    s = make(small, solver="iterative", petsc_options={"ksp_max_it": 1},
+             boundaries={"left": fluid.VelocityInlet((0.01, 0.0)), "right": fluid.Outlet(),
+                         "bottom": fluid.Wall(), "top": fluid.Wall()})  # fmt: skip
+    with pytest.raises(RuntimeError, match="fluid linear solve failed .* DIVERGED_MAX_IT after 1 iterations"):
+        s.step(1e-3)
+
+
+def test_missing_file():
+    with pytest.raises(ValueError, match="does not exist"):
+        fluid.read_mesh("/nonexistent/mesh.msh")
+
+
+# ------------------------------------------------------------------ output
+
+
+def test_output_vtx(small, tmp_path):
+    s = make(small, boundaries={"left": fluid.VelocityInlet((0.01, 0.0)), "right": fluid.Outlet(),
+             "bottom": fluid.Wall(), "top": fluid.Wall()})  # fmt: skip
+    out = s.output(tmp_path / "run")
+    s.step(1e-2)
+    out.write(s.t)
+    out.close()
+    assert (tmp_path / "run" / "fluid.bp").is_dir() and (tmp_path / "run" / "porosity.bp").is_dir()
+    # closed-domain check: a wall-only box has the requested mean pressure
+    closed = make(small, boundaries={n: fluid.Wall() for n in ("left", "right", "bottom", "top")},
+                  gravity=(0.0, -9.81), mean_pressure=101325.0)  # fmt: skip
+    closed.step(1e-2)
+    mean = closed.comm.allreduce(__import__("dolfinx").fem.assemble_scalar(closed._mean_form), op=MPI.SUM)
+    assert mean / closed._volume == pytest.approx(101325.0, rel=1e-12)
+    # at rest in a closed box: hydrostatic pressure, no flow
+    assert np.abs(closed.v.x.array).max() < 1e-10
