@@ -72,13 +72,15 @@ def build(case: dict, settle: bool = False, mode: str = "default"):
     s = GrainSolver(
         g, b, gravity=case["gravity"], friction=float(case["mu_grains"]),
         tolerance=float(case["tolerance"]), max_sweeps=2000, max_splits=2 if settle else 0,
-        **(MODES["migflow-like"] if settle else MODES[mode]),
+        **MODES[mode],
     )  # fmt: skip
     return g, b, s
 
 
 def settled_packing(dim: int, n: int, steps: int) -> Path:
-    """Settle a lattice packing with our solver at zeta = 1e-3 r; cached."""
+    """Settle a lattice packing with our solver (defaults: overlaps pushed
+    out) at zeta = 1e-3 r; cached. Its overlaps stay below 1e-3 r, so that
+    neither code starts from deep overlaps (MigFlow never removes them)."""
     path = WORK / f"packing_{dim}d_{n}.npz"
     if path.exists():
         return path
@@ -92,8 +94,10 @@ def settled_packing(dim: int, n: int, steps: int) -> Path:
     g, _, s = build(case, settle=True)
     t0 = time.perf_counter()
     for i in range(steps):
+        # fall and compact at a loose tolerance, then clean the overlaps
+        s.tolerance = (1e-2 if i < steps - 20 else 1e-3) * R
         rep = s.step(DT)
-        if i % 50 == 0:
+        if i % 50 == 0 or i == steps - 1:
             print(f"  settle {dim}D {n}: step {i} {rep} [{time.perf_counter() - t0:.0f} s]", flush=True)
     case.update(positions=g.x, velocities=g.u)
     write_case(path, **case)
@@ -160,10 +164,12 @@ def main(argv=None):
                "settings": {"r": R, "dt": DT, "mu": MU, "polydispersity": 0.05, "splitting": False,
                             "time": "median CPU seconds of the step call"}}  # fmt: skip
     for dim, n in sizes:
-        packing = read_case(settled_packing(dim, n, steps=150))
+        packing = read_case(settled_packing(dim, n, steps=150 if dim == 2 else 100))
         for rel in (1e-4, 1e-6):
+            if dim == 3 and n >= 16000 and rel < 1e-5:
+                continue  # MigFlow: > 3 min per step already at 8k (does not converge)
             big = n >= 16000 and (dim == 3 or rel < 1e-5)  # MigFlow: minutes per step
-            case = dict(packing, tolerance=rel * R, n_warmup=1 if big else 2, n_steps=3 if big else 8)
+            case = dict(packing, tolerance=rel * R, n_warmup=2 if big else 5, n_steps=3 if big else 8)
             case_path = WORK / f"case_{dim}d_{n}_{rel:g}.npz"
             write_case(case_path, **case)
             ours = run_ours(case, "default")
