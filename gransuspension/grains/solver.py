@@ -140,7 +140,9 @@ class GrainSolver:
         contacts single-contact solves (then the part is split).
     max_splits: deepest recursive halving of a part that does not converge.
     alert: alert distance [m]: pairs closer than this at the start of a part
-        are potential contacts. Default: ``2 * max_displacement * r_min``.
+        are potential contacts. Default: adapted every step to
+        ``4 v_max h`` (twice the largest relative displacement in a part),
+        between ``0.05 r_min`` and ``2 max_displacement r_min``.
     max_displacement: sub-step so that no grain moves more than this fraction
         of the smallest radius in one part (0 < value <= 1).
     rotations: solve grain rotations. Default (None): only when some friction
@@ -215,6 +217,7 @@ class GrainSolver:
         grains.take_index_map()
         self._revision = grains.revision
         self.last_report: StepReport | None = None
+        self._step_alert = 2.0 * self.max_displacement * (float(grains.r.min()) if grains.n else 1.0)
 
     # ------------------------------------------------------------ properties
     @property
@@ -226,10 +229,7 @@ class GrainSolver:
         return bool(np.max(self.friction) > 0 or (wall_mu and max(wall_mu) > 0))
 
     def _alert(self) -> float:
-        if self.alert is not None:
-            return self.alert
-        r = self.grains.r
-        return 2.0 * self.max_displacement * float(r.min()) if len(r) else 1.0
+        return self.alert if self.alert is not None else self._step_alert
 
     # ----------------------------------------------------------------- step
     def step(self, dt: float, forces=None) -> StepReport:
@@ -257,7 +257,6 @@ class GrainSolver:
         invm = gr.inverse_mass
         accel = np.where(gr.fixed[:, None], 0.0, self.gravity[None, :] + f * invm[:, None])
         # sub-steps from the largest displacement the free velocities allow
-        free = ~gr.fixed
         vmax = float(np.sqrt(np.max(np.sum((gr.u + dt * accel) ** 2, axis=1)))) if n else 0.0
         vmax = max(vmax, float(np.sqrt(np.max(np.sum(gr.u**2, axis=1)))) if n else 0.0)
         bv = self.boundaries.velocity(self.time)
@@ -266,6 +265,10 @@ class GrainSolver:
         rmin = float(gr.r.min()) if n else 1.0
         substeps = max(1, int(math.ceil(vmax * dt / (self.max_displacement * rmin)))) if n else 1
         h = dt / substeps
+        # alert distance: twice the largest relative displacement of a part
+        # with a safety factor of 2 (4 v h), at least 0.05 r_min, at most
+        # 2 max_displacement r_min; a quiet packing lists only near contacts
+        self._step_alert = min(2.0 * self.max_displacement * rmin, max(0.05 * rmin, 4.0 * vmax * h))
         stats = {"solves": 0, "converged": True, "splits": 0}
         for _ in range(substeps):
             self._advance(h, self.tolerance, 0, accel, invm, stats)
