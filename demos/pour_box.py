@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "meshes"))
 from hopper import hopper_2d  # noqa: E402
 
 
-def main(n_grains=800, t_end=1.5, dt=1e-3, tolerance=1e-7, output="output/pour_box", seed=1, plot=True, verbose=True):
+def main(n_grains=800, t_end=1.5, dt=1e-3, tolerance=1e-6, output="output/pour_box", seed=1, plot=True, verbose=True):
     """Run the scene; returns the solver (its grains and boundaries)."""
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
@@ -57,13 +57,10 @@ def main(n_grains=800, t_end=1.5, dt=1e-3, tolerance=1e-7, output="output/pour_b
     grains.add(x, rng.uniform(0.95, 1.05, n_grains) * r, density=2500.0)
 
     # ## The solver
-    # Grain-grain friction 0.3. The geometric tolerance zeta (Eq. 15) is
-    # 1e-7 m (3e-5 r): the normal law max(0, U_N - d/dt) pushes any residual
-    # overlap d (below zeta at convergence) out within one step, and that
-    # push-out velocity, up to zeta/dt, stays in the grains. Measured on 400
-    # grains after 1.5 s: at the paper's 1e-6 m the pile keeps a jitter
-    # (kinetic energy ~1e-4 J/m, wall load 3 % above the weight); at 1e-7 m
-    # it is at rest (~1e-6 J/m, wall load within 0.3 % of the weight).
+    # Grain-grain friction 0.3 and the paper's geometric tolerance zeta = 1e-6 m
+    # (Eq. 15). Overlapping grains are not pushed apart (the solver's default
+    # overlap_recovery=0): pushing them out would leave a velocity ~ zeta/dt
+    # in the grains and keep the pile jittering.
     solver = GrainSolver(grains, walls, gravity=(0.0, -9.81), friction=0.3, tolerance=tolerance)
     writer = GrainWriter(out)
     n_steps = int(round(t_end / dt))

@@ -15,7 +15,7 @@ def test_pour_box_comes_to_rest_with_the_walls_carrying_the_weight(tmp_path):
     weight = g.m.sum() * 9.81
     force = solver.boundaries.force("walls")
     # static equilibrium: the walls carry the weight (the residual jitter of
-    # the settled pile, measured 0.3 % on 400 grains, is what remains)
+    # the settled pile, measured 0.01 % on 400 grains, is what remains)
     assert abs(-force[1] - weight) < 0.01 * weight
     assert abs(force[0]) < 0.03 * weight
     # at rest: mean speed below 1 mm/s

@@ -150,8 +150,8 @@ def column_of_grains(dim, n_side=6, n_layers=12, seed=1):
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_residual_overlap_below_the_tolerance_and_shrinking_with_it(dim):
-    """In a settled packing the overlap left after a converged step is below
-    zeta, and falls with it (measured: 0.5-0.97 zeta at zeta = 1e-6 and
+    """In a settled packing, with overlaps pushed out (overlap_recovery=1), the
+    overlap left after a converged step is below zeta, and falls with it (measured: 0.5-0.97 zeta at zeta = 1e-6 and
     1e-8 m, 2D and 3D). Convergence ends on a sweep that changed no contact by
     more than zeta, so the linearised gap at the end of the step is within
     zeta of zero. (In a collapsing packing the constant local frame of Eq. 10
@@ -159,7 +159,9 @@ def test_residual_overlap_below_the_tolerance_and_shrinking_with_it(dim):
     overlaps = []
     for zeta in (1e-6, 1e-8):
         g, b = column_of_grains(dim, n_side=6 if dim == 2 else 4, n_layers=12 if dim == 2 else 8)
-        s = GrainSolver(g, b, gravity=-G * unit(dim, dim - 1), friction=0.3, tolerance=1e-7, max_sweeps=100000)
+        s = GrainSolver(
+            g, b, gravity=-G * unit(dim, dim - 1), friction=0.3, tolerance=1e-7, max_sweeps=100000, overlap_recovery=1.0
+        )
         for _ in range(200):  # settle
             s.step(1e-3)
         s.tolerance = zeta

@@ -148,11 +148,17 @@ class GrainSolver:
     rotations: solve grain rotations. Default (None): only when some friction
         coefficient is positive (frictionless scenes skip them).
     overlap_recovery: fraction of an existing overlap (negative gap ``d``)
-        pushed out within a step, in [0, 1]. 1 (default) is the normal law
-        ``max(0, U_N - d/dt)`` of Algorithm 1 as written; 0 only forbids any
-        further approach of overlapping grains (MigFlow 1.4's behaviour).
-        Push-out leaves a velocity up to ``zeta/dt`` in the grains: a pile at
-        a loose tolerance keeps a small jitter (see ``demos/pour_box.py``).
+        pushed out within a step, in [0, 1]. For gaps ``d >= 0`` the normal law
+        is always Algorithm 1's ``max(0, U_N - d/dt)``. Default 0: an
+        overlapping pair may not approach further but is not pushed apart
+        (as in MigFlow 1.4). 1 applies the law literally to ``d < 0`` too; the
+        push-out velocity, up to ``zeta/dt``, then stays in the grains and a
+        pile never comes to rest: measured on 400 poured 3 mm beads at
+        zeta = 1e-6 m after 1.5 s, kinetic energy 8e-5 J/m and wall load 3 %
+        above the weight with 1 (25 % off without ``verify``), against
+        1.5e-9 J/m and 0.008 % with 0 (0.01 gives 1.5e-5 J/m, 0.3 %). The
+        price of 0: overlaps made by impacts (the constant local frame of
+        Eq. 10) stay, 1e-5 m (0.3 % of r) in that run.
     verify: end the queue on a sweep over all contacts that confirms Eq. 15
         for every one (default). False stops when the queue empties, as the
         paper's algorithm does: cheaper, but the residual overlap then
@@ -172,7 +178,7 @@ class GrainSolver:
         alert: float | None = None,
         max_displacement: float = 0.25,
         rotations: bool | None = None,
-        overlap_recovery: float = 1.0,
+        overlap_recovery: float = 0.0,
         verify: bool = True,
     ):
         if not isinstance(grains, Grains):
