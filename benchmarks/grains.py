@@ -78,8 +78,8 @@ def build(case: dict, settle: bool = False, mode: str = "default"):
 
 
 def settled_packing(dim: int, n: int, steps: int) -> Path:
-    """Settle a lattice packing with our solver (defaults: overlaps pushed
-    out) at zeta = 1e-3 r; cached. Its overlaps stay below 1e-3 r, so that
+    """Settle a lattice packing with our solver (overlaps pushed out, i.e.
+    ``overlap_recovery=1``) at zeta = 1e-2 r, then 1e-3 r; cached. Its overlaps stay below 1e-3 r, so that
     neither code starts from deep overlaps (MigFlow never removes them)."""
     path = WORK / f"packing_{dim}d_{n}.npz"
     if path.exists():
@@ -92,6 +92,7 @@ def settled_packing(dim: int, n: int, steps: int) -> Path:
                 tolerance=1e-3 * R, mu_grains=MU, mu_walls=MU, n_warmup=0, n_steps=1,
                 inertia_factor=0.5 if dim == 2 else 0.4)  # fmt: skip
     g, _, s = build(case, settle=True)
+    s.overlap_recovery = 1.0  # push the overlaps of the fall out: a clean packing
     t0 = time.perf_counter()
     for i in range(steps):
         # fall and compact at a loose tolerance, then clean the overlaps
