@@ -139,18 +139,10 @@ def lattice_packing(dim: int, n_grains: int, radius: float,
     """
     if lattice not in ("square", "hex"):
         raise ValueError("lattice must be 'square' or 'hex'")
-    if lattice == "hex":
-        return _hex_packing(int(dim), int(n_grains), float(radius),
-                            float(polydispersity), seed)
     dim = int(dim)
-    if dim not in (2, 3):
-        raise ValueError("dim must be 2 or 3")
-    if n_grains < 1 or radius <= 0 or not (0 <= polydispersity < 1):
-        raise ValueError("need n_grains >= 1, radius > 0, 0 <= p < 1")
-    rng = np.random.default_rng(seed)
-    rmax = (1.0 + polydispersity) * radius
-    rmin = (1.0 - polydispersity) * radius
-    h = 2.0 * rmax * 1.001  # lattice spacing: a gap of 0.1 % of rmax
+    if lattice == "hex":
+        return _hex_packing(dim, int(n_grains), float(radius), float(polydispersity), seed)
+    rng, rmin, rmax, h = _lattice_setup(dim, n_grains, radius, polydispersity, seed)
     if aspect is None:
         m = int(np.ceil(n_grains ** (1.0 / dim)))
         counts = [m] * dim
@@ -179,15 +171,19 @@ def lattice_packing(dim: int, n_grains: int, radius: float,
     return positions, radii, box_lo, box_hi
 
 
-def _hex_packing(dim, n_grains, radius, polydispersity, seed):
+def _lattice_setup(dim, n_grains, radius, polydispersity, seed):
+    """Checked inputs -> (rng, rmin, rmax, lattice spacing: a gap of 0.1 % of rmax)."""
     if dim not in (2, 3):
         raise ValueError("dim must be 2 or 3")
     if n_grains < 1 or radius <= 0 or not (0 <= polydispersity < 1):
         raise ValueError("need n_grains >= 1, radius > 0, 0 <= p < 1")
-    rng = np.random.default_rng(seed)
     rmax = (1.0 + polydispersity) * radius
     rmin = (1.0 - polydispersity) * radius
-    h = 2.0 * rmax * 1.001
+    return np.random.default_rng(seed), rmin, rmax, 2.0 * rmax * 1.001
+
+
+def _hex_packing(dim, n_grains, radius, polydispersity, seed):
+    rng, rmin, rmax, h = _lattice_setup(dim, n_grains, radius, polydispersity, seed)
     m = int(np.ceil(n_grains ** (1.0 / dim)))
     width = m * h
     pts = []

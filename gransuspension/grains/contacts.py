@@ -44,13 +44,7 @@ def _entity_gap(p, r, kind, e, nodes, points, n_out):
     elif kind == KIND_SEGMENT:
         q0 = nodes[e, 0]
         q1 = nodes[e, 1]
-        ee = 0.0
-        ep = 0.0
-        for k in range(dim):
-            ek = points[q1, k] - points[q0, k]
-            ee += ek * ek
-            ep += ek * (p[k] - points[q0, k])
-        t = ep / ee
+        t = _segment_parameter(p, points, q0, q1)
         if t <= 0.0 or t >= 1.0:
             return np.inf
         dist2 = 0.0
@@ -298,41 +292,37 @@ def contact_gaps(
     return out
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _segment_parameter(p, points, q0, q1):
+    """Parameter t of the projection of p on the line q0 + t (q1 - q0)."""
+    ee = 0.0
+    ep = 0.0
+    for k in range(p.shape[0]):
+        ek = points[q1, k] - points[q0, k]
+        ee += ek * ek
+        ep += ek * (p[k] - points[q0, k])
+    return ep / ee
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _distance_to_segment(p, points, q0, q1):
+    """Distance from p to the closest point of the segment [q0, q1]."""
+    t = min(1.0, max(0.0, _segment_parameter(p, points, q0, q1)))
+    d2 = 0.0
+    for k in range(p.shape[0]):
+        dk = points[q0, k] + t * (points[q1, k] - points[q0, k]) - p[k]
+        d2 += dk * dk
+    return np.sqrt(d2)
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _clamped_gap(p, r, kind, e, nodes, points):
     """Distance from p to the closest point of a segment/triangle (clamped), minus r."""
-    dim = p.shape[0]
     if kind == KIND_SEGMENT:
-        q0 = nodes[e, 0]
-        q1 = nodes[e, 1]
-        ee = 0.0
-        ep = 0.0
-        for k in range(dim):
-            ek = points[q1, k] - points[q0, k]
-            ee += ek * ek
-            ep += ek * (p[k] - points[q0, k])
-        t = min(1.0, max(0.0, ep / ee))
-        d2 = 0.0
-        for k in range(dim):
-            dk = points[q0, k] + t * (points[q1, k] - points[q0, k]) - p[k]
-            d2 += dk * dk
-        return np.sqrt(d2) - r
+        return _distance_to_segment(p, points, nodes[e, 0], nodes[e, 1]) - r
     best = np.inf  # triangle: nearest of its three edges (the face test failed)
     for j in range(3):
-        q0 = nodes[e, j]
-        q1 = nodes[e, (j + 1) % 3]
-        ee = 0.0
-        ep = 0.0
-        for k in range(dim):
-            ek = points[q1, k] - points[q0, k]
-            ee += ek * ek
-            ep += ek * (p[k] - points[q0, k])
-        t = min(1.0, max(0.0, ep / ee))
-        d2 = 0.0
-        for k in range(dim):
-            dk = points[q0, k] + t * (points[q1, k] - points[q0, k]) - p[k]
-            d2 += dk * dk
-        best = min(best, np.sqrt(d2))
+        best = min(best, _distance_to_segment(p, points, nodes[e, j], nodes[e, (j + 1) % 3]))
     return best - r
 
 
