@@ -157,11 +157,13 @@ def main(argv=None):
     ap.add_argument("--sizes2d", type=int, nargs="*", default=[1000, 4000, 16000])
     ap.add_argument("--sizes3d", type=int, nargs="*", default=[1000, 4000, 16000])
     ap.add_argument("--out", default=str(HERE / "results" / "grains.json"))
+    ap.add_argument("--append", action="store_true", help="add to the cases already in --out")
     args = ap.parse_args(argv)
     sizes = [(2, n) for n in args.sizes2d] + [(3, n) for n in args.sizes3d]
     if args.quick:
         sizes = [(d, n) for d, n in sizes if n <= 4000]
-    results = {"machine": platform.processor() or platform.machine(), "cases": [],
+    previous = json.loads(Path(args.out).read_text())["cases"] if args.append and Path(args.out).exists() else []
+    results = {"machine": platform.processor() or platform.machine(), "cases": previous,
                "settings": {"r": R, "dt": DT, "mu": MU, "polydispersity": 0.05, "splitting": False,
                             "time": "median CPU seconds of the step call"}}  # fmt: skip
     for dim, n in sizes:
@@ -169,7 +171,8 @@ def main(argv=None):
         for rel in (1e-4, 1e-6):
             if dim == 3 and n >= 16000 and rel < 1e-5:
                 continue  # MigFlow: > 3 min per step already at 8k (does not converge)
-            big = n >= 16000 and (dim == 3 or rel < 1e-5)  # MigFlow: minutes per step
+            # MigFlow needs tens of seconds to minutes per step here: fewer steps
+            big = (n >= 16000 and rel < 1e-5) or (dim == 3 and (n >= 16000 or rel < 1e-5))
             case = dict(packing, tolerance=rel * R, n_warmup=2 if big else 5, n_steps=3 if big else 8)
             case_path = WORK / f"case_{dim}d_{n}_{rel:g}.npz"
             write_case(case_path, **case)
