@@ -45,7 +45,6 @@ def write_vtu(path, points, cells, cell_type, point_data=None, cell_data=None) -
     cells = np.asarray(cells, dtype=np.int64)
     cells = cells.reshape(-1, 1) if cells.ndim == 1 else cells
     blocks: list[bytes] = []
-    headers: list[str] = []
     offset = 0
 
     def add(arr: np.ndarray, name: str, vtype: str, ncomp: int) -> str:
