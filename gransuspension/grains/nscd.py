@@ -59,30 +59,19 @@ NCOL = {2: 2 + 6 + 1 + 1 + 2 + 6, 3: 3 + 6 + 1 + 3 + 3 + 6}
 
 
 @nb.njit(cache=True, error_model="numpy")
-def pack_contacts(a, code, kind, normal, gap, mu, vb, pn, pt, u, omega, invm, invI, r, h, zeta, rotations):
-    """Rows of contact data and of grain velocities for the solve kernels.
+def pack_contacts(a, code, kind, normal, gap, mu, vb, pn, pt, invm, invI, r, h, zeta, rotations):
+    """Rows of contact data for the solve kernels.
 
-    ``omega`` is (N,) in 2D, (N, 3) in 3D; ``pt`` is (M, dim) (the 2D
-    tangential impulse is stored as a vector, projected here on ``t``).
-    Returns ``(C, ends, V)``: C (M, NCOL) floats, ends (M, 2) grain indices
-    (-1: boundary), V grain rows.
+    ``pt`` is (M, dim) (the 2D tangential impulse is stored as a vector,
+    projected here on ``t``). Returns ``(C, ends)``: C (M, NCOL) floats, ends
+    (M, 2) grain indices (-1: boundary). The grain rows ``V`` the kernels
+    update are ``[u | omega]``, built by the caller.
     """
     m, dim = normal.shape
-    n = u.shape[0]
     nt = 1 if dim == 2 else 3
     ncol = dim + 6 + 1 + nt + dim + 6
     C = np.zeros((m, ncol))
     ends = np.empty((m, 2), dtype=np.int64)
-    nw = 1 if dim == 2 else 3
-    V = np.empty((n, dim + nw))
-    for i in range(n):
-        for d in range(dim):
-            V[i, d] = u[i, d]
-        if dim == 2:
-            V[i, 2] = omega[i, 0]
-        else:
-            for d in range(3):
-                V[i, 3 + d] = omega[i, d]
     o = dim
     ov = dim + 7 + nt
     for k in range(m):
@@ -123,12 +112,12 @@ def pack_contacts(a, code, kind, normal, gap, mu, vb, pn, pt, u, omega, invm, in
         C[k, ov + dim + 3] = fb
         C[k, ov + dim + 4] = ima
         C[k, ov + dim + 5] = imb
-    return C, ends, V
+    return C, ends
 
 
 @nb.njit(cache=True, error_model="numpy")
-def unpack_contacts(C, V, pn, pt, u, omega):
-    """Impulses and velocities back from the packed rows (inverse of pack)."""
+def unpack_contacts(C, pn, pt):
+    """Impulses back from the packed rows (inverse of pack)."""
     m, dim = pt.shape
     o = dim
     for k in range(m):
@@ -140,14 +129,6 @@ def unpack_contacts(C, V, pn, pt, u, omega):
         else:
             for d in range(3):
                 pt[k, d] = C[k, o + 7 + d]
-    for i in range(u.shape[0]):
-        for d in range(dim):
-            u[i, d] = V[i, d]
-        if dim == 2:
-            omega[i, 0] = V[i, 2]
-        else:
-            for d in range(3):
-                omega[i, d] = V[i, 3 + d]
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")

@@ -319,10 +319,11 @@ class GrainSolver:
         if len(bvel) and np.any(nb):
             vb[nb] = bvel[c.group[nb]]
         omega = gr.omega.reshape(gr.n, -1)  # (N, 1) view in 2D
-        C, ends, V = pack_contacts(
-            c.a, c.code, c.kind, c.normal, self._effective_gap(c.gap), mu, vb, pn, pt, gr.u, omega,
+        C, ends = pack_contacts(
+            c.a, c.code, c.kind, c.normal, self._effective_gap(c.gap), mu, vb, pn, pt,
             invm, gr.inverse_inertia, gr.r, h, zeta, rot,
         )  # fmt: skip
+        V = np.concatenate([gr.u, omega], axis=1)  # one row per grain: velocity, spin
         apply_impulses(C, ends, V)
         solves, ok = solve_contacts(C, ends, V, self.max_sweeps * max(m, 1), self.verify)
         stats["solves"] += solves
@@ -336,7 +337,9 @@ class GrainSolver:
             return
         if not ok:
             stats["converged"] = False
-        unpack_contacts(C, V, pn, pt, gr.u, omega)
+        unpack_contacts(C, pn, pt)
+        gr.u[:] = V[:, : self.dim]
+        omega[:] = V[:, self.dim :]
         # positions (Eq. 10: q^{n+1} = q^n + h u^{n+1}); fixed grains move at their prescribed u
         gr.x += h * gr.u
         if len(bvel):
