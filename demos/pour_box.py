@@ -11,14 +11,13 @@
 # sphere source, scale by `radius`).
 
 import sys
-import time
 from pathlib import Path
 
 import gmsh
 import numpy as np
 
 from gransuspension import Boundaries, GrainSolver, Grains
-from gransuspension.io import GrainWriter
+from gransuspension.simulation import Simulation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "meshes"))
 from hopper import hopper_2d  # noqa: E402
@@ -62,21 +61,21 @@ def main(n_grains=800, t_end=1.5, dt=1e-3, tolerance=1e-6, output="output/pour_b
     # overlap_recovery=0): pushing them out would leave a velocity ~ zeta/dt
     # in the grains and keep the pile jittering.
     solver = GrainSolver(grains, walls, gravity=(0.0, -9.81), friction=0.3, tolerance=tolerance)
-    writer = GrainWriter(out)
+
+    # ## The run
+    # The driver steps the grains (a dry scene builds no fluid), writes the
+    # ParaView series 40 times and prints a progress line 10 times.
     n_steps = int(round(t_end / dt))
-    every = max(1, n_steps // 40)
+    sim = Simulation(solver, output=out, output_every=max(1, n_steps // 40),
+                     progress_every=max(1, n_steps // 10) if verbose else 0)  # fmt: skip
     energy = []
-    start = time.perf_counter()
-    for step in range(1, n_steps + 1):
-        report = solver.step(dt)
-        energy.append((solver.time, grains.kinetic_energy()))
-        if not report.converged and verbose:
-            print(f"warning: step {step} did not converge: {report}")
-        if step % every == 0 or step == n_steps:
-            writer.write(solver)
-            if verbose:
-                print(f"step {step}/{n_steps}  {report}  E_kin={energy[-1][1]:.3e} J/m  "
-                      f"[{time.perf_counter() - start:.1f} s]", flush=True)
+
+    def record(sim, info):
+        energy.append((sim.time, grains.kinetic_energy()))
+        if not info.grains.converged and verbose:
+            print(f"warning: step {info.step} did not converge: {info.grains}")
+
+    sim.run(t_end, dt, callback=record)
     solver.energy = np.array(energy)
 
     # ## Static check

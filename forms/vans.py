@@ -141,10 +141,12 @@ def vans_step(
     gravity=None,
     drag=None,
     force=None,
+    source=None,
     outlets: typing.Sequence[Outlet] = (),
     quadrature_degree: int = 2,
     pressure_space=None,
     continuity_scale=1.0,
+    lumped_interaction: bool = True,
 ) -> VANSForms:
     """Forms of the VANS step (Eq. 20-21) on the blocked P1 space ``W``.
 
@@ -162,7 +164,10 @@ def vans_step(
             weight :math:`\\phi\\rho g` and the pressure term :math:`\\phi\\nabla p`
             share the factor :math:`\\phi`).
         drag: implicit drag-coefficient density G [kg/(m^3 s)] or ``None``.
-        force: explicit force density F on the fluid [N/m^3] (UFL vector) or ``None``.
+        force: explicit interaction force density F on the fluid [N/m^3] (UFL
+            vector) or ``None``.
+        source: any other force density [N/m^3] (UFL vector, e.g. a manufactured
+            source), integrated with the consistent rule, or ``None``.
         outlets: :class:`Outlet` boundaries (do-nothing term with imposed pressure).
         quadrature_degree: quadrature degree of every integral (2 integrates the
             P1 mass matrix exactly; without a fixed degree assembly is ~6x slower).
@@ -172,10 +177,20 @@ def vans_step(
             solution; ``rho l / dt`` (l a cell size) balances the momentum and
             continuity rows, so that a Krylov tolerance on the whole residual also
             bounds the mass balance (with 1: 4e-5 relative mass error at rtol 1e-8).
+        lumped_interaction: integrate the Galerkin terms :math:`\\int G v\\cdot w` and
+            :math:`\\int F\\cdot w` with the vertex rule (a lumped, diagonal drag
+            block). With G and F built from grains by the nodal kernel of
+            :mod:`gransuspension.coupling`, the drag the fluid receives is then
+            exactly the opposite of the sum of the grains' drag forces (momentum
+            conserved to round-off). The stabilisation residuals keep the
+            consistent quadrature.
     """
     mesh = W.mesh
     gdim = mesh.geometry.dim
     dx = ufl.dx(metadata={"quadrature_degree": quadrature_degree})
+    dx_interaction = (
+        ufl.dx(metadata={"quadrature_rule": "vertex", "quadrature_degree": 1}) if lumped_interaction else dx
+    )
     U, T = ufl.TrialFunction(W), ufl.TestFunction(W)
     u, p = split_velocity_pressure(U, gdim)
     w, q = split_velocity_pressure(T, gdim)
@@ -190,15 +205,16 @@ def vans_step(
         # rho div(z (x) a) = rho (grad z) a + rho z div(a), cellwise
         return rho * (ufl.dot(ufl.grad(z), adv) + z * ufl.div(adv))
 
-    # strong momentum residual, trial part and data part [N/m^3]
-    r_lhs = rho * u / dt + convection(u) + phi * ufl.grad(p)
-    r_rhs = rho * v_old / dt
-    if drag is not None:
-        r_lhs = r_lhs + drag * u
-    if force is not None:
-        r_rhs = r_rhs + force
+    # momentum: the terms integrated with the consistent rule [N/m^3] ...
+    lhs = rho * u / dt + convection(u) + phi * ufl.grad(p)
+    rhs = rho * v_old / dt
     if gravity is not None:
-        r_rhs = r_rhs + phi * rho * gravity
+        rhs = rhs + phi * rho * gravity
+    if source is not None:
+        rhs = rhs + source
+    # ... and the strong residual of the stabilisation, with the interaction
+    r_lhs = lhs if drag is None else lhs + drag * u
+    r_rhs = rhs if force is None else rhs + force
 
     viscous = 2.0 * eta * phi * ufl.sym(ufl.grad(u / phi))
     supg = tau * ufl.dot(ufl.grad(w), adv)
@@ -206,13 +222,17 @@ def vans_step(
     lsic = rho * tau_lsic * ufl.div(w)
 
     a = (
-        ufl.dot(r_lhs, w) * dx
+        ufl.dot(lhs, w) * dx
         + ufl.inner(viscous, ufl.grad(w)) * dx
         + continuity_scale * ufl.div(u) * q * dx
         + ufl.dot(r_lhs, supg + pspg) * dx
         + ufl.div(u) * lsic * dx
     )
-    L = ufl.dot(r_rhs, w + supg + pspg) * dx
+    L = ufl.dot(rhs, w) * dx + ufl.dot(r_rhs, supg + pspg) * dx
+    if drag is not None:
+        a = a + drag * ufl.dot(u, w) * dx_interaction
+    if force is not None:
+        L = L + ufl.dot(force, w) * dx_interaction
     if phi_old is not None:
         L = L - mass_source * (continuity_scale * q + lsic) * dx
 

@@ -351,10 +351,9 @@ class FluidSolver:
                 tag = mesh_data.physical_groups[name].tag
                 outlets.append(vans.Outlet(ds(tag, metadata={"quadrature_degree": quadrature_degree}), pc))
         self.closed = not outlets
-        force = self.force_density
+        source = None
         if body_force is not None:
-            extra = body_force(ufl.SpatialCoordinate(mesh), self.time, self.dt)
-            force = extra if force is None else force + extra
+            source = body_force(ufl.SpatialCoordinate(mesh), self.time, self.dt)
         ncells = mesh.topology.index_map(mesh.topology.dim).size_global
         volume = comm.allreduce(
             dolfinx.fem.assemble_scalar(dolfinx.fem.form(dolfinx.fem.Constant(mesh, 1.0) * ufl.dx)), op=MPI.SUM
@@ -362,7 +361,7 @@ class FluidSolver:
         cell_size = const((volume / ncells) ** (1.0 / gdim))
         self.forms = vans.vans_step(
             W, self.w_old, self.porosity, self.density, self.viscosity, self.dt,
-            phi_old=self.porosity_old, drag=self.drag_coefficient, force=force,
+            phi_old=self.porosity_old, drag=self.drag_coefficient, force=self.force_density, source=source,
             outlets=outlets, quadrature_degree=quadrature_degree, pressure_space=self.Q,
             continuity_scale=self.density * cell_size / self.dt,
         )  # fmt: skip

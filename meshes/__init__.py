@@ -3,5 +3,6 @@ and optionally writes it to a ``.msh`` file. Lengths in metres."""
 
 from meshes.box import box
 from meshes.channel_cylinder import channel_cylinder_2d, channel_cylinder_3d
+from meshes.drop_box import drop_box
 
-__all__ = ["box", "channel_cylinder_2d", "channel_cylinder_3d"]
+__all__ = ["box", "channel_cylinder_2d", "channel_cylinder_3d", "drop_box"]

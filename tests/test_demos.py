@@ -4,6 +4,7 @@ import runpy
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 DEMOS = Path(__file__).resolve().parent.parent / "demos"
 
@@ -28,3 +29,39 @@ def test_pour_box_comes_to_rest_with_the_walls_carrying_the_weight(tmp_path):
     entries = re.findall(r'timestep="([^"]+)" part="0" file="([^"]+)"', (tmp_path / "grains.pvd").read_text())
     assert float(entries[-1][0]) == np.float64(1.5).round(9)
     assert all((tmp_path / f).stat().st_size > 0 for _, f in entries)
+
+
+def test_drop_cloud_falls_faster_than_its_grains(tmp_path):
+    """MigFlow's drop scene, 0.2 s: the cloud falls as a body, many times faster
+    than one of its grains alone (Eq. 18-19: ~3 mm/s here), and the fluid's
+    porosity field holds exactly the grains' volume."""
+    demo = runpy.run_path(str(DEMOS / "drop.py"))
+    sim, t, v = demo["main"](t_end=0.2, output=tmp_path, verbose=False)
+    g = sim.grains.grains
+    from scipy.optimize import brentq
+
+    from gransuspension.coupling import drag_coefficient
+
+    d, rho_f, eta = 2 * demo["RADIUS"], demo["RHO_F"], demo["ETA"]
+    weight = (demo["RHO_P"] - rho_f) * np.pi * d**2 / 4 * 9.81
+    single = brentq(lambda u: drag_coefficient(np.array([d]), np.array([u]), np.array([1.0]), rho_f, eta, 2)[0] * u
+                    - weight, 1e-12, 1.0)  # fmt: skip
+    assert -v[-1] > 3 * single
+    assert np.all(np.diff(-v) > 0)  # accelerating from rest
+    assert sim.coupling.solid_volume() == pytest.approx(g.volume.sum(), rel=1e-12)
+    for name in ("grains.pvd", "fluid.bp", "drop.png", "cloud_velocity.csv"):
+        assert (tmp_path / name).exists()
+
+
+def test_sedimentation_bed_carries_the_buoyant_weight(tmp_path):
+    """Grains settled in a closed box of fluid: at rest, the walls carry their
+    weight less the buoyancy, (rho_p - rho_f) V g, to 2 %."""
+    demo = runpy.run_path(str(DEMOS / "sedimentation.py"))
+    sim, t, y = demo["main"](t_end=2.0, n_grains=100, output=tmp_path, verbose=False)
+    g = sim.grains.grains
+    assert np.linalg.norm(g.u, axis=1).max() < 1e-3  # at rest
+    bd = sim.grains.boundaries
+    load = -sum(bd.force(name)[1] for name in bd.names)
+    buoyant = (2500.0 - 1000.0) * g.volume.sum() * 9.81
+    assert load == pytest.approx(buoyant, rel=0.02)
+    assert (tmp_path / "sedimentation.png").stat().st_size > 0

@@ -340,9 +340,22 @@ def test_add_and_remove_keep_the_warm_start():
 def test_substeps_when_grains_move_fast():
     g = Grains(2)
     g.add([[0.0, 0.0]], 1e-3, 2500, [[2.0, 0.0]])
-    s = GrainSolver(g, max_displacement=0.25)
-    rep = s.step(1e-3)  # 2 mm per step = 2 radii
+    walls = Boundaries(2)
+    walls.add_plane("far", (1.0, 0.0), (-1.0, 0.0))
+    s = GrainSolver(g, walls, max_displacement=0.25)
+    rep = s.step(1e-3)  # 2 mm per step = 2 radii, relative to the wall
     assert rep.substeps == math.ceil(2.0e-3 / (0.25e-3))
+
+
+def test_no_substeps_for_a_cloud_moving_as_a_whole():
+    """Without boundaries only relative motion makes contacts (Galilean
+    invariance): grains all moving at 2 m/s need no sub-steps; their spread of
+    velocities (+-0.5 m/s) does."""
+    g = Grains(2)
+    g.add([[0.0, 0.0], [0.01, 0.0]], 1e-3, 2500, [[2.0, 0.0], [2.0, 0.0]])
+    assert GrainSolver(g, max_displacement=0.25).step(1e-3).substeps == 1
+    g.u[:] = [[2.5, 0.0], [1.5, 0.0]]
+    assert GrainSolver(g, max_displacement=0.25).step(1e-3).substeps == math.ceil(0.5e-3 / 0.25e-3)
 
 
 # ------------------------------------------------------------- bad input

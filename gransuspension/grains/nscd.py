@@ -28,11 +28,29 @@ with the queue Gauss-Seidel of Sect. 2.1.5:
   ``max_solves`` bounds the work.
 
 Layout, for speed: the solver packs each contact into one row of a float
-array (normal, d/h, mu, 1/W, thresholds, impulses, partner velocity, lever
-arms, inverse masses: one or two cache lines) and each grain's velocity and
-spin into one row of ``V`` ((N, 3) in 2D, (N, 6) in 3D), so that a contact
-solve touches three rows instead of a dozen arrays. Measured on a 16k-grain
-2D packing this halved the cost of a solve against one array per quantity.
+array (2D: normal, d/h, mu, 1/W_NN, 1/W_TT, impulses: 8 floats, one cache
+line; 3D: 11 floats) and each grain into one row of ``G``: velocity, spin times radius (the
+surface velocity it gives), 1/m and r^2/I (2D: 8 floats with padding, 3D: 8:
+one cache line each). A boundary contact's
+partner is a row of ``G`` too, one per boundary group, with the group's
+velocity and 1/m = r = 0, so that every contact reads the same two rows and
+adds to both (zero to the boundary's). Indices are int32. Per-grain
+quantities live in the grain rows only: the contact rows stay small, and a
+solve touches three cache lines in 2D.
+
+The queue, when saturated: the first pass is one sweep over all contacts in
+order; after a sweep that found at most ``QUEUE_BELOW`` of the contacts off
+the tolerance the FIFO queue takes over (the contacts of their grains), and
+while more than ``SWEEP_ABOVE`` of the contacts are queued the kernel sweeps
+all of them in order instead, so that in a dense packing far from converged
+it does not pay the re-queuing of every neighbour of every solved contact.
+A sweep solves a superset of what the queue holds, and convergence is the
+same test: a whole sweep that changes no contact by more than zeta.
+Measured on the 16k-grain benchmark packings at zeta = 1e-4 r (2000 solves
+per contact): 2D 72 -> 19 ns per solve, 3D 47 -> 33 ns, with the small rows,
+the sweeps and the solve written once in the kernel's loop (a helper taking
+arrays, even inlined, costs atomic reference counts per call: 31 -> 19 ns
+in 2D).
 
 Impulses: ``pn`` [N s] (scalar, >= 0, pushes ``a`` away from its partner
 along ``-n``) and ``pt`` [N s], the tangential impulse on the partner (on
@@ -47,72 +65,86 @@ import numpy as np
 
 from gransuspension.grains.boundaries import KIND_GRAIN
 
-__all__ = ["pack_contacts", "unpack_contacts", "apply_impulses", "solve_contacts", "NCOL"]
+__all__ = ["grain_rows", "pack_contacts", "unpack_contacts", "apply_impulses", "solve_contacts", "NCOL", "GCOL"]
 
-# column layout of a packed contact row
-NX = 0  # normal: 2 or 3 columns, then
-# (offsets below are relative to dim)
-#   dim+0 d/h, dim+1 mu, dim+2 1/W_NN, dim+3 1/W_TT, dim+4 thr_N, dim+5 thr_T,
-#   dim+6 P_N, dim+7.. P_T (1 column in 2D, 3 in 3D), then partner velocity (dim),
-#   then r_a, r_b, r_a/I_a, r_b/I_b, 1/m_a, 1/m_b
-NCOL = {2: 2 + 6 + 1 + 1 + 2 + 6, 3: 3 + 6 + 1 + 3 + 3 + 6}
+# contact row: normal (dim columns), then, from o = dim:
+#   o+0 d/h, o+1 mu, o+2 1/W_NN, o+3 1/W_TT, o+4 P_N, o+5.. P_T (1 column in 2D, 3 in 3D)
+NCOL = {2: 8, 3: 11}
+# grain row: u (dim), r omega (1 or 3: the spin's velocity at the surface),
+# then at gi = dim + (1 or 3): 1/m, r^2/I (one cache line in 2D and 3D)
+GCOL = {2: 8, 3: 8}
+
+#: sweep instead of queueing while more than this fraction of the contacts is queued
+SWEEP_ABOVE = 0.5
+#: back to the queue after a sweep that found at most this fraction of the contacts off the tolerance
+QUEUE_BELOW = 0.1
+
+
+def _aligned(shape):
+    """A zeroed float64 array starting on a 64-byte boundary (a row of 8
+    floats is then exactly one cache line)."""
+    size = int(np.prod(shape))
+    buf = np.zeros(size + 8)
+    off = (-buf.ctypes.data % 64) // 8
+    return buf[off : off + size].reshape(shape)
+
+
+def grain_rows(u, omega, invm, invI, r, bvel, rotations):
+    """The grain rows ``G`` the kernels update: ``[u | r omega | 1/m, r^2/I]``
+    (``r^2/I = 0`` without rotations), then one row per boundary group (its
+    velocity; 1/m = 0: the partner of the group's contacts). The spin comes
+    back as ``G[:, dim:gi] / r``."""
+    n, dim = u.shape
+    nw = 1 if dim == 2 else 3
+    gi = dim + nw
+    G = _aligned((n + len(bvel), GCOL[dim]))
+    G[:n, :dim] = u
+    G[:n, dim:gi] = omega.reshape(n, nw) * r[:, None]
+    G[:n, gi] = invm
+    if rotations:
+        G[:n, gi + 1] = r * (invI * r)
+    if len(bvel):
+        G[n:, :dim] = bvel
+    return G
+
+
+def pack_contacts(a, code, kind, group, normal, gap, mu, pn, pt, G, n_grains, h):
+    """Rows of contact data for the solve kernels: ``(C, ends)``, C (M, NCOL)
+    floats, ends (M, 2) int32 rows of ``G`` (the partner of a boundary
+    contact: its group's row ``n_grains + group``). ``pt`` is (M, dim) (the 2D
+    tangential impulse is stored as a vector, projected here on ``t``)."""
+    m, dim = normal.shape
+    C = _aligned((m, NCOL[dim]))
+    ends = np.empty((m, 2), dtype=np.int32)
+    _pack(a, code, kind, group, normal, gap, mu, pn, pt, G, n_grains, h, C, ends)
+    return C, ends
 
 
 @nb.njit(cache=True, error_model="numpy")
-def pack_contacts(a, code, kind, normal, gap, mu, vb, pn, pt, invm, invI, r, h, zeta, rotations):
-    """Rows of contact data for the solve kernels.
-
-    ``pt`` is (M, dim) (the 2D tangential impulse is stored as a vector,
-    projected here on ``t``). Returns ``(C, ends)``: C (M, NCOL) floats, ends
-    (M, 2) grain indices (-1: boundary). The grain rows ``V`` the kernels
-    update are ``[u | omega]``, built by the caller.
-    """
+def _pack(a, code, kind, group, normal, gap, mu, pn, pt, G, n_grains, h, C, ends):
     m, dim = normal.shape
-    nt = 1 if dim == 2 else 3
-    ncol = dim + 6 + 1 + nt + dim + 6
-    C = np.zeros((m, ncol))
-    ends = np.empty((m, 2), dtype=np.int64)
+    gi = 3 if dim == 2 else 6
     o = dim
-    ov = dim + 7 + nt
     for k in range(m):
         ia = a[k]
-        grain = kind[k] == KIND_GRAIN
-        ib = code[k] if grain else -1
+        ib = code[k] if kind[k] == KIND_GRAIN else n_grains + group[k]
         ends[k, 0] = ia
         ends[k, 1] = ib
         for d in range(dim):
             C[k, d] = normal[k, d]
-        ima = invm[ia]
-        imb = invm[ib] if grain else 0.0
-        ra = r[ia]
-        rb = r[ib] if grain else 0.0
-        fa = invI[ia] * ra if rotations else 0.0
-        fb = (invI[ib] * rb if grain else 0.0) if rotations else 0.0
-        wn = ima + imb
-        wt = wn + ra * fa + rb * fb
+        wn = G[ia, gi] + G[ib, gi]
+        wt = wn + G[ia, gi + 1] + G[ib, gi + 1]
         C[k, o + 0] = gap[k] / h
         C[k, o + 1] = mu[k]
         if wn > 0.0:
             C[k, o + 2] = 1.0 / wn
             C[k, o + 3] = 1.0 / wt
-            C[k, o + 4] = zeta / (wn * h)
-            C[k, o + 5] = zeta / (wt * h)
-        C[k, o + 6] = pn[k]
+        C[k, o + 4] = pn[k]
         if dim == 2:
-            C[k, o + 7] = -pt[k, 0] * normal[k, 1] + pt[k, 1] * normal[k, 0]
+            C[k, o + 5] = -pt[k, 0] * normal[k, 1] + pt[k, 1] * normal[k, 0]
         else:
             for d in range(3):
-                C[k, o + 7 + d] = pt[k, d]
-        if not grain:
-            for d in range(dim):
-                C[k, ov + d] = vb[k, d]
-        C[k, ov + dim + 0] = ra
-        C[k, ov + dim + 1] = rb
-        C[k, ov + dim + 2] = fa
-        C[k, ov + dim + 3] = fb
-        C[k, ov + dim + 4] = ima
-        C[k, ov + dim + 5] = imb
-    return C, ends
+                C[k, o + 5 + d] = pt[k, d]
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -121,263 +153,298 @@ def unpack_contacts(C, pn, pt):
     m, dim = pt.shape
     o = dim
     for k in range(m):
-        pn[k] = C[k, o + 6]
+        pn[k] = C[k, o + 4]
         if dim == 2:
-            t = C[k, o + 7]
+            t = C[k, o + 5]
             pt[k, 0] = -t * C[k, 1]
             pt[k, 1] = t * C[k, 0]
         else:
             for d in range(3):
-                pt[k, d] = C[k, o + 7 + d]
+                pt[k, d] = C[k, o + 5 + d]
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _apply(C, ends, V, k, dpn, dt0, dt1, dt2, dim):
+def _apply(C, G, k, a, b, dpn, dt0, dt1, dt2, dim):
     """Add the impulse change (normal dpn, tangential dt*) of contact k to
-    the velocities of its grains."""
-    a = ends[k, 0]
-    b = ends[k, 1]
-    nt = 1 if dim == 2 else 3
-    ov = dim + 7 + nt
-    fa = C[k, ov + dim + 2]
-    fb = C[k, ov + dim + 3]
-    ima = C[k, ov + dim + 4]
-    imb = C[k, ov + dim + 5]
+    the velocities of its grains a and b (b: a boundary row adds zero)."""
     if dim == 2:
+        ima = G[a, 3]
+        imb = G[b, 3]
+        fa = G[a, 4]
+        fb = G[b, 4]
         nx = C[k, 0]
         ny = C[k, 1]
         jx = dpn * nx - dt0 * ny
         jy = dpn * ny + dt0 * nx
-        V[a, 0] -= ima * jx
-        V[a, 1] -= ima * jy
-        V[a, 2] -= fa * dt0
-        if b >= 0:
-            V[b, 0] += imb * jx
-            V[b, 1] += imb * jy
-            V[b, 2] -= fb * dt0
+        G[a, 0] -= ima * jx
+        G[a, 1] -= ima * jy
+        G[a, 2] -= fa * dt0
+        G[b, 0] += imb * jx
+        G[b, 1] += imb * jy
+        G[b, 2] -= fb * dt0
     else:
+        ima = G[a, 6]
+        imb = G[b, 6]
+        fa = G[a, 7]
+        fb = G[b, 7]
         nx = C[k, 0]
         ny = C[k, 1]
         nz = C[k, 2]
-        V[a, 0] -= ima * (dpn * nx + dt0)
-        V[a, 1] -= ima * (dpn * ny + dt1)
-        V[a, 2] -= ima * (dpn * nz + dt2)
+        jx = dpn * nx + dt0
+        jy = dpn * ny + dt1
+        jz = dpn * nz + dt2
+        G[a, 0] -= ima * jx
+        G[a, 1] -= ima * jy
+        G[a, 2] -= ima * jz
         cx = ny * dt2 - nz * dt1
         cy = nz * dt0 - nx * dt2
         cz = nx * dt1 - ny * dt0
-        V[a, 3] -= fa * cx
-        V[a, 4] -= fa * cy
-        V[a, 5] -= fa * cz
-        if b >= 0:
-            V[b, 0] += imb * (dpn * nx + dt0)
-            V[b, 1] += imb * (dpn * ny + dt1)
-            V[b, 2] += imb * (dpn * nz + dt2)
-            V[b, 3] -= fb * cx
-            V[b, 4] -= fb * cy
-            V[b, 5] -= fb * cz
+        G[a, 3] -= fa * cx
+        G[a, 4] -= fa * cy
+        G[a, 5] -= fa * cz
+        G[b, 0] += imb * jx
+        G[b, 1] += imb * jy
+        G[b, 2] += imb * jz
+        G[b, 3] -= fb * cx
+        G[b, 4] -= fb * cy
+        G[b, 5] -= fb * cz
 
 
 @nb.njit(cache=True, error_model="numpy")
-def apply_impulses(C, ends, V):
+def apply_impulses(C, ends, G):
     """Add the velocity changes of the packed impulses (the warm start)."""
     m = C.shape[0]
-    dim = 2 if V.shape[1] == 3 else 3
+    dim = 2 if C.shape[1] == 8 else 3
     o = dim
     for k in range(m):
-        if C[k, o + 6] == 0.0:
+        if C[k, o + 4] == 0.0:
             continue
+        a = ends[k, 0]
+        b = ends[k, 1]
         if dim == 2:
-            _apply(C, ends, V, k, C[k, o + 6], C[k, o + 7], 0.0, 0.0, 2)
+            _apply(C, G, k, a, b, C[k, o + 4], C[k, o + 5], 0.0, 0.0, 2)
         else:
-            _apply(C, ends, V, k, C[k, o + 6], C[k, o + 7], C[k, o + 8], C[k, o + 9], 3)
+            _apply(C, G, k, a, b, C[k, o + 4], C[k, o + 5], C[k, o + 6], C[k, o + 7], 3)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def contact_adjacency(n_grains, ends, C):
+def contact_adjacency(ends, G):
     """CSR lists of the contacts of each grain of finite mass (the contacts
     whose solution changes when that grain's velocity changes)."""
     m = ends.shape[0]
-    dim = 2 if C.shape[1] == 18 else 3  # NCOL[2]
-    nt = 1 if dim == 2 else 3
-    oi = dim + 7 + nt + dim + 4
-    start = np.zeros(n_grains + 1, dtype=np.int64)
+    n = G.shape[0]
+    gi = 3 if G.shape[1] == 8 else 6
+    start = np.zeros(n + 1, dtype=np.int32)
     for k in range(m):
-        if C[k, oi] > 0:
-            start[ends[k, 0] + 1] += 1
-        if ends[k, 1] >= 0 and C[k, oi + 1] > 0:
-            start[ends[k, 1] + 1] += 1
-    for i in range(n_grains):
+        for s in range(2):
+            g = ends[k, s]
+            if G[g, gi] > 0.0:
+                start[g + 1] += 1
+    for i in range(n):
         start[i + 1] += start[i]
     fill = start[:-1].copy()
-    lst = np.empty(start[n_grains], dtype=np.int64)
+    lst = np.empty(start[n], dtype=np.int32)
     for k in range(m):
-        if C[k, oi] > 0:
-            lst[fill[ends[k, 0]]] = k
-            fill[ends[k, 0]] += 1
-        if ends[k, 1] >= 0 and C[k, oi + 1] > 0:
-            lst[fill[ends[k, 1]]] = k
-            fill[ends[k, 1]] += 1
+        for s in range(2):
+            g = ends[k, s]
+            if G[g, gi] > 0.0:
+                lst[fill[g]] = k
+                fill[g] += 1
     return start, lst
 
 
 @nb.njit(cache=True, error_model="numpy")
-def solve_contacts(C, ends, V, max_solves, verify=True):
-    """Queue Gauss-Seidel over packed contacts (see the module docstring).
+def solve_contacts(C, ends, G, zh, max_solves, verify=True, sweep_above=SWEEP_ABOVE, queue_below=QUEUE_BELOW):
+    """Gauss-Seidel over packed contacts, queue or sweeps (see the module
+    docstring); ``zh = zeta / h``.
 
-    Updates ``C`` (impulses) and ``V`` (velocities) in place; returns
+    Updates ``C`` (impulses) and ``G`` (velocities) in place; returns
     (number of single-contact solves, converged).
     """
     m = C.shape[0]
     if m == 0:
         return 0, True
-    dim = 2 if V.shape[1] == 3 else 3
-    nt = 1 if dim == 2 else 3
+    dim = 2 if C.shape[1] == 8 else 3
     o = dim
-    ov = dim + 7 + nt
-    adj_start, adj = contact_adjacency(V.shape[0], ends, C)
-    queue = np.arange(m)
-    inq = np.ones(m, dtype=np.bool_)
+    gi = 3 if dim == 2 else 6
+    adj_start, adj = contact_adjacency(ends, G)
+    queue = np.empty(m, dtype=np.int32)
+    inq = np.zeros(m, dtype=np.bool_)
+    off = np.empty(m, dtype=np.int32)  # contacts the current sweep found off the tolerance
+    limit = sweep_above * m
+    sweeping = True  # the first pass is a sweep over every contact
+    pos = 0  # next contact of the sweep
+    n_off = 0
     head = 0
-    count = m
+    count = 0
     solves = 0
-    violated = False  # did the current verification sweep find a contact off Eq. 15?
-    verifying = m  # contacts left in the first sweep (the first one verifies nothing)
+    # one loop with one copy of the solve (inlined helpers taking arrays
+    # cost reference counting per call)
     while True:
-        if count == 0:
-            if not verify or (not violated and verifying == 0):
-                break
-            # the queue is empty: one more sweep over every contact verifies
-            # that none would change by more than the tolerance (the queue
-            # alone leaves the sum of sub-threshold changes of neighbours)
-            for j in range(m):
-                queue[j] = j
-                inq[j] = True
-            head = 0
-            count = m
-            verifying = m
-            violated = False
+        if sweeping:
+            if pos == m:
+                # end of a sweep over every contact
+                if n_off == 0:
+                    return solves, True  # none changed by more than zeta: converged
+                if n_off > queue_below * m:
+                    pos = 0
+                    n_off = 0
+                    continue
+                # few off the tolerance: queue the contacts of their grains
+                head = 0
+                count = 0
+                for i in range(n_off):
+                    k = off[i]
+                    for side in range(2):
+                        g = ends[k, side]
+                        for s in range(adj_start[g], adj_start[g + 1]):
+                            j = adj[s]
+                            if j != k and not inq[j]:
+                                inq[j] = True
+                                queue[count] = j
+                                count += 1
+                sweeping = False
+                continue
+            k = pos
+            pos += 1
+        else:
+            if count == 0 or count > limit:
+                if count == 0 and not verify:
+                    return solves, True  # the queue emptied (the paper's stopping test)
+                # the queue emptied (verify with a sweep) or filled up (sweep instead)
+                for i in range(count):
+                    j = head + i
+                    if j >= m:
+                        j -= m
+                    inq[queue[j]] = False
+                sweeping = True
+                pos = 0
+                n_off = 0
+                continue
+            k = queue[head]
+            head += 1
+            if head == m:
+                head = 0
+            count -= 1
+            inq[k] = False
         if solves >= max_solves:
             return solves, False
-        if verifying > 0:
-            verifying -= 1
-        k = queue[head]
-        head += 1
-        if head == m:
-            head = 0
-        count -= 1
-        inq[k] = False
         solves += 1
         iwn = C[k, o + 2]
         if iwn == 0.0:
-            continue
+            continue  # both of infinite mass
         a = ends[k, 0]
         b = ends[k, 1]
-        ra = C[k, ov + dim + 0]
-        rb = C[k, ov + dim + 1]
         mu = C[k, o + 1]
-        p_old = C[k, o + 6]
+        p_old = C[k, o + 4]
         if dim == 2:
             nx = C[k, 0]
             ny = C[k, 1]
-            if b >= 0:
-                vbx = V[b, 0]
-                vby = V[b, 1]
-                wb = V[b, 2]
-            else:
-                vbx = C[k, ov]
-                vby = C[k, ov + 1]
-                wb = 0.0
-            w = V[a, 2] * ra + wb * rb
-            sx = V[a, 0] - vbx - w * ny
-            sy = V[a, 1] - vby + w * nx
-            p_new = (sx * nx + sy * ny - C[k, o]) * iwn + p_old
-            if p_new < 0.0:
-                p_new = 0.0
+            w = G[a, 2] + G[b, 2]
+            sx = G[a, 0] - G[b, 0] - w * ny
+            sy = G[a, 1] - G[b, 1] + w * nx
+            p_new = max((sx * nx + sy * ny - C[k, o]) * iwn + p_old, 0.0)
             dpn = p_new - p_old
-            dt0 = 0.0
-            if mu > 0.0:
-                t_old = C[k, o + 7]
-                t_new = (sy * nx - sx * ny) * C[k, o + 3] + t_old
-                lim = mu * p_new
-                if t_new > lim:
-                    t_new = lim
-                elif t_new < -lim:
-                    t_new = -lim
-                dt0 = t_new - t_old
-                C[k, o + 7] = t_new
-            dt1 = 0.0
-            dt2 = 0.0
+            # tangential, branch-free (mu = 0: lim = 0, t_new = 0)
+            t_old = C[k, o + 5]
+            lim = mu * p_new
+            t_new = min(max((sy * nx - sx * ny) * C[k, o + 3] + t_old, -lim), lim)
+            dt0 = t_new - t_old
+            C[k, o + 5] = t_new
+            C[k, o + 4] = p_new
             dtn = abs(dt0)
+            # the change, to both grains (a boundary row adds zero)
+            ima = G[a, 3]
+            imb = G[b, 3]
+            fa = G[a, 4]
+            fb = G[b, 4]
+            jx = dpn * nx - dt0 * ny
+            jy = dpn * ny + dt0 * nx
+            G[a, 0] -= ima * jx
+            G[a, 1] -= ima * jy
+            G[a, 2] -= fa * dt0
+            G[b, 0] += imb * jx
+            G[b, 1] += imb * jy
+            G[b, 2] -= fb * dt0
         else:
             nx = C[k, 0]
             ny = C[k, 1]
             nz = C[k, 2]
-            if b >= 0:
-                vbx = V[b, 0]
-                vby = V[b, 1]
-                vbz = V[b, 2]
-                ox = V[a, 3] * ra + V[b, 3] * rb
-                oy = V[a, 4] * ra + V[b, 4] * rb
-                oz = V[a, 5] * ra + V[b, 5] * rb
-            else:
-                vbx = C[k, ov]
-                vby = C[k, ov + 1]
-                vbz = C[k, ov + 2]
-                ox = V[a, 3] * ra
-                oy = V[a, 4] * ra
-                oz = V[a, 5] * ra
+            ox = G[a, 3] + G[b, 3]
+            oy = G[a, 4] + G[b, 4]
+            oz = G[a, 5] + G[b, 5]
             # relative velocity of the contact points: u_a - u_b + (w_a r_a + w_b r_b) x n
-            sx = V[a, 0] - vbx + (oy * nz - oz * ny)
-            sy = V[a, 1] - vby + (oz * nx - ox * nz)
-            sz = V[a, 2] - vbz + (ox * ny - oy * nx)
+            sx = G[a, 0] - G[b, 0] + (oy * nz - oz * ny)
+            sy = G[a, 1] - G[b, 1] + (oz * nx - ox * nz)
+            sz = G[a, 2] - G[b, 2] + (ox * ny - oy * nx)
             un = sx * nx + sy * ny + sz * nz
-            p_new = (un - C[k, o]) * iwn + p_old
-            if p_new < 0.0:
-                p_new = 0.0
+            p_new = max((un - C[k, o]) * iwn + p_old, 0.0)
             dpn = p_new - p_old
             dt0 = 0.0
             dt1 = 0.0
             dt2 = 0.0
             dtn = 0.0
             if mu > 0.0:
+                t0 = C[k, o + 5]
+                t1 = C[k, o + 6]
+                t2 = C[k, o + 7]
                 iwt = C[k, o + 3]
-                t0 = C[k, o + 7]
-                t1 = C[k, o + 8]
-                t2 = C[k, o + 9]
                 tx = (sx - un * nx) * iwt + t0
                 ty = (sy - un * ny) * iwt + t1
                 tz = (sz - un * nz) * iwt + t2
                 norm2 = tx * tx + ty * ty + tz * tz
                 lim = mu * p_new
-                if norm2 > lim * lim:
-                    f = lim / np.sqrt(norm2)
-                    tx *= f
-                    ty *= f
-                    tz *= f
+                # clip to the Coulomb cone (a select, not a branch)
+                f = lim / np.sqrt(norm2) if norm2 > lim * lim else 1.0
+                tx *= f
+                ty *= f
+                tz *= f
                 dt0 = tx - t0
                 dt1 = ty - t1
                 dt2 = tz - t2
-                C[k, o + 7] = tx
-                C[k, o + 8] = ty
-                C[k, o + 9] = tz
-                dtn = np.sqrt(dt0 * dt0 + dt1 * dt1 + dt2 * dt2)
-        C[k, o + 6] = p_new
-        if dpn != 0.0 or dtn != 0.0:
-            _apply(C, ends, V, k, dpn, dt0, dt1, dt2, dim)
-        if abs(dpn) > C[k, o + 4] or dtn > C[k, o + 5]:
-            violated = True
-            # Eq. 15 not met: queue again the contacts of both grains
-            for side in range(2):
-                g = a if side == 0 else b
-                if g < 0:
-                    continue
-                for s in range(adj_start[g], adj_start[g + 1]):
-                    j = adj[s]
-                    if j != k and not inq[j]:
-                        inq[j] = True
-                        tail = head + count
-                        if tail >= m:
-                            tail -= m
-                        queue[tail] = j
-                        count += 1
-    return solves, True
+                C[k, o + 5] = tx
+                C[k, o + 6] = ty
+                C[k, o + 7] = tz
+                dtn = dt0 * dt0 + dt1 * dt1 + dt2 * dt2  # squared: compared with the squared threshold
+            C[k, o + 4] = p_new
+            ima = G[a, 6]
+            imb = G[b, 6]
+            fa = G[a, 7]
+            fb = G[b, 7]
+            jx = dpn * nx + dt0
+            jy = dpn * ny + dt1
+            jz = dpn * nz + dt2
+            cx = ny * dt2 - nz * dt1
+            cy = nz * dt0 - nx * dt2
+            cz = nx * dt1 - ny * dt0
+            G[a, 0] -= ima * jx
+            G[a, 1] -= ima * jy
+            G[a, 2] -= ima * jz
+            G[a, 3] -= fa * cx
+            G[a, 4] -= fa * cy
+            G[a, 5] -= fa * cz
+            G[b, 0] += imb * jx
+            G[b, 1] += imb * jy
+            G[b, 2] += imb * jz
+            G[b, 3] -= fb * cx
+            G[b, 4] -= fb * cy
+            G[b, 5] -= fb * cz
+        # Eq. 15: |dP_N| W_NN h > zeta or |dP_T| W_TT h > zeta
+        tt = zh * C[k, o + 3]
+        if abs(dpn) > zh * iwn or dtn > (tt if dim == 2 else tt * tt):
+            if sweeping:
+                off[n_off] = k
+                n_off += 1
+            else:
+                # queue again the contacts of both grains
+                for side in range(2):
+                    g = a if side == 0 else b
+                    for s in range(adj_start[g], adj_start[g + 1]):
+                        j = adj[s]
+                        if j != k and not inq[j]:
+                            inq[j] = True
+                            tail = head + count
+                            if tail >= m:
+                                tail -= m
+                            queue[tail] = j
+                            count += 1

@@ -28,7 +28,7 @@ import numpy as np
 
 from gransuspension.grains.boundaries import KIND_GRAIN, Boundaries
 from gransuspension.grains.contacts import contact_gaps, detect_contacts, warm_start
-from gransuspension.grains.nscd import apply_impulses, pack_contacts, solve_contacts, unpack_contacts
+from gransuspension.grains.nscd import apply_impulses, grain_rows, pack_contacts, solve_contacts, unpack_contacts
 from gransuspension.grains.state import Grains
 
 __all__ = ["GrainSolver", "StepReport", "ContactSet"]
@@ -111,6 +111,17 @@ class ContactSet:
 def _empty_contacts(dim: int, n_grains: int) -> ContactSet:
     i = np.zeros(0, dtype=np.int64)
     return ContactSet(i, i, i, i, np.zeros((0, dim)), np.zeros(0), np.zeros(0), np.zeros((0, dim)), 1.0, n_grains)
+
+
+def _speed_bound(u0: np.ndarray, u1: np.ndarray, relative: bool) -> float:
+    """Largest grain speed [m/s] over a step that starts at ``u0`` and would end
+    at ``u1``. ``relative``: measured from the velocity c at the centre of the
+    velocities' bounding box (two grains then approach at most at twice this):
+    without boundaries only relative motion makes contacts, so a cloud that
+    moves as a whole (a drop, a sedimenting suspension) is not sub-stepped for
+    its mean motion (Galilean invariance)."""
+    c = 0.5 * (np.minimum(u0.min(axis=0), u1.min(axis=0)) + np.maximum(u0.max(axis=0), u1.max(axis=0))) if relative else 0.0
+    return float(np.sqrt(max(np.max(np.sum((u0 - c) ** 2, axis=1)), np.max(np.sum((u1 - c) ** 2, axis=1)))))
 
 
 def _friction_matrix(friction) -> np.ndarray:
@@ -263,8 +274,7 @@ class GrainSolver:
         invm = gr.inverse_mass
         accel = np.where(gr.fixed[:, None], 0.0, self.gravity[None, :] + f * invm[:, None])
         # sub-steps from the largest displacement the free velocities allow
-        vmax = float(np.sqrt(np.max(np.sum((gr.u + dt * accel) ** 2, axis=1)))) if n else 0.0
-        vmax = max(vmax, float(np.sqrt(np.max(np.sum(gr.u**2, axis=1)))) if n else 0.0)
+        vmax = _speed_bound(gr.u, gr.u + dt * accel, relative=not self.boundaries.groups) if n else 0.0
         bv = self.boundaries.velocity(self.time)
         if len(bv):
             vmax += float(np.max(np.linalg.norm(bv, axis=1)))
@@ -313,19 +323,14 @@ class GrainSolver:
         gr.u += h * accel
         rot = self.rotations
         mu = self._contact_friction(c)
-        vb = np.zeros((m, self.dim))
         bvel = bd.velocity(self.time)
         nb = c.kind != KIND_GRAIN
-        if len(bvel) and np.any(nb):
-            vb[nb] = bvel[c.group[nb]]
         omega = gr.omega.reshape(gr.n, -1)  # (N, 1) view in 2D
-        C, ends = pack_contacts(
-            c.a, c.code, c.kind, c.normal, self._effective_gap(c.gap), mu, vb, pn, pt,
-            invm, gr.inverse_inertia, gr.r, h, zeta, rot,
-        )  # fmt: skip
-        V = np.concatenate([gr.u, omega], axis=1)  # one row per grain: velocity, spin
-        apply_impulses(C, ends, V)
-        solves, ok = solve_contacts(C, ends, V, self.max_sweeps * max(m, 1), self.verify)
+        # one row per grain (velocity, r x spin, 1/m, r^2/I), then one per boundary group
+        G = grain_rows(gr.u, omega, invm, gr.inverse_inertia, gr.r, bvel.reshape(-1, self.dim), rot)
+        C, ends = pack_contacts(c.a, c.code, c.kind, c.group, c.normal, self._effective_gap(c.gap), mu, pn, pt, G, gr.n, h)
+        apply_impulses(C, ends, G)
+        solves, ok = solve_contacts(C, ends, G, zeta / h, self.max_sweeps * max(m, 1), self.verify)
         stats["solves"] += solves
         stats["last_solves"] = solves
         if not ok and depth < self.max_splits:
@@ -338,8 +343,8 @@ class GrainSolver:
         if not ok:
             stats["converged"] = False
         unpack_contacts(C, pn, pt)
-        gr.u[:] = V[:, : self.dim]
-        omega[:] = V[:, self.dim :]
+        gr.u[:] = G[: gr.n, : self.dim]
+        omega[:] = G[: gr.n, self.dim : self.dim + omega.shape[1]] / gr.r[:, None]
         # positions (Eq. 10: q^{n+1} = q^n + h u^{n+1}); fixed grains move at their prescribed u
         gr.x += h * gr.u
         if len(bvel):

@@ -1,0 +1,112 @@
+"""Coupled benchmark: the drop scene (demos/drop.py) against MigFlow's own drop
+testcase with the same parameters, the same mesh and the same initial cloud.
+
+Both run ``--steps`` steps of dt = 0.01 s on one core (MigFlow in
+``.venv-migflow`` through benchmarks/migflow_drop.py, ``MKL_NUM_THREADS=1``),
+in the same run. Measured: CPU seconds per step (median over the steps after
+the first 5), and the cloud's mean vertical velocity against time for both
+codes; their largest difference after the first 0.1 s, relative to MigFlow's
+velocity at that time, is the error measure. Writes
+``benchmarks/results/coupled.json``::
+
+    {"cases": [{"dim": 2, "n_grains": ..., "vertices": ..., "steps": ...,
+                "ours": {"seconds_per_step": ...}, "migflow": {"seconds_per_step": ...},
+                "ratio": ours/migflow, "cloud_velocity_max_rel_diff": ...,
+                "time": [...], "cloud_velocity": {"ours": [...], "migflow": [...]}}]}
+
+Run: ``make bench`` or ``.venv/bin/python benchmarks/coupled.py [--steps 100]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(ROOT / "demos"))
+WORK = HERE / "work" / "coupled"
+RESULTS = HERE / "results" / "coupled.json"
+MIGFLOW_PY = ROOT / ".venv-migflow" / "bin" / "python"
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+DT = 1e-2
+
+
+def ours(steps: int, seed: int):
+    """Run the drop with our code; (times, cloud velocities, CPU s per step, N, vertices)."""
+    import drop
+
+    from gransuspension.simulation import Simulation
+
+    WORK.mkdir(parents=True, exist_ok=True)
+    mesh = WORK / "drop.msh"
+    fluid, solver = drop.build(mesh, seed=seed)
+    sim = Simulation(solver, fluid)
+    cpu, t, v = [], [], []
+    for k in range(steps):
+        tic = time.process_time()
+        sim.step(DT)
+        cpu.append(time.process_time() - tic)
+        t.append(sim.time)
+        v.append(float(solver.grains.u[:, 1].mean()))
+        if (k + 1) % 20 == 0:
+            print(f"  ours: step {k + 1}/{steps}, {np.median(cpu):.4f} s/step", flush=True)
+    x0 = drop.cloud(seed=seed)
+    np.savez(WORK / "case.npz", x=x0, r=np.full(len(x0), drop.RADIUS), rho_p=drop.RHO_P, rho_f=drop.RHO_F,
+             eta=drop.ETA, dt=DT, steps=steps)  # fmt: skip
+    n_vertices = fluid.mesh.geometry.index_map().size_global
+    return np.array(t), np.array(v), cpu, len(x0), n_vertices, mesh
+
+
+def migflow(mesh: Path) -> dict | None:
+    if not MIGFLOW_PY.exists():
+        print("  no .venv-migflow: MigFlow not run (make bench builds it)")
+        return None
+    out = WORK / "migflow.json"
+    cmd = [str(MIGFLOW_PY), str(HERE / "migflow_drop.py"), str(WORK / "case.npz"), str(mesh), str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=ENV, cwd=WORK, timeout=3600)
+    if proc.returncode != 0:
+        print(f"  MigFlow failed: {proc.stderr[-1500:]}")
+        return None
+    return json.loads(out.read_text())
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    t, v, cpu, n, nv, mesh = ours(args.steps, args.seed)
+    ours_s = float(np.median(cpu[5:] if len(cpu) > 10 else cpu))
+    print(f"ours: {n} grains, {nv} vertices, {ours_s:.4f} CPU s/step", flush=True)
+    mig = migflow(mesh)
+    case = {"dim": 2, "n_grains": n, "vertices": nv, "steps": args.steps, "dt": DT,
+            "ours": {"seconds_per_step": ours_s}, "time": t.tolist(), "cloud_velocity": {"ours": v.tolist()}}  # fmt: skip
+    if mig is not None:
+        mcpu = mig["cpu_seconds_all"]
+        mig_s = float(np.median(mcpu[5:] if len(mcpu) > 10 else mcpu))
+        vm = np.array(mig["cloud_velocity"])
+        late = t > 0.1 + 1e-9
+        diff = float(np.max(np.abs(v[late] - vm[late]) / np.abs(vm[late]))) if late.any() else float("nan")
+        case.update(
+            migflow={"seconds_per_step": mig_s}, ratio=ours_s / mig_s, cloud_velocity_max_rel_diff=diff,
+        )  # fmt: skip
+        case["cloud_velocity"]["migflow"] = vm.tolist()
+        print(f"MigFlow: {mig_s:.4f} CPU s/step; ratio {ours_s / mig_s:.3f}; "
+              f"cloud velocity max rel. difference after 0.1 s: {diff:.4f}")  # fmt: skip
+        for k in range(9, len(t), 10):
+            print(f"  t = {t[k]:.2f} s: ours {-v[k] * 1e3:7.3f} mm/s, MigFlow {-vm[k] * 1e3:7.3f} mm/s")
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps({"cases": [case]}, indent=1))
+    print(f"wrote {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()

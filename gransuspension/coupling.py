@@ -1,0 +1,440 @@
+r"""The fluid-grain coupling: porosity, drag and the force exchange of each step.
+
+One job: turn the grains of a :class:`~gransuspension.grains.GrainSolver` into
+the fields a :class:`~gransuspension.fluid.FluidSolver` needs (porosity, drag
+coefficient density G, force density F) and turn the new fluid fields back into
+one force per grain (Eq. 18), with the Patankar predictor of Eq. 22-23.
+
+**The kernel.** Everything a grain gives to the mesh is spread with one nodal
+kernel: grain k in cell K with barycentric coordinates :math:`\lambda_{ki}`
+gives node i the share :math:`\lambda_{ki}/m_i` of a quantity, with
+:math:`m_i=\int\psi_i` the lumped nodal volume [m^3] (2D: m^2). So
+
+- porosity: :math:`\phi_i = 1 - \sum_k V_k\lambda_{ki}/m_i` (P1, held in the
+  solver's DG1 field, whose cell values are the nodal ones). It is continuous
+  in space, and in time while a grain crosses a cell face (its weight on the
+  vertex it leaves goes to 0 continuously): no porosity jump, no pressure
+  jump. :math:`\int(1-\phi) = \sum_k V_k` exactly (partition of unity);
+- the grain samples the fluid with the same weights:
+  :math:`v_k = \sum_i\lambda_{ki}v_i` (the P1 value at its centre),
+  :math:`\phi_k = \sum_i\lambda_{ki}\phi_i`, and :math:`\nabla p` of its cell;
+- drag: :math:`G_i = \sum_k \gamma'_k\lambda_{ki}/(\phi_k m_i)`,
+  :math:`F_i = \sum_k\gamma'_k\hat u_k\lambda_{ki}/m_i`, which the fluid
+  integrates with the vertex rule (``lumped_interaction``), so the drag the
+  fluid receives, :math:`\sum_i m_i(F_i - G_iv_i)`, is exactly minus the sum of
+  the grains' drag forces: momentum is exchanged to round-off.
+
+**Drag (Eq. 19).** :math:`\gamma = \phi^{-1.8} A \frac{\rho_f}{2}(0.63\sqrt{|U|} +
+4.8\sqrt{\eta/(\rho_f d\phi)})^2` with :math:`U = u - v/\phi`, d the diameter and
+A the frontal area: :math:`\pi d^2/4` in 3D; in 2D a disk is a cylinder of unit
+depth, A = d per metre (MigFlow 1.4's convention, checked against it: the drag
+then is N per metre).
+
+**Patankar (Eq. 22-23).** Solving Eq. 22 for :math:`u^*` with the drag implicit
+gives :math:`u^* - v/\phi = (\hat u - v/\phi)/(1+\Delta t\gamma/m)` with the
+prediction :math:`\hat u = u^n + \Delta t(g + (f_c - V\nabla p^n + f_e)/m)`
+(contact force :math:`f_c` of the last step, extra forces :math:`f_e`). So the
+fluid gets the reduced coefficient :math:`\gamma' = \gamma/(1+\Delta t\gamma/m)`
+implicit in :math:`v^{n+1}`, and the grain gets
+:math:`f = -V\nabla p^{n+1} - \gamma'(\hat u - v^{n+1}/\phi)`. For a light grain
+in a viscous fluid (:math:`\Delta t\gamma/m \gg 1`) this stays bounded where the
+explicit force would overshoot.
+
+**MPI.** The fluid is distributed; the grains are replicated: every rank holds
+all grains and runs the same grain solver on the same forces. A grain is
+handled by the lowest rank owning a cell that contains it; that rank computes
+its fluid force and the others give exactly 0, so one sum-allreduce of the
+(N, dim) forces (and of an (N,) ownership array) per step makes every rank's
+grains identical, whatever the number of ranks (the trajectories then differ
+only by the fluid solution's round-off). Cost per step: O(N) memory, grain
+solve and communication on every rank: the grains do not speed up with ranks;
+this suits up to ~1e5 grains.
+"""
+
+from __future__ import annotations
+
+import typing
+import warnings
+
+import numpy as np
+from mpi4py import MPI
+
+import dolfinx
+import dolfinx.geometry
+import ufl
+
+__all__ = ["Coupling", "CouplingInfo", "drag_coefficient", "grain_contact_forces"]
+
+
+def drag_coefficient(d, slip, phi, rho, eta, dim: int) -> np.ndarray:
+    r"""Drag coefficient gamma of Eq. 19 (Dallavalle with the porosity correction).
+
+    Args:
+        d: grain diameters [m] (N,).
+        slip: norms of the slip velocity :math:`|u - v/\phi|` [m/s] (N,).
+        phi: porosity at the grains (-) (N,).
+        rho: fluid density [kg/m^3]; eta: dynamic viscosity [Pa s].
+        dim: 2 (disks: frontal area d per metre of depth) or 3 (spheres: pi d^2/4).
+
+    Returns:
+        gamma (N,) [kg/s] (2D: kg/(s m)): the drag force is gamma times the slip.
+    """
+    d = np.asarray(d, dtype=float)
+    area = np.pi * d**2 / 4.0 if dim == 3 else d
+    root = 0.63 * np.sqrt(slip) + 4.8 * np.sqrt(eta / (rho * d * phi))
+    return phi**-1.8 * area * 0.5 * rho * root**2
+
+
+def grain_contact_forces(solver) -> np.ndarray:
+    """(N, dim) mean contact force [N] (2D: N/m) on each grain over the last part
+    of the solver's last step (zeros before the first step or after grains were
+    added or removed)."""
+    gr = solver.grains
+    out = np.zeros((gr.n, gr.dim))
+    c = solver.contacts
+    if len(c) == 0 or c.n_grains != gr.n:
+        return out
+    f = c.force  # on the partner
+    for k in range(gr.dim):
+        out[:, k] -= np.bincount(c.a, weights=f[:, k], minlength=gr.n)
+        grain = c.code < c.n_grains
+        out[:, k] += np.bincount(c.code[grain], weights=f[grain, k], minlength=gr.n)
+    return out
+
+
+def _weights(lam: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates of points inside a cell up to round-off:
+    clipped to [0, 1] and summing to 1 (the kernel stays a partition of unity)."""
+    lam = np.clip(lam, 0.0, None)
+    return lam / lam.sum(axis=1, keepdims=True)
+
+
+class CouplingInfo(typing.NamedTuple):
+    """What :meth:`Coupling.prepare` measured.
+
+    Attributes:
+        located: grains found in the mesh (on some rank).
+        outside: grains outside the fluid domain (no fluid force on them).
+        relocated: grains that left the cell of the last step.
+        min_porosity: smallest nodal porosity before clamping (-).
+        clamped: nodes whose porosity was raised to ``min_porosity``.
+        max_patankar: largest dt gamma / m over the grains (-): above ~1 the
+            explicit force would be unstable and Patankar is what keeps the step.
+    """
+
+    located: int
+    outside: int
+    relocated: int
+    min_porosity: float
+    clamped: int
+    max_patankar: float
+
+
+class Coupling:
+    r"""Porosity, drag and force exchange between grains and a fluid (module docstring).
+
+    Args:
+        grains: the :class:`~gransuspension.grains.GrainSolver` of the grains.
+        fluid: a :class:`~gransuspension.fluid.FluidSolver` built with
+            ``varying_porosity=True, interaction=True, field_degree=1`` on a
+            simplex mesh.
+        min_porosity: the nodal porosity is kept above this (-), in (0, 1): a
+            cell smaller than its grains would otherwise give phi <= 0. Clamped
+            nodes are counted in :class:`CouplingInfo` and warned about once.
+
+    Usage each fluid step ``dt`` (what :class:`~gransuspension.simulation.Simulation` does)::
+
+        coupling.prepare(dt, extra_forces)   # porosity, G, F from the grains
+        fluid.step(dt)
+        f = coupling.grain_forces()          # Eq. 23 with v^{n+1}, p^{n+1}
+        grains.step(dt, forces=f + extra_forces)
+    """
+
+    def __init__(self, grains, fluid, *, min_porosity: float = 0.05):
+        if not (0.0 < float(min_porosity) < 1.0):
+            raise ValueError(f"min_porosity={min_porosity!r}: allowed a number in (0, 1)")
+        if fluid.porosity_old is None or fluid.drag_coefficient is None:
+            raise ValueError(
+                "fluid: the coupling needs a FluidSolver built with varying_porosity=True and interaction=True"
+            )
+        mesh = fluid.mesh
+        tdim = mesh.topology.dim
+        if grains.dim != fluid.gdim or tdim != fluid.gdim:
+            raise ValueError(f"grains are {grains.dim}D but the fluid mesh is {fluid.gdim}D")
+        if fluid.porosity.function_space.ufl_element().embedded_superdegree != 1:
+            raise ValueError("fluid: the coupling needs field_degree=1 (nodal DG1 fields)")
+        if mesh.topology.cell_type not in (dolfinx.mesh.CellType.triangle, dolfinx.mesh.CellType.tetrahedron):
+            raise ValueError(f"fluid mesh cells are {mesh.topology.cell_type.name}: the coupling needs simplices")
+        self.grains, self.fluid = grains, fluid
+        self.dim = dim = fluid.gdim
+        self.comm = mesh.comm
+        self.min_porosity = float(min_porosity)
+        self._warned = False
+
+        # cell geometry (owned cells): origin x0 and inverse Jacobian, so that
+        # lambda_{1..d} = Jinv (x - x0), lambda_0 = 1 - sum
+        self.n_cells = n_cells = mesh.topology.index_map(tdim).size_local
+        gdofs = mesh.geometry.dofmaps[0][:n_cells]
+        X = mesh.geometry.x[:, :dim][gdofs]  # (C, d+1, d)
+        self._x0 = X[:, 0].copy()
+        J = np.transpose(X[:, 1:] - X[:, :1], (0, 2, 1))  # columns are edges
+        self._Jinv = np.linalg.inv(J)
+        # dofs of each cell's vertices, in the cell's vertex order
+        self._nodes = fluid.Q.dofmap.list[:n_cells].astype(np.int64)
+        if not np.array_equal(fluid.V.dofmap.list[:n_cells], self._nodes):
+            raise RuntimeError("velocity and pressure P1 dofmaps differ")
+        self._dg = fluid.porosity.function_space.dofmap.list[:n_cells].astype(np.int64)
+        # gradient of each barycentric function in each cell: (C, d+1, d)
+        grad = np.zeros((n_cells, dim + 1, dim))
+        grad[:, 1:, :] = self._Jinv
+        grad[:, 0, :] = -self._Jinv.sum(axis=1)
+        self._grad = grad
+        # lumped nodal volumes m_i [m^3]
+        m = dolfinx.fem.Function(fluid.Q)
+        psi = ufl.TestFunction(fluid.Q)
+        dolfinx.fem.assemble_vector(m.x.array, dolfinx.fem.form(psi * ufl.dx))
+        m.x.scatter_reverse(dolfinx.la.InsertMode.add)
+        m.x.scatter_forward()
+        self.nodal_volume = m.x.array.copy()
+        self._scratch = dolfinx.fem.Function(fluid.Q)
+        self._tree = dolfinx.geometry.bb_tree(mesh, tdim, entities=np.arange(n_cells, dtype=np.int32))
+
+        n = grains.grains.n
+        self.cell = np.full(n, -1, dtype=np.int64)  # local cell of each owned grain, else -1
+        self.bary = np.zeros((n, dim + 1))
+        self._gamma = np.zeros(n)
+        self._uhat = np.zeros((n, dim))
+        self._phi_k = np.ones(n)
+        self._revision = None
+        self.last_info: CouplingInfo | None = None
+        # the grains are there from the start: phi^{n-1} = phi^n = phi(x^0), so
+        # the first step sees no porosity change
+        self.locate()
+        phi0 = self.porosity()[0]
+        self._to_dg(fluid.porosity, phi0)
+        self._to_dg(fluid.porosity_old, phi0)
+
+    # ---------------------------------------------------------- location
+    def _barycentric(self, cells: np.ndarray, x: np.ndarray) -> np.ndarray:
+        lam = np.einsum("kij,kj->ki", self._Jinv[cells], x - self._x0[cells])
+        return np.column_stack([1.0 - lam.sum(axis=1), lam])
+
+    def locate(self) -> int:
+        """Find each grain's cell: keep last step's cell when it still holds the
+        grain, else search the bounding-box tree; settle shared faces and rank
+        boundaries by the lowest rank. Returns the number of relocated grains."""
+        gr = self.grains.grains
+        n, x = gr.n, gr.x
+        if self._revision != gr.revision or self.cell.shape[0] != n:
+            self.cell = np.full(n, -1, dtype=np.int64)
+            self.bary = np.zeros((n, self.dim + 1))
+            self._revision = gr.revision
+        cell, eps = self.cell, 1e-12
+        have = np.flatnonzero(cell >= 0)
+        ok = np.zeros(n, dtype=bool)
+        if have.size:
+            lam = self._barycentric(cell[have], x[have])
+            inside = lam.min(axis=1) >= -eps
+            ok[have[inside]] = True
+            self.bary[have[inside]] = _weights(lam[inside])
+        todo = np.flatnonzero(~ok)
+        cell[todo] = -1
+        if todo.size:
+            pts = np.zeros((todo.size, 3))
+            pts[:, : self.dim] = x[todo]
+            hits = dolfinx.geometry.compute_collisions_points(self._tree, pts)
+            # exact containment from the candidate cells (barycentric test)
+            offs, links = hits.offsets, hits.array.astype(np.int64)
+            counts = np.diff(offs)
+            owner = np.repeat(np.arange(todo.size), counts)
+            if links.size:
+                lam = self._barycentric(links, x[todo][owner])
+                good = lam.min(axis=1) >= -eps
+                # first containing candidate of each point
+                first = np.full(todo.size, -1, dtype=np.int64)
+                idx = np.flatnonzero(good)[::-1]
+                first[owner[idx]] = idx
+                found = first >= 0
+                cell[todo[found]] = links[first[found]]
+                self.bary[todo[found]] = _weights(lam[first[found]])
+        # one owner per grain: the lowest rank that found it
+        size = self.comm.size
+        if size > 1:
+            mine = np.where(cell >= 0, self.comm.rank, size).astype(np.int32)
+            low = np.empty_like(mine)
+            self.comm.Allreduce(mine, low, op=MPI.MIN)
+            cell[low != self.comm.rank] = -1
+        return int(self.comm.allreduce(int(todo.size), op=MPI.SUM)) if size > 1 else int(todo.size)
+
+    # ------------------------------------------------------------ spreading
+    def _spread(self, owned: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """Nodal sums sum_k values_k lambda_ki / m_i over owned grains (with the
+        MPI reverse scatter); values (n_owned,) -> local nodal array."""
+        f = self._scratch
+        f.x.array[:] = 0.0
+        nodes = self._nodes[self.cell[owned]]  # (n, d+1)
+        w = self.bary[owned] * values[:, None]
+        f.x.array[:] += np.bincount(nodes.ravel(), weights=w.ravel(), minlength=f.x.array.size)
+        f.x.scatter_reverse(dolfinx.la.InsertMode.add)
+        f.x.scatter_forward()
+        return f.x.array / self.nodal_volume
+
+    def _to_dg(self, target, nodal: np.ndarray) -> None:
+        """Write nodal (P1) values into a DG1 Function (scalar or vector)."""
+        bs = target.function_space.dofmap.index_map_bs
+        arr = target.x.array.reshape(-1, bs)
+        vals = nodal.reshape(nodal.shape[0], -1)
+        arr[self._dg.ravel()] = vals[self._nodes.ravel()]
+        target.x.scatter_forward()
+
+    def _sample(self, owned: np.ndarray, nodal: np.ndarray) -> np.ndarray:
+        """P1 values at the owned grains' centres."""
+        nodes = self._nodes[self.cell[owned]]
+        vals = nodal.reshape(nodal.shape[0], -1)[nodes]  # (n, d+1, bs)
+        return np.einsum("ki,kib->kb", self.bary[owned], vals)
+
+    # ------------------------------------------------------------------ step
+    def porosity(self) -> tuple[np.ndarray, float, int]:
+        """Nodal porosity of the grains' present positions (local array, with
+        ghosts), its unclamped minimum and the number of clamped nodes."""
+        gr = self.grains.grains
+        owned = np.flatnonzero(self.cell >= 0)
+        solid = self._spread(owned, gr.volume[owned])
+        phi = 1.0 - solid
+        low = float(self.comm.allreduce(float(phi.min()) if phi.size else 1.0, op=MPI.MIN))
+        n_own = self.fluid.Q.dofmap.index_map.size_local
+        clamped = int(self.comm.allreduce(int(np.count_nonzero(phi[:n_own] < self.min_porosity)), op=MPI.SUM))
+        if clamped and not self._warned:
+            self._warned = True
+            warnings.warn(
+                f"porosity {low:.3g} below min_porosity={self.min_porosity:g} at {clamped} nodes, clamped: "
+                "the cells there are too small for the grains (use cells several grain diameters wide)",
+                stacklevel=3,
+            )
+        return np.clip(phi, self.min_porosity, 1.0), low, clamped
+
+    def prepare(self, dt: float, extra_forces: np.ndarray | None = None) -> CouplingInfo:
+        """Before the fluid step of length ``dt`` [s]: locate the grains, hand
+        the porosity over (phi^{n-1} <- phi^n <- grains), and write G and F from
+        the Patankar prediction (module docstring). ``extra_forces`` (N, dim)
+        [N] are the non-fluid forces besides gravity that the grains will get."""
+        fl, gs = self.fluid, self.grains
+        gr = gs.grains
+        relocated = self.locate()
+        owned = np.flatnonzero(self.cell >= 0)
+        phi_nodal, low, clamped = self.porosity()
+        fl.advance_porosity()
+        self._to_dg(fl.porosity, phi_nodal)
+
+        rho, eta = float(fl.density.value), float(fl.viscosity.value)
+        v = fl.v.x.array.reshape(-1, self.dim)
+        phi_k = self._sample(owned, phi_nodal)[:, 0]
+        slip = gr.u[owned] - self._sample(owned, v) / phi_k[:, None]
+        gamma = drag_coefficient(2.0 * gr.r[owned], np.linalg.norm(slip, axis=1), phi_k, rho, eta, self.dim)
+        invm = gr.inverse_mass[owned]
+        force = self.contact_forces()[owned] - gr.volume[owned, None] * self._pressure_gradient(owned)
+        if extra_forces is not None:
+            force += np.asarray(extra_forces, dtype=float)[owned]
+        free = ~gr.fixed[owned]
+        uhat = gr.u[owned] + dt * np.where(free[:, None], gs.gravity + force * invm[:, None], 0.0)
+        patankar = dt * gamma * invm
+        gamma_p = gamma / (1.0 + patankar)
+
+        n = gr.n
+        self._gamma = np.zeros(n)
+        self._uhat = np.zeros((n, self.dim))
+        self._phi_k = np.ones(n)
+        self._gamma[owned], self._uhat[owned], self._phi_k[owned] = gamma_p, uhat, phi_k
+        G = self._spread(owned, gamma_p / phi_k)
+        self._to_dg(fl.drag_coefficient, G)
+        F = np.column_stack([self._spread(owned, gamma_p * uhat[:, k]) for k in range(self.dim)])
+        self._to_dg(fl.force_density, F)
+
+        located = int(self.comm.allreduce(int(owned.size), op=MPI.SUM))
+        info = CouplingInfo(
+            located=located,
+            outside=n - located,
+            relocated=relocated,
+            min_porosity=low,
+            clamped=clamped,
+            max_patankar=float(self.comm.allreduce(float(patankar.max()) if patankar.size else 0.0, op=MPI.MAX)),
+        )
+        self.last_info = info
+        return info
+
+    def record_step(self, dt: float, u_before: np.ndarray, forces: np.ndarray | None) -> None:
+        """After the grain step: keep the mean contact force of the whole step
+        [N], ``m (u^{n+1} - u^n)/dt - m g - forces``, for the next prediction
+        (Eq. 22's p^n/dt). From the velocities, so it holds over all the grain
+        solver's sub-steps (the solver's own contact set is its last part only,
+        whose impulse over a short part is spiky after a collision)."""
+        gr, gs = self.grains.grains, self.grains
+        f = gr.m[:, None] * ((gr.u - u_before) / dt - gs.gravity)
+        if forces is not None:
+            f -= forces
+        f[gr.fixed] = 0.0
+        self._contact = (gr.revision, f)
+
+    def contact_forces(self) -> np.ndarray:
+        """(N, dim) mean contact force [N] on each grain over the last step
+        (:meth:`record_step`; before it, the solver's last contact set)."""
+        gr = self.grains.grains
+        rec = getattr(self, "_contact", None)
+        if rec is not None and rec[0] == gr.revision and rec[1].shape[0] == gr.n:
+            return rec[1]
+        return grain_contact_forces(self.grains)
+
+    def _pressure_gradient(self, owned: np.ndarray) -> np.ndarray:
+        """(n, dim) gradient of the total P1 pressure [Pa/m] in the owned grains' cells."""
+        cells = self.cell[owned]
+        p = self.fluid.p.x.array[self._nodes[cells]]  # (n, d+1)
+        return np.einsum("ki,kij->kj", p, self._grad[cells])
+
+    def grain_forces(self) -> np.ndarray:
+        r"""After the fluid step: the fluid force on every grain (Eq. 23) [N]
+        (2D: N/m), (N, dim), the same on every rank:
+        :math:`-V\nabla p^{n+1} - \gamma'(\hat u - v^{n+1}/\phi)`."""
+        gr = self.grains.grains
+        owned = np.flatnonzero(self.cell >= 0)
+        out = np.zeros((gr.n, self.dim))
+        if owned.size:
+            v = self._sample(owned, self.fluid.v.x.array.reshape(-1, self.dim))
+            drag = -self._gamma[owned, None] * (self._uhat[owned] - v / self._phi_k[owned, None])
+            out[owned] = drag - gr.volume[owned, None] * self._pressure_gradient(owned)
+        if self.comm.size > 1:
+            total = np.empty_like(out)
+            self.comm.Allreduce(out, total, op=MPI.SUM)
+            out = total
+        return out
+
+    def drag_forces(self) -> np.ndarray:
+        """The drag part of :meth:`grain_forces` [N] on this rank's grains (zero
+        elsewhere): the momentum the fluid loses to them."""
+        gr = self.grains.grains
+        owned = np.flatnonzero(self.cell >= 0)
+        out = np.zeros((gr.n, self.dim))
+        v = self._sample(owned, self.fluid.v.x.array.reshape(-1, self.dim))
+        out[owned] = -self._gamma[owned, None] * (self._uhat[owned] - v / self._phi_k[owned, None])
+        return out
+
+    def fluid_drag(self) -> np.ndarray:
+        r"""The drag force the fluid receives [N] (dim,), summed over the domain
+        (this rank's owned nodes): :math:`\sum_i m_i(F_i - G_i v_i)`, from the
+        nodal G and F of :meth:`prepare` and the present velocity."""
+        fl = self.fluid
+        n_own = fl.Q.dofmap.index_map.size_local
+        nodal = lambda f, bs: self._from_dg(f, bs)[:n_own]  # noqa: E731
+        G, F = nodal(fl.drag_coefficient, 1)[:, 0], nodal(fl.force_density, self.dim)
+        v = fl.v.x.array.reshape(-1, self.dim)[:n_own]
+        return (self.nodal_volume[:n_own, None] * (F - G[:, None] * v)).sum(axis=0)
+
+    def _from_dg(self, f, bs: int) -> np.ndarray:
+        out = np.zeros((self.nodal_volume.size, bs))
+        out[self._nodes.ravel()] = f.x.array.reshape(-1, bs)[self._dg.ravel()]
+        return out
+
+    def solid_volume(self) -> float:
+        r""":math:`\int(1-\phi)` [m^3] (2D: m^2) of the fluid's porosity field."""
+        fl = self.fluid
+        form = dolfinx.fem.form((1.0 - fl.porosity) * ufl.dx(domain=fl.mesh))
+        return float(self.comm.allreduce(dolfinx.fem.assemble_scalar(form), op=MPI.SUM))

@@ -1,0 +1,230 @@
+"""The fluid-grain coupling against numbers the physics fixes.
+
+- porosity: the integral of (1 - phi) equals the grains' volume to round-off;
+- the drag the fluid receives is exactly minus the grains' drag (momentum);
+- a single grain settling in a large fluid domain, 2D and 3D, grain Reynolds
+  numbers 0.1, 10 and 100: terminal velocity within 2 % of the force balance
+  of Eq. 18-19 (fluid at rest far away);
+- a light grain (density ratio 1.05) in a viscous fluid at a time step 20 times
+  its relaxation time: stable, and at the same terminal velocity (Patankar);
+- a grain moving across cell faces: the pressure does not depend on the time
+  step (no 1/dt spike when it crosses a face);
+- a homogeneous suspension settles at the velocity of Eq. 19 with phi^-1.8;
+- 2 MPI ranks give the 1-rank trajectories.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from gransuspension import Grains, GrainSolver
+from gransuspension.coupling import Coupling, drag_coefficient
+from gransuspension.scenes import fluid_box
+from gransuspension.simulation import Simulation
+
+ROOT = Path(__file__).resolve().parents[1]
+G = 9.81
+
+
+def grain_volume(d, dim):
+    return np.pi * d**3 / 6 if dim == 3 else np.pi * d**2 / 4
+
+
+def terminal_velocity(d, rho_p, rho_f, eta, dim, phi=1.0, gravity=G):
+    """Slip velocity U where gamma(U) U = phi (rho_p - rho_f) V g (Eq. 18-19)."""
+    weight = phi * (rho_p - rho_f) * grain_volume(d, dim) * gravity
+
+    def balance(u):
+        return drag_coefficient(np.array([d]), np.array([u]), np.array([phi]), rho_f, eta, dim)[0] * u - weight
+
+    return brentq(balance, 1e-14, 1e3, xtol=1e-16, rtol=1e-14)
+
+
+def viscosity_for(re, d, rho_p, rho_f, dim):
+    """Viscosity [Pa s] that gives the grain Reynolds number rho_f U d / eta = re."""
+    return brentq(lambda eta: rho_f * terminal_velocity(d, rho_p, rho_f, eta, dim) * d / eta - re, 1e-8, 1e3)
+
+
+def single_grain(dim, d, rho_p, rho_f, eta, cells_per_d, height_cells=12):
+    h = cells_per_d * d
+    lengths = [6 * h, height_cells * h] + ([6 * h] if dim == 3 else [])
+    gv = np.zeros(dim)
+    gv[1] = -G
+    fluid = fluid_box(lengths, h, density=rho_f, viscosity=eta, gravity=gv)
+    grains = Grains(dim)
+    x0 = np.full(dim, 3.123 * h)  # off the mesh's symmetry planes
+    x0[1] = lengths[1] - 3 * h
+    grains.add(x0[None], np.array([d / 2]), density=rho_p)
+    return Simulation(GrainSolver(grains, gravity=gv), fluid)
+
+
+# Cells 10 d wide in 3D and 30 d in 2D: the fluid a grain drags along, at its own
+# centre, is then below 0.5 % of its velocity (2D flows decay slowly: Stokes paradox).
+@pytest.mark.parametrize("dim,cells_per_d", [(2, 30), (3, 10)])
+@pytest.mark.parametrize("re", [0.1, 10.0, 100.0])
+def test_terminal_velocity(dim, cells_per_d, re):
+    d, rho_p, rho_f = 1e-3, 2500.0, 1000.0
+    eta = viscosity_for(re, d, rho_p, rho_f, dim)
+    ut = terminal_velocity(d, rho_p, rho_f, eta, dim)
+    gamma = drag_coefficient(np.array([d]), np.array([ut]), np.array([1.0]), rho_f, eta, dim)[0]
+    tau = rho_p * grain_volume(d, dim) / gamma  # relaxation time [s]
+    sim = single_grain(dim, d, rho_p, rho_f, eta, cells_per_d)
+    for _ in range(40):  # 10 tau: exp(-10) of the start is left
+        sim.step(tau / 4)
+    u = -sim.grains.grains.u[0, 1]
+    assert re == pytest.approx(rho_f * ut * d / eta, rel=1e-6)
+    assert u == pytest.approx(ut, rel=0.02)
+
+
+def test_light_grain_is_stable_at_the_fluid_step():
+    """Density ratio 1.05, dt = 20 tau: the explicit force would amplify the
+    velocity by |1 - dt gamma/m| = 19 per step; Patankar relaxes it monotonically."""
+    dim, d, rho_f = 3, 1e-3, 1000.0
+    rho_p, eta = 1.05 * rho_f, 0.1
+    ut = terminal_velocity(d, rho_p, rho_f, eta, dim)
+    gamma = drag_coefficient(np.array([d]), np.array([ut]), np.array([1.0]), rho_f, eta, dim)[0]
+    tau = rho_p * grain_volume(d, dim) / gamma
+    # cells 20 d wide: the buoyancy of a grain this light nearly cancels its
+    # weight, so the dynamic pressure of the fluid it pushes weighs 20 times more
+    sim = single_grain(dim, d, rho_p, rho_f, eta, 20)
+    history = []
+    for _ in range(10):
+        info = sim.step(20 * tau)
+        history.append(-sim.grains.grains.u[0, 1])
+    assert info.coupling.max_patankar > 10
+    history = np.array(history)
+    assert np.all(np.isfinite(history))
+    assert history.max() <= ut * 1.02
+    assert history[-1] == pytest.approx(ut, rel=0.02)
+
+
+def random_grains(dim, n, lengths, d, rng, margin):
+    x = rng.uniform(margin, 1.0, (n, dim)) * (np.asarray(lengths) - 2 * margin) + margin
+    grains = Grains(dim)
+    grains.add(x, np.full(n, d / 2), density=2500.0)
+    grains.u[:] = rng.normal(0.0, 0.01, (n, dim))
+    return grains
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_porosity_and_momentum_exchange(dim):
+    """The integral of (1 - phi) equals the grains' volume, and the drag the
+    fluid receives is minus the grains' drag, both to round-off."""
+    rng = np.random.default_rng(4)
+    lengths = [0.04, 0.05, 0.03][:dim]
+    d, n = 1e-3, 200
+    fluid = fluid_box(lengths, 0.008, density=1000.0, viscosity=1e-3, gravity=[0, -G, 0][:dim])
+    grains = random_grains(dim, n, lengths, d, rng, d)
+    sim = Simulation(GrainSolver(grains, gravity=[0, -G, 0][:dim]), fluid)
+    for _ in range(3):
+        sim.step(1e-3)
+    cp = sim.coupling
+    assert cp.last_info.located == n
+    assert cp.solid_volume() == pytest.approx(grains.volume.sum(), rel=1e-12)
+    cp.prepare(1e-3)
+    fluid.step(1e-3)
+    on_grains = cp.drag_forces().sum(axis=0)
+    on_fluid = cp.fluid_drag()
+    assert np.linalg.norm(on_grains) > 0
+    assert np.allclose(on_fluid, -on_grains, rtol=0, atol=1e-12 * np.abs(on_grains).max())
+
+
+def test_bad_fluid_is_refused():
+    fluid = fluid_box([0.02, 0.02], 0.01, density=1000.0, viscosity=1e-3, interaction=False)
+    grains = Grains(2)
+    grains.add([[0.01, 0.01]], [1e-3], density=2500.0)
+    with pytest.raises(ValueError, match="interaction=True"):
+        Coupling(GrainSolver(grains), fluid)
+    with pytest.raises(ValueError, match="min_porosity"):
+        Coupling(GrainSolver(grains), fluid, min_porosity=0.0)
+
+
+def crossing_pressure(dt, t_end=0.02):
+    """A fixed grain pushed at 0.5 m/s through a very viscous fluid (cells
+    4 mm, nu = 1 m^2/s: the flow is quasi-steady, h^2/nu = 1.6e-5 s << dt)
+    across 2.5 cells; the largest dynamic pressure [Pa] of each step."""
+    h, d = 0.004, 1.5e-3
+    fluid = fluid_box([0.04, 0.02], h, density=1.0, viscosity=1.0, structured=True)
+    grains = Grains(2)
+    grains.add([[0.0105, 0.0101]], [d / 2], density=2500.0, fixed=True)
+    grains.u[0] = (0.5, 0.0)
+    sim = Simulation(GrainSolver(grains), fluid)
+    peak = []
+    while sim.time < t_end - 1e-12:
+        sim.step(dt)
+        peak.append(np.abs(fluid.pressure_dynamic).max())
+    return np.array(peak)
+
+
+def test_pressure_smooth_when_a_grain_crosses_faces():
+    """In quasi-steady flow the pressure depends on where the grain is, not on
+    the time step: dt and dt/4 agree at the same times, and no step changes it
+    by more than a few % (a cell-wise porosity jumps at each face crossing and
+    gives a pressure spike ~ 1/dt). Measured: 5.5 % apart, largest change
+    between dt/4 steps 2.5 % of the peak."""
+    coarse, fine = crossing_pressure(1e-3), crossing_pressure(2.5e-4)
+    peak = coarse.max()
+    assert peak > 0
+    assert np.abs(coarse - fine[3::4]).max() < 0.1 * peak
+    assert np.abs(np.diff(fine)).max() < 0.05 * peak
+
+
+def test_homogeneous_suspension_settles_at_eq19():
+    """A dilute homogeneous suspension in a closed box (2D, solid fraction ~6 %):
+    in the middle, the grains' slip relative to the fluid matches Eq. 19 with
+    the porosity correction phi^-1.8, the mixture's weight being carried by the
+    pressure: gamma(U, phi) U = phi (rho_p - rho_f) V g, U = u - v/phi."""
+    rng = np.random.default_rng(7)
+    dim, d, rho_p, rho_f, eta = 2, 1e-3, 2500.0, 1000.0, 0.05
+    lengths = [0.06, 0.09]
+    n = 400
+    h = 0.006
+    fluid = fluid_box(lengths, h, density=rho_f, viscosity=eta, gravity=[0, -G])
+    # a jittered lattice (no overlaps), filling the box
+    nx, ny = 16, 25
+    i, j = np.divmod(np.arange(nx * ny), nx)
+    x = np.column_stack([(j + 0.5) * lengths[0] / nx, (i + 0.5) * lengths[1] / ny])
+    x += rng.uniform(-0.3, 0.3, x.shape) * np.array([lengths[0] / nx, lengths[1] / ny]) * 0.5
+    grains = Grains(dim)
+    grains.add(x[:n], np.full(n, d / 2), density=rho_p)
+    sim = Simulation(GrainSolver(grains, gravity=[0, -G]), fluid)
+    ut1 = terminal_velocity(d, rho_p, rho_f, eta, dim)
+    gamma = drag_coefficient(np.array([d]), np.array([ut1]), np.array([1.0]), rho_f, eta, dim)[0]
+    tau = rho_p * grain_volume(d, dim) / gamma
+    for _ in range(30):
+        sim.step(tau / 2)
+    cp = sim.coupling
+    mid = np.flatnonzero(np.abs(grains.x[:, 1] - 0.5 * lengths[1]) < 0.2 * lengths[1])
+    mid = mid[np.abs(grains.x[mid, 0] - 0.5 * lengths[0]) < 0.3 * lengths[0]]
+    v = cp._sample(mid, fluid.v.x.array.reshape(-1, dim))
+    phi = cp._phi_k[mid]
+    slip = -(grains.u[mid, 1] - v[:, 1] / phi)
+    phi_mean = float(phi.mean())
+    expected = terminal_velocity(d, rho_p, rho_f, eta, dim, phi=phi_mean)
+    assert 0.9 < phi_mean < 0.97
+    assert slip.mean() == pytest.approx(expected, rel=0.05)
+
+
+def test_mpi_two_ranks_match_one(tmp_path):
+    mpirun = Path(sys.executable).parent / "mpirun"
+    script = ROOT / "tests" / "mpi" / "coupled_parallel.py"
+    results = []
+    for n in (1, 2):
+        out = tmp_path / f"r{n}.json"
+        proc = subprocess.run(
+            [str(mpirun), "-n", str(n), sys.executable, str(script), str(out)],
+            capture_output=True, text=True, timeout=600,
+        )  # fmt: skip
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        results.append(json.loads(out.read_text()))
+    a, b = (np.array(r["x"]) for r in results)
+    scale = np.abs(np.array(results[0]["displacement"])).max()
+    assert scale > 1e-4  # the grains did move
+    assert np.abs(a - b).max() < 1e-6 * scale + 1e-12
