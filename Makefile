@@ -37,6 +37,7 @@ test: $(VENV)/.installed
 bench: $(VENV)/.installed $(MIGFLOW_VENV)/.installed
 	$(PY) benchmarks/grains.py
 	$(PY) benchmarks/fluid.py
+	$(PY) benchmarks/coupled.py
 
 # The peer code (MigFlow, GPL) lives in its own venv, only to be run side by side.
 # mkl<2026: MigFlow's Pardiso solver needs MKL 2025's libmkl_rt.so.2; without it

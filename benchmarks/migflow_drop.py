@@ -10,7 +10,7 @@ codes run on the same fixed mesh): ``set_particles``, ``implicit_euler(dt)``,
 fluid force + weight, ``iterate(dt, forces, tol=0.1 r, force_motion=1)``.
 OUT.json: ``{"seconds_per_step": median CPU seconds, "cpu_seconds_all": [...],
 "time": [...], "cloud_velocity": [...] (mean grain v_y [m/s] after each step),
-"vertices": n}``.
+"vertices": n, "final_positions": (N, 2) [m]}``.
 """
 
 import json
@@ -55,6 +55,7 @@ def main(case_path, mesh_path, out_path):
         "time": times,
         "cloud_velocity": vel,
         "vertices": int(f.n_nodes()),
+        "final_positions": p.position().tolist(),
     }
     with open(out_path, "w") as fh:
         json.dump(out, fh)

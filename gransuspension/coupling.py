@@ -17,7 +17,8 @@ gives node i the share :math:`\lambda_{ki}/m_i` of a quantity, with
   jump. :math:`\int(1-\phi) = \sum_k V_k` exactly (partition of unity);
 - the grain samples the fluid with the same weights:
   :math:`v_k = \sum_i\lambda_{ki}v_i` (the P1 value at its centre),
-  :math:`\phi_k = \sum_i\lambda_{ki}\phi_i`, and :math:`\nabla p` of its cell;
+  :math:`\phi_k = \sum_i\lambda_{ki}\phi_i`, and :math:`\nabla p` recovered on
+  the nodes (lumped L2 projection of the cell gradients) the same way;
 - drag: :math:`G_i = \sum_k \gamma'_k\lambda_{ki}/(\phi_k m_i)`,
   :math:`F_i = \sum_k\gamma'_k\hat u_k\lambda_{ki}/m_i`, which the fluid
   integrates with the vertex rule (``lumped_interaction``), so the drag the
@@ -53,6 +54,7 @@ this suits up to ~1e5 grains.
 
 from __future__ import annotations
 
+import math
 import typing
 import warnings
 
@@ -189,6 +191,9 @@ class Coupling:
         grad[:, 1:, :] = self._Jinv
         grad[:, 0, :] = -self._Jinv.sum(axis=1)
         self._grad = grad
+        self._cell_volume = np.abs(np.linalg.det(J)) / math.factorial(dim)
+        self._grad_p_step = -1
+        self._grad_p = None
         # lumped nodal volumes m_i [m^3]
         m = dolfinx.fem.Function(fluid.Q)
         psi = ufl.TestFunction(fluid.Q)
@@ -385,10 +390,33 @@ class Coupling:
         return grain_contact_forces(self.grains)
 
     def _pressure_gradient(self, owned: np.ndarray) -> np.ndarray:
-        """(n, dim) gradient of the total P1 pressure [Pa/m] in the owned grains' cells."""
-        cells = self.cell[owned]
-        p = self.fluid.p.x.array[self._nodes[cells]]  # (n, d+1)
-        return np.einsum("ki,kij->kj", p, self._grad[cells])
+        """(n, dim) pressure gradient [Pa/m] at the owned grains' centres.
+
+        The gradient of the P1 pressure is constant per cell and jumps across
+        faces; a grain force that jumps there pushes grains together at the
+        faces (measured on the drop scene: the cloud clumps and its speed
+        depends on the mesh). So the gradient is recovered on the nodes (the
+        volume-weighted mean of the cells around each node, i.e. its lumped L2
+        projection onto P1) and interpolated at the grain like the velocity.
+        """
+        if self._grad_p_step != self.fluid._steps:
+            self._grad_p_step = self.fluid._steps
+            self._grad_p = self._nodal_pressure_gradient()
+        return self._sample(owned, self._grad_p)
+
+    def _nodal_pressure_gradient(self) -> np.ndarray:
+        """(nodes, dim) lumped L2 projection of grad p onto P1 (local, with ghosts)."""
+        p = self.fluid.p.x.array[self._nodes]  # (C, d+1)
+        cell_grad = np.einsum("ci,cij->cj", p, self._grad) * (self._cell_volume / (self.dim + 1))[:, None]
+        f = self._scratch
+        out = np.empty((self.nodal_volume.size, self.dim))
+        nodes = self._nodes.ravel()
+        for k in range(self.dim):
+            f.x.array[:] = np.bincount(nodes, weights=np.repeat(cell_grad[:, k], self.dim + 1), minlength=f.x.array.size)
+            f.x.scatter_reverse(dolfinx.la.InsertMode.add)
+            f.x.scatter_forward()
+            out[:, k] = f.x.array / self.nodal_volume
+        return out
 
     def grain_forces(self) -> np.ndarray:
         r"""After the fluid step: the fluid force on every grain (Eq. 23) [N]
