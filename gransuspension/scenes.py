@@ -369,7 +369,7 @@ class DragScene:
 
     def _lattice(self, y_start, n, inside, y_stop=np.inf):
         """Up to ``n`` loose lattice sites from ``y_start`` up (rows of spacing
-        2.1 r_max; 2D staggered rows, 3D square layers), kept where
+        2.1 r_max; 2D square rows randomly shifted, 3D square layers), kept where
         ``inside(xy) `` holds; stops at ``y_stop``. Returns (sites, dim)."""
         p = self.params
         dim = self.dim
@@ -381,9 +381,12 @@ class DragScene:
         zs = np.arange(1.05 * rmax, L - 1.05 * rmax + 1e-12, s) if dim == 3 else np.zeros(1)
         out = []
         count, row, y = 0, 0, y_start
-        dy = s * (np.sqrt(3) / 2 if dim == 2 else 1.0)
+        dy = s
         while count < n and y < y_stop:
-            shift = 0.5 * s * (row % 2) if dim == 2 else 0.0
+            # square rows, each shifted by a random fraction of the spacing: the
+            # lattice collapses into a disordered packing (a staggered one would
+            # settle into a crystal that carries the weight straight down)
+            shift = self.rng.uniform(0.0, 0.5 * s) if dim == 2 else 0.0
             xr = xs + shift
             xr = xr[xr <= W - 1.05 * rmax]
             if dim == 2:
@@ -405,7 +408,6 @@ class DragScene:
         sites = np.vstack(out) if out else np.zeros((0, dim))
         sites = sites[:n]
         jitter = self.rng.uniform(-0.04, 0.04, sites.shape) * rmax
-        jitter[:, 1] = 0.0
         return sites + jitter
 
     def _clear_of_cylinder(self, pts, margin):
