@@ -475,18 +475,8 @@ def width_averaged_profile(points, values, axis: int = 1, bins=None):
         nb = uniq.size
         coord = np.bincount(inv, weights=y, minlength=nb) / np.bincount(inv, minlength=nb)
     else:
-        if np.ndim(bins) == 0:
-            if not (int(bins) == bins and bins >= 1):
-                raise ValueError(f"bins must be None, an integer >= 1 or an array of edges, got {bins!r}")
-            edges = np.linspace(y.min(), y.max(), int(bins) + 1)
-        else:
-            edges = _array("bins", bins, ndim=1)
-            if edges.size < 2 or np.any(np.diff(edges) <= 0):
-                raise ValueError(f"bins edges must be strictly increasing with >= 2 entries, got {edges.tolist()}")
+        edges, inv = _bin_index(y, bins, (y.min(), y.max()) if y.size else None)
         nb = edges.size - 1
-        inv = np.clip(np.searchsorted(edges, y, side="right") - 1, 0, nb - 1)
-        inside = (y >= edges[0]) & (y <= edges[-1])
-        inv = np.where(inside, inv, nb)  # outside: a dropped extra bin
         coord = 0.5 * (edges[:-1] + edges[1:])
     flat = vals.reshape(vals.shape[0], -1)
     ok = np.isfinite(flat)
@@ -1082,6 +1072,23 @@ class Profile(NamedTuple):
     count: np.ndarray
 
 
+def _bin_index(c: np.ndarray, bins, range) -> tuple[np.ndarray, np.ndarray]:
+    """Bin edges from ``bins`` (an int: equal bins over ``range``; or edges
+    [m]) and the bin of each coordinate in ``c`` (``len(edges) - 1`` for those
+    outside: an extra bin the callers drop)."""
+    if np.ndim(bins) == 0:
+        if not (int(bins) == bins and bins >= 1):
+            raise ValueError(f"bins must be an integer >= 1 or an array of edges, got {bins!r}")
+        edges = np.linspace(float(range[0]), float(range[1]), int(bins) + 1)
+    else:
+        edges = _array("bins", bins, ndim=1)
+    if edges.size < 2 or np.any(np.diff(edges) <= 0):
+        raise ValueError(f"bin edges must be strictly increasing (>= 2 entries), got {edges.tolist()}")
+    nb = edges.size - 1
+    k = np.clip(np.searchsorted(edges, c, side="right") - 1, 0, nb - 1)
+    return edges, np.where((c >= edges[0]) & (c <= edges[-1]), k, nb)
+
+
 def velocity_profile(x, u, bins, axis: int = 0, *, band=None, band_axis: int = 1, V: float | None = None,
                      range=None) -> Profile:  # fmt: skip
     """Grain velocity profile across the channel (Fig. 11, right).
@@ -1107,21 +1114,12 @@ def velocity_profile(x, u, bins, axis: int = 0, *, band=None, band_axis: int = 1
         sel = (x[:, band_axis] >= blo) & (x[:, band_axis] <= bhi)
     c = x[sel, axis]
     us = u[sel]
-    if np.ndim(bins) == 0:
-        if not (int(bins) == bins and bins >= 1):
-            raise ValueError(f"bins must be an integer >= 1 or an array of edges, got {bins!r}")
-        if range is None:
-            if c.size == 0:
-                raise ValueError("no grain in the band: give range=(lo, hi) [m] for the bins")
-            range = (c.min(), c.max())
-        edges = np.linspace(float(range[0]), float(range[1]), int(bins) + 1)
-    else:
-        edges = _array("bins", bins, ndim=1)
-    if edges.size < 2 or np.any(np.diff(edges) <= 0):
-        raise ValueError(f"bin edges must be strictly increasing (>= 2 entries), got {edges.tolist()}")
+    if np.ndim(bins) == 0 and range is None:
+        if c.size == 0:
+            raise ValueError("no grain in the band: give range=(lo, hi) [m] for the bins")
+        range = (c.min(), c.max())
+    edges, k = _bin_index(c, bins, range)
     nb = edges.size - 1
-    k = np.clip(np.searchsorted(edges, c, side="right") - 1, 0, nb - 1)
-    k = np.where((c >= edges[0]) & (c <= edges[-1]), k, nb)
     cnt = np.bincount(k, minlength=nb + 1)[:nb]
     spd = np.linalg.norm(us, axis=1)
     if V is not None:
