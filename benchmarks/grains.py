@@ -158,7 +158,6 @@ def main(argv=None):
     ap.add_argument("--sizes3d", type=int, nargs="*", default=[1000, 4000, 16000])
     ap.add_argument("--out", default=str(HERE / "results" / "grains.json"))
     ap.add_argument("--append", action="store_true", help="add to the cases already in --out")
-    ap.add_argument("--tolerances", type=float, nargs="*", default=[1e-4, 1e-6], help="zeta / r of the cases")
     args = ap.parse_args(argv)
     sizes = [(2, n) for n in args.sizes2d] + [(3, n) for n in args.sizes3d]
     if args.quick:
@@ -169,7 +168,7 @@ def main(argv=None):
                             "time": "median CPU seconds of the step call"}}  # fmt: skip
     for dim, n in sizes:
         packing = read_case(settled_packing(dim, n, steps=150 if dim == 2 else 100))
-        for rel in args.tolerances:
+        for rel in (1e-4, 1e-6):
             if dim == 3 and n >= 16000 and rel < 1e-5:
                 continue  # MigFlow: > 3 min per step already at 8k (does not converge)
             # MigFlow needs tens of seconds to minutes per step here: fewer steps

@@ -228,12 +228,12 @@ def apply_impulses(C, ends, G):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def contact_adjacency(ends, G, dim):
+def contact_adjacency(ends, G):
     """CSR lists of the contacts of each grain of finite mass (the contacts
     whose solution changes when that grain's velocity changes)."""
     m = ends.shape[0]
     n = G.shape[0]
-    gi = 3 if dim == 2 else 6
+    gi = 3 if G.shape[1] == 8 else 6
     start = np.zeros(n + 1, dtype=np.int32)
     for k in range(m):
         for s in range(2):
@@ -267,7 +267,7 @@ def solve_contacts(C, ends, G, zh, max_solves, verify=True, sweep_above=SWEEP_AB
     dim = 2 if C.shape[1] == 8 else 3
     o = dim
     gi = 3 if dim == 2 else 6
-    adj_start, adj = contact_adjacency(ends, G, dim)
+    adj_start, adj = contact_adjacency(ends, G)
     queue = np.empty(m, dtype=np.int32)
     inq = np.zeros(m, dtype=np.bool_)
     off = np.empty(m, dtype=np.int32)  # contacts the current sweep found off the tolerance
