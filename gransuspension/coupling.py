@@ -391,6 +391,7 @@ class Coupling:
 
     def _pressure_gradient(self, owned: np.ndarray) -> np.ndarray:
         """(n, dim) pressure gradient [Pa/m] at the owned grains' centres.
+        Collective under MPI (the nodal recovery scatters): every rank calls it.
 
         The gradient of the P1 pressure is constant per cell and jumps across
         faces; a grain force that jumps there pushes grains together at the
@@ -425,10 +426,11 @@ class Coupling:
         gr = self.grains.grains
         owned = np.flatnonzero(self.cell >= 0)
         out = np.zeros((gr.n, self.dim))
+        grad_p = self._pressure_gradient(owned)  # collective: every rank, grains or not
         if owned.size:
             v = self._sample(owned, self.fluid.v.x.array.reshape(-1, self.dim))
             drag = -self._gamma[owned, None] * (self._uhat[owned] - v / self._phi_k[owned, None])
-            out[owned] = drag - gr.volume[owned, None] * self._pressure_gradient(owned)
+            out[owned] = drag - gr.volume[owned, None] * grad_p
         if self.comm.size > 1:
             total = np.empty_like(out)
             self.comm.Allreduce(out, total, op=MPI.SUM)

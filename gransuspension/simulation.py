@@ -6,8 +6,7 @@ One job: the time loop. It owns no physics: each step it calls the
 on each grain) and the :class:`~gransuspension.grains.GrainSolver`; a dry scene
 (``fluid=None``) builds no fluid and only steps the grains. It writes outputs
 every ``output_every`` steps (ParaView series of grains and contacts; VTX files
-of the fluid), prints a progress line, stops on NaN or a failed contact solve
-with a message, and leaves what it wrote readable.
+of the fluid), prints a progress line, and leaves what it wrote readable.
 
 A step of an immersed scene (Eq. 20-23)::
 
@@ -16,12 +15,38 @@ A step of an immersed scene (Eq. 20-23)::
     grains: f = -V grad p^{n+1} - gamma' (u_hat - v^{n+1}/phi), then NSCD over dt
             (in ``grain_substeps`` parts, each sub-stepped further by the grain
             solver when grains would move more than its max_displacement)
+
+Long runs (issue 6):
+
+- **validation** (:mod:`gransuspension.validation`): the constructor checks
+  the scene, :meth:`Simulation.run` (and the first :meth:`Simulation.step`) the
+  time step, before any output is written: a bad scene raises
+  :class:`~gransuspension.validation.ValidationError` naming the parameter,
+  its value and what is allowed;
+- **guards** (:mod:`gransuspension.guards`): NaN or infinite values, a grain
+  far faster than the scene's speed scale (a blow-up still finite), a contact
+  solve that fails after the maximum splits for several steps, grains leaving
+  the domain, a diverging KSP raise :class:`SimulationError` (``guard``,
+  ``time``, ``step``, ``where``); nothing is written after it, so the outputs and the last
+  checkpoint are those of the last good state. Suspicious events are logged
+  as warnings (logger ``gransuspension``, rank 0 only);
+- **checkpoints** (:mod:`gransuspension.checkpoint`): every
+  ``checkpoint_every`` steps, at the end of :meth:`run`, and on SIGTERM or
+  SIGINT (the run then stops cleanly after the step in progress: checkpoint,
+  outputs, ``Simulation.interrupted`` set), the whole state goes to
+  ``checkpoint_dir``; :meth:`Simulation.restart` puts the newest whole one back
+  and the run continues exactly as if it had not stopped. ``Simulation.data``
+  (a dict for the callback's accumulators) and ``Simulation.rng`` (a NumPy
+  generator for the scene's randomness) are part of it.
 """
 
 from __future__ import annotations
 
+import logging
 import math
+import signal
 import sys
+import threading
 import time
 import typing
 from collections.abc import Callable
@@ -29,14 +54,14 @@ from pathlib import Path
 
 import numpy as np
 
+from gransuspension import checkpoint as _ckpt
+from gransuspension import validation as _val
 from gransuspension.grains import GrainSolver, StepReport
+from gransuspension.guards import Guards, SimulationError, WarningCounter, escaped_grains, first_nonfinite, outside_mesh
 
-__all__ = ["Simulation", "SimulationError", "StepInfo"]
+__all__ = ["RestartInfo", "Simulation", "SimulationError", "StepInfo"]
 
-
-class SimulationError(RuntimeError):
-    """A run stopped because its numbers went wrong (the message says what,
-    when and where); the outputs written so far are kept."""
+logger = logging.getLogger("gransuspension")
 
 
 class StepInfo(typing.NamedTuple):
@@ -58,6 +83,42 @@ class StepInfo(typing.NamedTuple):
     seconds: float
 
 
+class RestartInfo(typing.NamedTuple):
+    """What :meth:`Simulation.restart` loaded: the checkpoint's ``path``, its
+    ``step`` and ``time`` [s], and the parameters that ``changed`` since it
+    was written (``"name: old -> new"``)."""
+
+    path: Path
+    step: int
+    time: float
+    changed: list
+
+
+class _FluidSeries:
+    """VTX output of a restarted run's fluid, in new files next to the first
+    run's (``fluid_from_<step>.bp``, ``porosity_from_<step>.bp``): ADIOS2 VTX
+    files cannot be appended to."""
+
+    def __init__(self, fluid, directory: Path, tag: str):
+        import dolfinx.io
+
+        if fluid.comm.rank == 0:
+            directory.mkdir(parents=True, exist_ok=True)
+        fluid.comm.barrier()
+        self._writers = [
+            dolfinx.io.VTXWriter(fluid.comm, directory / f"fluid_{tag}.bp", [fluid.v, fluid.p], engine="BP4"),
+            dolfinx.io.VTXWriter(fluid.comm, directory / f"porosity_{tag}.bp", [fluid.porosity], engine="BP4"),
+        ]
+
+    def write(self, t: float) -> None:
+        for w in self._writers:
+            w.write(float(t))
+
+    def close(self) -> None:
+        for w in self._writers:
+            w.close()
+
+
 class Simulation:
     """Run grains (and a fluid) through time.
 
@@ -74,7 +135,27 @@ class Simulation:
         extra_forces: optional ``f(simulation) -> (N, dim)`` [N] (2D: N/m)
             forces on the grains besides gravity and the fluid, called each step.
         min_porosity: passed to the :class:`~gransuspension.coupling.Coupling`.
-        log: where progress lines go (default: standard output).
+        log: where progress lines go (default: standard output); a
+            ``logging.Logger`` gets them at level INFO.
+        checkpoint_every: write a checkpoint every this many steps of
+            :meth:`run` (0: only at the end of a run and on a stop signal, when
+            ``checkpoint_dir`` is given).
+        checkpoint_dir: directory of the checkpoints (None: no checkpoints).
+        checkpoint_keep: how many checkpoints to keep (0: all).
+        guards: the :class:`~gransuspension.guards.Guards` thresholds (default ones if None).
+        validate: check the scene and time steps before any work (module
+            docstring); ``"strict"`` also refuses overlapping grains and grains
+            outside a dry scene's boundaries (else warnings).
+        handle_signals: with checkpoints, catch SIGTERM and SIGINT during
+            :meth:`run`, checkpoint and stop cleanly (main thread only).
+        seed: seed of :attr:`rng`, the generator the scene should draw from (it
+            is checkpointed).
+
+    Attributes:
+        data: a dict for the user's accumulators (checkpointed: anything that pickles).
+        rng: a ``numpy.random.Generator`` (checkpointed).
+        interrupted: the name of the signal that stopped the last :meth:`run`, or None.
+        warnings: validation warnings of the scene.
     """
 
     def __init__(
@@ -88,111 +169,531 @@ class Simulation:
         grain_substeps: int = 1,
         extra_forces: Callable | None = None,
         min_porosity: float = 0.05,
-        log: typing.TextIO | None = None,
+        log: typing.TextIO | logging.Logger | None = None,
+        checkpoint_every: int = 0,
+        checkpoint_dir=None,
+        checkpoint_keep: int = 2,
+        guards: Guards | None = None,
+        validate: bool | str = True,
+        handle_signals: bool = True,
+        seed=None,
     ):
         if not isinstance(grains, GrainSolver):
             raise TypeError(f"grains must be a GrainSolver, got {type(grains).__name__}")
         for name, value, low in (("output_every", output_every, 0), ("progress_every", progress_every, 0),
-                                 ("grain_substeps", grain_substeps, 1)):  # fmt: skip
-            if not (isinstance(value, (int, np.integer)) and value >= low):
-                raise ValueError(f"{name}={value!r}: allowed an integer >= {low}")
+                                 ("grain_substeps", grain_substeps, 1), ("checkpoint_every", checkpoint_every, 0),
+                                 ("checkpoint_keep", checkpoint_keep, 0)):  # fmt: skip
+            if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= low):
+                raise _val.ValidationError([_val.Problem(name, value, f"an integer >= {low}")])
+        if guards is not None and not isinstance(guards, Guards):
+            raise TypeError(f"guards must be a gransuspension.guards.Guards, got {type(guards).__name__}")
         self.grains = grains
         self.fluid = fluid
         self.coupling = None
-        self.comm = None
-        if fluid is not None:
-            from gransuspension.coupling import Coupling
-
-            self.coupling = Coupling(grains, fluid, min_porosity=min_porosity)
-            self.comm = fluid.comm
-            if abs(fluid.t - grains.time) > 1e-12 * max(1.0, abs(grains.time)):
-                raise ValueError(f"fluid time {fluid.t!r} s and grain time {grains.time!r} s differ")
+        self.comm = None if fluid is None else getattr(fluid, "comm", None)
         self.rank = 0 if self.comm is None else self.comm.rank
         self.output = None if output is None else Path(output)
         self.output_every = int(output_every)
         self.progress_every = int(progress_every)
         self.grain_substeps = int(grain_substeps)
         self.extra_forces = extra_forces
+        self.min_porosity = min_porosity
         self.log = log
+        self.checkpoint_every = int(checkpoint_every)
+        self.checkpoint_dir = None if checkpoint_dir is None else Path(checkpoint_dir)
+        self.checkpoint_keep = int(checkpoint_keep)
+        self.guards = guards or Guards()
+        if validate not in (True, False, "strict"):
+            raise _val.ValidationError([_val.Problem("validate", validate, "True, False or 'strict'")])
+        self.validate = validate
+        self.handle_signals = bool(handle_signals)
         self.step_count = 0
         self.last: StepInfo | None = None
+        self.data: dict = {}
+        self.rng = np.random.default_rng(seed)
+        self.interrupted: str | None = None
+        self.restarted_from: RestartInfo | None = None
+        self.warnings: list[str] = []
         self._writers = None
+        self._writer_state = None  # restored output counters
+        self._stop_signal = None
+        self._consistent = True
+        self._unconverged_run = 0
+        self._counter = WarningCounter()
+        self._checked_dt = None
+        self._last_dt = None
+        self._restart_dt = None
+        self._clear_fluid_options = False
+        self._v_ref = None
+        self._last_checkpoint_step = None
+        self.last_checkpoint: Path | None = None
+        if self.validate:
+            self.warnings += _val.validate_simulation(self)
+        if fluid is not None:
+            from gransuspension.coupling import Coupling
+
+            self.coupling = Coupling(grains, fluid, min_porosity=min_porosity)
+            if abs(fluid.t - grains.time) > 1e-12 * max(1.0, abs(grains.time)):
+                raise ValueError(f"fluid time {fluid.t!r} s and grain time {grains.time!r} s differ")
+            if self.validate:
+                _val.validate_in_mesh(self)
+            from mpi4py import MPI
+
+            x = fluid.mesh.geometry.x[:, : fluid.gdim]
+            lo = np.array(x.min(axis=0) if len(x) else np.full(fluid.gdim, np.inf))
+            hi = np.array(x.max(axis=0) if len(x) else np.full(fluid.gdim, -np.inf))
+            self.comm.Allreduce(MPI.IN_PLACE, lo, op=MPI.MIN)
+            self.comm.Allreduce(MPI.IN_PLACE, hi, op=MPI.MAX)
+            self._mesh_box = (lo, hi)
+        for w in self.warnings:
+            self._warn(w)
+        self._v_ref = self._reference_speed()
+        self._fingerprint = _ckpt.fingerprint(self)
 
     @property
     def time(self) -> float:
         """Present time [s]."""
         return self.grains.time
 
+    # --------------------------------------------------------------- logging
+    def _warn(self, message: str) -> None:
+        if self.rank == 0:
+            logger.warning(message)
+
+    def _count(self, kind: str, message: str) -> None:
+        c = self._counter.hit(kind)
+        if c is not None:
+            self._warn(message + (f" ({c} times so far)" if c > 1 else ""))
+
+    def _fail(self, guard: str, message: str, step: int, during: float | None = None, **where) -> typing.NoReturn:
+        """Raise the guard's SimulationError; ``during``: the step's length when
+        it failed inside the step (the time then is the step's start)."""
+        if during is not None:
+            t = self._t0
+            text = f"{message} during step {step} (t={t:.6g} -> {t + during:.6g} s)"
+        else:
+            t = self.grains.time
+            text = f"{message} at t={t:.6g} s (after step {step})"
+        err = SimulationError(text, guard=guard, time=t, step=step, where=where or None)
+        if self.rank == 0:
+            logger.error("run stopped by the %r guard: %s", guard, text)
+        raise err
+
     # ----------------------------------------------------------------- steps
     def step(self, dt: float) -> StepInfo:
         """Advance the scene by ``dt`` [s] > 0 (one fluid step)."""
         if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt={dt!r}: allowed a finite number > 0 [s]")
+        if self.validate and self._checked_dt is None:  # the first step; later, the guards watch
+            for w in _val.validate_time_step(self, dt):
+                self._warn(w)
+            self._checked_dt = dt
+        if self._restart_dt is not None:
+            if not math.isclose(dt, self._restart_dt, rel_tol=1e-12):
+                self._warn(f"restart: the time step changed, dt {self._restart_dt:g} s -> {dt:g} s")
+            self._restart_dt = None
         tic = time.perf_counter()
         gs = self.grains
         n, dim = gs.grains.n, gs.dim
+        step_no = self.step_count + 1
+        self._t0 = gs.time
+        bad = first_nonfinite(gs.grains.x, gs.grains.u, gs.grains.omega)
+        if bad is not None:
+            self._fail("nan", f"grain {bad} has a non-finite position or velocity (x={gs.grains.x[bad].tolist()}, "
+                       f"u={gs.grains.u[bad].tolist()}) at the start of the step", step_no, dt,
+                       grain=bad, position=gs.grains.x[bad].tolist())  # fmt: skip
+        x_before = gs.grains.x.copy()
         extra = None
         if self.extra_forces is not None:
             extra = np.asarray(self.extra_forces(self), dtype=float)
             if extra.shape != (n, dim):
                 raise ValueError(f"extra_forces returned shape {extra.shape}: allowed ({n}, {dim}) [N]")
+        self._consistent = False
         fluid_info = coupling_info = None
         forces = extra
         if self.fluid is not None:
             coupling_info = self.coupling.prepare(dt, extra)
-            fluid_info = self.fluid.step(dt)
+            if coupling_info.outside and self.guards.escape != "off":
+                out = outside_mesh(self.coupling)
+                out = out[~gs.grains.fixed[out]]
+                if len(out):
+                    k = int(out[0])
+                    msg = (f"{len(out)} grain(s) outside the fluid domain, e.g. grain {k} at "
+                           f"x={gs.grains.x[k].tolist()} m (no fluid force acts on them)")  # fmt: skip
+                    if self.guards.escape == "stop":
+                        self._consistent = True  # nothing changed the grains yet
+                        self._fail("outside", msg, step_no, dt, grain=k, position=gs.grains.x[k].tolist())
+                    self._count("outside", msg)
+            if coupling_info.clamped:
+                self._count("clamped", f"porosity clamped to min_porosity={self.coupling.min_porosity:g} at "
+                            f"{coupling_info.clamped} nodes (step {step_no}): cells too small for the grains")  # fmt: skip
+            try:
+                fluid_info = self.fluid.step(dt)
+            except (RuntimeError, ValueError) as e:
+                fl = self.fluid
+                arrays = [fl.w.x.array] + [f.x.array for f in (fl.porosity, fl.drag_coefficient, fl.force_density)]
+                arrays.append(np.array([float(fl.viscosity.value), float(fl.density.value)]))
+                finite = self.comm.allreduce(int(all(np.all(np.isfinite(a)) for a in arrays))) == self.comm.size
+                if finite and isinstance(e, RuntimeError):
+                    guard, what = "ksp", "the fluid's linear solver diverged"
+                elif not finite:
+                    guard, what = "nan", "non-finite fluid values (solution, coupling fields or parameters)"
+                else:
+                    guard, what = "fluid", "the fluid step refused its input"
+                self._fail(guard, f"{what}: {e}", step_no, dt, reason=str(e))
+            if self._clear_fluid_options:  # a restarted solver read its options in this first solve
+                self.fluid._clear_options()
+                self._clear_fluid_options = False
             f = self.coupling.grain_forces()
             forces = f if extra is None else f + extra
         if forces is not None and not np.all(np.isfinite(forces)):
-            bad = int(np.flatnonzero(~np.isfinite(forces).all(axis=1))[0])
-            raise SimulationError(
-                f"non-finite force on grain {bad} at x={gs.grains.x[bad].tolist()} at t={gs.time:.6g} s "
-                f"(step {self.step_count + 1})"
-            )
+            bad = first_nonfinite(forces)
+            self._fail("nan", f"non-finite force on grain {bad} at x={gs.grains.x[bad].tolist()}", step_no, dt,
+                       grain=bad, position=gs.grains.x[bad].tolist())  # fmt: skip
         h = dt / self.grain_substeps
         report = None
         u_before = gs.grains.u.copy() if self.fluid is not None else None
-        for _ in range(self.grain_substeps):
-            report = gs.step(h, forces)
+        try:
+            for _ in range(self.grain_substeps):
+                report = gs.step(h, forces)
+        except (ValueError, FloatingPointError, OverflowError) as e:
+            bad = first_nonfinite(gs.grains.x, gs.grains.u, gs.grains.omega)
+            if bad is None:
+                raise
+            self._fail("nan", f"the grain step failed on non-finite values ({e}): grain {bad}, at "
+                       f"x={x_before[bad].tolist()} m at the start of the step", step_no, dt,
+                       grain=bad, position=x_before[bad].tolist())  # fmt: skip
         if self.fluid is not None:
             self.coupling.record_step(dt, u_before, forces)
             # the grain solver's time is the reference: keep the fluid on it
             self.fluid.t = gs.time
-        if not (np.all(np.isfinite(gs.grains.x)) and np.all(np.isfinite(gs.grains.u))):
-            raise SimulationError(f"grain positions or velocities became non-finite at t={gs.time:.6g} s")
+        gr = gs.grains
+        bad = first_nonfinite(gr.x, gr.u, gr.omega)
+        if bad is not None:
+            self._fail("nan", f"grain positions or velocities became non-finite: grain {bad}, at "
+                       f"x={x_before[bad].tolist()} m at the start of the step", step_no, dt,
+                       grain=bad, position=x_before[bad].tolist())  # fmt: skip
+        self._check_report(report, step_no, dt)
+        self._check_speed(step_no, dt)
         self.step_count += 1
+        self._last_dt = dt
+        self._consistent = True
         info = StepInfo(self.step_count, gs.time, report, fluid_info, coupling_info, time.perf_counter() - tic)
         self.last = info
         return info
 
+    def _check_report(self, report: StepReport, step_no: int, dt: float) -> None:
+        g = self.guards
+        gr = self.grains.grains
+        if not report.converged:
+            self._unconverged_run += 1
+            if g.max_unconverged and self._unconverged_run >= g.max_unconverged:
+                self._fail("contact", f"the contact solve did not converge after {report.splits} splits for "
+                           f"{self._unconverged_run} steps in a row ({report})", step_no, dt, report=str(report))  # fmt: skip
+            self._count("unconverged", f"step {step_no}: the contact solve did not converge after "
+                        f"{report.splits} splits ({report})")  # fmt: skip
+        else:
+            self._unconverged_run = 0
+        r_min = float(gr.r.min()) if gr.n else 0.0
+        if r_min > 0 and report.max_overlap > 0:
+            depth = report.max_overlap / r_min
+            if g.max_overlap and depth > g.max_overlap:
+                c = self.grains.contacts
+                k = int(c.a[np.argmin(c.gap)]) if len(c) else -1
+                self._fail("overlap", f"interpenetration {report.max_overlap:.3g} m = {depth:.0%} of the smallest "
+                           f"radius (allowed {g.max_overlap:g}), near grain {k}", step_no, dt,
+                           grain=k, position=gr.x[k].tolist() if k >= 0 else None)  # fmt: skip
+            if depth > g.overlap_warning:
+                self._count("overlap", f"step {step_no}: interpenetration {report.max_overlap:.3g} m = "
+                            f"{depth:.1%} of the smallest radius")  # fmt: skip
+        if report.substeps >= g.substeps_warning:
+            self._count("substeps", f"step {step_no}: the grain solver cut the step into {report.substeps} "
+                        "sub-steps: the time step is large for the grains' speed")  # fmt: skip
+
+    def _reference_speed(self) -> float:
+        """The speed scale [m/s] of the scene at the start: free fall over its
+        size, sqrt(2 |g| L), plus the largest initial grain and boundary speeds."""
+        gs = self.grains
+        gr = gs.grains
+        pts = [gr.x] if gr.n else []
+        bd = gs.boundaries
+        if len(bd.points):
+            pts.append(bd.points)
+        if self.fluid is not None:
+            pts += [self._mesh_box[0][None], self._mesh_box[1][None]]
+        allp = np.vstack(pts) if pts else np.zeros((1, gs.dim))
+        size = float(np.max(allp.max(axis=0) - allp.min(axis=0))) if len(allp) else 0.0
+        size = max(size, 10.0 * float(gr.r.max()) if gr.n else 0.0)
+        v = math.sqrt(2.0 * float(np.linalg.norm(gs.gravity)) * size)
+        if gr.n:
+            v += float(np.max(np.linalg.norm(gr.u, axis=1)))
+        bv = bd.velocity(gs.time)
+        if len(bv):
+            v += float(np.max(np.linalg.norm(bv, axis=1)))
+        if self.fluid is not None:  # the fluid's initial top speed
+            from mpi4py import MPI
+
+            fv = self.fluid.v.x.array.reshape(-1, gs.dim)
+            local = float(np.sqrt((fv**2).sum(axis=1).max())) if len(fv) else 0.0
+            v += self.comm.allreduce(local, op=MPI.MAX)
+        return v
+
+    def _check_speed(self, step_no: int, dt: float) -> None:
+        factor = self.guards.max_speed_factor
+        gr = self.grains.grains
+        if not factor or gr.n == 0:
+            return
+        limit = factor * self._v_ref
+        if self.fluid is not None and getattr(self.fluid, "_inlets", None) is not None:
+            # grains may follow the fluid that inlets drive: their present top speed
+            # (interstitial: over a porosity ~0.4 of a bed)
+            from mpi4py import MPI
+
+            local = 0.0
+            for _, xs, vel in self.fluid._inlets:
+                if xs.shape[1]:
+                    vals = np.asarray(vel(xs, self.time), dtype=float).reshape(self.grains.dim, -1)
+                    local = max(local, float(np.sqrt((vals**2).sum(axis=0)).max()))
+            limit += factor * self.comm.allreduce(local, op=MPI.MAX) / 0.4
+        speed = np.linalg.norm(gr.u, axis=1)
+        speed[gr.fixed] = 0.0
+        k = int(np.argmax(speed))
+        if limit > 0 and speed[k] > limit:
+            self._fail("speed", f"grain {k} at x={gr.x[k].tolist()} m moves at {speed[k]:.3g} m/s, more than "
+                       f"{factor:g} times the scene's speed scale {limit / factor:.3g} m/s (free fall over its size, "
+                       "initial, boundary and fluid speeds): the numbers are blowing up", step_no, dt,
+                       grain=k, position=gr.x[k].tolist(), speed=float(speed[k]))  # fmt: skip
+
+    def _check_escape(self, exact: bool = False) -> None:
+        """Grains out of the domain after the user's callback (module guards)."""
+        mode = self.guards.escape
+        if mode == "off":
+            return
+        gr = self.grains.grains
+        if self.fluid is not None:
+            out, why = escaped_grains(gr, None, margin=1e-9 * float(np.max(self._mesh_box[1] - self._mesh_box[0])),
+                                      box=self._mesh_box)  # fmt: skip
+            if exact:
+                extra = outside_mesh(self.coupling)
+                out = np.union1d(out, extra[~gr.fixed[extra]])
+                why = why or "outside the fluid mesh"
+        else:
+            out, why = escaped_grains(gr, self.grains.boundaries, self.guards.escape_margin)
+        if len(out):
+            k = int(out[0])
+            msg = f"{len(out)} grain(s) left the domain, e.g. grain {k} at x={gr.x[k].tolist()} m ({why})"
+            if mode == "stop":
+                self._fail("outside", msg, self.step_count, grain=k, position=gr.x[k].tolist())
+            self._count("outside", msg)
+
     def run(self, t_end: float, dt: float, callback: Callable | None = None) -> StepInfo | None:
         """Step until ``t_end`` [s] with steps ``dt`` [s] (the last one shortened
         to land on t_end); ``callback(simulation, info)`` after every step.
-        Writes outputs every ``output_every`` steps and at the end."""
-        if not (math.isfinite(t_end) and t_end > self.time):
+        Writes outputs every ``output_every`` steps and at the end, checkpoints
+        every ``checkpoint_every`` steps and at the end (module docstring)."""
+        if not (isinstance(t_end, (int, float, np.floating)) and math.isfinite(t_end) and t_end > self.time):
             raise ValueError(f"t_end={t_end!r}: allowed a time after the present one ({self.time:g} s)")
         if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt={dt!r}: allowed a finite number > 0 [s]")
+        if self.validate:
+            for w in _val.validate_time_step(self, dt, t_end):
+                self._warn(w)
+            self._checked_dt = dt
         n_steps = int(math.ceil((t_end - self.time) / dt - 1e-9))
         start = time.perf_counter()
+        self.interrupted = None
         if self.output is not None and self.step_count == 0:
             self.write()
         info = None
+        handlers = self._install_handlers()
+        failed = completed = False
         try:
             for k in range(1, n_steps + 1):
                 h = min(dt, t_end - self.time) if k == n_steps else dt
                 info = self.step(h)
                 if callback is not None:
                     callback(self, info)
-                if self.output is not None and self.output_every and self.step_count % self.output_every == 0:
+                write_now = self.output is not None and self.output_every and self.step_count % self.output_every == 0
+                ckpt_now = self.checkpoint_dir is not None and self.checkpoint_every and (
+                    self.step_count % self.checkpoint_every == 0)  # fmt: skip
+                self._check_escape(exact=bool(write_now or ckpt_now))
+                if write_now:
                     self.write()
+                if ckpt_now:
+                    self.checkpoint()
                 if self.progress_every and (k % self.progress_every == 0 or k == n_steps):
                     self._progress(info, k, n_steps, time.perf_counter() - start)
+                if self._stop_requested():
+                    name = signal.Signals(self._stop_signal).name if self._stop_signal else "signal"
+                    self.interrupted = name
+                    self._warn(f"{name} received: stopping at t={self.time:.6g} s (step {self.step_count})"
+                               + ("" if self.checkpoint_dir is None else f"; checkpoint in {self.checkpoint_dir}"))  # fmt: skip
+                    break
+            completed = True
+        except SimulationError:
+            failed = True
+            raise
+        except BaseException:
+            failed = not self._consistent
+            raise
         finally:
-            if self.output is not None and info is not None and not (
-                self.output_every and self.step_count % self.output_every == 0
-            ):
-                self.write()
+            self._restore_handlers(handlers)
+            if not failed and self._consistent and info is not None:
+                if self.output is not None and not (self.output_every and self.step_count % self.output_every == 0):
+                    self.write()
+                # the final checkpoint only after a clean end (not after a failed
+                # checkpoint, nor on an interrupt in a callback)
+                if completed and self.checkpoint_dir is not None and self._last_checkpoint_step != self.step_count:
+                    self.checkpoint()
+        return info
+
+    # ------------------------------------------------------------ signals
+    def _install_handlers(self):
+        if not (self.handle_signals and self.checkpoint_dir is not None):
+            return None
+        if threading.current_thread() is not threading.main_thread():
+            return None
+        self._stop_signal = None
+
+        def handler(signum, frame):
+            if self._stop_signal is not None:  # a second signal: stop now
+                raise KeyboardInterrupt(f"second {signal.Signals(signum).name}")
+            self._stop_signal = signum
+
+        old = {}
+        for s in (signal.SIGTERM, signal.SIGINT):
+            try:
+                old[s] = signal.signal(s, handler)
+            except (ValueError, OSError):  # pragma: no cover
+                pass
+        return old
+
+    def _restore_handlers(self, old) -> None:
+        if old:
+            for s, h in old.items():
+                signal.signal(s, h)
+
+    def _stop_requested(self) -> bool:
+        flag = self._stop_signal is not None
+        if self.comm is not None and self.comm.size > 1:
+            from mpi4py import MPI
+
+            got = self.comm.allreduce(int(self._stop_signal or 0), op=MPI.MAX)
+            if got and self._stop_signal is None:
+                self._stop_signal = got
+            flag = bool(got)
+        return flag
+
+    # ---------------------------------------------------------- checkpoints
+    def _driver_state(self) -> dict:
+        gw = None
+        if self._writers is not None and self._writers[0] is not None:
+            w = self._writers[0]
+            gw = {"count": w.count, "grains": list(w.grains_series.entries), "contacts": list(w.contacts_series.entries)}
+        elif self._writer_state is not None:
+            gw = self._writer_state.get("grain_writer")
+        return {
+            "step_count": self.step_count,
+            "data": self.data,
+            "rng": self.rng.bit_generator.state,
+            "last": self.last,
+            "last_dt": self._last_dt,
+            "unconverged_run": self._unconverged_run,
+            "speed_scale": self._v_ref,
+            "warning_counts": dict(self._counter.counts),
+            "writer": {"grain_writer": gw, "written": self._writers is not None or bool(
+                self._writer_state and self._writer_state.get("written"))},  # fmt: skip
+        }
+
+    def checkpoint(self, path=None) -> Path | None:
+        """Write the whole state now (collective under MPI): to ``path``, or to
+        ``checkpoint_dir/checkpoint_<step>.gsck``. Returns the path (on every rank)."""
+        if path is None:
+            if self.checkpoint_dir is None:
+                raise ValueError("checkpoint: no path given and no checkpoint_dir set")
+            path = self.checkpoint_dir / _ckpt.checkpoint_name(self.step_count)
+        path = Path(path)
+        state = _ckpt.capture(self, self._driver_state())
+        err = None
+        if self.rank == 0:
+            try:
+                _ckpt.write_checkpoint(path, state, keep=self.checkpoint_keep if path.parent == self.checkpoint_dir else 0)
+            except BaseException as e:  # noqa: BLE001 - every rank must learn of it
+                err = e
+        if self.comm is not None and self.comm.size > 1:
+            msg = self.comm.bcast(None if err is None else repr(err), root=0)
+            if msg is not None and err is None:
+                raise _ckpt.CheckpointError(f"checkpoint: rank 0 failed to write {path}: {msg}")
+        if err is not None:
+            raise err
+        self._last_checkpoint_step = self.step_count
+        self.last_checkpoint = path
+        return path
+
+    def restart(self, path=None, *, on_change: str = "warn") -> RestartInfo:
+        """Load a checkpoint into this simulation (collective under MPI): ``path``
+        is a checkpoint file, or a directory whose newest whole checkpoint is
+        taken (default: ``checkpoint_dir``; damaged files are skipped). Build the
+        scene as for the first run, then call this before :meth:`run`.
+
+        The scene's parameters are compared with the checkpoint's: what changed
+        is logged (``on_change="warn"``) or refused (``"raise"``:
+        :class:`~gransuspension.checkpoint.CheckpointError`); a changed time step
+        is reported at the first step. Returns a :class:`RestartInfo`."""
+        if on_change not in ("warn", "raise", "ignore"):
+            raise ValueError(f"on_change={on_change!r}: allowed 'warn', 'raise' or 'ignore'")
+        where = Path(path) if path is not None else self.checkpoint_dir
+        if where is None:
+            raise ValueError("restart: no path given and no checkpoint_dir set")
+        found = err = None
+        if self.rank == 0:
+            try:
+                if where.is_dir():
+                    found = _ckpt.latest_checkpoint(where)
+                    if found is None:
+                        err = f"restart: no whole checkpoint in {str(where)!r}"
+                else:
+                    found = (where, _ckpt.read_checkpoint(where))
+            except _ckpt.CheckpointError as e:
+                err = str(e)
+        if self.comm is not None and self.comm.size > 1:
+            found, err = self.comm.bcast((found, err), root=0)
+        if err is not None:
+            raise _ckpt.CheckpointError(err)
+        ck_path, state = found
+        changed = _ckpt.compare_fingerprints(state["fingerprint"], self._fingerprint)
+        if changed and on_change == "raise":
+            raise _ckpt.CheckpointError(f"restart from {ck_path}: the scene's parameters changed: " + "; ".join(changed))
+        _ckpt.restore(self, state)
+        if self.rank == 0 and self.checkpoint_dir is not None:
+            # checkpoints after this one belong to the abandoned continuation:
+            # set them aside so that they are neither the "latest" nor kept over new ones
+            for p in _ckpt.list_checkpoints(self.checkpoint_dir):
+                m = _ckpt._NAME.match(p.name)
+                if m and int(m.group(1)) > state["step"]:
+                    p.rename(p.with_name(p.name + ".abandoned"))
+                    self._warn(f"restart from step {state['step']}: the later checkpoint {p.name} is set aside "
+                               f"as {p.name}.abandoned")  # fmt: skip
+        d = state["driver"]
+        self.step_count = d["step_count"]
+        self.data.clear()
+        self.data.update(d["data"])
+        self.rng.bit_generator.state = d["rng"]
+        self.last = d["last"]
+        self._last_dt = self._restart_dt = d["last_dt"]
+        self._unconverged_run = d["unconverged_run"]
+        self._v_ref = d.get("speed_scale", self._v_ref)
+        self._counter.counts = dict(d["warning_counts"])
+        self._writer_state = dict(d["writer"])
+        self._writers = None
+        self._last_checkpoint_step = self.step_count
+        self._clear_fluid_options = self.fluid is not None
+        info = RestartInfo(ck_path, state["step"], state["time"], changed)
+        self.restarted_from = info
+        if self.rank == 0:
+            logger.info("restarted from %s (step %d, t=%.6g s)", ck_path, info.step, info.time)
+        if changed and on_change == "warn":
+            self._warn(f"restart from {ck_path}: parameters changed since the checkpoint: " + "; ".join(changed))
         return info
 
     # --------------------------------------------------------------- outputs
@@ -205,7 +706,18 @@ class Simulation:
             from gransuspension.io import GrainWriter
 
             grain_writer = GrainWriter(self.output) if self.rank == 0 else None
-            fluid_writer = self.fluid.output(self.output) if self.fluid is not None else None
+            restored = self._writer_state
+            if grain_writer is not None and restored and restored.get("grain_writer"):
+                gw = restored["grain_writer"]
+                grain_writer.count = gw["count"]
+                grain_writer.grains_series.entries = list(gw["grains"])
+                grain_writer.contacts_series.entries = list(gw["contacts"])
+            fluid_writer = None
+            if self.fluid is not None:
+                if restored and restored.get("written"):
+                    fluid_writer = _FluidSeries(self.fluid, self.output, f"from_{self.step_count:06d}")
+                else:
+                    fluid_writer = self.fluid.output(self.output)
             self._writers = (grain_writer, fluid_writer)
         grain_writer, fluid_writer = self._writers
         if grain_writer is not None:
@@ -217,6 +729,8 @@ class Simulation:
         """Close the output files."""
         if self._writers is not None and self._writers[1] is not None:
             self._writers[1].close()
+        if self._writers is not None:
+            self._writer_state = self._driver_state()["writer"]
         self._writers = None
 
     def _progress(self, info: StepInfo, k: int, n: int, elapsed: float) -> None:
@@ -224,11 +738,15 @@ class Simulation:
             return
         r = info.grains
         left = elapsed / k * (n - k)
+        eta = f"~{left:.0f} s left" if left < 120 else f"~{int(left // 3600)}h{int(left % 3600 // 60):02d}m left ({left:.0f} s)"
         line = (
-            f"step {info.step} t={info.time:.4g} s [{k}/{n}, {elapsed:.1f} s, ~{left:.0f} s left]  "
+            f"step {info.step} t={info.time:.4g} s [{k}/{n} {100 * k / n:.0f}%, {elapsed:.1f} s, {eta}]  "
             f"contacts {r.contacts} active {r.active} sweeps {r.sweeps:.1f}"
             f"{'' if r.converged else ' NOT CONVERGED'} overlap {r.max_overlap:.2e} m"
         )
         if info.fluid is not None:
             line += f"  fluid its {info.fluid.iterations} phi_min {info.coupling.min_porosity:.3f}"
-        print(line, file=self.log or sys.stdout, flush=True)
+        if isinstance(self.log, logging.Logger):
+            self.log.info(line)
+        else:
+            print(line, file=self.log or sys.stdout, flush=True)

@@ -1,0 +1,569 @@
+"""Input validation: refuse a bad scene before any work, with a clear message.
+
+One place checks a scene's parameters: types, ranges, the unit confusions
+that are likely (millimetres given for metres, g/cm^3 for kg/m^3, cm/s^2 for
+m/s^2, mPa s for Pa s, a time step in ms), mesh physical names, grains inside
+the domain and not overlapping beyond a tolerance, and the time step against
+the grains' size and speed. Every problem names the parameter, the value and
+what is allowed; all problems of a scene are reported together in one
+:class:`ValidationError` (a ``ValueError``). What is suspicious but may be
+meant (cells smaller than the grains, grains above a hopper's walls, a large
+friction coefficient) is returned as warnings.
+
+Entry points:
+
+- :func:`validate_parameters` for raw numbers, before building anything
+  (``radius=3e-3, grain_density=2500, viscosity=1e-3, dt=1e-3, ...``);
+- :func:`validate_mesh` for the physical names of a gmsh mesh;
+- :func:`validate_simulation` for built solvers, which
+  :class:`~gransuspension.simulation.Simulation` calls in its constructor,
+  and :func:`validate_time_step`, which it calls in ``run`` / the first ``step``,
+  both before any output is written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "Problem",
+    "ValidationError",
+    "validate_mesh",
+    "validate_parameters",
+    "validate_simulation",
+    "validate_time_step",
+]
+
+#: Plausible ranges (SI) outside of which a unit confusion is likely.
+RADIUS_RANGE = (1e-7, 0.1)  # m
+GRAIN_DENSITY_RANGE = (10.0, 25000.0)  # kg/m^3
+FLUID_DENSITY_RANGE = (0.05, 25000.0)  # kg/m^3 (gases to mercury)
+VISCOSITY_RANGE = (1e-7, 1e4)  # Pa s
+GRAVITY_MAX = 100.0  # m/s^2
+#: The grains may move this many (smallest) radii in one step before the time
+#: step is refused (the grain solver sub-steps below that, at a cost).
+MAX_RADII_PER_STEP = 20.0
+#: Overlap of two grains (or a grain and a wall) tolerated at the start, as a
+#: fraction of the smaller radius.
+OVERLAP_TOLERANCE = 0.05
+
+
+@dataclasses.dataclass
+class Problem:
+    """One problem: ``parameter`` (its name), ``value``, what is ``allowed``, and a ``hint``."""
+
+    parameter: str
+    value: object
+    allowed: str
+    hint: str = ""
+
+    def __str__(self) -> str:
+        v = self.value
+        if isinstance(v, float):
+            v = f"{v:.6g}"
+        elif isinstance(v, np.ndarray):
+            v = np.array2string(v, precision=4, threshold=8)
+        text = f"{self.parameter}={v}: allowed {self.allowed}"
+        return text + (f"; {self.hint}" if self.hint else "")
+
+
+class ValidationError(ValueError):
+    """A scene refused before any work; ``problems`` lists every :class:`Problem`."""
+
+    def __init__(self, problems: list[Problem]):
+        self.problems = list(problems)
+        if len(self.problems) == 1:
+            msg = f"invalid scene: {self.problems[0]}"
+        else:
+            msg = f"invalid scene, {len(self.problems)} problems:\n  - " + "\n  - ".join(map(str, self.problems))
+        super().__init__(msg)
+
+
+class _Checks:
+    def __init__(self):
+        self.errors: list[Problem] = []
+        self.warnings: list[str] = []
+
+    def error(self, parameter, value, allowed, hint=""):
+        self.errors.append(Problem(parameter, value, allowed, hint))
+
+    def warn(self, text):
+        self.warnings.append(text)
+
+    def done(self) -> list[str]:
+        if self.errors:
+            raise ValidationError(self.errors)
+        return self.warnings
+
+    # ------------------------------------------------------ basic types
+    def number(self, name, value, *, low=None, high=None, low_open=False, integer=False, unit=""):
+        """A real (or integer) number in a range; False if it is not."""
+        u = f" [{unit}]" if unit else ""
+        kind = "an integer" if integer else "a finite number"
+        if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+            self.error(name, value, f"{kind}{u}", f"got a {type(value).__name__}")
+            return False
+        if integer and int(value) != value:
+            self.error(name, value, f"{kind}{u}")
+            return False
+        x = float(value)
+        if not math.isfinite(x):
+            self.error(name, value, f"{kind}{u}")
+            return False
+        bad_low = low is not None and (x <= low if low_open else x < low)
+        bad_high = high is not None and x > high
+        if bad_low or bad_high:
+            lo = "" if low is None else (f"> {low:g}" if low_open else f">= {low:g}")
+            hi = "" if high is None else f"<= {high:g}"
+            self.error(name, value, f"{kind} {' and '.join(s for s in (lo, hi) if s)}{u}")
+            return False
+        return True
+
+    def vector(self, name, value, dim, unit=""):
+        try:
+            a = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            self.error(name, value, f"{dim} finite numbers [{unit}]")
+            return None
+        if a.shape != (dim,) or not np.all(np.isfinite(a)):
+            self.error(name, value, f"{dim} finite numbers [{unit}]")
+            return None
+        return a
+
+    # ---------------------------------------------- physical quantities
+    def radius(self, name, r):
+        r = np.atleast_1d(np.asarray(r, dtype=float))
+        if not np.all(np.isfinite(r)) or np.any(r <= 0):
+            i = int(np.flatnonzero(~(np.isfinite(r) & (r > 0)))[0])
+            self.error(f"{name}[{i}]" if r.size > 1 else name, float(r[i]), "a finite radius > 0 [m]")
+            return
+        lo, hi = RADIUS_RANGE
+        if r.max() > hi:
+            i = int(np.argmax(r))
+            self.error(f"{name}[{i}]" if r.size > 1 else name, float(r[i]), f"a radius in [{lo:g}, {hi:g}] m",
+                       f"did you mean {r[i] * 1e-3:g} m (a value in mm)?")  # fmt: skip
+        elif r.min() < lo:
+            i = int(np.argmin(r))
+            self.error(f"{name}[{i}]" if r.size > 1 else name, float(r[i]), f"a radius in [{lo:g}, {hi:g}] m",
+                       "radii are in metres")  # fmt: skip
+
+    def grain_density(self, name, rho):
+        rho = np.atleast_1d(np.asarray(rho, dtype=float))
+        if rho.size == 0:
+            return
+        lo, hi = GRAIN_DENSITY_RANGE
+        if not np.all(np.isfinite(rho)) or np.any(rho <= 0):
+            self.error(name, rho[~(np.isfinite(rho) & (rho > 0))][0], "a finite density > 0 [kg/m^3]")
+        elif rho.min() < lo:
+            v = float(rho.min())
+            self.error(name, v, f"a grain density in [{lo:g}, {hi:g}] kg/m^3",
+                       f"did you mean {v * 1e3:g} kg/m^3 (a value in g/cm^3)?")  # fmt: skip
+        elif rho.max() > hi:
+            v = float(rho.max())
+            self.error(name, v, f"a grain density in [{lo:g}, {hi:g}] kg/m^3",
+                       "denser than any material: densities are in kg/m^3")  # fmt: skip
+
+    def fluid_density(self, name, rho):
+        if not self.number(name, rho, low=0, low_open=True, unit="kg/m^3"):
+            return
+        lo, hi = FLUID_DENSITY_RANGE
+        if rho < lo:
+            self.error(name, rho, f"a fluid density in [{lo:g}, {hi:g}] kg/m^3",
+                       f"did you mean {rho * 1e3:g} kg/m^3 (a value in g/cm^3)?")  # fmt: skip
+        elif rho > hi:
+            self.error(name, rho, f"a fluid density in [{lo:g}, {hi:g}] kg/m^3", "densities are in kg/m^3")
+
+    def viscosity(self, name, eta):
+        if not self.number(name, eta, low=0, low_open=True, unit="Pa s"):
+            return
+        lo, hi = VISCOSITY_RANGE
+        if eta > hi:
+            self.error(name, eta, f"a dynamic viscosity in [{lo:g}, {hi:g}] Pa s",
+                       f"did you mean {eta * 1e-3:g} Pa s (a value in mPa s = cP)? water is 1e-3 Pa s")  # fmt: skip
+        elif eta < lo:
+            self.error(name, eta, f"a dynamic viscosity in [{lo:g}, {hi:g}] Pa s",
+                       "the dynamic viscosity is in Pa s (water 1e-3, air 1.8e-5)")  # fmt: skip
+
+    def gravity(self, name, g, dim):
+        a = self.vector(name, g, dim, "m/s^2")
+        if a is None:
+            return None
+        mag = float(np.linalg.norm(a))
+        if mag > GRAVITY_MAX:
+            self.error(name, a, f"an acceleration of at most {GRAVITY_MAX:g} m/s^2",
+                       f"did you mean {(a / 100).tolist()} m/s^2 (a value in cm/s^2)?")  # fmt: skip
+        return a
+
+    def tolerance(self, name, zeta, r_min):
+        if not self.number(name, zeta, low=0, low_open=True, unit="m"):
+            return
+        if r_min > 0 and zeta > 0.2 * r_min:
+            self.error(name, zeta, f"a geometric tolerance up to 0.2 r_min = {0.2 * r_min:.3g} m",
+                       "zeta (Eq. 15) is a length in metres, small against the grains (the paper: 1e-6 m)")  # fmt: skip
+        elif r_min > 0 and zeta > 0.1001 * r_min:
+            self.warn(f"tolerance={zeta:g} m is {zeta / r_min:.1%} of the smallest radius: contacts are loosely solved")
+
+    def friction(self, name, mu):
+        mu = np.asarray(mu, dtype=float)
+        if mu.size and (not np.all(np.isfinite(mu)) or np.any(mu < 0)):
+            self.error(name, mu, "friction coefficients >= 0")
+        elif mu.size and mu.max() > 2.0:
+            self.warn(f"{name}={float(mu.max()):g}: a Coulomb coefficient above 2 is unusual")
+
+
+# ------------------------------------------------------------ raw parameters
+
+
+def validate_parameters(
+    *,
+    dim: int | None = None,
+    radius=None,
+    grain_density=None,
+    fluid_density=None,
+    viscosity=None,
+    gravity=None,
+    dt=None,
+    t_end=None,
+    tolerance=None,
+    friction=None,
+    cell_size=None,
+    lengths=None,
+    positions=None,
+    velocity=None,
+    n_grains=None,
+) -> list[str]:
+    """Check a scene's raw parameters (SI units) before building anything.
+    Any subset may be given. Returns warnings; raises :class:`ValidationError`
+    listing every problem."""
+    ck = _Checks()
+    if dim is not None and dim not in (2, 3):
+        ck.error("dim", dim, "2 or 3")
+        dim = None
+    if n_grains is not None:
+        ck.number("n_grains", n_grains, low=0, integer=True)
+    r_min = None
+    if radius is not None:
+        ck.radius("radius", radius)
+        r = np.atleast_1d(np.asarray(radius, dtype=float))
+        r_min = float(r.min()) if r.size and np.all(r > 0) else None
+    if grain_density is not None:
+        ck.grain_density("grain_density", grain_density)
+    if fluid_density is not None:
+        ck.fluid_density("fluid_density", fluid_density)
+    if viscosity is not None:
+        ck.viscosity("viscosity", viscosity)
+    g = None
+    if gravity is not None:
+        g = ck.gravity("gravity", gravity, dim or len(np.atleast_1d(gravity)))
+    if tolerance is not None:
+        ck.tolerance("tolerance", tolerance, r_min or 0.0)
+    if friction is not None:
+        ck.friction("friction", friction)
+    L = None
+    if lengths is not None:
+        L = np.atleast_1d(np.asarray(lengths, dtype=float))
+        if L.size not in (2, 3) or not np.all(np.isfinite(L)) or np.any(L <= 0):
+            ck.error("lengths", L, "2 or 3 positive side lengths [m]")
+            L = None
+        elif L.max() > 100.0:
+            ck.error("lengths", L, "side lengths up to 100 m", f"did you mean {(L * 1e-3).tolist()} m (values in mm)?")
+            L = None
+        elif r_min is not None and 2 * r_min > L.min():
+            ck.error("radius", r_min, f"grains smaller than the domain ({L.min():g} m)")
+    if cell_size is not None and ck.number("cell_size", cell_size, low=0, low_open=True, unit="m"):
+        if L is not None and cell_size > L.max():
+            ck.error("cell_size", cell_size, f"a mesh size up to the domain's largest side, {L.max():g} m")
+        if r_min is not None and radius is not None and cell_size < 4 * float(np.max(radius)):
+            ck.warn(f"cell_size={cell_size:g} m is less than two grain diameters: the porosity will be clamped "
+                    "(the unresolved model needs cells several grain diameters wide)")  # fmt: skip
+    if positions is not None:
+        x = np.asarray(positions, dtype=float)
+        if x.ndim != 2 or (dim is not None and x.shape[1] != dim) or not np.all(np.isfinite(x)):
+            ck.error("positions", x.shape, f"a finite (n, {dim or 'dim'}) array [m]")
+        elif L is not None and x.shape[1] == L.size:
+            r = 0.0 if radius is None else np.broadcast_to(np.asarray(radius, float), (len(x),))
+            rr = np.broadcast_to(r, (len(x),))[:, None]
+            out = np.flatnonzero(np.any((x - rr < 0) | (x + rr > L), axis=1))
+            if out.size:
+                i = int(out[0])
+                ck.error(f"positions[{i}]", x[i], f"grains inside the domain [0, {L.tolist()}] m",
+                         f"{out.size} grain(s) are not")  # fmt: skip
+    if dt is not None and ck.number("dt", dt, low=0, low_open=True, unit="s"):
+        if t_end is not None and ck.number("t_end", t_end, low=0, low_open=True, unit="s") and dt > t_end:
+            ck.error("dt", dt, f"a time step up to t_end={t_end:g} s")
+        if r_min is not None:
+            v = 0.0 if velocity is None else float(np.max(np.abs(np.asarray(velocity, dtype=float))))
+            gm = 0.0 if g is None else float(np.linalg.norm(g))
+            _time_step(ck, dt, v, gm, r_min)
+    elif t_end is not None:
+        ck.number("t_end", t_end, low=0, low_open=True, unit="s")
+    return ck.done()
+
+
+def _time_step(ck: _Checks, dt: float, vmax: float, g: float, r_min: float) -> None:
+    s = vmax * dt + 0.5 * g * dt * dt
+    if s > MAX_RADII_PER_STEP * r_min:
+        hint = f"the grains would move up to {s:.3g} m = {s / r_min:.0f} radii (r_min={r_min:g} m) in one step"
+        if dt >= 0.1:
+            hint += f"; did you mean dt={dt * 1e-3:g} s (a value in ms)?"
+        ck.error("dt", dt, f"a time step in which grains move at most {MAX_RADII_PER_STEP:g} radii", hint)
+    elif s > r_min:
+        ck.warn(f"dt={dt:g} s: grains move up to {s / r_min:.1f} radii per step; the grain solver sub-steps "
+                f"(~{math.ceil(4 * s / r_min)} parts per step)")  # fmt: skip
+
+
+# --------------------------------------------------------------- mesh names
+
+
+def validate_mesh(source, names, *, dim: int | None = None) -> list[str]:
+    """Check that the physical groups ``names`` exist in a mesh: a ``.msh``
+    path, a :func:`~gransuspension.fluid.read_mesh` result (``physical_groups``)
+    or a dict of them. ``dim``: the groups' dimension (facets: dim - 1 of the
+    mesh) when it matters. Raises :class:`ValidationError`."""
+    ck = _Checks()
+    if isinstance(names, str):
+        names = [names]
+    groups = None
+    if isinstance(source, (str, Path)):
+        p = Path(source)
+        if not p.is_file():
+            ck.error("mesh", str(p), "an existing .msh file")
+            return ck.done()
+        import gmsh
+
+        own = not gmsh.isInitialized()
+        if own:
+            gmsh.initialize()
+        try:
+            gmsh.option.setNumber("General.Terminal", 0)
+            gmsh.model.add("gs_validate")
+            gmsh.merge(str(p))
+            groups = {gmsh.model.getPhysicalName(d, t): d for d, t in gmsh.model.getPhysicalGroups()}
+            gmsh.model.remove()
+        finally:
+            if own:
+                gmsh.finalize()
+    else:
+        pg = getattr(source, "physical_groups", source)
+        if not isinstance(pg, dict):
+            ck.error("mesh", type(source).__name__, "a .msh path, a read_mesh() result or a dict of physical groups")
+            return ck.done()
+        groups = {k: getattr(v, "dim", None) for k, v in pg.items()}
+    for n in names:
+        if n not in groups:
+            ck.error("physical name", n, f"one of the mesh's physical groups {sorted(groups)}")
+        elif dim is not None and groups[n] is not None and groups[n] != dim:
+            ck.error(f"physical group {n!r} dimension", groups[n], f"{dim}")
+    return ck.done()
+
+
+# ------------------------------------------------------------ built objects
+
+
+def _overlaps(gs, tolerance: float):
+    """(problems as (text, grain index)) of pairs overlapping beyond
+    ``tolerance`` times the smaller radius at the present positions."""
+    from gransuspension.grains.boundaries import KIND_GRAIN
+
+    gr = gs.grains
+    if gr.n == 0:
+        return []
+    c = gs._detect()
+    if len(c) == 0:
+        return []
+    grain = c.kind == KIND_GRAIN
+    ra = gr.r[c.a]
+    rmin = np.where(grain, np.minimum(ra, gr.r[np.minimum(c.code, gr.n - 1)]), ra)
+    both_fixed = grain & gr.fixed[c.a] & gr.fixed[np.minimum(c.code, gr.n - 1)]
+    bad = np.flatnonzero((c.gap < -tolerance * rmin) & ~both_fixed & ~(~grain & gr.fixed[c.a]))
+    out = []
+    if bad.size:
+        k = int(bad[np.argmin(c.gap[bad])])
+        a = int(c.a[k])
+        if grain[k]:
+            b = int(c.code[k])
+            what = f"grains {a} and {b} (at {gr.x[a].tolist()} and {gr.x[b].tolist()} m)"
+        else:
+            what = f"grain {a} (at {gr.x[a].tolist()} m) and boundary {gs.boundaries.groups[int(c.group[k])].name!r}"
+        out.append((f"{what} overlap by {-c.gap[k]:.3g} m = {-c.gap[k] / rmin[k]:.0%} of the smaller radius; "
+                    f"{bad.size} pair(s) overlap beyond the tolerance", float(-c.gap[k] / rmin[k])))  # fmt: skip
+    return out
+
+
+def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, strict: bool | None = None) -> list[str]:
+    """Check a :class:`~gransuspension.simulation.Simulation`'s grains, boundaries,
+    fluid and settings. Returns warnings; raises :class:`ValidationError`.
+
+    Grains overlapping by more than ``overlap_tolerance`` of the smaller radius
+    are an error when the solver would push them apart (``overlap_recovery >
+    0``: an explosion) or when ``strict`` (default: the simulation's
+    ``validate == "strict"``); else a warning (they stay overlapped). Likewise
+    grains outside the bounding box of a dry scene's mesh boundaries."""
+    if strict is None:
+        strict = getattr(sim, "validate", True) == "strict"
+    ck = _Checks()
+    gs = sim.grains
+    gr = gs.grains
+    dim = gr.dim
+    # driver settings
+    for name, low in (("checkpoint_every", 0), ("checkpoint_keep", 0)):
+        ck.number(name, getattr(sim, name), low=low, integer=True)
+    if sim.extra_forces is not None and not callable(sim.extra_forces):
+        ck.error("extra_forces", sim.extra_forces, "a callable f(simulation) -> (N, dim) forces [N], or None")
+    for name in ("output", "checkpoint_dir"):
+        p = getattr(sim, name)
+        if p is not None and p.exists() and not p.is_dir():
+            ck.error(name, str(p), "a directory (an existing file is in the way)")
+    if sim.checkpoint_every and sim.checkpoint_dir is None:
+        ck.error("checkpoint_dir", None, "a directory when checkpoint_every > 0")
+    # grains
+    n = gr.n
+    if n == 0:
+        ck.warn("the scene has no grains")
+    for name in ("x", "u"):
+        a = getattr(gr, name)
+        bad = np.flatnonzero(~np.isfinite(a).all(axis=1)) if n else []
+        if len(bad):
+            ck.error(f"grains.{name}[{int(bad[0])}]", a[bad[0]], "finite values", f"{len(bad)} grain(s) are not")
+    om = gr.omega.reshape(n, -1)
+    if n and not np.all(np.isfinite(om)):
+        i = int(np.flatnonzero(~np.isfinite(om).all(axis=1))[0])
+        ck.error(f"grains.omega[{i}]", gr.omega[i], "finite values [rad/s]")
+    r_min = 0.0
+    if n:
+        ck.radius("grains.r", gr.r)
+        r_min = float(gr.r.min())
+        free = ~gr.fixed
+        if free.any():
+            if np.any(~(gr.m[free] > 0)) or np.any(~(gr.inertia[free] > 0)):
+                i = int(np.flatnonzero(free & ~((gr.m > 0) & (gr.inertia > 0)))[0])
+                ck.error(f"grains.m[{i}]", float(gr.m[i]), "a mass > 0 and a moment of inertia > 0 for a free grain")
+            else:
+                ck.grain_density("grain density", gr.m[free] / gr.volume[free])
+        nmat = int(gr.material.max()) + 1
+        if gs.friction.shape[0] > 1 and nmat > gs.friction.shape[0]:
+            ck.error("grains.material", nmat - 1, f"a material index below {gs.friction.shape[0]} (the friction table's size)")
+    ck.gravity("gravity", gs.gravity, dim)
+    ck.tolerance("tolerance", gs.tolerance, r_min)
+    ck.friction("friction", gs.friction)
+    bd = gs.boundaries
+    for g in bd.groups:
+        ck.friction(f"friction of boundary {g.name!r}", g.friction)
+    try:
+        bd.velocity(gs.time)
+    except (ValueError, TypeError) as e:
+        ck.error("boundary velocity", "", "a finite vector of length dim [m/s]", str(e))
+    # grains inside the domain
+    if n:
+        from gransuspension.guards import escaped_grains
+
+        if len(bd.plane_group):
+            s = np.einsum("kpd,pd->kp", gr.x[:, None, :] - (bd.plane_point + bd.displacement()[bd.plane_group])[None],
+                          bd.plane_normal)  # fmt: skip
+            through = (s < 0) & ~gr.fixed[:, None]
+            if through.any():
+                k, j = (int(v) for v in np.argwhere(through)[0])
+                ck.error(f"grains.x[{k}]", gr.x[k], f"a position on the inner side of wall plane {bd.groups[bd.plane_group[j]].name!r}",
+                         f"{int(through.any(axis=1).sum())} grain(s) are outside the walls")  # fmt: skip
+        if len(bd.points):
+            from gransuspension.guards import boundary_box
+
+            box = boundary_box(bd)
+            out, _ = escaped_grains(gr, None, margin=0.0, box=box) if box is not None else ([], "")
+            if len(out):
+                text = (f"{len(out)} grain(s) (e.g. grain {int(out[0])} at {gr.x[out[0]].tolist()} m) are outside the "
+                        f"bounding box of the boundaries [{box[0].tolist()}, {box[1].tolist()}] m")  # fmt: skip
+                if strict:
+                    ck.error(f"grains.x[{int(out[0])}]", gr.x[out[0]], "a position inside the boundaries' bounding box", text)
+                else:
+                    ck.warn(text)
+        for text, depth in _overlaps(gs, overlap_tolerance):
+            if strict or gs.overlap_recovery > 0:
+                ck.error("grain positions", f"overlap {depth:.0%}", f"overlaps up to {overlap_tolerance:.0%} of the "
+                         "smaller radius" + ("" if strict else f" with overlap_recovery={gs.overlap_recovery:g} "
+                                             "(the solver would push them apart at once)"), text)  # fmt: skip
+            else:
+                ck.warn(f"{text} (allowed {overlap_tolerance:.0%}); with overlap_recovery=0 they stay overlapped "
+                        "(validate='strict' refuses this)")  # fmt: skip
+    # fluid
+    fl = sim.fluid
+    if fl is not None:
+        if getattr(fl, "porosity_old", None) is None or getattr(fl, "drag_coefficient", None) is None:
+            ck.error("fluid", type(fl).__name__, "a FluidSolver built with varying_porosity=True and interaction=True")
+        else:
+            ck.fluid_density("fluid density", float(fl.density.value))
+            ck.viscosity("fluid viscosity", float(fl.viscosity.value))
+            if fl.gdim != dim:
+                ck.error("fluid", f"{fl.gdim}D mesh", f"a {dim}D mesh like the grains")
+            elif not np.allclose(fl.gravity, gs.gravity, rtol=1e-12, atol=0):
+                ck.error("fluid gravity", np.asarray(fl.gravity), f"the grains' gravity {gs.gravity.tolist()} m/s^2",
+                         "the buoyancy comes from the fluid's hydrostatic pressure: both need the same g")  # fmt: skip
+            if n:
+                h_min, _ = fluid_cell_size(fl)
+                if h_min < 4.0 * float(gr.r.max()):
+                    ck.warn(f"the smallest fluid cell ({h_min:.3g} m) is less than two grain diameters "
+                            f"({4 * float(gr.r.max()):.3g} m): the porosity may be clamped there")  # fmt: skip
+            if abs(fl.t - gs.time) > 1e-12 * max(1.0, abs(gs.time)):
+                ck.error("fluid time", fl.t, f"the grains' time {gs.time!r} s")
+    if not (0.0 < float(sim.min_porosity) < 1.0):
+        ck.error("min_porosity", sim.min_porosity, "a number in (0, 1)")
+    return ck.done()
+
+
+def validate_in_mesh(sim) -> None:
+    """After the coupling located the grains: every free grain is in the fluid mesh."""
+    from gransuspension.guards import outside_mesh
+
+    out = outside_mesh(sim.coupling)
+    gr = sim.grains.grains
+    out = out[~gr.fixed[out]] if len(out) else out
+    if len(out):
+        k = int(out[0])
+        raise ValidationError([Problem(f"grains.x[{k}]", gr.x[k], "a position inside the fluid mesh",
+                                       f"{len(out)} grain(s) are outside the fluid domain")])  # fmt: skip
+
+
+def fluid_cell_size(fluid) -> tuple[float, float]:
+    """(smallest, largest) cell diameter [m] of the fluid mesh (all ranks)."""
+    from mpi4py import MPI
+
+    mesh = fluid.mesh
+    tdim = mesh.topology.dim
+    n = mesh.topology.index_map(tdim).size_local
+    h = mesh.h(tdim, np.arange(n, dtype=np.int32)) if n else np.zeros(0)
+    lo = fluid.comm.allreduce(float(h.min()) if n else np.inf, op=MPI.MIN)
+    hi = fluid.comm.allreduce(float(h.max()) if n else 0.0, op=MPI.MAX)
+    return lo, hi
+
+
+def validate_time_step(sim, dt, t_end=None) -> list[str]:
+    """Check a time step ``dt`` [s] (and the end time) against the grains' size
+    and speed (module docstring). Returns warnings; raises :class:`ValidationError`."""
+    ck = _Checks()
+    if ck.number("dt", dt, low=0, low_open=True, unit="s"):
+        gs = sim.grains
+        gr = gs.grains
+        if t_end is not None and ck.number("t_end", t_end, unit="s"):
+            if not t_end > sim.time:
+                ck.error("t_end", t_end, f"a time after the present one ({sim.time:g} s)")
+        if gr.n:
+            bv = gs.boundaries.velocity(gs.time)
+            if gs.boundaries.groups:
+                v = float(np.max(np.linalg.norm(gr.u, axis=1)))
+                if len(bv):
+                    v += float(np.max(np.linalg.norm(bv, axis=1)))
+                g = float(np.linalg.norm(gs.gravity))
+            else:
+                # no boundaries: only relative motion makes contacts (as the
+                # grain solver's sub-stepping): the spread of the velocities,
+                # and gravity moves all free grains alike
+                c = 0.5 * (gr.u.min(axis=0) + gr.u.max(axis=0))
+                v = 2.0 * float(np.max(np.linalg.norm(gr.u - c, axis=1)))
+                g = float(np.linalg.norm(gs.gravity)) if gr.fixed.any() else 0.0
+            _time_step(ck, float(dt), v, g, float(gr.r.min()))
+    return ck.done()

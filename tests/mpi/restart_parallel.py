@@ -1,0 +1,108 @@
+"""Restart under MPI: ``mpirun -n N python tests/mpi/restart_parallel.py out.json ckdir``.
+
+Grains settling in a closed 2D box of fluid distributed over the ranks (a
+column of grains across the middle, where the partition cuts): 2N steps in
+one run, then N steps, a checkpoint, a fresh scene restarted from it and N
+more. Rank 0 writes the largest difference between the two (grain positions,
+velocities, the gathered fluid solution, porosity and force density, the
+user's random draws), which tests/test_checkpoint.py requires to be round-off. ``--resume out.json file``
+restarts a checkpoint written on another number of ranks.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+from mpi4py import MPI  # noqa: E402
+
+from gransuspension import Boundaries, Grains, GrainSolver  # noqa: E402
+from gransuspension.checkpoint import checkpoint_name, gather_function  # noqa: E402
+from gransuspension.scenes import fluid_box  # noqa: E402
+from gransuspension.simulation import Simulation  # noqa: E402
+
+N, DT = 8, 2e-3
+
+
+def build(ckdir):
+    fluid = fluid_box([0.03, 0.04], 0.004, density=1000.0, viscosity=5e-3, gravity=[0, -9.81], solver="direct")
+    rng = np.random.default_rng(11)
+    n = 60
+    i, j = np.divmod(np.arange(n), 10)
+    x = np.column_stack([0.006 + 0.002 * j, 0.02 + 0.0018 * i]) + rng.uniform(-2e-4, 2e-4, (n, 2))
+    grains = Grains(2)
+    grains.add(x, np.full(n, 5e-4), density=2500.0)
+    walls = Boundaries(2)
+    walls.add_box((0.0, 0.0), (0.03, 0.04), friction=0.3)
+    gs = GrainSolver(grains, walls, gravity=[0, -9.81], friction=0.3, tolerance=1e-8)
+    return Simulation(gs, fluid, checkpoint_dir=ckdir, checkpoint_every=N, seed=4)
+
+
+def record(sim, info):
+    sim.data.setdefault("draws", []).append(float(sim.rng.random()))
+
+
+def snapshot(sim):
+    g = sim.grains.grains
+    fields = [gather_function(getattr(sim.fluid, name)) for name in ("w", "porosity", "force_density")]
+    return g.x.copy(), g.u.copy(), fields, list(sim.data["draws"])
+
+
+def main(out, ckdir):
+    comm = MPI.COMM_WORLD
+    ckdir = Path(ckdir)
+    full = build(ckdir / "full")
+    x0 = full.grains.grains.x.copy()
+    full.run(2 * N * DT, DT, callback=record)
+    a = snapshot(full)
+    again = build(ckdir / "again")
+    again.restart(ckdir / "full" / checkpoint_name(N))
+    again.run(2 * N * DT, DT, callback=record)
+    b = snapshot(again)
+    diff = max(float(np.abs(a[0] - b[0]).max()), float(np.abs(a[1] - b[1]).max()))
+    # a SIGTERM that reaches rank 0 only: every rank stops after the same step
+    # with one checkpoint (the stop flag is reduced over the ranks)
+    stopped = build(ckdir / "signal")
+
+    def term_at_5(sim, info):
+        record(sim, info)
+        if info.step == 5 and comm.rank == 0:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    stopped.run(2 * N * DT, DT, callback=term_at_5)
+    stops = comm.gather((stopped.step_count, stopped.interrupted), root=0)
+    if comm.rank == 0:
+        for (ka, va), (kb, vb) in zip(a[2], b[2]):
+            assert np.array_equal(ka, kb)
+            diff = max(diff, float(np.abs(va - vb).max()))
+        diff = max(diff, float(np.abs(np.array(a[3]) - np.array(b[3])).max()))
+        Path(out).write_text(json.dumps({
+            "ranks": comm.size, "max_difference": diff, "moved": float(np.abs(a[0] - x0).max()),
+            "located": int(full.coupling.last_info.located), "x": a[0].tolist(), "stops": stops,
+            "signal_checkpoints": sorted(p.name for p in (ckdir / "signal").glob("checkpoint_*")),
+        }))  # fmt: skip
+
+
+def resume(out, ckfile):
+    """Restart another run's checkpoint (maybe written on another number of
+    ranks) and run to the end; rank 0 writes the final positions."""
+    sim = build(Path(out).parent / "resume")
+    sim.restart(ckfile)
+    sim.run(2 * N * DT, DT, callback=record)
+    if MPI.COMM_WORLD.rank == 0:
+        Path(out).write_text(json.dumps({"ranks": MPI.COMM_WORLD.size, "x": sim.grains.grains.x.tolist()}))
+
+
+if __name__ == "__main__":
+    if sys.argv[1] == "--resume":
+        resume(sys.argv[2], sys.argv[3])
+    else:
+        main(sys.argv[1], sys.argv[2])

@@ -1,0 +1,293 @@
+"""Checkpoint and restart (issue 6).
+
+- 2N steps in one run, or N steps then a restart from the checkpoint and N
+  more: bit for bit the same grains (positions, velocities, contact impulses),
+  boundary impulses, fluid fields and user accumulators, dry and immersed;
+  the same to round-off under ``mpirun -n 2`` (tests/mpi/restart_parallel.py);
+- a SIGTERM stops the run cleanly with a checkpoint, from which the run goes on;
+- a process killed while writing a checkpoint (after the temporary file, before
+  the rename) leaves the previous checkpoint, which the restart takes; a
+  truncated checkpoint is skipped for the one before;
+- a restart with a changed parameter says what changed.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gransuspension import Boundaries, Grains, GrainSolver
+from gransuspension import checkpoint as ckpt
+from gransuspension.simulation import Simulation
+
+ROOT = Path(__file__).resolve().parents[1]
+G = (0.0, -9.81)
+DT = 1e-3
+
+
+def dry_solver(friction=0.3, n=48, seed=2):
+    """Frictional disks falling onto the floor of a box: contacts, warm start,
+    rotations and wall impulses all matter."""
+    rng = np.random.default_rng(seed)
+    r = 1e-3
+    i, j = np.divmod(np.arange(n), 8)
+    x = np.column_stack([2.5e-3 + 2.3 * r * j, 1.2e-3 + 2.3 * r * i]) + rng.uniform(-0.1, 0.1, (n, 2)) * r
+    grains = Grains(2)
+    grains.add(x, rng.uniform(0.95, 1.05, n) * r, density=2500.0, velocities=rng.normal(0, 0.02, (n, 2)))
+    walls = Boundaries(2)
+    walls.add_box((0.0, 0.0), (0.025, 0.05), friction=0.2)
+    return GrainSolver(grains, walls, gravity=G, friction=friction, tolerance=1e-7)
+
+
+def immersed_parts(viscosity=1e-2, n=30, seed=5):
+    from gransuspension.scenes import fluid_box
+
+    fluid = fluid_box([0.02, 0.03], 0.004, density=1000.0, viscosity=viscosity, gravity=G)
+    rng = np.random.default_rng(seed)
+    r = 5e-4
+    i, j = np.divmod(np.arange(n), 10)
+    x = np.column_stack([2e-3 + 1.7e-3 * j, 0.012 + 1.5e-3 * i]) + rng.uniform(-1e-4, 1e-4, (n, 2))
+    grains = Grains(2)
+    grains.add(x, np.full(n, r), density=2500.0)
+    walls = Boundaries(2)
+    walls.add_box((0.0, 0.0), (0.02, 0.03), friction=0.3)
+    return GrainSolver(grains, walls, gravity=G, friction=0.3, tolerance=1e-7), fluid
+
+
+def record(sim, info):
+    """A user accumulator and the generator: both must come back."""
+    sim.data.setdefault("energy", []).append(sim.grains.grains.kinetic_energy())
+    sim.data.setdefault("draws", []).append(float(sim.rng.random()))
+
+
+def state(sim):
+    gs = sim.grains
+    g = gs.grains
+    out = {"x": g.x, "u": g.u, "omega": g.omega, "pn": gs.contacts.pn, "pt": gs.contacts.pt,
+           "walls": np.array([gs.boundaries.impulse(n) for n in gs.boundaries.names]),
+           "energy": np.array(sim.data["energy"]), "draws": np.array(sim.data["draws"])}  # fmt: skip
+    if sim.fluid is not None:
+        for name in ("w", "porosity", "porosity_old", "drag_coefficient", "force_density", "p"):
+            out[name] = getattr(sim.fluid, name).x.array
+    return {k: np.array(v, copy=True) for k, v in out.items()}
+
+
+def assert_identical(a, b):
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k].shape == b[k].shape, k
+        assert np.array_equal(a[k], b[k]), f"{k}: largest difference {np.abs(a[k] - b[k]).max():.3g}"
+
+
+@pytest.mark.parametrize("immersed", [False, True], ids=["dry", "immersed"])
+def test_restart_continues_bit_for_bit(tmp_path, immersed):
+    N = 12
+
+    def build(**kw):
+        if immersed:
+            gs, fluid = immersed_parts()
+            return Simulation(gs, fluid, seed=7, **kw)
+        return Simulation(dry_solver(), seed=7, **kw)
+
+    full = build(checkpoint_dir=tmp_path / "full", checkpoint_every=N)
+    full.run(2 * N * DT, DT, callback=record)
+    reference = state(full)
+    assert full.step_count == 2 * N
+    assert [p.name for p in ckpt.list_checkpoints(tmp_path / "full")] == [ckpt.checkpoint_name(N), ckpt.checkpoint_name(2 * N)]
+
+    again = build(checkpoint_dir=tmp_path / "again", checkpoint_every=N)
+    info = again.restart(tmp_path / "full" / ckpt.checkpoint_name(N))
+    assert (info.step, info.changed) == (N, [])
+    assert again.step_count == N and again.time == pytest.approx(N * DT)
+    again.run(2 * N * DT, DT, callback=record)
+    assert again.step_count == 2 * N
+    assert_identical(state(again), reference)
+    assert np.abs(reference["x"] - dry_or_start(immersed)).max() > 1e-5  # the grains did move
+
+
+def dry_or_start(immersed):
+    return (immersed_parts()[0] if immersed else dry_solver()).grains.x
+
+
+def test_sigterm_checkpoints_and_stops_cleanly(tmp_path, caplog):
+    steps = 16
+    full = Simulation(dry_solver(), seed=1)
+    full.run(steps * DT, DT, callback=record)
+
+    def kill_at_7(sim, info):
+        record(sim, info)
+        if info.step == 7:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    previous = signal.getsignal(signal.SIGTERM)
+    sim = Simulation(dry_solver(), seed=1, output=tmp_path / "out", checkpoint_dir=tmp_path / "ck")
+    with caplog.at_level(logging.WARNING, logger="gransuspension"):
+        sim.run(steps * DT, DT, callback=kill_at_7)
+    assert sim.interrupted == "SIGTERM" and sim.step_count == 7
+    assert "SIGTERM received" in caplog.text
+    assert signal.getsignal(signal.SIGTERM) is previous  # handlers given back
+    assert ckpt.latest_checkpoint(tmp_path / "ck")[1]["step"] == 7
+    assert (tmp_path / "out" / "grains.pvd").exists()
+
+    resumed = Simulation(dry_solver(), seed=1, output=tmp_path / "out", checkpoint_dir=tmp_path / "ck")
+    resumed.restart()
+    resumed.run(steps * DT, DT, callback=record)
+    assert_identical(state(resumed), state(full))
+    # the output series goes on where it stopped: one entry per write, times increasing
+    text = (tmp_path / "out" / "grains.pvd").read_text()
+    times = [float(t) for t in __import__("re").findall(r'timestep="([^"]+)"', text)]
+    assert times == sorted(times) and times[0] == 0.0 and times[-1] == pytest.approx(steps * DT)
+
+
+KILL_SCRIPT = r"""
+import os, signal, sys
+sys.path.insert(0, {tests!r})
+from test_checkpoint import dry_solver, record, DT
+from gransuspension import checkpoint
+from gransuspension.simulation import Simulation
+real = checkpoint._commit
+calls = []
+def commit(tmp, final):
+    calls.append(final)
+    if len(calls) == 2:          # the second checkpoint: the temporary file is whole, not renamed
+        assert tmp.exists() and tmp.stat().st_size > 0
+        os.kill(os.getpid(), signal.SIGKILL)
+    real(tmp, final)
+checkpoint._commit = commit
+sim = Simulation(dry_solver(), seed=3, checkpoint_dir={ck!r}, checkpoint_every=5)
+sim.run(20 * DT, DT, callback=record)
+"""
+
+
+def test_killed_while_writing_restarts_from_the_previous_checkpoint(tmp_path):
+    ck = tmp_path / "ck"
+    script = KILL_SCRIPT.format(tests=str(ROOT / "tests"), ck=str(ck))
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == -signal.SIGKILL, proc.stdout + proc.stderr
+    names = sorted(p.name for p in ck.iterdir())
+    assert ckpt.checkpoint_name(5) in names and ckpt.checkpoint_name(10) not in names
+    assert any(n.startswith(".checkpoint_") and ".tmp" in n for n in names)  # the whole, unrenamed temporary file
+
+    full = Simulation(dry_solver(), seed=3)
+    full.run(20 * DT, DT, callback=record)
+    resumed = Simulation(dry_solver(), seed=3, checkpoint_dir=ck, checkpoint_every=5)
+    assert resumed.restart().step == 5
+    resumed.run(20 * DT, DT, callback=record)
+    assert_identical(state(resumed), state(full))
+    assert not any(p.name.startswith(".checkpoint_") for p in ck.iterdir())  # the stray file was cleaned
+
+
+def test_crash_in_process_and_truncated_file(tmp_path, monkeypatch, caplog):
+    ck = tmp_path / "ck"
+    sim = Simulation(dry_solver(), checkpoint_dir=ck, checkpoint_every=3)
+    sim.run(6 * DT, DT)
+    assert [p.name for p in ckpt.list_checkpoints(ck)] == [ckpt.checkpoint_name(3), ckpt.checkpoint_name(6)]
+
+    def crash(tmp, final):
+        raise OSError("disk gone")
+
+    monkeypatch.setattr(ckpt, "_commit", crash)
+    with pytest.raises(OSError, match="disk gone"):
+        sim.run(9 * DT, DT)
+    monkeypatch.undo()
+    assert ckpt.latest_checkpoint(ck)[1]["step"] == 6
+    # a damaged newest checkpoint is skipped for the previous one
+    newest = ckpt.list_checkpoints(ck)[-1]
+    newest.write_bytes(newest.read_bytes()[:-100])
+    with caplog.at_level(logging.WARNING, logger="gransuspension"):
+        path, st = ckpt.latest_checkpoint(ck)
+    assert st["step"] == 3 and "incomplete or corrupted" in caplog.text
+    with pytest.raises(ckpt.CheckpointError, match="incomplete or corrupted"):
+        ckpt.read_checkpoint(newest)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ckpt.CheckpointError, match="no whole checkpoint"):
+        Simulation(dry_solver()).restart(tmp_path / "empty")
+
+
+def test_restart_with_changed_parameters_says_what_changed(tmp_path, caplog):
+    ck = tmp_path / "ck"
+    Simulation(dry_solver(friction=0.3), checkpoint_dir=ck).run(4 * DT, DT)
+    other = Simulation(dry_solver(friction=0.5), checkpoint_dir=ck)
+    with caplog.at_level(logging.WARNING, logger="gransuspension"):
+        info = other.restart()
+    assert any(c.startswith("friction: 0.3 -> 0.5") or c.startswith("friction: [[0.3]] -> [[0.5]]") for c in info.changed), info.changed
+    assert "parameters changed" in caplog.text and "friction" in caplog.text
+    with pytest.raises(ckpt.CheckpointError, match="friction"):
+        Simulation(dry_solver(friction=0.5), checkpoint_dir=ck).restart(on_change="raise")
+    # a changed time step is reported at the first step
+    same = Simulation(dry_solver(friction=0.3), checkpoint_dir=ck)
+    assert same.restart().changed == []
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="gransuspension"):
+        same.step(2 * DT)
+    assert "time step changed, dt 0.001 s -> 0.002 s" in caplog.text
+    # a dry checkpoint does not go into an immersed scene
+    gs, fluid = immersed_parts()
+    with pytest.raises(ckpt.CheckpointError, match="dry scene"):
+        Simulation(gs, fluid).restart(ck, on_change="ignore")
+
+
+def test_restart_parallel_two_ranks(tmp_path):
+    mpirun = Path(sys.executable).parent / "mpirun"
+    out = tmp_path / "r.json"
+    proc = subprocess.run(
+        [str(mpirun), "-n", "2", sys.executable, str(ROOT / "tests" / "mpi" / "restart_parallel.py"), str(out), str(tmp_path / "ck")],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    r = json.loads(out.read_text())
+    assert r["ranks"] == 2
+    assert r["moved"] > 1e-5
+    # to round-off: measured 3e-12 m on 1.4e-3 m of motion (one rank is bit for
+    # bit: the test above); the restarted parallel MUMPS solver factorizes anew
+    assert r["max_difference"] <= 1e-8 * r["moved"], {k: v for k, v in r.items() if k != "x"}
+    assert r["stops"] == [[5, "SIGTERM"], [5, "SIGTERM"]]  # the signal reached rank 0 only
+    assert r["signal_checkpoints"] == ["checkpoint_000000005.gsck"]
+    # the 2-rank checkpoint restarts on one rank (partition-independent keys):
+    # the same trajectory up to the parallel round-off of the fluid solve
+    one = tmp_path / "one.json"
+    ck = tmp_path / "ck" / "full" / "checkpoint_000000008.gsck"
+    proc = subprocess.run([sys.executable, str(ROOT / "tests" / "mpi" / "restart_parallel.py"), "--resume", str(one), str(ck)],
+                          capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    x1, x2 = np.array(json.loads(one.read_text())["x"]), np.array(r["x"])
+    assert np.abs(x1 - x2).max() < 1e-6 * r["moved"]
+
+
+def test_restart_from_an_older_checkpoint_sets_the_later_ones_aside(tmp_path):
+    ck = tmp_path / "ck"
+    Simulation(dry_solver(), checkpoint_dir=ck, checkpoint_every=3, checkpoint_keep=0).run(9 * DT, DT)
+    assert [p.name for p in ckpt.list_checkpoints(ck)] == [ckpt.checkpoint_name(k) for k in (3, 6, 9)]
+    sim = Simulation(dry_solver(), checkpoint_dir=ck, checkpoint_every=3)
+    sim.restart(ck / ckpt.checkpoint_name(3))
+    assert [p.name for p in ckpt.list_checkpoints(ck)] == [ckpt.checkpoint_name(3)]
+    assert (ck / (ckpt.checkpoint_name(9) + ".abandoned")).exists()
+    sim.run(7 * DT, DT)
+    assert ckpt.latest_checkpoint(ck)[1]["step"] == 7
+
+
+def test_immersed_restart_reports_a_changed_viscosity_and_mesh(tmp_path):
+    from gransuspension.scenes import fluid_box
+
+    gs, fluid = immersed_parts(viscosity=1e-2)
+    Simulation(gs, fluid, checkpoint_dir=tmp_path).run(3 * DT, DT)
+    gs2, fluid2 = immersed_parts(viscosity=2e-2)
+    info = Simulation(gs2, fluid2).restart(tmp_path)
+    assert info.changed == ["viscosity [Pa s]: 0.01 -> 0.02"]
+    gs3, _ = immersed_parts()
+    finer = fluid_box([0.02, 0.03], 0.003, density=1000.0, viscosity=1e-2, gravity=G)
+    fresh = Simulation(gs3, finer)
+    with pytest.raises(ckpt.CheckpointError, match="does not fit this mesh"):
+        fresh.restart(tmp_path)
+    assert fresh.step_count == 0 and gs3.time == 0.0 and gs3.step_count == 0  # nothing was half restored
+    with pytest.raises(ckpt.CheckpointError, match="mesh vertices"):
+        Simulation(immersed_parts()[0], fluid_box([0.02, 0.03], 0.003, density=1000.0, viscosity=1e-2,
+                                                  gravity=G)).restart(tmp_path, on_change="raise")  # fmt: skip
