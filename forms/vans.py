@@ -142,6 +142,7 @@ def vans_step(
     drag=None,
     force=None,
     source=None,
+    pressure_drag=None,
     outlets: typing.Sequence[Outlet] = (),
     quadrature_degree: int = 2,
     pressure_space=None,
@@ -168,6 +169,11 @@ def vans_step(
             vector) or ``None``.
         source: any other force density [N/m^3] (UFL vector, e.g. a manufactured
             source), integrated with the consistent rule, or ``None``.
+        pressure_drag: coefficient C (-) of an extra pressure force
+            :math:`-C\nabla p` on the fluid, or ``None``: the drag of grains whose
+            predicted velocity holds their own pressure force (Patankar with the
+            pressure of the new step, Eq. 22; see :mod:`gransuspension.coupling`).
+            Integrated with the interaction rule.
         outlets: :class:`Outlet` boundaries (do-nothing term with imposed pressure).
         quadrature_degree: quadrature degree of every integral (2 integrates the
             P1 mass matrix exactly; without a fixed degree assembly is ~6x slower).
@@ -214,6 +220,8 @@ def vans_step(
         rhs = rhs + source
     # ... and the strong residual of the stabilisation, with the interaction
     r_lhs = lhs if drag is None else lhs + drag * u
+    if pressure_drag is not None:
+        r_lhs = r_lhs + pressure_drag * ufl.grad(p)
     r_rhs = rhs if force is None else rhs + force
 
     viscous = 2.0 * eta * phi * ufl.sym(ufl.grad(u / phi))
@@ -231,6 +239,8 @@ def vans_step(
     L = ufl.dot(rhs, w) * dx + ufl.dot(r_rhs, supg + pspg) * dx
     if drag is not None:
         a = a + drag * ufl.dot(u, w) * dx_interaction
+    if pressure_drag is not None:
+        a = a + pressure_drag * ufl.dot(ufl.grad(p), w) * dx_interaction
     if force is not None:
         L = L + ufl.dot(force, w) * dx_interaction
     if phi_old is not None:

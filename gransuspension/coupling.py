@@ -31,15 +31,24 @@ A the frontal area: :math:`\pi d^2/4` in 3D; in 2D a disk is a cylinder of unit
 depth, A = d per metre (MigFlow 1.4's convention, checked against it: the drag
 then is N per metre).
 
-**Patankar (Eq. 22-23).** Solving Eq. 22 for :math:`u^*` with the drag implicit
-gives :math:`u^* - v/\phi = (\hat u - v/\phi)/(1+\Delta t\gamma/m)` with the
-prediction :math:`\hat u = u^n + \Delta t(g + (f_c - V\nabla p^n + f_e)/m)`
-(contact force :math:`f_c` of the last step, extra forces :math:`f_e`). So the
-fluid gets the reduced coefficient :math:`\gamma' = \gamma/(1+\Delta t\gamma/m)`
-implicit in :math:`v^{n+1}`, and the grain gets
-:math:`f = -V\nabla p^{n+1} - \gamma'(\hat u - v^{n+1}/\phi)`. For a light grain
-in a viscous fluid (:math:`\Delta t\gamma/m \gg 1`) this stays bounded where the
-explicit force would overshoot.
+**Patankar (Eq. 22-23).** Solving Eq. 22 for :math:`u^*` with the drag and the
+pressure of the new step implicit gives
+:math:`u^* - v/\phi = (\hat u - \Delta t V\nabla p_d/m - v/\phi)/(1+\Delta t\gamma/m)`,
+with the known part of the prediction
+:math:`\hat u = u^n + \Delta t(g + (f_c - V\rho_f g + f_e)/m)` (contact force
+:math:`f_c` of the last step, hydrostatic buoyancy, extra forces :math:`f_e`) and
+:math:`p_d = p - \rho_f g\cdot x` the dynamic pressure the fluid solves for. So
+the fluid gets the reduced coefficient :math:`\gamma' = \gamma/(1+\Delta t\gamma/m)`
+implicit in :math:`v^{n+1}` (G), the force :math:`\gamma'\hat u` (F) and the
+pressure coefficient :math:`\gamma'\Delta t V/m` implicit in :math:`\nabla p_d^{n+1}`
+(C; about 1 - phi where grains follow the fluid, so that the mixture then feels
+the whole pressure gradient), and the grain gets
+:math:`f = -V\nabla p^{n+1} - \gamma'(\hat u - \Delta tV\nabla p_d^{n+1}/m - v^{n+1}/\phi)`.
+For a light grain in a viscous fluid (:math:`\Delta t\gamma/m \gg 1`) this stays
+bounded where the explicit force would overshoot. Taking the pressure of the
+last step in the prediction instead (explicit) was measured unstable: in a
+10 Pa s fluid at dt = 1 ms the grains' speed doubled every step, each pressure
+change between steps feeding back through the porosity.
 
 **MPI.** The fluid is distributed; the grains are replicated: every rank holds
 all grains and runs the same grain solver on the same forces. A grain is
@@ -210,6 +219,7 @@ class Coupling:
         self._gamma = np.zeros(n)
         self._uhat = np.zeros((n, dim))
         self._phi_k = np.ones(n)
+        self._dt_v_m = np.zeros(n)
         self._revision = None
         self.last_info: CouplingInfo | None = None
         # the grains are there from the start: phi^{n-1} = phi^n = phi(x^0), so
@@ -337,19 +347,25 @@ class Coupling:
         slip = gr.u[owned] - self._sample(owned, v) / phi_k[:, None]
         gamma = drag_coefficient(2.0 * gr.r[owned], np.linalg.norm(slip, axis=1), phi_k, rho, eta, self.dim)
         invm = gr.inverse_mass[owned]
-        force = self.contact_forces()[owned] - gr.volume[owned, None] * self._pressure_gradient(owned)
+        # the known forces: contacts, extra forces and the hydrostatic buoyancy;
+        # the dynamic pressure's force is implicit (the fluid's C term)
+        force = self.contact_forces()[owned] - gr.volume[owned, None] * (rho * fl.gravity)
         if extra_forces is not None:
             force += np.asarray(extra_forces, dtype=float)[owned]
         free = ~gr.fixed[owned]
         uhat = gr.u[owned] + dt * np.where(free[:, None], gs.gravity + force * invm[:, None], 0.0)
         patankar = dt * gamma * invm
         gamma_p = gamma / (1.0 + patankar)
+        dt_v_m = dt * gr.volume[owned] * invm  # [m^3 s/kg]; 0 for fixed grains
 
         n = gr.n
         self._gamma = np.zeros(n)
         self._uhat = np.zeros((n, self.dim))
         self._phi_k = np.ones(n)
         self._gamma[owned], self._uhat[owned], self._phi_k[owned] = gamma_p, uhat, phi_k
+        self._dt_v_m = np.zeros(n)
+        self._dt_v_m[owned] = dt_v_m
+        self._to_dg(fl.pressure_drag, self._spread(owned, gamma_p * dt_v_m))
         G = self._spread(owned, gamma_p / phi_k)
         self._to_dg(fl.drag_coefficient, G)
         F = np.column_stack([self._spread(owned, gamma_p * uhat[:, k]) for k in range(self.dim)])
@@ -422,20 +438,27 @@ class Coupling:
     def grain_forces(self) -> np.ndarray:
         r"""After the fluid step: the fluid force on every grain (Eq. 23) [N]
         (2D: N/m), (N, dim), the same on every rank:
-        :math:`-V\nabla p^{n+1} - \gamma'(\hat u - v^{n+1}/\phi)`."""
+        :math:`-V\nabla p^{n+1} - \gamma'(\hat u - \Delta t V\nabla p_d^{n+1}/m - v^{n+1}/\phi)`."""
         gr = self.grains.grains
         owned = np.flatnonzero(self.cell >= 0)
         out = np.zeros((gr.n, self.dim))
         grad_p = self._pressure_gradient(owned)  # collective: every rank, grains or not
         if owned.size:
-            v = self._sample(owned, self.fluid.v.x.array.reshape(-1, self.dim))
-            drag = -self._gamma[owned, None] * (self._uhat[owned] - v / self._phi_k[owned, None])
-            out[owned] = drag - gr.volume[owned, None] * grad_p
+            out[owned] = self._drag(owned, grad_p) - gr.volume[owned, None] * grad_p
         if self.comm.size > 1:
             total = np.empty_like(out)
             self.comm.Allreduce(out, total, op=MPI.SUM)
             out = total
         return out
+
+    def _drag(self, owned: np.ndarray, grad_p: np.ndarray) -> np.ndarray:
+        """Drag on the owned grains [N]: gamma' times the slip of their Patankar
+        velocity, which holds the force of the new dynamic pressure."""
+        fl = self.fluid
+        v = self._sample(owned, fl.v.x.array.reshape(-1, self.dim))
+        grad_pd = grad_p - float(fl.density.value) * fl.gravity
+        ustar = self._uhat[owned] - self._dt_v_m[owned, None] * grad_pd
+        return -self._gamma[owned, None] * (ustar - v / self._phi_k[owned, None])
 
     def drag_forces(self) -> np.ndarray:
         """The drag part of :meth:`grain_forces` [N] on this rank's grains (zero
@@ -443,20 +466,23 @@ class Coupling:
         gr = self.grains.grains
         owned = np.flatnonzero(self.cell >= 0)
         out = np.zeros((gr.n, self.dim))
-        v = self._sample(owned, self.fluid.v.x.array.reshape(-1, self.dim))
-        out[owned] = -self._gamma[owned, None] * (self._uhat[owned] - v / self._phi_k[owned, None])
+        out[owned] = self._drag(owned, self._pressure_gradient(owned))
         return out
 
     def fluid_drag(self) -> np.ndarray:
         r"""The drag force the fluid receives [N] (dim,), summed over the domain
-        (this rank's owned nodes): :math:`\sum_i m_i(F_i - G_i v_i)`, from the
-        nodal G and F of :meth:`prepare` and the present velocity."""
+        (this rank's owned nodes): :math:`\sum_i m_i(F_i - G_i v_i - C_i\nabla p_{d,i})`,
+        from the nodal G, F, C of :meth:`prepare`, the present velocity and the
+        recovered dynamic-pressure gradient (what the vertex rule integrates)."""
         fl = self.fluid
         n_own = fl.Q.dofmap.index_map.size_local
         nodal = lambda f, bs: self._from_dg(f, bs)[:n_own]  # noqa: E731
         G, F = nodal(fl.drag_coefficient, 1)[:, 0], nodal(fl.force_density, self.dim)
+        C = nodal(fl.pressure_drag, 1)
+        self._pressure_gradient(np.zeros(0, dtype=np.int64))
+        grad_pd = self._grad_p[:n_own] - float(fl.density.value) * fl.gravity
         v = fl.v.x.array.reshape(-1, self.dim)[:n_own]
-        return (self.nodal_volume[:n_own, None] * (F - G[:, None] * v)).sum(axis=0)
+        return (self.nodal_volume[:n_own, None] * (F - G[:, None] * v - C * grad_pd)).sum(axis=0)
 
     def _from_dg(self, f, bs: int) -> np.ndarray:
         out = np.zeros((self.nodal_volume.size, bs))

@@ -18,8 +18,9 @@ Coupling interface (all dolfinx Functions, updated in place):
   total pressure [Pa] (P1), both valid after :meth:`FluidSolver.step`;
 - :attr:`FluidSolver.porosity` :math:`\phi^n` and :attr:`FluidSolver.porosity_old`
   :math:`\phi^{n-1}` (DG, -), :attr:`FluidSolver.drag_coefficient` G [kg/(m^3 s)] and
-  :attr:`FluidSolver.force_density` F [N/m^3] (DG): written by the coupling
-  before :meth:`FluidSolver.step`; the fluid momentum gets :math:`F - G v`.
+  :attr:`FluidSolver.force_density` F [N/m^3] and :attr:`FluidSolver.pressure_drag`
+  C (-) (DG): written by the coupling before :meth:`FluidSolver.step`; the fluid
+  momentum gets :math:`F - G v - C\nabla p`.
 """
 
 from __future__ import annotations
@@ -324,10 +325,11 @@ class FluidSolver:
         if varying_porosity:
             self.porosity_old = dolfinx.fem.Function(D, name="porosity_old")
             self.porosity_old.x.array[:] = 1.0
-        self.drag_coefficient = self.force_density = None
+        self.drag_coefficient = self.force_density = self.pressure_drag = None
         if interaction:
             DV = dolfinx.fem.functionspace(mesh, ("DG", field_degree, (gdim,)))
             self.drag_coefficient = dolfinx.fem.Function(D, name="drag_coefficient")
+            self.pressure_drag = dolfinx.fem.Function(D, name="pressure_drag")
             self.force_density = dolfinx.fem.Function(DV, name="force_density")
 
         # constants (changing them never recompiles)
@@ -362,6 +364,7 @@ class FluidSolver:
         self.forms = vans.vans_step(
             W, self.w_old, self.porosity, self.density, self.viscosity, self.dt,
             phi_old=self.porosity_old, drag=self.drag_coefficient, force=self.force_density, source=source,
+            pressure_drag=self.pressure_drag,
             outlets=outlets, quadrature_degree=quadrature_degree, pressure_space=self.Q,
             continuity_scale=self.density * cell_size / self.dt,
         )  # fmt: skip
