@@ -15,6 +15,14 @@ velocity at that time, is the error measure. Writes
                 "time": [...], "cloud_velocity": {"ours": [...], "migflow": [...]}}]}
 
 Run: ``make bench`` or ``.venv/bin/python benchmarks/coupled.py [--steps 100]``.
+
+What the difference is (measured, 2026-12): at t = 1 s ours gives 25.27 mm/s
+with dt = 0.01 s and 25.35 with 0.005 s, MigFlow 28.23 and 28.23; between 1.5
+and 0.75 mm cells both change by less than 1 %. So each code is converged in
+time step and mesh and the ~10 % is a difference of formulation. Our earlier
+variant with the pressure gradient explicit in the Patankar prediction gave
+27.24 (dt 0.01) and 25.77 (dt 0.005): closer to MigFlow, but only through its
+time-step error (and it was unstable in viscous fluids).
 """
 
 from __future__ import annotations
