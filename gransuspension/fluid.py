@@ -639,10 +639,11 @@ class FluidSolver:
         if values is not None:
             self.porosity.x.array[:] = values
 
-    def output(self, directory) -> FluidOutput:
-        """A writer of v, p (``fluid.bp``) and porosity (``porosity.bp``) in
-        ``directory``: VTX/ADIOS2 files that ParaView opens."""
-        return FluidOutput(self, directory)
+    def output(self, directory, suffix: str = "") -> FluidOutput:
+        """A writer of v, p (``fluid<suffix>.bp``) and porosity
+        (``porosity<suffix>.bp``) in ``directory``: VTX/ADIOS2 files that
+        ParaView opens (a restarted run writes new ones: VTX cannot append)."""
+        return FluidOutput(self, directory, suffix)
 
     def destroy(self) -> None:
         """Free the PETSc objects."""
@@ -655,14 +656,14 @@ class FluidSolver:
 class FluidOutput:
     """VTX output of a :class:`FluidSolver` (call :meth:`write` each output time)."""
 
-    def __init__(self, solver: FluidSolver, directory):
+    def __init__(self, solver: FluidSolver, directory, suffix: str = ""):
         d = Path(directory)
         if solver.comm.rank == 0:
             d.mkdir(parents=True, exist_ok=True)
         solver.comm.barrier()
         self._writers = [
-            dolfinx.io.VTXWriter(solver.comm, d / "fluid.bp", [solver.v, solver.p], engine="BP4"),
-            dolfinx.io.VTXWriter(solver.comm, d / "porosity.bp", [solver.porosity], engine="BP4"),
+            dolfinx.io.VTXWriter(solver.comm, d / f"fluid{suffix}.bp", [solver.v, solver.p], engine="BP4"),
+            dolfinx.io.VTXWriter(solver.comm, d / f"porosity{suffix}.bp", [solver.porosity], engine="BP4"),
         ]
 
     def write(self, t: float) -> None:

@@ -94,31 +94,6 @@ class RestartInfo(typing.NamedTuple):
     changed: list
 
 
-class _FluidSeries:
-    """VTX output of a restarted run's fluid, in new files next to the first
-    run's (``fluid_from_<step>.bp``, ``porosity_from_<step>.bp``): ADIOS2 VTX
-    files cannot be appended to."""
-
-    def __init__(self, fluid, directory: Path, tag: str):
-        import dolfinx.io
-
-        if fluid.comm.rank == 0:
-            directory.mkdir(parents=True, exist_ok=True)
-        fluid.comm.barrier()
-        self._writers = [
-            dolfinx.io.VTXWriter(fluid.comm, directory / f"fluid_{tag}.bp", [fluid.v, fluid.p], engine="BP4"),
-            dolfinx.io.VTXWriter(fluid.comm, directory / f"porosity_{tag}.bp", [fluid.porosity], engine="BP4"),
-        ]
-
-    def write(self, t: float) -> None:
-        for w in self._writers:
-            w.write(float(t))
-
-    def close(self) -> None:
-        for w in self._writers:
-            w.close()
-
-
 class Simulation:
     """Run grains (and a fluid) through time.
 
@@ -715,7 +690,7 @@ class Simulation:
             fluid_writer = None
             if self.fluid is not None:
                 if restored and restored.get("written"):
-                    fluid_writer = _FluidSeries(self.fluid, self.output, f"from_{self.step_count:06d}")
+                    fluid_writer = self.fluid.output(self.output, suffix=f"_from_{self.step_count:06d}")
                 else:
                     fluid_writer = self.fluid.output(self.output)
             self._writers = (grain_writer, fluid_writer)
