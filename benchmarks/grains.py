@@ -158,6 +158,7 @@ def main(argv=None):
     ap.add_argument("--sizes3d", type=int, nargs="*", default=[1000, 4000, 16000])
     ap.add_argument("--out", default=str(HERE / "results" / "grains.json"))
     ap.add_argument("--append", action="store_true", help="add to the cases already in --out")
+    ap.add_argument("--tolerances", type=float, nargs="*", default=[1e-4, 1e-6], help="zeta / r of the cases")
     args = ap.parse_args(argv)
     sizes = [(2, n) for n in args.sizes2d] + [(3, n) for n in args.sizes3d]
     if args.quick:
@@ -168,11 +169,11 @@ def main(argv=None):
                             "time": "median CPU seconds of the step call"}}  # fmt: skip
     for dim, n in sizes:
         packing = read_case(settled_packing(dim, n, steps=150 if dim == 2 else 100))
-        for rel in (1e-4, 1e-6):
+        for rel in args.tolerances:
             if dim == 3 and n >= 16000 and rel < 1e-5:
                 continue  # MigFlow: > 3 min per step already at 8k (does not converge)
             # MigFlow needs tens of seconds to minutes per step here: fewer steps
-            big = (n >= 16000 and rel < 1e-5) or (dim == 3 and (n >= 16000 or rel < 1e-5))
+            big = (n >= 16000 and rel < 1e-5) or (dim == 3 and (n >= 16000 or rel < 1e-5)) or n >= 64000
             case = dict(packing, tolerance=rel * R, n_warmup=2 if big else 5, n_steps=3 if big else 8)
             case_path = WORK / f"case_{dim}d_{n}_{rel:g}.npz"
             write_case(case_path, **case)

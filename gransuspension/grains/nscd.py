@@ -77,7 +77,10 @@ GCOL = {2: 8, 3: 8}
 #: sweep instead of queueing while more than this fraction of the contacts is queued
 SWEEP_ABOVE = 0.5
 #: back to the queue after a sweep that found at most this fraction of the contacts off the tolerance
-QUEUE_BELOW = 0.1
+#: (per dimension: a queued solve costs about 1.5 times a swept one in 3D; measured on the 16k-grain
+#: 3D packing at the 2000-solve cap, 0.1 gave 40 ns per solve and 0.02 32 ns, converging in as few
+#: solves on the 1k and 4k ones)
+QUEUE_BELOW = {2: 0.1, 3: 0.02}
 
 
 def _aligned(shape):
@@ -228,12 +231,12 @@ def apply_impulses(C, ends, G):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def contact_adjacency(ends, G):
+def contact_adjacency(ends, G, dim):
     """CSR lists of the contacts of each grain of finite mass (the contacts
     whose solution changes when that grain's velocity changes)."""
     m = ends.shape[0]
     n = G.shape[0]
-    gi = 3 if G.shape[1] == 8 else 6
+    gi = 3 if dim == 2 else 6
     start = np.zeros(n + 1, dtype=np.int32)
     for k in range(m):
         for s in range(2):
@@ -254,7 +257,7 @@ def contact_adjacency(ends, G):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def solve_contacts(C, ends, G, zh, max_solves, verify=True, sweep_above=SWEEP_ABOVE, queue_below=QUEUE_BELOW):
+def solve_contacts(C, ends, G, zh, max_solves, verify=True, sweep_above=SWEEP_ABOVE, queue_below=0.1):
     """Gauss-Seidel over packed contacts, queue or sweeps (see the module
     docstring); ``zh = zeta / h``.
 
@@ -267,7 +270,7 @@ def solve_contacts(C, ends, G, zh, max_solves, verify=True, sweep_above=SWEEP_AB
     dim = 2 if C.shape[1] == 8 else 3
     o = dim
     gi = 3 if dim == 2 else 6
-    adj_start, adj = contact_adjacency(ends, G)
+    adj_start, adj = contact_adjacency(ends, G, dim)
     queue = np.empty(m, dtype=np.int32)
     inq = np.zeros(m, dtype=np.bool_)
     off = np.empty(m, dtype=np.int32)  # contacts the current sweep found off the tolerance

@@ -28,7 +28,15 @@ import numpy as np
 
 from gransuspension.grains.boundaries import KIND_GRAIN, Boundaries
 from gransuspension.grains.contacts import contact_gaps, detect_contacts, warm_start
-from gransuspension.grains.nscd import apply_impulses, grain_rows, pack_contacts, solve_contacts, unpack_contacts
+from gransuspension.grains.nscd import (
+    QUEUE_BELOW,
+    SWEEP_ABOVE,
+    apply_impulses,
+    grain_rows,
+    pack_contacts,
+    solve_contacts,
+    unpack_contacts,
+)
 from gransuspension.grains.state import Grains
 
 __all__ = ["GrainSolver", "StepReport", "ContactSet"]
@@ -330,7 +338,9 @@ class GrainSolver:
         G = grain_rows(gr.u, omega, invm, gr.inverse_inertia, gr.r, bvel.reshape(-1, self.dim), rot)
         C, ends = pack_contacts(c.a, c.code, c.kind, c.group, c.normal, self._effective_gap(c.gap), mu, pn, pt, G, gr.n, h)
         apply_impulses(C, ends, G)
-        solves, ok = solve_contacts(C, ends, G, zeta / h, self.max_sweeps * max(m, 1), self.verify)
+        solves, ok = solve_contacts(
+            C, ends, G, zeta / h, self.max_sweeps * max(m, 1), self.verify, SWEEP_ABOVE, QUEUE_BELOW[self.dim]
+        )
         stats["solves"] += solves
         stats["last_solves"] = solves
         if not ok and depth < self.max_splits:
