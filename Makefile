@@ -28,7 +28,7 @@ $(VENV)/.installed: pyproject.toml
 venv: $(VENV)/.installed
 
 demo: $(VENV)/.installed
-	$(PY) demos/pour_box.py
+	$(PY) demos/channel_drag.py
 
 test: $(VENV)/.installed
 	$(PY) -m pytest -q tests

@@ -3,6 +3,7 @@ and optionally writes it to a ``.msh`` file. Lengths in metres."""
 
 from meshes.box import box
 from meshes.channel_cylinder import channel_cylinder_2d, channel_cylinder_3d
+from meshes.cylinder_scenes import hopper_with_cylinder, vertical_channel
 from meshes.drop_box import drop_box
 
-__all__ = ["box", "channel_cylinder_2d", "channel_cylinder_3d", "drop_box"]
+__all__ = ["box", "channel_cylinder_2d", "channel_cylinder_3d", "drop_box", "hopper_with_cylinder", "vertical_channel"]
