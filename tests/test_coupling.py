@@ -10,6 +10,7 @@
 - a grain moving across cell faces: the pressure does not depend on the time
   step (no 1/dt spike when it crosses a face);
 - a homogeneous suspension settles at the velocity of Eq. 19 with phi^-1.8;
+- a cloud in a 10 Pa s fluid at dt = 1 ms creeps, stable (the implicit pressure);
 - 2 MPI ranks give the 1-rank trajectories.
 """
 
@@ -228,3 +229,27 @@ def test_mpi_two_ranks_match_one(tmp_path):
     scale = np.abs(np.array(results[0]["displacement"])).max()
     assert scale > 1e-4  # the grains did move
     assert np.abs(a - b).max() < 1e-6 * scale + 1e-12
+
+
+def test_viscous_cloud_is_stable_at_a_millisecond():
+    """Heavy grains (density ratio 2.5) in a very viscous fluid (10 Pa s) at
+    dt = 1 ms: the cloud creeps down, a few times one grain's terminal velocity
+    (Eq. 18-19: 1e-4 m/s). With the pressure of the last step in the Patankar
+    prediction this case ran away (speed doubling every step, 15 m/s after 25
+    steps); with the new pressure implicit: at most 5.0 and on average 2.3
+    times the single-grain value (the cloud settles collectively)."""
+    d, rho_p, rho_f, eta = 1e-3, 2500.0, 1000.0, 10.0
+    lengths = [0.02, 0.03]
+    fluid = fluid_box(lengths, 0.003, density=rho_f, viscosity=eta, gravity=[0, -G], solver="direct")
+    i, j = np.divmod(np.arange(60), 10)
+    x = np.column_stack([0.0015 * (1 + j) + 0.002, lengths[1] - 0.0015 * (1 + i)])
+    grains = Grains(2)
+    grains.add(x, np.full(len(x), d / 2), density=rho_p)
+    sim = Simulation(GrainSolver(grains, gravity=[0, -G]), fluid)
+    for _ in range(25):
+        sim.step(1e-3)
+    single = terminal_velocity(d, rho_p, rho_f, eta, 2)
+    speed = np.linalg.norm(grains.u, axis=1)
+    assert np.all(np.isfinite(speed))
+    assert speed.max() < 10 * single
+    assert -grains.u[:, 1].mean() > 0.5 * single  # and it does settle
