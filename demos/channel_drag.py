@@ -27,7 +27,6 @@
 # case (about 15 minutes). Scale up with the scene's arguments: `dim=3`, `t_rest=5`,
 # `t_flow=35` (the paper's run), `tolerance=1e-6`.
 
-import json
 import sys
 from pathlib import Path
 
@@ -64,12 +63,7 @@ def main(dim=2, immersed=False, output="output/channel_drag", t_rest=1.5, t_flow
     unit = "N/m" if dim == 2 else "N"
 
     # ## Tables
-    run.write_csv(out / "drag.csv")
-    if run.static is not None:
-        run.write_stress(out / "stress_static.csv")
-    if run.flowing is not None:
-        run.write_stress(out / "stress_flowing.csv", "flowing")
-    (out / "summary.json").write_text(json.dumps(s, indent=1, default=str))
+    run.write_tables(out)  # drag.csv, stress_static/flowing.csv, summary.json
     if verbose:
         print(f"drag {s['drag_mean']:.4g} +- {s['drag_std']:.3g} {unit} over {sc.window[0]:g}-{sc.window[1]:g} s "
               f"(static {s['drag_static']:.4g}); Janssen y0 {s['y0']:.3g} m, K {s['K']:.3g}, "

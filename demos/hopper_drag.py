@@ -14,7 +14,6 @@
 #
 # Run it with `python demos/hopper_drag.py`.
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -40,10 +39,7 @@ def main(dim=2, output="output/hopper_drag", t_rest=1.5, t_flow=2.5, transient=0
     run = sc.run()
     s = run.summary
     unit = "N/m" if dim == 2 else "N"
-    run.write_csv(out / "drag.csv")
-    if run.static is not None:
-        run.write_stress(out / "stress_static.csv")
-    (out / "summary.json").write_text(json.dumps(s, indent=1, default=str))
+    run.write_tables(out)  # drag.csv, stress_static/flowing.csv, summary.json
     if verbose:
         print(f"drag {s['drag_mean']:.4g} +- {s['drag_std']:.3g} {unit} at a measured V = {s['V_measured']:.3g} m/s "
               f"(Fr {s['Fr']:.3g}); static {s['drag_static']:.4g} {unit}; removed {sc.removed}, "

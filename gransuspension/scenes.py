@@ -270,6 +270,24 @@ class DragRun:
         cols["n_grains"] = self.n_grains
         return _write_table(path, cols)
 
+    def write_tables(self, directory) -> list[Path]:
+        """Write ``drag.csv`` (:meth:`write_csv`), ``stress_static.csv`` and
+        ``stress_flowing.csv`` (:meth:`write_stress`, the snapshots there are)
+        and ``summary.json`` into ``directory``; returns the paths."""
+        import json
+
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        paths = [self.write_csv(d / "drag.csv")]
+        for which in ("static", "flowing"):
+            if getattr(self, which) is not None:
+                paths.append(self.write_stress(d / f"stress_{which}.csv", which))
+        summary = d / "summary.json"
+        tmp = summary.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(self.summary, indent=1, default=str))
+        tmp.replace(summary)
+        return paths + [summary]
+
     def write_stress(self, path, which: str = "static") -> Path:
         """One snapshot's stress field as CSV: x, y[, z], sigma_ij [Pa], and the
         principal stresses [Pa] with the angle of the first [rad] (Fig. 7)."""

@@ -356,7 +356,8 @@ def solve_contacts(C, ends, G, zh, max_solves, verify=True, sweep_above=SWEEP_AB
             C[k, o + 5] = t_new
             C[k, o + 4] = p_new
             dtn = abs(dt0)
-            # the change, to both grains (a boundary row adds zero)
+            # the change, to both grains (a boundary row adds zero): _apply's
+            # 2D body, written out here (a call costs reference counting, above)
             ima = G[a, 3]
             imb = G[b, 3]
             fa = G[a, 4]
