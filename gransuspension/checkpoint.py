@@ -36,7 +36,9 @@ round-off then differs, as it does between runs on different rank counts).
 Rank 0 reads the file and broadcasts it.
 
 **Exactness.** On one rank a restart from step n continues bit for bit as the
-uninterrupted run (tested, dry and immersed, direct fluid solver). On 2 ranks
+uninterrupted run (tested, dry and immersed, with the direct and the reused-LU
+fluid solvers: the checkpoint holds the fields the kept LU factorisation was
+made of, and the restart factorises them again). On 2 ranks
 it agrees to round-off (measured 3e-12 m on 1.4e-3 m of motion): the
 restarted parallel direct solver factorizes afresh where the uninterrupted one
 reuses its first analysis. With the iterative solver the restarted
@@ -345,7 +347,10 @@ def compare_fingerprints(old: dict, new: dict) -> list[str]:
 # --------------------------------------------------------- capture / restore
 
 _GRAIN_ARRAYS = ("x", "u", "omega", "r", "m", "inertia", "fixed", "material")
-_FLUID_FIELDS = ("w", "w_old", "v", "p", "porosity", "porosity_old", "drag_coefficient", "force_density")
+_FLUID_FIELDS = ("w", "w_old", "w_prev", "v", "p", "porosity", "porosity_old", "drag_coefficient", "pressure_drag",
+                 "force_density")
+#: fields a restart may drop: the "lu" solver's initial guess (another solver kind ignores it)
+_OPTIONAL_FIELDS = ("w_prev",)
 
 
 def _coupling_original_cells(cp) -> tuple[np.ndarray, np.ndarray]:
@@ -375,6 +380,23 @@ def _sum_over_ranks(comm, a: np.ndarray) -> np.ndarray:
     out = np.empty_like(a)
     comm.Allreduce(np.ascontiguousarray(a), out, op=MPI.SUM)
     return out
+
+
+def _capture_factorisation(fl) -> dict | None:
+    """The ``"lu"`` fluid solver's kept factorisation, as the fields it was
+    made of (a restart factorises them again: bit for bit on one rank)."""
+    if fl.factor_fields is None or fl._factor_state is None:
+        return None
+    return {"dt": float(fl._factor_dt), "fields": {k: gather_function(f) for k, f in fl.factor_fields.items()}}
+
+
+def _restore_factorisation(fl, saved: dict | None) -> None:
+    fl._factor_state = None
+    if saved is None or fl.factor_fields is None:
+        return  # factorised afresh at the next step
+    for name, (keys, values) in saved["fields"].items():
+        scatter_function(fl.factor_fields[name], keys, values, f"factorised {name}")
+    fl.refactorise(saved["dt"])
 
 
 def capture(sim, driver: dict) -> dict | None:
@@ -423,7 +445,8 @@ def capture(sim, driver: dict) -> dict | None:
         gamma = cp._gamma if cp._gamma.shape[0] == n else np.zeros(n)
         uhat = cp._uhat if cp._uhat.shape[0] == n else np.zeros((n, cp.dim))
         phi_k = cp._phi_k if cp._phi_k.shape[0] == n else np.ones(n)
-        state["fluid"] = {"t": float(fl.t), "steps": int(fl._steps), "dt": float(fl.dt.value), "fields": fields}
+        state["fluid"] = {"t": float(fl.t), "steps": int(fl._steps), "dt": float(fl.dt.value), "fields": fields,
+                          "w_prev_dt": fl._w_prev_dt, "factor": _capture_factorisation(fl)}  # fmt: skip
         state["coupling"] = {
             "contact": None if contact is None else (int(contact[0]), contact[1].copy()),
             "cell": orig,
@@ -459,6 +482,8 @@ def check_fit(sim, state: dict) -> None:
     if fl is not None:
         for name, (keys, values) in state["fluid"]["fields"].items():
             f = getattr(fl, name, None)
+            if f is None and name in _OPTIONAL_FIELDS:
+                continue
             if f is None:
                 raise CheckpointError(f"checkpoint holds the fluid field {name!r}, which this fluid solver lacks")
             msg = _misfit(fl.comm, f, keys, values, name)
@@ -511,6 +536,8 @@ def restore(sim, state: dict) -> None:
         fd = state["fluid"]
         for name, (keys, values) in fd["fields"].items():
             f = getattr(fl, name)
+            if f is None and name in _OPTIONAL_FIELDS:
+                continue
             if f is None:
                 raise CheckpointError(f"checkpoint holds the fluid field {name!r}, which this fluid solver lacks")
             scatter_function(f, keys, values, name)
@@ -519,6 +546,8 @@ def restore(sim, state: dict) -> None:
         fl._schur_state = None
         fl.dt.value = fd["dt"]
         fl.time.value = fd["t"]
+        fl._w_prev_dt = fd.get("w_prev_dt")
+        _restore_factorisation(fl, fd.get("factor"))
         cd = state["coupling"]
         n = cd["cell"].shape[0]
         orig_all = np.asarray(fl.mesh.topology.original_cell_index, dtype=np.int64)[: cp.n_cells]

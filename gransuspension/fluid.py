@@ -158,6 +158,42 @@ def direct_options() -> dict:
     return {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
 
 
+def reused_lu_options(rtol: float = 1e-7, package: str = "petsc") -> dict:
+    """PETSc options of the reused-LU solver: GMRES preconditioned by an LU
+    factorisation that is kept over steps (:attr:`FluidSolver.refactor_iterations`
+    decides when it is redone), relative tolerance ``rtol`` on the
+    unpreconditioned residual (right preconditioning: the scaled continuity rows
+    make it bound the mass balance, as for :func:`iterative_options`),
+    warm-started from the previous step.
+
+    ``package``: ``"petsc"`` (serial; factorises the blocked BAIJ matrix with
+    the quotient minimum-degree ordering: on the 2D drop mesh, 20k unknowns,
+    83 ms to factor and 1.5 ms per triangular solve, against 200 ms / 2.7 ms
+    with nested dissection and 50 ms / 4.6 ms for MUMPS) or ``"mumps"``
+    (parallel). A factorisation kept over 40 steps of the drop scene still
+    converges in 3-4 iterations: the operator changes slowly from one step to
+    the next.
+    """
+    opts = {
+        "ksp_type": "gmres",
+        "ksp_pc_side": "right",  # the tolerance on the true residual, as for FGMRES
+        "ksp_rtol": rtol,
+        "ksp_atol": 1e-30,
+        # the reference of rtol and of the divergence test is |b| (a nonzero initial
+        # guess): a fluid at rest with small forces has an initial residual far above
+        # 1e4 |b| (PETSc's default divtol) that one LU-preconditioned step removes
+        "ksp_divtol": 1e30,
+        "ksp_max_it": 200,
+        "ksp_gmres_restart": 50,
+        "ksp_initial_guess_nonzero": True,
+        "pc_type": "lu",
+        "pc_factor_mat_solver_type": package,
+    }
+    if package == "petsc":
+        opts["pc_factor_mat_ordering_type"] = "qmd"
+    return opts
+
+
 def iterative_options(rtol: float = 1e-7) -> dict:
     """PETSc options of the iterative solver: FGMRES preconditioned by a Schur
     FieldSplit (velocity: block Jacobi ILU(0); pressure: one GAMG cycle on the
@@ -219,10 +255,24 @@ def _check_nonnegative(name: str, f: dolfinx.fem.Function) -> None:
 # -------------------------------------------------------------------- solver
 
 _instances = itertools.count()
-#: "auto" solver: MUMPS up to this many vertices, else FGMRES + FieldSplit (measured:
-#: 2D channel, 4k vertices: 0.050 s MUMPS vs 0.025 s iterative per step; 3D, 1.3k:
-#: 0.076 vs 0.094 s).
+#: compiler flags of the step's kernels: -O3 and the fast-math flags short of
+#: -ffinite-math-only (NaN and inf keep their meaning, so the NaN guards still
+#: see them). Measured on the drop scene's matrix (13k cells): 12.2 ms with
+#: dolfinx's default -O2, 8.5 ms with these; round-off level differences only.
+JIT_OPTIONS = {
+    "cffi_extra_compile_args": [
+        "-O3", "-g0", "-fno-math-errno", "-fno-trapping-math", "-fassociative-math",
+        "-fno-signed-zeros", "-freciprocal-math",
+    ]
+}  # fmt: skip
+
+#: "auto" solver in parallel: MUMPS up to this many vertices, else FGMRES + FieldSplit
+#: (measured: 2D channel, 4k vertices: 0.050 s MUMPS vs 0.025 s iterative per step;
+#: 3D, 1.3k: 0.076 vs 0.094 s).
 AUTO_DIRECT_VERTICES = 2000
+#: "auto" solver on one process: the reused LU up to this many vertices (by
+#: dimension), else FGMRES + FieldSplit.
+AUTO_LU_VERTICES = {2: 100_000, 3: 20_000}
 
 
 class FluidSolver:
@@ -254,18 +304,27 @@ class FluidSolver:
         mean_pressure: mean total pressure [Pa] of a closed domain.
         pressure_reference: the point x_ref [m] of the hydrostatic reference
             (default: the origin).
-        solver: ``"direct"`` (MUMPS), ``"iterative"`` (FGMRES + Schur FieldSplit) or
-            ``"auto"`` (direct up to :data:`AUTO_DIRECT_VERTICES` vertices). The
+        solver: ``"lu"`` (GMRES on an LU factorisation reused over steps,
+            :func:`reused_lu_options`), ``"direct"`` (a fresh MUMPS LU every step),
+            ``"iterative"`` (FGMRES + Schur FieldSplit) or ``"auto"``: on one
+            process ``"lu"`` up to :data:`AUTO_LU_VERTICES` vertices, in parallel
+            ``"direct"`` up to :data:`AUTO_DIRECT_VERTICES`, else ``"iterative"``. The
             iterative solver's preconditioner is built for time-dominated steps
             (dt small against h^2/nu and h/|v|, the granular-flow regime); for
             steady-like Stokes steps on large meshes check its iteration counts.
         petsc_options: PETSc options overriding the defaults of the chosen solver
-            (:func:`direct_options`, :func:`iterative_options`), without prefix.
+            (:func:`reused_lu_options`, :func:`direct_options`,
+            :func:`iterative_options`), without prefix.
         quadrature_degree: quadrature degree of all integrals.
         t0: initial time [s].
         schur_every: the iterative solver's Schur-complement approximation (and
             its GAMG hierarchy) is rebuilt every ``schur_every`` steps and whenever
             dt changes (it only preconditions: the solution does not depend on it).
+        refactor_iterations: the ``"lu"`` solver factorises again at the next step
+            when a solve needed more than this many iterations, and whenever dt
+            changes (the factorisation only preconditions: the solution does not
+            depend on it). Measured on the drop scene: 1 iteration on a fresh
+            factorisation, 3-4 after 40 steps.
     """
 
     def __init__(
@@ -287,6 +346,7 @@ class FluidSolver:
         quadrature_degree: int = 2,
         t0: float = 0.0,
         schur_every: int = 10,
+        refactor_iterations: int = 8,
     ):
         self.mesh = mesh = mesh_data.mesh
         self.facet_tags = mesh_data.facet_tags
@@ -296,8 +356,10 @@ class FluidSolver:
         eta = _positive("viscosity", viscosity)
         if field_degree not in (0, 1):
             raise ValueError(f"field_degree={field_degree!r}: allowed 0 or 1")
-        if solver not in ("auto", "direct", "iterative"):
-            raise ValueError(f"solver={solver!r}: allowed 'auto', 'direct' or 'iterative'")
+        if solver not in ("auto", "lu", "direct", "iterative"):
+            raise ValueError(f"solver={solver!r}: allowed 'auto', 'lu', 'direct' or 'iterative'")
+        if not (int(refactor_iterations) == refactor_iterations and refactor_iterations >= 1):
+            raise ValueError(f"refactor_iterations={refactor_iterations!r}: allowed an integer >= 1")
         g = np.zeros(gdim) if gravity is None else np.asarray(gravity, dtype=float)
         if g.shape != (gdim,) or not np.all(np.isfinite(g)):
             raise ValueError(f"gravity={gravity!r}: allowed {gdim} finite values [m/s^2]")
@@ -368,8 +430,8 @@ class FluidSolver:
             outlets=outlets, quadrature_degree=quadrature_degree, pressure_space=self.Q,
             continuity_scale=self.density * cell_size / self.dt,
         )  # fmt: skip
-        self._a = dolfinx.fem.form(self.forms.a)
-        self._L = dolfinx.fem.form(self.forms.L)
+        self._a = dolfinx.fem.form(self.forms.a, jit_options=JIT_OPTIONS)
+        self._L = dolfinx.fem.form(self.forms.L, jit_options=JIT_OPTIONS)
 
         # Dirichlet rows, pressure pin
         self._bc_setup(boundaries, mesh_data, xq)
@@ -377,13 +439,22 @@ class FluidSolver:
         # linear algebra, created once
         nverts = mesh.geometry.index_map().size_global
         if solver == "auto":
-            solver = "direct" if nverts <= AUTO_DIRECT_VERTICES else "iterative"
+            if comm.size == 1:
+                solver = "lu" if nverts <= AUTO_LU_VERTICES[gdim] else "iterative"
+            else:
+                solver = "direct" if nverts <= AUTO_DIRECT_VERTICES else "iterative"
         self.solver_kind = solver
+        self.refactor_iterations = int(refactor_iterations)
+        self._factor_state = None  # dt of the kept LU factorisation, None: factorise
+        self.w_prev = None  # the "lu" solver's solution before w_old (initial guess)
+        self._w_prev_dt = None
+        self.factor_fields = None  # the matrix coefficients of the kept factorisation
+        self._factor_dt = None
         # assembled blocked (BAIJ: ~30% cheaper insertion); FieldSplit needs an AIJ copy
         self._A_block = dolfinx.fem.petsc.create_matrix(self._a, kind="baij")
         self._A_block.setOption(PETSc.Mat.Option.KEEP_NONZERO_PATTERN, True)
         self.A = self._A_block
-        if solver != "direct":  # an AIJ copy made by MatConvert, so later converts reuse it
+        if solver == "iterative":  # an AIJ copy made by MatConvert, so later converts reuse it
             dolfinx.fem.petsc.assemble_matrix(self._A_block, self._a)  # fills the pattern
             self._A_block.assemble()
             self.A = self._A_block.convert("aij", out=PETSc.Mat())
@@ -392,6 +463,12 @@ class FluidSolver:
         self.b = dolfinx.fem.petsc.create_vector(W)
         self.x = self.w.x.petsc_vec
         self.ksp = self._make_ksp(solver, petsc_options or {})
+        if solver == "lu":
+            self.w_prev = dolfinx.fem.Function(W, name="solution_previous")
+            self.factor_fields = {
+                name: dolfinx.fem.Function(f.function_space, name=f"factorised_{name}")
+                for name, f in self._matrix_coefficients().items()
+            }
 
         self._mean_form = dolfinx.fem.form(self.p * ufl.dx)
         self._volume = volume
@@ -474,7 +551,11 @@ class FluidSolver:
         """KSP with the default options of ``solver`` overridden by ``user``."""
         prefix = f"gs_fluid_{next(_instances)}_"
         opts = PETSc.Options()
-        defaults = direct_options() if solver == "direct" else iterative_options()
+        defaults = {
+            "direct": direct_options,
+            "iterative": iterative_options,
+            "lu": lambda: reused_lu_options(package="petsc" if self.comm.size == 1 else "mumps"),
+        }[solver]()
         for k, v in {**defaults, **user}.items():
             opts[prefix + k] = v
         ksp = PETSc.KSP().create(self.comm)
@@ -490,7 +571,7 @@ class FluidSolver:
             pc = ksp.getPC()
             pc.setType("fieldsplit")
             pc.setFieldSplitIS(("u", is_u), ("p", is_p))
-            self._a_schur = dolfinx.fem.form(self.forms.a_schur)
+            self._a_schur = dolfinx.fem.form(self.forms.a_schur, jit_options=JIT_OPTIONS)
             self.Sp = dolfinx.fem.petsc.create_matrix(self._a_schur)
             self.Sp.setOption(PETSc.Mat.Option.KEEP_NONZERO_PATTERN, True)
             ksp.setFromOptions()
@@ -531,13 +612,16 @@ class FluidSolver:
         t_new = self.t + dt
         self.time.value = t_new
         self.w_old.x.array[:] = self.w.x.array
+        if self.w_prev is not None:  # initial guess: linear extrapolation in time
+            if self._w_prev_dt == dt:
+                self.w.x.array[:] = 2.0 * self.w_old.x.array - self.w_prev.x.array
+            self.w_prev.x.array[:] = self.w_old.x.array
+            self._w_prev_dt = dt
 
         tic = time.perf_counter()
         self._assemble(t_new)
         toc = time.perf_counter()
-        self.ksp.solve(self.b, self.x)
-        reason = self.ksp.getConvergedReason()
-        its, res = self.ksp.getIterationNumber(), self.ksp.getResidualNorm()
+        reason, its, res = self._solve(dt)
         self.w.x.scatter_forward()
         finite = self.comm.allreduce(bool(np.all(np.isfinite(self.w.x.array))), op=MPI.LAND)
         if reason < 0 or not finite:
@@ -555,16 +639,77 @@ class FluidSolver:
         self._update_views()
         return FluidStepInfo(t_new, its, res, toc - tic, time.perf_counter() - toc)
 
-    def _assemble(self, t: float) -> None:
-        """Matrix and right-hand side without BCs, then Dirichlet rows by hand
-        (faster than lifting: no second pass of the matrix kernel)."""
-        A, b = self._A_block, self.b
+    def _solve(self, dt: float) -> tuple[int, int, float]:
+        """Solve A x = b; (KSP reason, iterations, residual norm). The ``"lu"``
+        solver keeps its factorisation while solves take at most
+        :attr:`refactor_iterations` iterations and dt is unchanged; a solve
+        that fails on a kept factorisation is redone on a fresh one."""
+        ksp = self.ksp
+        if self.solver_kind != "lu":
+            ksp.solve(self.b, self.x)
+            return ksp.getConvergedReason(), ksp.getIterationNumber(), ksp.getResidualNorm()
+        fresh = self._factor_state != dt
+        x0 = None if fresh else self.x.copy()
+        ksp.getPC().setReusePreconditioner(not fresh)
+        ksp.solve(self.b, self.x)
+        reason, its = ksp.getConvergedReason(), ksp.getIterationNumber()
+        if reason <= 0 and not fresh:  # the kept factorisation failed: a fresh one
+            fresh = True
+            x0.copy(self.x)
+            ksp.getPC().setReusePreconditioner(False)
+            ksp.solve(self.b, self.x)
+            reason, its = ksp.getConvergedReason(), ksp.getIterationNumber()
+        if fresh:  # what the new factorisation was made of (for a restart)
+            for name, f in self._matrix_coefficients().items():
+                self.factor_fields[name].x.array[:] = f.x.array
+            self._factor_dt = dt
+        self._factor_state = dt if 0 < reason and its <= self.refactor_iterations else None
+        if x0 is not None:
+            x0.destroy()
+        return reason, its, ksp.getResidualNorm()
+
+    def _matrix_coefficients(self) -> dict:
+        """The fields the step matrix depends on (besides dt and the constants)."""
+        fields = {"w_old": self.w_old, "porosity": self.porosity,
+                  "drag_coefficient": self.drag_coefficient, "pressure_drag": self.pressure_drag}  # fmt: skip
+        return {k: f for k, f in fields.items() if f is not None}
+
+    def refactorise(self, dt: float) -> None:
+        """Rebuild the ``"lu"`` solver's kept factorisation from
+        :attr:`factor_fields` and ``dt`` [s] (a restart: the run then goes on as
+        if never stopped). The current fields are left as they are."""
+        if self.solver_kind != "lu":
+            return
+        current = {k: f.x.array.copy() for k, f in self._matrix_coefficients().items()}
+        dt_now = float(self.dt.value)
+        for k, f in self._matrix_coefficients().items():
+            f.x.array[:] = self.factor_fields[k].x.array
+        self.dt.value = dt
+        try:
+            self._assemble_matrix()
+            self.ksp.getPC().setReusePreconditioner(False)
+            self.ksp.setUp()
+            self._factor_state = self._factor_dt = dt
+        finally:
+            for k, f in self._matrix_coefficients().items():
+                f.x.array[:] = current[k]
+            self.dt.value = dt_now
+
+    def _assemble_matrix(self) -> None:
+        """The step matrix with its Dirichlet rows (and its AIJ copy)."""
+        A = self._A_block
         A.zeroEntries()
         dolfinx.fem.petsc.assemble_matrix(A, self._a)
         A.assemble()
         A.zeroRowsLocal(self._bc_rows, diag=1.0)
         if self.A is not A:
             A.convert("aij", out=self.A)
+
+    def _assemble(self, t: float) -> None:
+        """Matrix and right-hand side without BCs, then Dirichlet rows by hand
+        (faster than lifting: no second pass of the matrix kernel)."""
+        b = self.b
+        self._assemble_matrix()
         if self.Sp is not None:
             state = (float(self.dt.value), self._steps // max(self.schur_every, 1))
             if state != self._schur_state:

@@ -47,10 +47,10 @@ def dry_solver(friction=0.3, n=48, seed=2):
     return GrainSolver(grains, walls, gravity=G, friction=friction, tolerance=1e-7)
 
 
-def immersed_parts(viscosity=1e-2, n=30, seed=5):
+def immersed_parts(viscosity=1e-2, n=30, seed=5, solver="auto"):
     from gransuspension.scenes import fluid_box
 
-    fluid = fluid_box([0.02, 0.03], 0.004, density=1000.0, viscosity=viscosity, gravity=G)
+    fluid = fluid_box([0.02, 0.03], 0.004, density=1000.0, viscosity=viscosity, gravity=G, solver=solver)
     rng = np.random.default_rng(seed)
     r = 5e-4
     i, j = np.divmod(np.arange(n), 10)
@@ -80,20 +80,33 @@ def state(sim):
     return {k: np.array(v, copy=True) for k, v in out.items()}
 
 
-def assert_identical(a, b):
+def assert_identical(a, b, rtol=0.0):
+    """Bit for bit (``rtol=0``), or within ``rtol`` of each array's largest value."""
     assert a.keys() == b.keys()
     for k in a:
         assert a[k].shape == b[k].shape, k
-        assert np.array_equal(a[k], b[k]), f"{k}: largest difference {np.abs(a[k] - b[k]).max():.3g}"
+        diff = np.abs(a[k] - b[k]).max(initial=0.0)
+        assert diff <= rtol * np.abs(a[k]).max(initial=0.0), f"{k}: largest difference {diff:.3g}"
 
 
-@pytest.mark.parametrize("immersed", [False, True], ids=["dry", "immersed"])
-def test_restart_continues_bit_for_bit(tmp_path, immersed):
+# The direct fluid solver factorises every step: a restart is bit for bit. The
+# reused-LU solver's restart factorises the fields its kept factorisation was
+# made of again (the same factors, checked bit for bit), yet PETSc's GMRES then
+# differs in the last bits (measured: 6e-33 in the first solution, 1.7e-18 m in
+# the grain positions after 12 steps, 1e-16 of their values); without the
+# stored fields the restart differs at the solver tolerance (1.9e-12 m).
+@pytest.mark.parametrize(
+    "immersed, solver, rtol",
+    [(False, None, 0.0), (True, "direct", 0.0), (True, "lu", 1e-13)],
+    ids=["dry", "immersed-direct", "immersed-lu"],
+)
+def test_restart_continues_bit_for_bit(tmp_path, immersed, solver, rtol):
     N = 12
 
     def build(**kw):
         if immersed:
-            gs, fluid = immersed_parts()
+            gs, fluid = immersed_parts(solver=solver)
+            assert fluid.solver_kind == solver
             return Simulation(gs, fluid, seed=7, **kw)
         return Simulation(dry_solver(), seed=7, **kw)
 
@@ -109,7 +122,7 @@ def test_restart_continues_bit_for_bit(tmp_path, immersed):
     assert again.step_count == N and again.time == pytest.approx(N * DT)
     again.run(2 * N * DT, DT, callback=record)
     assert again.step_count == 2 * N
-    assert_identical(state(again), reference)
+    assert_identical(state(again), reference, rtol)
     assert np.abs(reference["x"] - dry_or_start(immersed)).max() > 1e-5  # the grains did move
 
 
