@@ -7,7 +7,8 @@
 # 0.585 Pa s); time step 0.01 s. The grains are much smaller than the cells
 # (1.5 mm near the cloud): the fluid sees them through the porosity and the
 # drag of Eq. 18-19. The cloud falls as one body, much faster than a single
-# grain would (Stokes velocity ~3.3 mm/s), because it drags its fluid along.
+# grain would (its settling velocity by Eq. 19 is about 4 um/s), because it
+# drags its fluid along: the grains move with the fluid, a heavy blob of it.
 #
 # One difference with MigFlow: the mesh here is fixed, refined along the
 # cloud's path, where MigFlow re-meshes around the grains every 10 steps.

@@ -271,8 +271,12 @@ JIT_OPTIONS = {
 #: 3D, 1.3k: 0.076 vs 0.094 s).
 AUTO_DIRECT_VERTICES = 2000
 #: "auto" solver on one process: the reused LU up to this many vertices (by
-#: dimension), else FGMRES + FieldSplit.
-AUTO_LU_VERTICES = {2: 100_000, 3: 20_000}
+#: dimension), else FGMRES + FieldSplit. Measured solve seconds per step, reused
+#: LU against FGMRES: 2D drop scene, 6.7k vertices, 0.012 vs 0.039; 2D channel,
+#: 14k: 0.043 vs 0.041, 39k: 0.18 vs 0.13, 94k: 0.64 vs 0.37 (the fill of the
+#: factors grows faster than the mesh); 3D channel, 1.3k: 0.003 vs 0.010, 18.5k:
+#: 0.65 vs 0.30 (and 85 s for the first factorisation).
+AUTO_LU_VERTICES = {2: 12_000, 3: 4_000}
 
 
 class FluidSolver:
