@@ -60,6 +60,20 @@ parts, as in Eq. 21). An outlet gets the do-nothing term
 (continuity) row: summing them gives the global mass balance
 :math:`\int(\phi^n-\phi^{n-1})/\Delta t + \oint v\cdot n = 0` exactly.
 
+The mass source :math:`\partial\phi/\partial t` may instead be written with the
+grains' volume flux :math:`q_s` (``solid_flux``, a :class:`SolidFlux`): since
+:math:`\partial(1-\phi)/\partial t + \nabla\cdot q_s = 0`, Eq. 16 reads
+:math:`\nabla\cdot(v + q_s) = 0`, the incompressibility of the mixture. The
+coupling gives :math:`q_s` as a linear function of the step's unknowns, the
+grains' end-of-step velocity of the Patankar scheme,
+:math:`q_s = q_0 + B\,v^{n+1} - K\nabla p^{n+1}`, so that the continuity
+equation knows how the grains will answer the new pressure and flow (implicit),
+where :math:`(\phi^n-\phi^{n-1})/\Delta t` is the grains' last motion, one step
+late. It enters integrated by parts, :math:`-\int\nabla q\cdot q_s` (no grain
+flux through the boundary), and the LSIC residual gets :math:`\nabla\cdot q_s`
+cell by cell. Summing the continuity rows then gives :math:`\oint v\cdot n = 0`
+in a closed domain.
+
 Everything that changes in time is a coefficient or a ``Constant``, so nothing is
 recompiled when values change. This module imports UFL only.
 """
@@ -70,7 +84,8 @@ import typing
 
 import ufl
 
-__all__ = ["VANSForms", "Outlet", "schur_approximation", "split_velocity_pressure", "stabilisation", "vans_step"]
+__all__ = ["VANSForms", "Outlet", "SolidFlux", "schur_approximation", "split_velocity_pressure", "stabilisation",
+           "vans_step"]
 
 
 class Outlet(typing.NamedTuple):
@@ -86,6 +101,24 @@ class Outlet(typing.NamedTuple):
     pressure: typing.Any = None
 
 
+class SolidFlux(typing.NamedTuple):
+    """The grains' volume flux :math:`q_s = q_0 + B v - K \nabla p` [m/s] of the
+    new step (see the module docstring), as three coefficients.
+
+    Args:
+        base: :math:`q_0` [m/s] (UFL vector): the part that does not depend on
+            the new fluid velocity and pressure.
+        drag: :math:`B` (-): the solid fraction that follows the new superficial
+            fluid velocity :math:`v` through the drag.
+        pressure: :math:`K` [m^3 s/kg]: the grains' answer to the new pressure
+            gradient [Pa/m].
+    """
+
+    base: typing.Any
+    drag: typing.Any
+    pressure: typing.Any
+
+
 class VANSForms(typing.NamedTuple):
     """The UFL forms of one VANS step.
 
@@ -95,7 +128,7 @@ class VANSForms(typing.NamedTuple):
         a_schur: bilinear form on a scalar P1 pressure space approximating the
             pressure Schur complement (for a FieldSplit preconditioner).
         mass_source: the term :math:`(\\phi^n-\\phi^{n-1})/\\Delta t` [1/s] (UFL), 0
-            when the porosity is constant.
+            when the porosity is constant or when the solid flux replaces it.
     """
 
     a: ufl.Form
@@ -148,6 +181,7 @@ def vans_step(
     pressure_space=None,
     continuity_scale=1.0,
     lumped_interaction: bool = True,
+    solid_flux: SolidFlux | None = None,
 ) -> VANSForms:
     """Forms of the VANS step (Eq. 20-21) on the blocked P1 space ``W``.
 
@@ -190,6 +224,9 @@ def vans_step(
             exactly the opposite of the sum of the grains' drag forces (momentum
             conserved to round-off). The stabilisation residuals keep the
             consistent quadrature.
+        solid_flux: a :class:`SolidFlux`: the continuity equation as the
+            mixture's incompressibility, :math:`\\nabla\\cdot(v + q_s) = 0`, instead
+            of Eq. 20 (``phi_old`` is then not used).
     """
     mesh = W.mesh
     gdim = mesh.geometry.dim
@@ -205,7 +242,7 @@ def vans_step(
     h = ufl.CellDiameter(mesh)
     adv = v_old / phi
     tau, tau_lsic = stabilisation(h, adv, rho, eta, dt, drag)
-    mass_source = 0 if phi_old is None else (phi - phi_old) / dt
+    mass_source = 0 if phi_old is None or solid_flux is not None else (phi - phi_old) / dt
 
     def convection(z):
         # rho div(z (x) a) = rho (grad z) a + rho z div(a), cellwise
@@ -243,7 +280,17 @@ def vans_step(
         a = a + pressure_drag * ufl.dot(ufl.grad(p), w) * dx_interaction
     if force is not None:
         L = L + ufl.dot(force, w) * dx_interaction
-    if phi_old is not None:
+    if solid_flux is not None:
+        # -int grad q . q_s (by parts), and div q_s cellwise in the LSIC residual
+        # (P1 pressure: div(K grad p) = grad K . grad p in a cell)
+        q0, B, K = solid_flux
+        a = (
+            a
+            - continuity_scale * ufl.dot(ufl.grad(q), B * u - K * ufl.grad(p)) * dx
+            + (ufl.div(B * u) - ufl.dot(ufl.grad(K), ufl.grad(p))) * lsic * dx
+        )
+        L = L + continuity_scale * ufl.dot(ufl.grad(q), q0) * dx - ufl.div(q0) * lsic * dx
+    elif phi_old is not None:
         L = L - mass_source * (continuity_scale * q + lsic) * dx
 
     n = ufl.FacetNormal(mesh)

@@ -317,6 +317,7 @@ def fingerprint(sim) -> dict:
             "mesh cells": int(m.topology.index_map(tdim).size_global),
             "mesh cell size min/max [m]": [float(h) for h in _cell_sizes(fl)],
             "fluid solver": str(fl.solver_kind),
+            "fluid mass source": str(getattr(fl, "mass_source", "porosity")),
             "min_porosity": float(sim.coupling.min_porosity),
         })  # fmt: skip
     return fp
@@ -348,7 +349,7 @@ def compare_fingerprints(old: dict, new: dict) -> list[str]:
 
 _GRAIN_ARRAYS = ("x", "u", "omega", "r", "m", "inertia", "fixed", "material")
 _FLUID_FIELDS = ("w", "w_old", "w_prev", "v", "p", "porosity", "porosity_old", "drag_coefficient", "pressure_drag",
-                 "force_density")
+                 "force_density", "solid_flux", "solid_flux_drag", "solid_flux_pressure")
 #: fields a restart may drop: the "lu" solver's initial guess (another solver kind ignores it)
 _OPTIONAL_FIELDS = ("w_prev",)
 

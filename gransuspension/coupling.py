@@ -370,6 +370,8 @@ class Coupling:
         self._to_dg(fl.drag_coefficient, G)
         F = np.column_stack([self._spread(owned, gamma_p * uhat[:, k]) for k in range(self.dim)])
         self._to_dg(fl.force_density, F)
+        if fl.solid_flux is not None:
+            self._solid_flux(owned, dt * gamma_p * invm, uhat, phi_k, dt_v_m)
 
         located = int(self.comm.allreduce(int(owned.size), op=MPI.SUM))
         info = CouplingInfo(
@@ -382,6 +384,19 @@ class Coupling:
         )
         self.last_info = info
         return info
+
+    def _solid_flux(self, owned, b, uhat, phi_k, dt_v_m) -> None:
+        """The grains' volume flux of the new step, ``q0 + B v - K grad p`` (the
+        fluid's ``mass_source="solid_flux"``), from each grain's end-of-step
+        velocity without new contacts: ``u = (1 - b)(uhat - dt V grad p_d / m)
+        + b v/phi`` with ``b = dt gamma'/m`` (the drag's share, in [0, 1))."""
+        fl = self.fluid
+        vol = self.grains.grains.volume[owned]
+        keep = vol * (1.0 - b)
+        q0 = np.column_stack([self._spread(owned, keep * uhat[:, k]) for k in range(self.dim)])
+        self._to_dg(fl.solid_flux, q0)
+        self._to_dg(fl.solid_flux_drag, self._spread(owned, vol * b / phi_k))
+        self._to_dg(fl.solid_flux_pressure, self._spread(owned, keep * dt_v_m))
 
     def record_step(self, dt: float, u_before: np.ndarray, forces: np.ndarray | None) -> None:
         """After the grain step: keep the mean contact force of the whole step

@@ -324,6 +324,16 @@ class FluidSolver:
         schur_every: the iterative solver's Schur-complement approximation (and
             its GAMG hierarchy) is rebuilt every ``schur_every`` steps and whenever
             dt changes (it only preconditions: the solution does not depend on it).
+        mass_source: ``"porosity"`` (Eq. 20: the porosity change of the last
+            step) or ``"solid_flux"`` (the mixture's incompressibility with the
+            grains' volume flux of the new step, implicit in the new velocity and
+            pressure: :mod:`gransuspension.forms.vans`; needs ``interaction`` and
+            ``varying_porosity``). The second keeps dense immersed packings stable
+            where the first, one step late, lets the pressure and the grains
+            oscillate (measured: the 2D immersed channel, porosity 0.1-0.15,
+            blows up at t = 0.7 s with the first and runs with the second).
+            :attr:`solid_flux`, :attr:`solid_flux_drag` and
+            :attr:`solid_flux_pressure` hold its coefficients.
         refactor_iterations: the ``"lu"`` solver factorises again at the next step
             when a solve needed more than this many iterations, and whenever dt
             changes (the factorisation only preconditions: the solution does not
@@ -351,6 +361,7 @@ class FluidSolver:
         t0: float = 0.0,
         schur_every: int = 10,
         refactor_iterations: int = 8,
+        mass_source: str = "porosity",
     ):
         self.mesh = mesh = mesh_data.mesh
         self.facet_tags = mesh_data.facet_tags
@@ -362,6 +373,10 @@ class FluidSolver:
             raise ValueError(f"field_degree={field_degree!r}: allowed 0 or 1")
         if solver not in ("auto", "lu", "direct", "iterative"):
             raise ValueError(f"solver={solver!r}: allowed 'auto', 'lu', 'direct' or 'iterative'")
+        if mass_source not in ("porosity", "solid_flux"):
+            raise ValueError(f"mass_source={mass_source!r}: allowed 'porosity' or 'solid_flux'")
+        if mass_source == "solid_flux" and not (interaction and varying_porosity):
+            raise ValueError("mass_source='solid_flux' needs interaction=True and varying_porosity=True")
         if not (int(refactor_iterations) == refactor_iterations and refactor_iterations >= 1):
             raise ValueError(f"refactor_iterations={refactor_iterations!r}: allowed an integer >= 1")
         g = np.zeros(gdim) if gravity is None else np.asarray(gravity, dtype=float)
@@ -397,6 +412,14 @@ class FluidSolver:
             self.drag_coefficient = dolfinx.fem.Function(D, name="drag_coefficient")
             self.pressure_drag = dolfinx.fem.Function(D, name="pressure_drag")
             self.force_density = dolfinx.fem.Function(DV, name="force_density")
+        self.mass_source = mass_source
+        self.solid_flux = self.solid_flux_drag = self.solid_flux_pressure = None
+        solid_flux = None
+        if mass_source == "solid_flux":
+            self.solid_flux = dolfinx.fem.Function(DV, name="solid_flux")
+            self.solid_flux_drag = dolfinx.fem.Function(D, name="solid_flux_drag")
+            self.solid_flux_pressure = dolfinx.fem.Function(D, name="solid_flux_pressure")
+            solid_flux = vans.SolidFlux(self.solid_flux, self.solid_flux_drag, self.solid_flux_pressure)
 
         # constants (changing them never recompiles)
         const = lambda x: dolfinx.fem.Constant(mesh, PETSc.ScalarType(x))  # noqa: E731
@@ -430,7 +453,7 @@ class FluidSolver:
         self.forms = vans.vans_step(
             W, self.w_old, self.porosity, self.density, self.viscosity, self.dt,
             phi_old=self.porosity_old, drag=self.drag_coefficient, force=self.force_density, source=source,
-            pressure_drag=self.pressure_drag,
+            pressure_drag=self.pressure_drag, solid_flux=solid_flux,
             outlets=outlets, quadrature_degree=quadrature_degree, pressure_space=self.Q,
             continuity_scale=self.density * cell_size / self.dt,
         )  # fmt: skip
@@ -675,7 +698,8 @@ class FluidSolver:
     def _matrix_coefficients(self) -> dict:
         """The fields the step matrix depends on (besides dt and the constants)."""
         fields = {"w_old": self.w_old, "porosity": self.porosity,
-                  "drag_coefficient": self.drag_coefficient, "pressure_drag": self.pressure_drag}  # fmt: skip
+                  "drag_coefficient": self.drag_coefficient, "pressure_drag": self.pressure_drag,
+                  "solid_flux_drag": self.solid_flux_drag, "solid_flux_pressure": self.solid_flux_pressure}  # fmt: skip
         return {k: f for k, f in fields.items() if f is not None}
 
     def refactorise(self, dt: float) -> None:
@@ -764,7 +788,10 @@ class FluidSolver:
 
     def mass_balance(self) -> tuple[float, float]:
         """Global mass balance of the last step: (integral of (phi^n - phi^{n-1})/dt
-        [m^3/s], boundary flux of v [m^3/s]); their sum vanishes to solver tolerance."""
+        [m^3/s], boundary flux of v [m^3/s]); their sum vanishes to solver
+        tolerance with ``mass_source="porosity"``. With ``"solid_flux"`` the flux
+        is that of the grains' volume flux instead (0 in a closed domain) and the
+        sum is what the porosity change and the grains' flux differ by."""
         if self._balance_forms is None:
             n = ufl.FacetNormal(self.mesh)
             src = 0 if self.porosity_old is None else (self.porosity - self.porosity_old) / self.dt

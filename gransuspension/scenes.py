@@ -485,7 +485,7 @@ class DragScene:
             gvec[1] = -p["gravity"]
             self.fluid = FluidSolver(md, density=p["fluid_density"], viscosity=p["fluid_viscosity"],
                                      boundaries=fluid_boundaries, gravity=gvec, varying_porosity=True,
-                                     interaction=True, field_degree=1)  # fmt: skip
+                                     interaction=True, field_degree=1, mass_source=p["mass_source"])  # fmt: skip
             if "cylinder" in md.physical_groups:
                 self._fluid_forms = self._cylinder_force_forms(md)
         if gmsh.isInitialized():
@@ -832,12 +832,10 @@ class ChannelScene(DragScene):
             raise _bad("fluid_density" if p["fluid_density"] is None else "fluid_viscosity", None,
                        "both fluid_density and fluid_viscosity, or neither (a dry scene)")  # fmt: skip
         self.immersed = p["fluid_density"] is not None
-        if self.immersed and dim == 2:
-            import warnings
-
-            warnings.warn("a 2D immersed channel: disk packings leave a porosity of ~0.15, where the present "
-                          "coupling was measured to blow up within a second (docs/results.md); use dim=3",
-                          stacklevel=3)  # fmt: skip
+        if p["mass_source"] is None:  # 2D disk packings (porosity ~0.15) need the implicit solid flux
+            p["mass_source"] = "solid_flux" if dim == 2 else "porosity"
+        if p["mass_source"] not in ("porosity", "solid_flux"):
+            raise _bad("mass_source", p["mass_source"], "None, 'porosity' or 'solid_flux'")
         if self.immersed and dim == 3 and p["depth"] < 3 * p["cell_size"]:
             import warnings
 
@@ -1219,7 +1217,7 @@ _COMMON_DEFAULTS = dict(
     width=0.1, depth=0.05, radius=3e-3, polydispersity=0.05, density=2500.0, diameter=PAPER_DIAMETER, sides=8,
     cylinder=True, mu_p=0.15, mu_w=0.3, mu_c=None, t_rest=5.0, t_flow=5.0, transient=0.0, reload_until=None,
     dt=1e-3, tolerance=1e-6, gravity=G_DEFAULT, cell_size=0.015, seed=0, n_grains=None, headroom=0.03,
-    output=None, output_every=0, progress_every=0, mesh_path=None,
+    output=None, output_every=0, progress_every=0, mesh_path=None, mass_source=None,
 )
 
 
@@ -1277,7 +1275,10 @@ def channel_scene(
     the stress at the cylinder saturated while the column above it stays a
     few Janssen lengths high. The 'outside' guard and the Simulation's
     validation are off for it (parked grains are outside the fluid by
-    design). 2D immersed runs warn: see docs/results.md.
+    design). ``mass_source`` is the fluid's (:class:`~gransuspension.fluid.FluidSolver`);
+    None: ``"solid_flux"`` in 2D, where disk packings leave a porosity of
+    ~0.15 and the porosity source of Eq. 20 was measured to blow up within a
+    second, ``"porosity"`` (the paper's) in 3D.
     Without them the scene is dry and builds no fluid.
 
     Output: ``output`` directory of the ParaView series (every

@@ -9,7 +9,10 @@
   its relaxation time: stable, and at the same terminal velocity (Patankar);
 - a grain moving across cell faces: the pressure does not depend on the time
   step (no 1/dt spike when it crosses a face);
-- a homogeneous suspension settles at the velocity of Eq. 19 with phi^-1.8;
+- a homogeneous suspension settles at the velocity of Eq. 19 with phi^-1.8,
+  with either mass source of the continuity equation;
+- a dense 2D bed in water consolidates, slower than dry and never faster
+  than free fall over its gaps, with the solid-flux mass source;
 - a cloud in a 10 Pa s fluid at dt = 1 ms creeps, stable (the implicit pressure);
 - 2 MPI ranks give the 1-rank trajectories.
 """
@@ -25,7 +28,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from gransuspension import Grains, GrainSolver
+from gransuspension import Boundaries, Grains, GrainSolver
 from gransuspension.coupling import Coupling, drag_coefficient
 from gransuspension.scenes import fluid_box
 from gransuspension.simulation import Simulation
@@ -177,17 +180,19 @@ def test_pressure_smooth_when_a_grain_crosses_faces():
     assert np.abs(np.diff(fine)).max() < 0.05 * peak
 
 
-def test_homogeneous_suspension_settles_at_eq19():
+@pytest.mark.parametrize("mass_source", ["porosity", "solid_flux"])
+def test_homogeneous_suspension_settles_at_eq19(mass_source):
     """A dilute homogeneous suspension in a closed box (2D, solid fraction ~6 %):
     in the middle, the grains' slip relative to the fluid matches Eq. 19 with
     the porosity correction phi^-1.8, the mixture's weight being carried by the
-    pressure: gamma(U, phi) U = phi (rho_p - rho_f) V g, U = u - v/phi."""
+    pressure: gamma(U, phi) U = phi (rho_p - rho_f) V g, U = u - v/phi. With
+    either mass source of the continuity equation."""
     rng = np.random.default_rng(7)
     dim, d, rho_p, rho_f, eta = 2, 1e-3, 2500.0, 1000.0, 0.05
     lengths = [0.06, 0.09]
     n = 400
     h = 0.006
-    fluid = fluid_box(lengths, h, density=rho_f, viscosity=eta, gravity=[0, -G])
+    fluid = fluid_box(lengths, h, density=rho_f, viscosity=eta, gravity=[0, -G], mass_source=mass_source)
     # a jittered lattice (no overlaps), filling the box
     nx, ny = 16, 25
     i, j = np.divmod(np.arange(nx * ny), nx)
@@ -211,6 +216,47 @@ def test_homogeneous_suspension_settles_at_eq19():
     expected = terminal_velocity(d, rho_p, rho_f, eta, dim, phi=phi_mean)
     assert 0.9 < phi_mean < 0.97
     assert slip.mean() == pytest.approx(expected, rel=0.05)
+
+
+def dense_bed(fluid: bool, mass_source: str = "porosity"):
+    """A 2D bed of 13 hexagonal rows of disks (r = 0.5 mm, 1 % gaps: porosity
+    ~0.1) at the bottom of a closed 20 x 30 mm box, dry or in water."""
+    r, width, height, spacing = 5e-4, 0.02, 0.03, 2.02 * 5e-4
+    rows = 13
+    i, j = np.divmod(np.arange(19 * rows), 19)
+    x = np.column_stack([1.01 * r + spacing * j + 0.5 * spacing * (i % 2), 1.01 * r + np.sqrt(3) / 2 * spacing * i])
+    x = x[x[:, 0] < width - 1.01 * r]
+    grains = Grains(2)
+    grains.add(x, np.full(len(x), r), density=2500.0)
+    walls = Boundaries(2)
+    walls.add_box((0.0, 0.0), (width, height), friction=0.3)
+    gs = GrainSolver(grains, walls, gravity=[0, -G], friction=0.3, tolerance=5e-7)
+    fl = None
+    if fluid:
+        fl = fluid_box([width, height], 0.003, density=1000.0, viscosity=1e-3, gravity=[0, -G], mass_source=mass_source)
+    return Simulation(gs, fl), rows * (spacing - 2 * r)
+
+
+def test_dense_immersed_bed_consolidates_with_the_solid_flux():
+    """A dense 2D bed in water (porosity ~0.1) must consolidate slowly towards
+    the dry bed's height: no grain faster than the free fall over the bed's
+    total gap, sqrt(2 g * 13 gaps) = 0.050 m/s (the fluid only resists), and
+    the bed never below the dry bed. Measured with the solid flux: at most
+    0.035 m/s, mean height 5.69 -> 5.58 mm in 0.2 s (dry: 5.384 mm within
+    0.05 s). With the porosity source of Eq. 20 (one step late) the same bed
+    jitters at 0.4-3.3 m/s and expands (mean height 7.7 mm): the reason 2D
+    immersed scenes use the solid flux."""
+    dry, _ = dense_bed(fluid=False)
+    dry.run(0.1, 1e-3)
+    h_dry = float(dry.grains.grains.x[:, 1].mean())
+    sim, gaps = dense_bed(fluid=True, mass_source="solid_flux")
+    g = sim.grains.grains
+    h0 = float(g.x[:, 1].mean())
+    speeds, heights = [], []
+    sim.run(0.2, 1e-3, callback=lambda s, i: (speeds.append(np.linalg.norm(g.u, axis=1).max()),
+                                              heights.append(g.x[:, 1].mean())))  # fmt: skip
+    assert max(speeds) < np.sqrt(2 * G * gaps)
+    assert h_dry - 1e-7 <= min(heights) and heights[-1] < h0  # slower than dry, but consolidating
 
 
 def test_mpi_two_ranks_match_one(tmp_path):
