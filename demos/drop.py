@@ -76,8 +76,12 @@ def build(mesh_path=None, seed=0, fine=0.0015, coarse=0.015, path_box=(-0.012, 0
     x = cloud(seed=seed)
     grains = Grains(dim=2)
     grains.add(x, np.full(len(x), RADIUS), density=RHO_P)
-    # MigFlow's testcase resolves contacts to 0.1 r; frictionless grains
-    solver = GrainSolver(grains, gravity=GRAVITY, tolerance=0.1 * RADIUS)
+    # MigFlow's testcase resolves contacts to 0.1 r; frictionless grains. The
+    # cloud's grains move with the fluid and rarely touch: sub-steps of half a
+    # radius of relative motion (the default is a quarter) halve the grain
+    # solver's work; the cloud's velocity is the same to 0.01 mm/s (measured,
+    # also with a whole radius)
+    solver = GrainSolver(grains, gravity=GRAVITY, tolerance=0.1 * RADIUS, max_displacement=0.5)
     return fluid, solver
 
 
