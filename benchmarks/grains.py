@@ -222,8 +222,10 @@ def scaling(cases: list) -> list:
     """Cost against N, per (dim, tolerance): microseconds per grain and step,
     the median sweeps (solves per contact) and nanoseconds per single-contact
     solve (median CPU seconds per step over the median solves per step), for
-    ours and MigFlow. A linear code has a constant cost per solve; the cost
-    per grain and step then follows the sweeps the packing needs."""
+    ours and MigFlow (MigFlow's with our count of contacts: its own is not
+    reported; both list the pairs within the alert distance). A linear code
+    has a constant cost per solve; the cost per grain and step then follows
+    the sweeps the packing needs."""
     out = []
     for c in sorted(cases, key=lambda c: (c["dim"], c["tolerance"], c["n_grains"])):
         row = {"dim": c["dim"], "tolerance": c["tolerance"], "n_grains": c["n_grains"]}

@@ -386,13 +386,13 @@ def _sum_over_ranks(comm, a: np.ndarray) -> np.ndarray:
 def _capture_factorisation(fl) -> dict | None:
     """The ``"lu"`` fluid solver's kept factorisation, as the fields it was
     made of (a restart factorises them again: bit for bit on one rank)."""
-    if fl.factor_fields is None or fl._factor_state is None:
+    if fl.factor_fields is None or not fl._keep_factor:
         return None
     return {"dt": float(fl._factor_dt), "fields": {k: gather_function(f) for k, f in fl.factor_fields.items()}}
 
 
 def _restore_factorisation(fl, saved: dict | None) -> None:
-    fl._factor_state = None
+    fl._keep_factor = False
     if saved is None or fl.factor_fields is None:
         return  # factorised afresh at the next step
     for name, (keys, values) in saved["fields"].items():

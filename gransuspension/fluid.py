@@ -472,11 +472,11 @@ class FluidSolver:
                 solver = "direct" if nverts <= AUTO_DIRECT_VERTICES else "iterative"
         self.solver_kind = solver
         self.refactor_iterations = int(refactor_iterations)
-        self._factor_state = None  # dt of the kept LU factorisation, None: factorise
+        self._keep_factor = False  # whether the next step may reuse the LU factorisation
         self.w_prev = None  # the "lu" solver's solution before w_old (initial guess)
         self._w_prev_dt = None
         self.factor_fields = None  # the matrix coefficients of the kept factorisation
-        self._factor_dt = None
+        self._factor_dt = None  # dt of the factorisation
         # assembled blocked (BAIJ: ~30% cheaper insertion); FieldSplit needs an AIJ copy
         self._A_block = dolfinx.fem.petsc.create_matrix(self._a, kind="baij")
         self._A_block.setOption(PETSc.Mat.Option.KEEP_NONZERO_PATTERN, True)
@@ -675,7 +675,7 @@ class FluidSolver:
         if self.solver_kind != "lu":
             ksp.solve(self.b, self.x)
             return ksp.getConvergedReason(), ksp.getIterationNumber(), ksp.getResidualNorm()
-        fresh = self._factor_state != dt
+        fresh = not self._keep_factor or self._factor_dt != dt
         x0 = None if fresh else self.x.copy()
         ksp.getPC().setReusePreconditioner(not fresh)
         ksp.solve(self.b, self.x)
@@ -690,7 +690,7 @@ class FluidSolver:
             for name, f in self._matrix_coefficients().items():
                 self.factor_fields[name].x.array[:] = f.x.array
             self._factor_dt = dt
-        self._factor_state = dt if 0 < reason and its <= self.refactor_iterations else None
+        self._keep_factor = 0 < reason and its <= self.refactor_iterations
         if x0 is not None:
             x0.destroy()
         return reason, its, ksp.getResidualNorm()
@@ -717,7 +717,7 @@ class FluidSolver:
             self._assemble_matrix()
             self.ksp.getPC().setReusePreconditioner(False)
             self.ksp.setUp()
-            self._factor_state = self._factor_dt = dt
+            self._factor_dt, self._keep_factor = dt, True
         finally:
             for k, f in self._matrix_coefficients().items():
                 f.x.array[:] = current[k]
