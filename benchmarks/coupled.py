@@ -16,35 +16,21 @@ velocity at that time, is the error measure. Writes
 
 Run: ``make bench`` or ``.venv/bin/python benchmarks/coupled.py [--steps 100]``.
 
-What the difference is (measured, 2026-12): at t = 1 s ours gives 25.27 mm/s
-with dt = 0.01 s and 25.35 with 0.005 s, MigFlow 28.23 and 28.23; between 1.5
-and 0.75 mm cells both change by less than 1 %. So each code is converged in
-time step and mesh and the ~10 % is a difference of formulation, and it lies
-in the fluid: the grains (r = 25 um, settling velocity ~4 um/s by Eq. 19) move
-with the fluid, so that dividing the drag coefficient by phi^-1.8 (1.5 here)
-or switching grain contacts off leaves the cloud velocity unchanged to
-0.01 mm/s. Variants of our fluid terms, cloud velocity at t = 0.25 / 0.5 /
-0.75 / 1 s [mm/s] (MigFlow: 23.70 / 26.71 / 27.82 / 28.23):
-
-=====================================  =================================
-ours (Eq. 17: 2 eta phi d(v/phi))       23.11 / 25.10 / 25.42 / 25.27
-2 eta d(v)                              25.09 / 27.06 / 27.00 / 26.47
-eta grad v                              25.00 / 27.01 / 27.00 / 26.58
-eta phi grad(v/phi)                     23.32 / 25.29 / 25.59 / 25.43
-2 eta d(v/phi)                          22.76 / 24.80 / 25.15 / 25.06
-no convection                           23.01 / 24.85 / 25.04 / 24.82
-tau x 0.3 / x 3                         25.08 / 25.66 at 1 s
-LSIC x 10                               25.07 at 1 s
-=====================================  =================================
-
-None follows MigFlow's curve, which still rises at 1 s where every variant of
-ours has levelled off; our cloud also spreads more (grain position standard
-deviation across / along the fall at 1 s: 1.80 / 1.72 mm, MigFlow 1.80 /
-1.58 mm, 1.65 mm at the start). MigFlow's C source is not shipped, so which
-of its terms differs is not known. Our earlier variant with the pressure
-gradient explicit in the Patankar prediction gave 27.24 (dt 0.01) and 25.77
-(dt 0.005): closer to MigFlow, but only through its time-step error (and it
-was unstable in viscous fluids).
+The walls: MigFlow's ``set_wall_boundary`` without a velocity (its testcase's
+only wall condition) is free slip (no normal flux, no tangential stress), so
+the drop demo's box is ``Slip()`` on every side. With no-slip walls ours fell
+10.5 % slower (25.27 against 28.23 mm/s at t = 1 s, and levelling off where
+MigFlow's still rises): in 2D the walls' friction reaches the cloud through
+the whole box (momentum diffuses over sqrt(nu t) ~ 24 mm in 1 s). With the
+same walls the two codes agree within 1.5 % (measured, 2026-12: 27.81
+against 28.23 mm/s at 1 s). Before the walls were found, ruled out on this
+scene: the drag and the contacts (the grains, r = 25 um, settle at ~4 um/s
+by Eq. 19 and move with the fluid), variants of the viscous term
+(2 eta d(v), eta grad v, 2 eta d(v/phi) ...), convection, the
+stabilisation's tau and LSIC, the mass source, the time step (0.01 and
+0.005 s) and the mesh (1.5 and 0.75 mm cells; 15 and 5 mm far cells): none
+closed the gap (the viscous variants moved the cloud by up to 5 %, the rest
+by under 2 %).
 """
 
 from __future__ import annotations

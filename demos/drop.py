@@ -10,6 +10,11 @@
 # grain would (its settling velocity by Eq. 19 is about 4 um/s), because it
 # drags its fluid along: the grains move with the fluid, a heavy blob of it.
 #
+# The box's walls are free slip (`Slip()`: no flow through them, no shear
+# stress on them), as MigFlow's `set_wall_boundary` without a velocity: with
+# no-slip walls the cloud falls 10 % slower at t = 1 s (measured), the walls'
+# friction reaching it through the 2D fluid.
+#
 # One difference with MigFlow: the mesh here is fixed, refined along the
 # cloud's path, where MigFlow re-meshes around the grains every 10 steps.
 #
@@ -24,7 +29,7 @@ import gmsh
 import numpy as np
 
 from gransuspension import Grains, GrainSolver
-from gransuspension.fluid import FluidSolver, Wall, read_mesh
+from gransuspension.fluid import FluidSolver, Slip, read_mesh
 from gransuspension.simulation import Simulation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
@@ -70,18 +75,18 @@ def build(mesh_path=None, seed=0, fine=0.0015, coarse=0.015, path_box=(-0.012, 0
     gmsh.finalize()
     fluid = FluidSolver(
         mesh_data, density=RHO_F, viscosity=ETA, gravity=GRAVITY,
-        boundaries={"Bottom": Wall(), "Top": Wall(), "Lateral": Wall()},
+        boundaries={"Bottom": Slip(), "Top": Slip(), "Lateral": Slip()},
         varying_porosity=True, interaction=True, solver=solver,
     )  # fmt: skip
     x = cloud(seed=seed)
     grains = Grains(dim=2)
     grains.add(x, np.full(len(x), RADIUS), density=RHO_P)
     # MigFlow's testcase resolves contacts to 0.1 r; frictionless grains. The
-    # cloud's grains move with the fluid and rarely touch: sub-steps of half a
-    # radius of relative motion (the default is a quarter) halve the grain
-    # solver's work; the cloud's velocity is the same to 0.01 mm/s (measured,
-    # also with a whole radius)
-    solver = GrainSolver(grains, gravity=GRAVITY, tolerance=0.1 * RADIUS, max_displacement=0.5)
+    # cloud's grains move with the fluid and rarely touch: sub-steps of a whole
+    # radius of relative motion (the default is a quarter) cut the grain
+    # solver's work by 3; the cloud's velocity is the same to 0.01 mm/s
+    # (measured with a quarter, a half and a whole radius)
+    solver = GrainSolver(grains, gravity=GRAVITY, tolerance=0.1 * RADIUS, max_displacement=1.0)
     return fluid, solver
 
 

@@ -195,6 +195,7 @@ class Coupling:
         if not np.array_equal(fluid.V.dofmap.list[:n_cells], self._nodes):
             raise RuntimeError("velocity and pressure P1 dofmaps differ")
         self._dg = fluid.porosity.function_space.dofmap.list[:n_cells].astype(np.int64)
+        self._dg_blocked = bool(np.array_equal(self._dg.ravel(), np.arange(self._dg.size)))
         # gradient of each barycentric function in each cell: (C, d+1, d)
         grad = np.zeros((n_cells, dim + 1, dim))
         grad[:, 1:, :] = self._Jinv
@@ -299,7 +300,10 @@ class Coupling:
         bs = target.function_space.dofmap.index_map_bs
         arr = target.x.array.reshape(-1, bs)
         vals = nodal.reshape(nodal.shape[0], -1)
-        arr[self._dg.ravel()] = vals[self._nodes.ravel()]
+        if self._dg_blocked:  # cell c's DG dofs are (d+1)c ... (d+1)c + d: one gather
+            np.take(vals, self._nodes, axis=0, out=arr[: self._dg.size].reshape(self._nodes.shape + (bs,)))
+        else:
+            arr[self._dg.ravel()] = vals[self._nodes.ravel()]
         target.x.scatter_forward()
 
     def _sample(self, owned: np.ndarray, nodal: np.ndarray) -> np.ndarray:

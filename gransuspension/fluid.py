@@ -49,6 +49,7 @@ __all__ = [
     "FluidSolver",
     "FluidStepInfo",
     "Outlet",
+    "Slip",
     "VelocityInlet",
     "Wall",
     "read_mesh",
@@ -111,6 +112,21 @@ def read_mesh(source, comm: MPI.Comm = MPI.COMM_WORLD, gdim: int | None = None, 
 @dataclasses.dataclass(frozen=True)
 class Wall:
     """No slip: v = 0 [m/s] on the boundary."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Slip:
+    """Free slip: no flow through the boundary (v . n = 0) and no tangential
+    viscous traction (the natural condition of the viscous term).
+
+    The normal component is set strongly, so every facet of the boundary must be
+    flat and normal to one coordinate axis, the same for the whole named
+    boundary (e.g. both side walls x = const of a box); the solver checks it.
+    Where it meets a :class:`Wall` or :class:`VelocityInlet`, those win; where
+    two slip boundaries of different axes meet (a box's corner), both
+    components are 0. MigFlow's ``set_wall_boundary`` without a velocity is
+    this condition.
+    """
 
 
 @dataclasses.dataclass(frozen=True)
@@ -291,7 +307,7 @@ class FluidSolver:
         mesh_data: the output of :func:`read_mesh`.
         density: fluid density rho [kg/m^3] > 0.
         viscosity: dynamic viscosity eta [Pa s] > 0.
-        boundaries: ``{physical name: Wall() | VelocityInlet(...) | Outlet(...)}``;
+        boundaries: ``{physical name: Wall() | Slip() | VelocityInlet(...) | Outlet(...)}``;
             every exterior facet must be in one of them. Without an ``Outlet`` the
             domain is closed: the pressure is pinned at one vertex and shifted so
             that its mean is ``mean_pressure``.
@@ -511,15 +527,15 @@ class FluidSolver:
         fdim = mesh.topology.dim - 1
         groups = {n: g for n, g in mesh_data.physical_groups.items() if g.dim == fdim}
         if not isinstance(boundaries, dict) or not boundaries:
-            raise ValueError(f"boundaries={boundaries!r}: allowed a dict {{physical name: Wall() | VelocityInlet(...) | Outlet(...)}}")
+            raise ValueError(f"boundaries={boundaries!r}: allowed a dict {{physical name: Wall() | Slip() | VelocityInlet(...) | Outlet(...)}}")
         facets = {}
         for name, bc in boundaries.items():
             if name not in groups:
                 raise ValueError(
                     f"boundaries: unknown physical name {name!r}; the mesh's facet groups are {sorted(groups)}"
                 )
-            if not isinstance(bc, (Wall, VelocityInlet, Outlet)):
-                raise ValueError(f"boundaries[{name!r}]={bc!r}: allowed Wall(), VelocityInlet(...) or Outlet(...)")
+            if not isinstance(bc, (Wall, Slip, VelocityInlet, Outlet)):
+                raise ValueError(f"boundaries[{name!r}]={bc!r}: allowed Wall(), Slip(), VelocityInlet(...) or Outlet(...)")
             if isinstance(bc, Outlet) and not math.isfinite(float(bc.pressure)):
                 raise ValueError(f"boundaries[{name!r}].pressure={bc.pressure!r}: allowed a finite number [Pa]")
             facets[name] = ft.find(groups[name].tag)
@@ -539,13 +555,16 @@ class FluidSolver:
         """Owned Dirichlet nodes, their W rows, and the inlet evaluators."""
         gdim, fdim = self.gdim, self.mesh.topology.dim - 1
         n_owned = self.Q.dofmap.index_map.size_local
-        inlets, walls = [], []
+        inlets, walls, slips = [], [], []
         for name, bc in boundaries.items():
             if isinstance(bc, Outlet):
                 continue
             nodes = dolfinx.fem.locate_dofs_topological(self.Q, fdim, self._facets[name])
             nodes = nodes[nodes < n_owned]
-            (walls if isinstance(bc, Wall) else inlets).append((nodes, bc))
+            if isinstance(bc, Slip):
+                slips.append((nodes, self._slip_axis(name)))
+            else:
+                (walls if isinstance(bc, Wall) else inlets).append((nodes, bc))
         all_nodes = np.unique(np.concatenate([n for n, _ in inlets + walls] + [np.zeros(0, np.int32)]))
         self._bc_nodes = all_nodes.astype(np.int32)
         self._inlets = []
@@ -562,6 +581,9 @@ class FluidSolver:
         self._wall_where = np.searchsorted(all_nodes, wall_nodes)
         bs = gdim + 1
         rows = (self._bc_nodes[:, None] * bs + np.arange(gdim)[None, :]).ravel()
+        # slip: the normal component only, where no wall or inlet sets them all
+        slip_rows = [n[~np.isin(n, all_nodes)] * bs + axis for n, axis in slips]
+        rows = np.concatenate([rows, np.unique(np.concatenate(slip_rows + [np.zeros(0, rows.dtype)]))])
         # pressure pin of a closed domain: the vertex with the smallest (x, y, z)
         self._pin = None
         if self.closed:
@@ -573,6 +595,26 @@ class FluidSolver:
                 rows = np.append(rows, self._pin * bs + gdim)
         self._bc_rows = rows.astype(np.int32)
         self._bc_values = np.zeros(rows.size)
+
+    def _slip_axis(self, name: str) -> int:
+        """The coordinate axis every facet of the named boundary is normal to
+        (its vertices share that coordinate); ValueError if there is none."""
+        mesh, fdim = self.mesh, self.mesh.topology.dim - 1
+        facets = self._facets[name]
+        x = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)][..., : self.gdim]
+        if x.size:
+            spread = np.ptp(x, axis=1)  # (facets, gdim): extent of each facet per axis
+            size = spread.max(axis=1, keepdims=True)
+            flat = np.all(spread <= 1e-9 * np.maximum(size, np.abs(x).max()), axis=0)
+        else:
+            flat = np.ones(self.gdim, bool)
+        flat = self.comm.allreduce(flat.astype(np.int64), op=MPI.MIN).astype(bool)
+        if flat.sum() != 1:
+            raise ValueError(
+                f"boundaries[{name!r}]=Slip(): its facets are not all normal to one coordinate axis; "
+                "allowed: a boundary of facets normal to x, y or z (use Wall() elsewhere)"
+            )
+        return int(np.argmax(flat))
 
     def _make_ksp(self, solver: str, user: dict) -> PETSc.KSP:
         """KSP with the default options of ``solver`` overridden by ``user``."""

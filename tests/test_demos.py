@@ -32,9 +32,10 @@ def test_pour_box_comes_to_rest_with_the_walls_carrying_the_weight(tmp_path):
 
 
 def test_drop_cloud_falls_faster_than_its_grains(tmp_path):
-    """MigFlow's drop scene, 0.2 s: the cloud falls as a body, many times faster
-    than one of its grains alone (Eq. 18-19: ~3 mm/s here), and the fluid's
-    porosity field holds exactly the grains' volume."""
+    """MigFlow's drop scene, 0.2 s: the cloud falls as a body, a heavy blob of
+    fluid, thousands of times faster than one of its grains alone (Eq. 18-19:
+    ~4 um/s here; the cloud: ~22 mm/s at 0.2 s), and the fluid's porosity field
+    holds exactly the grains' volume."""
     demo = runpy.run_path(str(DEMOS / "drop.py"))
     sim, t, v = demo["main"](t_end=0.2, output=tmp_path, verbose=False)
     g = sim.grains.grains
@@ -46,7 +47,7 @@ def test_drop_cloud_falls_faster_than_its_grains(tmp_path):
     weight = (demo["RHO_P"] - rho_f) * np.pi * d**2 / 4 * 9.81
     single = brentq(lambda u: drag_coefficient(np.array([d]), np.array([u]), np.array([1.0]), rho_f, eta, 2)[0] * u
                     - weight, 1e-12, 1.0)  # fmt: skip
-    assert -v[-1] > 3 * single
+    assert -v[-1] > 1000 * single
     assert np.all(np.diff(-v) > 0)  # accelerating from rest
     assert sim.coupling.solid_volume() == pytest.approx(g.volume.sum(), rel=1e-12)
     for name in ("grains.pvd", "fluid.bp", "drop.png", "cloud_velocity.csv"):

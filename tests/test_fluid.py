@@ -2,6 +2,7 @@
 
 - manufactured solution, porosity varying in space and time: L2 rates in 2D and 3D;
 - Poiseuille (phi = 1) and Brinkman (constant phi, drag) channels vs analytic profiles;
+- free-slip walls: the Taylor-Green cell's decay rate;
 - global mass balance every step, direct and iterative solvers;
 - 1 vs 2 MPI ranks;
 - bad input.
@@ -132,6 +133,59 @@ def test_brinkman():
     for c, f in zip(coarse, fine):
         assert np.log2(c / f) > 1.8  # second order
         assert f < 0.006
+
+
+def taylor_green_decay(h, boundary, dt=0.05, t_end=1.0):
+    """Taylor-Green cell in the unit box, v = (sin(pi x) cos(pi y),
+    -cos(pi x) sin(pi y)) A(t), nu = 0.01 m^2/s: the kinetic energy's decay rate
+    [1/s] fitted over t_end with the given wall condition."""
+    meshes.box(h, 2, (1.0, 1.0), structured=True)
+    md = fluid.read_mesh(gmsh, MPI.COMM_WORLD, gdim=2)
+    gmsh.model.remove()
+    bcs = {name: boundary for name in ("left", "right", "bottom", "top")}
+    s = fluid.FluidSolver(md, density=1.0, viscosity=0.01, boundaries=bcs, solver="direct")
+    s.w.interpolate(
+        lambda x: np.vstack([np.sin(np.pi * x[0]) * np.cos(np.pi * x[1]),
+                             -np.cos(np.pi * x[0]) * np.sin(np.pi * x[1]), 0 * x[0]])
+    )  # fmt: skip
+    energy = lambda: float(np.sum(s.w.x.array.reshape(-1, 3)[:, :2] ** 2))  # noqa: E731  (nodal: a fixed weighting)
+    t, e = [0.0], [energy()]
+    for _ in range(int(round(t_end / dt))):
+        s.step(dt)
+        t.append(s.t)
+        e.append(energy())
+    return -fit_gradient(np.array(t), np.log(e))
+
+
+def test_slip_walls_taylor_green():
+    """Slip(): the Taylor-Green cell has no flow through the box's walls and no
+    shear stress on them, so with free slip it is an exact solution that decays
+    as exp(-2 pi^2 nu t) (energy: rate 4 pi^2 nu = 0.3948 1/s). Implicit Euler
+    at dt = 0.05 s alone gives 0.3928 (-0.5 %); measured with P1 on h = 1/10,
+    1/20, 1/40: 0.4198, 0.3986, 0.3941, second order towards it, so h = 1/20
+    is within 1 % (+0.96 %); tolerance 2 %. No-slip walls add boundary layers
+    that damp it 3.4 times faster (measured 1.33): the condition is what the
+    test sees."""
+    exact = 4 * np.pi**2 * 0.01
+    slip = taylor_green_decay(1 / 20, fluid.Slip())
+    print(f"Taylor-Green energy decay rate: slip {slip:.4f}, exact {exact:.4f}")
+    assert slip == pytest.approx(exact, rel=0.02)
+    assert taylor_green_decay(1 / 20, fluid.Wall()) > 1.2 * exact
+
+
+def test_slip_needs_axis_aligned_facets():
+    """A slip boundary whose facets are not normal to one axis is refused."""
+    gmsh.model.add("disk")
+    disk = gmsh.model.occ.addDisk(0, 0, 0, 1.0, 1.0)
+    gmsh.model.occ.synchronize()
+    gmsh.model.addPhysicalGroup(2, [disk], name="fluid")
+    gmsh.model.addPhysicalGroup(1, [b[1] for b in gmsh.model.getBoundary([(2, disk)])], name="rim")
+    gmsh.option.setNumber("Mesh.MeshSizeMax", 0.3)
+    gmsh.model.mesh.generate(2)
+    md = fluid.read_mesh(gmsh, MPI.COMM_WORLD, gdim=2)
+    gmsh.model.remove()
+    with pytest.raises(ValueError, match=r"boundaries\['rim'\]=Slip\(\): its facets are not all normal"):
+        fluid.FluidSolver(md, density=1.0, viscosity=1.0, boundaries={"rim": fluid.Slip()})
 
 
 # ------------------------------------------------------------ mass balance
