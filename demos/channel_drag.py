@@ -23,8 +23,8 @@
 #   `stress_field.png/.pdf` (Fig. 7).
 #
 # Run it with `make demo` or `python demos/channel_drag.py` (2D dry, about a
-# minute here); `python demos/channel_drag.py --immersed` adds the 3D immersed
-# case (about 15 minutes). Scale up with the scene's arguments: `dim=3`, `t_rest=5`,
+# minute here); `--immersed` adds the 2D channel in water (about a minute),
+# `--immersed-3d` a 3D one (about 10 minutes). Scale up with the scene's arguments: `dim=3`, `t_rest=5`,
 # `t_flow=35` (the paper's run), `tolerance=1e-6`.
 
 import sys
@@ -98,13 +98,16 @@ if __name__ == "__main__":
     import argparse
 
     parser = argparse.ArgumentParser(description="Drag on a cylinder in a channel flow (the paper's Sect. 3-4).")
-    parser.add_argument("--immersed", action="store_true", help="also run the 3D immersed case (~15 min here)")
+    parser.add_argument("--immersed", action="store_true", help="also run the 2D channel in water (~1 min here)")
+    parser.add_argument("--immersed-3d", action="store_true", help="also run a 3D channel in water (~10 min here)")
     args = parser.parse_args()
     main(output="output/channel_drag/dry")  # what `make demo` runs: 2D dry, about a minute
     if args.immersed:
-        # in 3D, 8 grain diameters deep with 4 fluid cells across (with fewer,
-        # the no-slip front and back walls pin the fluid); 2D packings are too
-        # dense (porosity ~0.15) for the present coupling (see docs/results.md)
-        main(dim=3, immersed=True, output="output/channel_drag/immersed", depth=0.05, fill_height=0.25,
+        # the same channel in water: free-slip walls, the fluid sees 0.7 of
+        # each disk (a disk packing as porous as a sphere packing), 12.5 mm cells
+        main(immersed=True, output="output/channel_drag/immersed")
+    if args.immersed_3d:
+        # 8 grain diameters deep with 4 fluid cells across
+        main(dim=3, immersed=True, output="output/channel_drag/immersed_3d", depth=0.05, fill_height=0.25,
              cylinder_height=0.08, cell_size=0.0125, t_rest=2.0, t_flow=1.0, transient=0.3)  # fmt: skip
     sys.exit(0)

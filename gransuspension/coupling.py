@@ -152,6 +152,13 @@ class Coupling:
         min_porosity: the nodal porosity is kept above this (-), in (0, 1): a
             cell smaller than its grains would otherwise give phi <= 0. Clamped
             nodes are counted in :class:`CouplingInfo` and warned about once.
+        volume_factor: the fraction f of each grain's volume V the fluid sees,
+            in (0, 1]: the porosity, the buoyancy and the pressure force take
+            f V and the drag (Eq. 19) the diameter of f V (a grain of the same
+            mass, smaller and denser). 1: the grains as they are. In 2D a disk
+            packing (solid fraction ~0.83) is nearly impermeable, which no 3D
+            packing is; MigFlow's 2D drag testcase gives the fluid 0.7 of each
+            disk's area (its ``ratio_2d_3d``), the porosity of a sphere packing.
 
     Usage each fluid step ``dt`` (what :class:`~gransuspension.simulation.Simulation` does)::
 
@@ -161,9 +168,11 @@ class Coupling:
         grains.step(dt, forces=f + extra_forces)
     """
 
-    def __init__(self, grains, fluid, *, min_porosity: float = 0.05):
+    def __init__(self, grains, fluid, *, min_porosity: float = 0.05, volume_factor: float = 1.0):
         if not (0.0 < float(min_porosity) < 1.0):
             raise ValueError(f"min_porosity={min_porosity!r}: allowed a number in (0, 1)")
+        if not (0.0 < float(volume_factor) <= 1.0):
+            raise ValueError(f"volume_factor={volume_factor!r}: allowed a number in (0, 1]")
         if fluid.porosity_old is None or fluid.drag_coefficient is None:
             raise ValueError(
                 "fluid: the coupling needs a FluidSolver built with varying_porosity=True and interaction=True"
@@ -180,6 +189,7 @@ class Coupling:
         self.dim = dim = fluid.gdim
         self.comm = mesh.comm
         self.min_porosity = float(min_porosity)
+        self.volume_factor = float(volume_factor)
         self._warned = False
 
         # cell geometry (owned cells): origin x0 and inverse Jacobian, so that
@@ -318,7 +328,7 @@ class Coupling:
         ghosts), its unclamped minimum and the number of clamped nodes."""
         gr = self.grains.grains
         owned = np.flatnonzero(self.cell >= 0)
-        solid = self._spread(owned, gr.volume[owned])
+        solid = self._spread(owned, self.fluid_volume(owned))
         phi = 1.0 - solid
         low = float(self.comm.allreduce(float(phi.min()) if phi.size else 1.0, op=MPI.MIN))
         n_own = self.fluid.Q.dofmap.index_map.size_local
@@ -349,18 +359,20 @@ class Coupling:
         v = fl.v.x.array.reshape(-1, self.dim)
         phi_k = self._sample(owned, phi_nodal)[:, 0]
         slip = gr.u[owned] - self._sample(owned, v) / phi_k[:, None]
-        gamma = drag_coefficient(2.0 * gr.r[owned], np.linalg.norm(slip, axis=1), phi_k, rho, eta, self.dim)
+        d = 2.0 * gr.r[owned] * self.volume_factor ** (1.0 / self.dim)
+        gamma = drag_coefficient(d, np.linalg.norm(slip, axis=1), phi_k, rho, eta, self.dim)
         invm = gr.inverse_mass[owned]
         # the known forces: contacts, extra forces and the hydrostatic buoyancy;
         # the dynamic pressure's force is implicit (the fluid's C term)
-        force = self.contact_forces()[owned] - gr.volume[owned, None] * (rho * fl.gravity)
+        vol = self.fluid_volume(owned)
+        force = self.contact_forces()[owned] - vol[:, None] * (rho * fl.gravity)
         if extra_forces is not None:
             force += np.asarray(extra_forces, dtype=float)[owned]
         free = ~gr.fixed[owned]
         uhat = gr.u[owned] + dt * np.where(free[:, None], gs.gravity + force * invm[:, None], 0.0)
         patankar = dt * gamma * invm
         gamma_p = gamma / (1.0 + patankar)
-        dt_v_m = dt * gr.volume[owned] * invm  # [m^3 s/kg]; 0 for fixed grains
+        dt_v_m = dt * vol * invm  # [m^3 s/kg]; 0 for fixed grains
 
         n = gr.n
         self._gamma = np.zeros(n)
@@ -395,7 +407,7 @@ class Coupling:
         velocity without new contacts: ``u = (1 - b)(uhat - dt V grad p_d / m)
         + b v/phi`` with ``b = dt gamma'/m`` (the drag's share, in [0, 1))."""
         fl = self.fluid
-        vol = self.grains.grains.volume[owned]
+        vol = self.fluid_volume(owned)
         keep = vol * (1.0 - b)
         q0 = np.column_stack([self._spread(owned, keep * uhat[:, k]) for k in range(self.dim)])
         self._to_dg(fl.solid_flux, q0)
@@ -463,7 +475,7 @@ class Coupling:
         out = np.zeros((gr.n, self.dim))
         grad_p = self._pressure_gradient(owned)  # collective: every rank, grains or not
         if owned.size:
-            out[owned] = self._drag(owned, grad_p) - gr.volume[owned, None] * grad_p
+            out[owned] = self._drag(owned, grad_p) - self.fluid_volume(owned)[:, None] * grad_p
         if self.comm.size > 1:
             total = np.empty_like(out)
             self.comm.Allreduce(out, total, op=MPI.SUM)
@@ -507,6 +519,11 @@ class Coupling:
         out = np.zeros((self.nodal_volume.size, bs))
         out[self._nodes.ravel()] = f.x.array.reshape(-1, bs)[self._dg.ravel()]
         return out
+
+    def fluid_volume(self, which=slice(None)) -> np.ndarray:
+        """The grains' volumes as the fluid sees them [m^3] (2D: m^2):
+        ``volume_factor`` times their own (for the grains ``which``)."""
+        return self.volume_factor * self.grains.grains.volume[which]
 
     def solid_volume(self) -> float:
         r""":math:`\int(1-\phi)` [m^3] (2D: m^2) of the fluid's porosity field."""

@@ -120,12 +120,11 @@ class Slip:
     viscous traction (the natural condition of the viscous term).
 
     The normal component is set strongly, so every facet of the boundary must be
-    flat and normal to one coordinate axis, the same for the whole named
-    boundary (e.g. both side walls x = const of a box); the solver checks it.
-    Where it meets a :class:`Wall` or :class:`VelocityInlet`, those win; where
-    two slip boundaries of different axes meet (a box's corner), both
-    components are 0. MigFlow's ``set_wall_boundary`` without a velocity is
-    this condition.
+    normal to a coordinate axis (the walls of a box or of a channel, in 2D and
+    3D); the solver checks it. Where it meets a :class:`Wall` or
+    :class:`VelocityInlet`, those win; where walls normal to different axes
+    meet (a box's edges and corners), each of those components is 0.
+    MigFlow's ``set_wall_boundary`` without a velocity is this condition.
     """
 
 
@@ -562,7 +561,7 @@ class FluidSolver:
             nodes = dolfinx.fem.locate_dofs_topological(self.Q, fdim, self._facets[name])
             nodes = nodes[nodes < n_owned]
             if isinstance(bc, Slip):
-                slips.append((nodes, self._slip_axis(name)))
+                slips.append(self._slip_rows(name, n_owned))
             else:
                 (walls if isinstance(bc, Wall) else inlets).append((nodes, bc))
         all_nodes = np.unique(np.concatenate([n for n, _ in inlets + walls] + [np.zeros(0, np.int32)]))
@@ -582,8 +581,9 @@ class FluidSolver:
         bs = gdim + 1
         rows = (self._bc_nodes[:, None] * bs + np.arange(gdim)[None, :]).ravel()
         # slip: the normal component only, where no wall or inlet sets them all
-        slip_rows = [n[~np.isin(n, all_nodes)] * bs + axis for n, axis in slips]
-        rows = np.concatenate([rows, np.unique(np.concatenate(slip_rows + [np.zeros(0, rows.dtype)]))])
+        slip_rows = np.unique(np.concatenate(slips + [np.zeros(0, np.int64)]))
+        slip_rows = slip_rows[~np.isin(slip_rows // bs, all_nodes)]
+        rows = np.concatenate([rows, slip_rows.astype(rows.dtype)])
         # pressure pin of a closed domain: the vertex with the smallest (x, y, z)
         self._pin = None
         if self.closed:
@@ -596,25 +596,27 @@ class FluidSolver:
         self._bc_rows = rows.astype(np.int32)
         self._bc_values = np.zeros(rows.size)
 
-    def _slip_axis(self, name: str) -> int:
-        """The coordinate axis every facet of the named boundary is normal to
-        (its vertices share that coordinate); ValueError if there is none."""
-        mesh, fdim = self.mesh, self.mesh.topology.dim - 1
+    def _slip_rows(self, name: str, n_owned: int) -> np.ndarray:
+        """Rows (blocked local index node*(gdim+1) + axis) of the normal velocity
+        component on the named slip boundary: each facet must be normal to a
+        coordinate axis (its vertices share that coordinate), else ValueError."""
+        mesh, fdim, gdim = self.mesh, self.mesh.topology.dim - 1, self.gdim
         facets = self._facets[name]
-        x = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)][..., : self.gdim]
-        if x.size:
-            spread = np.ptp(x, axis=1)  # (facets, gdim): extent of each facet per axis
-            size = spread.max(axis=1, keepdims=True)
-            flat = np.all(spread <= 1e-9 * np.maximum(size, np.abs(x).max()), axis=0)
-        else:
-            flat = np.ones(self.gdim, bool)
-        flat = self.comm.allreduce(flat.astype(np.int64), op=MPI.MIN).astype(bool)
-        if flat.sum() != 1:
+        x = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)][..., :gdim]
+        spread = np.ptp(x, axis=1) if x.size else np.zeros((0, gdim))  # (facets, gdim)
+        scale = np.maximum(spread.max(axis=1, keepdims=True), np.abs(x).max(axis=(1, 2))[:, None]) if x.size else spread
+        flat = spread <= 1e-9 * scale
+        bad = self.comm.allreduce(int(np.count_nonzero(flat.sum(axis=1) != 1)), op=MPI.SUM)
+        if bad:
             raise ValueError(
-                f"boundaries[{name!r}]=Slip(): its facets are not all normal to one coordinate axis; "
-                "allowed: a boundary of facets normal to x, y or z (use Wall() elsewhere)"
+                f"boundaries[{name!r}]=Slip(): {bad} of its facets are not normal to a coordinate axis; "
+                "allowed: facets normal to x, y or z (use Wall() elsewhere)"
             )
-        return int(np.argmax(flat))
+        rows = []
+        for axis in range(gdim):
+            nodes = dolfinx.fem.locate_dofs_topological(self.Q, fdim, facets[flat[:, axis]])
+            rows.append(nodes[nodes < n_owned].astype(np.int64) * (gdim + 1) + axis)
+        return np.unique(np.concatenate(rows))
 
     def _make_ksp(self, solver: str, user: dict) -> PETSc.KSP:
         """KSP with the default options of ``solver`` overridden by ``user``."""

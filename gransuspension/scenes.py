@@ -387,6 +387,11 @@ class DragScene:
         if not isinstance(p["seed"], (int, np.integer)) or isinstance(p["seed"], bool) or p["seed"] < 0:
             raise _bad("seed", p["seed"], "an integer >= 0")
         _number("transient", p["transient"], 0, unit="s")
+        if p["fluid_volume_factor"] is None:  # MigFlow's ratio_2d_3d: a disk packing with a sphere packing's porosity
+            p["fluid_volume_factor"] = 0.7 if p["dim"] == 2 else 1.0
+        _number("fluid_volume_factor", p["fluid_volume_factor"], 0, 1, lo_open=True, unit="")
+        if p["fluid_walls"] not in ("no_slip", "slip"):
+            raise _bad("fluid_walls", p["fluid_walls"], "'no_slip' or 'slip'")
         if p["cylinder"] and p["diameter"] >= p["width"] - 4 * p["radius"]:
             raise _bad("diameter", p["diameter"], f"< width - 4 radius = {p['width'] - 4 * p['radius']:.4g} m "
                        "(grains must pass beside the cylinder)")  # fmt: skip
@@ -502,6 +507,7 @@ class DragScene:
         self.solver = GrainSolver(self.grains, walls, gravity=gravity, friction=p["mu_p"], tolerance=p["tolerance"])
         self.simulation = Simulation(self.solver, self.fluid, output=p["output"], output_every=p["output_every"],
                                      progress_every=p["progress_every"], guards=guards,
+                                     fluid_volume_factor=p["fluid_volume_factor"],
                                      validate=not (immersed and getattr(self, "grains_outside_fluid", False)))  # fmt: skip
         self.cylinder = "cylinder" if p.get("cylinder", True) else None
 
@@ -725,7 +731,10 @@ class DragScene:
     def summary(self, run: DragRun) -> dict:
         """Flat dict of the parameters and measurements of ``run`` (one row of a
         sweep's table): drag mean and std of |F| and of -F_y over the flowing
-        window [N or N/m], the fluid's own force and its ratio to the drag, the
+        window [N or N/m], the fluid's own force (``fluid_force_mean`` and
+        ``_std``: its component along the mean drag; ``fluid_force_norm_mean``:
+        the mean of its norm, fluctuations included) and ``fluid_ratio``, the
+        mean over the drag, the
         Janssen numbers (y0 [m], sigma0 [Pa], Q0 [Pa], K, mu_w_eff, phi_p), P
         [Pa], F* (Eq. 30), Fr (buoyancy-corrected when immersed), Re and I_m
         (Eq. 34, eta = 0 when dry), the measured grain speed at the cylinder's
@@ -751,14 +760,21 @@ class DragScene:
         rest = t < p["t_rest"]
         out["drag_static"] = float(norm[rest][-max(1, int(0.1 / p["dt"])):].mean()) if rest.any() else nan
         if run.fluid_force is not None and sel.sum() >= 2:
-            fn = np.linalg.norm(run.fluid_force[sel], axis=1)
-            out["fluid_force_mean"] = float(np.nanmean(fn))
+            # along the grains' mean drag: the mean and the fluctuation apart
+            mean_drag = run.drag[sel].mean(axis=0)
+            e = mean_drag / np.linalg.norm(mean_drag) if np.linalg.norm(mean_drag) > 0 else -np.eye(self.dim)[1]
+            along = run.fluid_force[sel] @ e
+            out["fluid_force_mean"] = float(np.nanmean(along))
+            out["fluid_force_std"] = float(np.nanstd(along))
+            out["fluid_force_norm_mean"] = float(np.nanmean(np.linalg.norm(run.fluid_force[sel], axis=1)))
             out["fluid_force_y_mean"] = float(-np.nanmean(run.fluid_force[sel, 1]))
             out["fluid_ratio"] = out["fluid_force_mean"] / out["drag_mean"] if out["drag_mean"] > 0 else nan
             out["buoyancy"] = float(p["fluid_density"] * p["gravity"] * g["cylinder_area"]
                                     * (p["depth"] if self.dim == 3 else 1.0))  # fmt: skip
         else:
-            out["fluid_force_mean"] = out["fluid_force_y_mean"] = out["fluid_ratio"] = out["buoyancy"] = nan
+            for key in ("fluid_force_mean", "fluid_force_std", "fluid_force_norm_mean", "fluid_force_y_mean",
+                        "fluid_ratio", "buoyancy"):
+                out[key] = nan
         st = run.static
         for key in ("y0", "sigma0", "Q0"):
             out[key] = float(getattr(st.fit, key)) if st is not None and st.fit is not None else nan
@@ -777,7 +793,9 @@ class DragScene:
         out["V_measured"] = self.measured_speed
         out["V_fluid"] = getattr(self, "fluid_speed", nan)
         if V is not None and V > 0:
-            out["Fr"] = float(analysis.froude(V, g["D"], p["gravity"], p["density"], rho_f))
+            # the apparent weight of a grain the fluid sees with fluid_volume_factor of its volume
+            rho_b = rho_f * p["fluid_volume_factor"]
+            out["Fr"] = float(analysis.froude(V, g["D"], p["gravity"], p["density"], rho_b))
             out["Re"] = float(analysis.reynolds(V, g["D"], rho_f, eta)) if rho_f > 0 else nan
             if np.isfinite(P) and P > 0:
                 gd = analysis.nominal_shear_rate(V, g["D"])
@@ -836,7 +854,7 @@ class ChannelScene(DragScene):
             p["mass_source"] = "solid_flux" if dim == 2 else "porosity"
         if p["mass_source"] not in ("porosity", "solid_flux"):
             raise _bad("mass_source", p["mass_source"], "None, 'porosity' or 'solid_flux'")
-        if self.immersed and dim == 3 and p["depth"] < 3 * p["cell_size"]:
+        if self.immersed and dim == 3 and p["fluid_walls"] == "no_slip" and p["depth"] < 3 * p["cell_size"]:
             import warnings
 
             warnings.warn(f"depth={p['depth']!r} m is less than 3 fluid cells (cell_size={p['cell_size']!r} m): "
@@ -936,7 +954,10 @@ class ChannelScene(DragScene):
             # clear fluid injected at the top with the mean velocity V of the
             # mixture (so that in the column the fluid's interstitial mean
             # velocity is the grains' V), natural outlet at the bottom
-            fb = {"inlet": VelocityInlet(inlet), "outlet": Outlet(0.0), "walls": Wall()}
+            from gransuspension.fluid import Slip
+
+            walls_bc = Slip() if p["fluid_walls"] == "slip" else Wall()
+            fb = {"inlet": VelocityInlet(inlet), "outlet": Outlet(0.0), "walls": walls_bc}
             if p["cylinder"]:
                 fb["cylinder"] = Wall()
             guards = Guards(escape="off")  # grains above and below the fluid by design
@@ -950,7 +971,7 @@ class ChannelScene(DragScene):
 
     def _inlet_flux_factor(self) -> float:
         """Inlet area over the flux of the inlet's nodal profile (1 at the inlet
-        nodes, 0 where they touch a wall, as the solver sets them): the factor
+        nodes, 0 where they touch a no-slip wall, as the solver sets them): the factor
         that makes the injected flux exactly V times the inlet area."""
         import dolfinx
         import ufl
@@ -961,7 +982,8 @@ class ChannelScene(DragScene):
         w = dolfinx.fem.Function(fl.Q)
         inlet = dolfinx.fem.locate_dofs_topological(fl.Q, fdim, md.facet_tags.find(tag))
         w.x.array[inlet] = 1.0
-        for name in ("walls", "cylinder"):
+        no_slip = ("walls", "cylinder") if self.params["fluid_walls"] == "no_slip" else ("cylinder",)
+        for name in no_slip:
             if name in md.physical_groups:
                 f = md.facet_tags.find(md.physical_groups[name].tag)
                 w.x.array[dolfinx.fem.locate_dofs_topological(fl.Q, fdim, f)] = 0.0
@@ -1216,8 +1238,9 @@ class HopperScene(DragScene):
 _COMMON_DEFAULTS = dict(
     width=0.1, depth=0.05, radius=3e-3, polydispersity=0.05, density=2500.0, diameter=PAPER_DIAMETER, sides=8,
     cylinder=True, mu_p=0.15, mu_w=0.3, mu_c=None, t_rest=5.0, t_flow=5.0, transient=0.0, reload_until=None,
-    dt=1e-3, tolerance=1e-6, gravity=G_DEFAULT, cell_size=0.015, seed=0, n_grains=None, headroom=0.03,
-    output=None, output_every=0, progress_every=0, mesh_path=None, mass_source=None,
+    dt=1e-3, tolerance=1e-6, gravity=G_DEFAULT, cell_size=0.0125, seed=0, n_grains=None, headroom=0.03,
+    output=None, output_every=0, progress_every=0, mesh_path=None, mass_source=None, fluid_volume_factor=None,
+    fluid_walls="slip",
 )
 
 
@@ -1261,9 +1284,16 @@ def channel_scene(
     Eq. 15, 1e-6 m), ``gravity`` (9.81 m/s^2).
 
     Fluid: with ``fluid_density`` [kg/m^3] and ``fluid_viscosity`` [Pa s]
-    the channel is filled with fluid on a mesh of ``cell_size`` (15 mm, 2.5
-    grain diameters) up to the channel's top (clear fluid above the column):
-    no slip on the walls and the cylinder, clear fluid injected at the top
+    the channel is filled with fluid on a mesh of ``cell_size`` (12.5 mm: D/3,
+    2 grain diameters; the fluid's own force on the cylinder converges from
+    there, docs/results.md) up to the channel's top (clear fluid above the
+    column): free slip on the walls (``fluid_walls="slip"``; ``"no_slip"``:
+    the paper's stated condition, which on cells two grains wide holds the
+    fluid at the wall nodes while the grains slide past, and so forces it
+    through the packing: the fluid's own force on the cylinder is then 20 % of
+    the drag in 3D instead of 2.5 %, docs/results.md; MigFlow's own drag
+    testcase moves its side walls with the flow), no slip on the cylinder,
+    clear fluid injected at the top
     with the mixture's mean velocity V (0 during the rest, ramped as the bed;
     the nodal inflow profile is scaled so that the flux is exactly V times
     the inlet area), so that in the column the fluid's mean interstitial
@@ -1278,7 +1308,12 @@ def channel_scene(
     design). ``mass_source`` is the fluid's (:class:`~gransuspension.fluid.FluidSolver`);
     None: ``"solid_flux"`` in 2D, where disk packings leave a porosity of
     ~0.15 and the porosity source of Eq. 20 was measured to blow up within a
-    second, ``"porosity"`` (the paper's) in 3D.
+    second, ``"porosity"`` (the paper's) in 3D. ``fluid_volume_factor``: the
+    fraction of each grain's volume the fluid sees (porosity, buoyancy,
+    pressure force; the drag with the diameter of that volume); None: 0.7 in
+    2D, as MigFlow's 2D drag testcase (``ratio_2d_3d``): a dense disk packing
+    (solid fraction 0.83, porosity 0.17, nearly impermeable by Eq. 19) then
+    has the porosity of a 3D sphere packing (0.42), and 1 in 3D.
     Without them the scene is dry and builds no fluid.
 
     Output: ``output`` directory of the ParaView series (every

@@ -110,6 +110,8 @@ class Simulation:
         extra_forces: optional ``f(simulation) -> (N, dim)`` [N] (2D: N/m)
             forces on the grains besides gravity and the fluid, called each step.
         min_porosity: passed to the :class:`~gransuspension.coupling.Coupling`.
+        fluid_volume_factor: the fraction of each grain's volume the fluid sees
+            (the coupling's ``volume_factor``, in (0, 1]; 1: the grains' own).
         log: where progress lines go (default: standard output); a
             ``logging.Logger`` gets them at level INFO.
         checkpoint_every: write a checkpoint every this many steps of
@@ -144,6 +146,7 @@ class Simulation:
         grain_substeps: int = 1,
         extra_forces: Callable | None = None,
         min_porosity: float = 0.05,
+        fluid_volume_factor: float = 1.0,
         log: typing.TextIO | logging.Logger | None = None,
         checkpoint_every: int = 0,
         checkpoint_dir=None,
@@ -207,7 +210,7 @@ class Simulation:
         if fluid is not None:
             from gransuspension.coupling import Coupling
 
-            self.coupling = Coupling(grains, fluid, min_porosity=min_porosity)
+            self.coupling = Coupling(grains, fluid, min_porosity=min_porosity, volume_factor=fluid_volume_factor)
             if abs(fluid.t - grains.time) > 1e-12 * max(1.0, abs(grains.time)):
                 raise ValueError(f"fluid time {fluid.t!r} s and grain time {grains.time!r} s differ")
             if self.validate:

@@ -56,7 +56,7 @@ def viscosity_for(re, d, rho_p, rho_f, dim):
     return brentq(lambda eta: rho_f * terminal_velocity(d, rho_p, rho_f, eta, dim) * d / eta - re, 1e-8, 1e3)
 
 
-def single_grain(dim, d, rho_p, rho_f, eta, cells_per_d, height_cells=12):
+def single_grain(dim, d, rho_p, rho_f, eta, cells_per_d, height_cells=12, volume_factor=1.0):
     h = cells_per_d * d
     lengths = [6 * h, height_cells * h] + ([6 * h] if dim == 3 else [])
     gv = np.zeros(dim)
@@ -66,7 +66,7 @@ def single_grain(dim, d, rho_p, rho_f, eta, cells_per_d, height_cells=12):
     x0 = np.full(dim, 3.123 * h)  # off the mesh's symmetry planes
     x0[1] = lengths[1] - 3 * h
     grains.add(x0[None], np.array([d / 2]), density=rho_p)
-    return Simulation(GrainSolver(grains, gravity=gv), fluid)
+    return Simulation(GrainSolver(grains, gravity=gv), fluid, fluid_volume_factor=volume_factor)
 
 
 # Cells 10 d wide in 3D and 30 d in 2D: the fluid a grain drags along, at its own
@@ -85,6 +85,24 @@ def test_terminal_velocity(dim, cells_per_d, re):
     u = -sim.grains.grains.u[0, 1]
     assert re == pytest.approx(rho_f * ut * d / eta, rel=1e-6)
     assert u == pytest.approx(ut, rel=0.02)
+
+
+@pytest.mark.parametrize("dim,cells_per_d", [(2, 30), (3, 10)])
+def test_volume_factor_grain_is_a_smaller_denser_grain(dim, cells_per_d):
+    """With fluid_volume_factor f the fluid sees a grain of the same mass and
+    f times the volume: its terminal velocity is Eq. 18-19's for the diameter
+    d f^(1/dim) and the density rho_p / f (2 %, as above; Re ~ 10)."""
+    d, rho_p, rho_f, f = 1e-3, 2500.0, 1000.0, 0.7
+    eta = viscosity_for(10.0, d, rho_p, rho_f, dim)
+    d_f, rho_pf = d * f ** (1 / dim), rho_p / f
+    ut = terminal_velocity(d_f, rho_pf, rho_f, eta, dim)
+    assert ut > 1.1 * terminal_velocity(d, rho_p, rho_f, eta, dim)  # the factor matters
+    gamma = drag_coefficient(np.array([d_f]), np.array([ut]), np.array([1.0]), rho_f, eta, dim)[0]
+    tau = rho_p * grain_volume(d, dim) / gamma
+    sim = single_grain(dim, d, rho_p, rho_f, eta, cells_per_d, volume_factor=f)
+    for _ in range(40):
+        sim.step(tau / 4)
+    assert -sim.grains.grains.u[0, 1] == pytest.approx(ut, rel=0.02)
 
 
 def test_light_grain_is_stable_at_the_fluid_step():
@@ -117,21 +135,22 @@ def random_grains(dim, n, lengths, d, rng, margin):
     return grains
 
 
-@pytest.mark.parametrize("dim", [2, 3])
-def test_porosity_and_momentum_exchange(dim):
-    """The integral of (1 - phi) equals the grains' volume, and the drag the
-    fluid receives is minus the grains' drag, both to round-off."""
+@pytest.mark.parametrize("dim,volume_factor", [(2, 1.0), (3, 1.0), (2, 0.7)])
+def test_porosity_and_momentum_exchange(dim, volume_factor):
+    """The integral of (1 - phi) equals the grains' volume (times the fluid
+    volume factor), and the drag the fluid receives is minus the grains' drag,
+    both to round-off."""
     rng = np.random.default_rng(4)
     lengths = [0.04, 0.05, 0.03][:dim]
     d, n = 1e-3, 200
     fluid = fluid_box(lengths, 0.008, density=1000.0, viscosity=1e-3, gravity=[0, -G, 0][:dim])
     grains = random_grains(dim, n, lengths, d, rng, d)
-    sim = Simulation(GrainSolver(grains, gravity=[0, -G, 0][:dim]), fluid)
+    sim = Simulation(GrainSolver(grains, gravity=[0, -G, 0][:dim]), fluid, fluid_volume_factor=volume_factor)
     for _ in range(3):
         sim.step(1e-3)
     cp = sim.coupling
     assert cp.last_info.located == n
-    assert cp.solid_volume() == pytest.approx(grains.volume.sum(), rel=1e-12)
+    assert cp.solid_volume() == pytest.approx(volume_factor * grains.volume.sum(), rel=1e-12)
     cp.prepare(1e-3)
     fluid.step(1e-3)
     on_grains = cp.drag_forces().sum(axis=0)
@@ -148,6 +167,8 @@ def test_bad_fluid_is_refused():
         Coupling(GrainSolver(grains), fluid)
     with pytest.raises(ValueError, match="min_porosity"):
         Coupling(GrainSolver(grains), fluid, min_porosity=0.0)
+    with pytest.raises(ValueError, match=r"volume_factor=1.5: allowed a number in \(0, 1\]"):
+        Coupling(GrainSolver(grains), fluid, volume_factor=1.5)
 
 
 def crossing_pressure(dt, t_end=0.02):

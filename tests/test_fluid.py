@@ -174,7 +174,7 @@ def test_slip_walls_taylor_green():
 
 
 def test_slip_needs_axis_aligned_facets():
-    """A slip boundary whose facets are not normal to one axis is refused."""
+    """A slip boundary whose facets are not normal to a coordinate axis is refused."""
     gmsh.model.add("disk")
     disk = gmsh.model.occ.addDisk(0, 0, 0, 1.0, 1.0)
     gmsh.model.occ.synchronize()
@@ -184,7 +184,7 @@ def test_slip_needs_axis_aligned_facets():
     gmsh.model.mesh.generate(2)
     md = fluid.read_mesh(gmsh, MPI.COMM_WORLD, gdim=2)
     gmsh.model.remove()
-    with pytest.raises(ValueError, match=r"boundaries\['rim'\]=Slip\(\): its facets are not all normal"):
+    with pytest.raises(ValueError, match=r"boundaries\['rim'\]=Slip\(\): \d+ of its facets are not normal to a coordinate axis"):
         fluid.FluidSolver(md, density=1.0, viscosity=1.0, boundaries={"rim": fluid.Slip()})
 
 

@@ -82,10 +82,11 @@ def test_channel_drag_is_positive_and_reloading_keeps_the_grain_count():
 
 
 def test_immersed_3d_channel_records_the_fluid_force_apart():
-    # a thin channel (fast): the scene warns that so few cells across pin the fluid
+    # a thin channel (fast): with no-slip walls the scene warns that so few cells across pin the fluid
     with pytest.warns(UserWarning, match="fluid cells"):
         sc = channel_scene(dim=3, width=0.1, depth=0.02, fill_height=0.12, cylinder_height=0.05, t_rest=0.1,
-                           t_flow=0.05, tolerance=1e-5, fluid_density=1000.0, fluid_viscosity=1e-3)  # fmt: skip
+                           t_flow=0.05, tolerance=1e-5, fluid_density=1000.0, fluid_viscosity=1e-3,
+                           fluid_walls="no_slip")  # fmt: skip
     assert sc.fluid is not None and not sc.params["reload"]
     run = sc.run()
     assert run.fluid_force.shape == run.drag.shape == (150, 3)
@@ -95,6 +96,26 @@ def test_immersed_3d_channel_records_the_fluid_force_apart():
     assert s["buoyancy"] == pytest.approx(1000.0 * 9.81 * area * 0.02)
     assert np.isfinite(s["fluid_force_mean"]) and np.isfinite(s["V_fluid"])
     assert np.isfinite(s["Re"]) and s["Re"] == pytest.approx(1000 * 0.064 * 0.0381 / 1e-3)
+
+
+def test_immersed_2d_channel_fluid_force_is_negligible():
+    """Sect. 4.2: the fluid's own force on the cylinder is negligible against
+    the grains' drag (the paper: 3 to 4 orders below). A 2D channel with 0.4 m
+    of grains in water, 2 s of rest, 2 s of flow, the scene's defaults (free-
+    slip walls, the fluid seeing 0.7 of each disk, 12.5 mm cells). Measured:
+    0.59 N/m along a drag of 151 N/m (0.4 %; seed 1: -0.03 %), the force's
+    fluctuations 6.4 N/m (the pressure noise of grains crossing cells), the
+    fluid moving with the grains (66 mm/s in the column for V = 64 mm/s).
+    Bound: 1 % of the drag. The paper's no-slip walls with the disks' own
+    volume give 15 % on the full channel (docs/results.md)."""
+    sc = channel_scene(2, fill_height=0.4, cylinder_height=0.12, t_rest=2.0, t_flow=2.0, transient=0.5,
+                       tolerance=1e-5, seed=0, fluid_density=1000.0, fluid_viscosity=1e-3)  # fmt: skip
+    s = sc.run().summary
+    print(f"drag {s['drag_mean']:.4g} N/m, fluid's own force {s['fluid_force_mean']:.3g} +- "
+          f"{s['fluid_force_std']:.3g} N/m, fluid velocity {s['V_fluid']:.4g} m/s")  # fmt: skip
+    assert s["drag_mean"] > 50.0
+    assert abs(s["fluid_force_mean"]) < 0.01 * s["drag_mean"]
+    assert s["V_fluid"] == pytest.approx(sc.params["V"], rel=0.05)
 
 
 @pytest.mark.parametrize(
@@ -111,6 +132,8 @@ def test_immersed_3d_channel_records_the_fluid_force_apart():
         (dict(seed=-1), "seed=-1"),
         (dict(reload=True, fluid_density=1000.0, fluid_viscosity=1e-3, dim=3), "reload=True"),
         (dict(colour="red"), "colour"),
+        (dict(fluid_walls="sticky"), "fluid_walls='sticky'"),
+        (dict(fluid_volume_factor=1.2), "fluid_volume_factor=1.2"),
     ],
 )
 def test_bad_channel_parameters_are_named(kwargs, name):
