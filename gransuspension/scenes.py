@@ -1285,8 +1285,8 @@ def channel_scene(
 
     Fluid: with ``fluid_density`` [kg/m^3] and ``fluid_viscosity`` [Pa s]
     the channel is filled with fluid on a mesh of ``cell_size`` (12.5 mm: D/3,
-    2 grain diameters; the fluid's own force on the cylinder converges from
-    there, docs/results.md) up to the channel's top (clear fluid above the
+    2 grain diameters; docs/results.md has the fluid's own force on the
+    cylinder against it) up to the channel's top (clear fluid above the
     column): free slip on the walls (``fluid_walls="slip"``; ``"no_slip"``:
     the paper's stated condition, which on cells two grains wide holds the
     fluid at the wall nodes while the grains slide past, and so forces it
