@@ -319,6 +319,7 @@ def fingerprint(sim) -> dict:
             "fluid solver": str(fl.solver_kind),
             "fluid mass source": str(getattr(fl, "mass_source", "porosity")),
             "min_porosity": float(sim.coupling.min_porosity),
+            "fluid volume factor": float(sim.coupling.volume_factor),
         })  # fmt: skip
     return fp
 

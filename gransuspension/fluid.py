@@ -558,12 +558,12 @@ class FluidSolver:
         for name, bc in boundaries.items():
             if isinstance(bc, Outlet):
                 continue
-            nodes = dolfinx.fem.locate_dofs_topological(self.Q, fdim, self._facets[name])
-            nodes = nodes[nodes < n_owned]
             if isinstance(bc, Slip):
                 slips.append(self._slip_rows(name, n_owned))
-            else:
-                (walls if isinstance(bc, Wall) else inlets).append((nodes, bc))
+                continue
+            nodes = dolfinx.fem.locate_dofs_topological(self.Q, fdim, self._facets[name])
+            nodes = nodes[nodes < n_owned]
+            (walls if isinstance(bc, Wall) else inlets).append((nodes, bc))
         all_nodes = np.unique(np.concatenate([n for n, _ in inlets + walls] + [np.zeros(0, np.int32)]))
         self._bc_nodes = all_nodes.astype(np.int32)
         self._inlets = []
