@@ -88,6 +88,10 @@ __all__ = ["VANSForms", "Outlet", "SolidFlux", "schur_approximation", "split_vel
            "vans_step"]
 
 
+#: the factor of the weak free-slip penalty (see :func:`vans_step`)
+WEAK_SLIP_PENALTY = 1e3
+
+
 class Outlet(typing.NamedTuple):
     """An outlet: its boundary measure and the pressure imposed there.
 
@@ -177,6 +181,7 @@ def vans_step(
     source=None,
     pressure_drag=None,
     outlets: typing.Sequence[Outlet] = (),
+    weak_slip: ufl.Measure | None = None,
     quadrature_degree: int = 2,
     pressure_space=None,
     continuity_scale=1.0,
@@ -209,6 +214,13 @@ def vans_step(
             pressure of the new step, Eq. 22; see :mod:`gransuspension.coupling`).
             Integrated with the interaction rule.
         outlets: :class:`Outlet` boundaries (do-nothing term with imposed pressure).
+        weak_slip: boundary measure of free-slip facets whose normal is not a
+            coordinate axis (those are set strongly, by rows): no normal flow is
+            imposed there by the penalty :math:`\\int \\beta\\,(v\\cdot n)(w\\cdot n)`,
+            :math:`\\beta = 10^3(\\rho h/\\Delta t + \\eta/h)` [kg/(m^2 s)] (the
+            tangential traction stays the natural 0). The normal velocity left is
+            the wall's pressure over beta: ~1e-5 m/s for 300 Pa in water at
+            h = 12.5 mm, dt = 1 ms.
         quadrature_degree: quadrature degree of every integral (2 integrates the
             P1 mass matrix exactly; without a fixed degree assembly is ~6x slower).
         pressure_space: scalar P1 space; when given, ``a_schur`` is built on it.
@@ -294,6 +306,9 @@ def vans_step(
         L = L - mass_source * (continuity_scale * q + lsic) * dx
 
     n = ufl.FacetNormal(mesh)
+    if weak_slip is not None:
+        beta = WEAK_SLIP_PENALTY * (rho * h / dt + eta / h)
+        a = a + beta * ufl.dot(u, n) * ufl.dot(w, n) * weak_slip
     for outlet in outlets:
         a = a - phi * p * ufl.dot(w, n) * outlet.ds
         if outlet.pressure is not None:

@@ -119,12 +119,14 @@ class Slip:
     """Free slip: no flow through the boundary (v . n = 0) and no tangential
     viscous traction (the natural condition of the viscous term).
 
-    The normal component is set strongly, so every facet of the boundary must be
-    normal to a coordinate axis (the walls of a box or of a channel, in 2D and
-    3D); the solver checks it. Where it meets a :class:`Wall` or
-    :class:`VelocityInlet`, those win; where walls normal to different axes
-    meet (a box's edges and corners), each of those components is 0.
-    MigFlow's ``set_wall_boundary`` without a velocity is this condition.
+    On facets normal to a coordinate axis (the walls of a box or of a channel)
+    the normal component is set strongly, by rows: where such walls meet a
+    :class:`Wall` or :class:`VelocityInlet`, those win, and where walls normal
+    to different axes meet (a box's edges and corners), each of those
+    components is 0. On other facets (an inclined wall, a polygonal cylinder)
+    no normal flow is imposed weakly, by a penalty (``weak_slip`` of
+    :func:`gransuspension.forms.vans.vans_step`). MigFlow's
+    ``set_wall_boundary`` without a velocity is this condition.
     """
 
 
@@ -448,7 +450,11 @@ class FluidSolver:
         self.mean_pressure = float(mean_pressure)
 
         # forms
-        ds = ufl.Measure("ds", domain=mesh, subdomain_data=self.facet_tags)
+        # one facet tagging for the forms' boundary integrals (dolfinx wants a
+        # single one): the mesh's, with the slip facets normal to no axis (the
+        # weak condition) under a tag of their own
+        form_tags, slip_tag = self._weak_slip_tags(boundaries)
+        ds = ufl.Measure("ds", domain=mesh, subdomain_data=form_tags)
         outlets, self.outlet_pressure = [], {}
         for name, bc in boundaries.items():
             if isinstance(bc, Outlet):
@@ -457,6 +463,7 @@ class FluidSolver:
                 tag = mesh_data.physical_groups[name].tag
                 outlets.append(vans.Outlet(ds(tag, metadata={"quadrature_degree": quadrature_degree}), pc))
         self.closed = not outlets
+        weak_slip = None if slip_tag is None else ds(slip_tag, metadata={"quadrature_degree": quadrature_degree})
         source = None
         if body_force is not None:
             source = body_force(ufl.SpatialCoordinate(mesh), self.time, self.dt)
@@ -469,7 +476,7 @@ class FluidSolver:
             W, self.w_old, self.porosity, self.density, self.viscosity, self.dt,
             phi_old=self.porosity_old, drag=self.drag_coefficient, force=self.force_density, source=source,
             pressure_drag=self.pressure_drag, solid_flux=solid_flux,
-            outlets=outlets, quadrature_degree=quadrature_degree, pressure_space=self.Q,
+            outlets=outlets, weak_slip=weak_slip, quadrature_degree=quadrature_degree, pressure_space=self.Q,
             continuity_scale=self.density * cell_size / self.dt,
         )  # fmt: skip
         self._a = dolfinx.fem.form(self.forms.a, jit_options=JIT_OPTIONS)
@@ -596,27 +603,46 @@ class FluidSolver:
         self._bc_rows = rows.astype(np.int32)
         self._bc_values = np.zeros(rows.size)
 
+    def _slip_axes(self, name: str) -> np.ndarray:
+        """(facets, gdim) bool: the coordinate axis each facet of the named
+        boundary is normal to (its vertices share that coordinate); a row of
+        no True is a facet normal to no axis."""
+        mesh, fdim, gdim = self.mesh, self.mesh.topology.dim - 1, self.gdim
+        x = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, fdim, self._facets[name])][..., :gdim]
+        if not x.size:
+            return np.zeros((0, gdim), dtype=bool)
+        spread = np.ptp(x, axis=1)  # (facets, gdim): extent of each facet per axis
+        scale = np.maximum(spread.max(axis=1, keepdims=True), np.abs(x).max(axis=(1, 2))[:, None])
+        flat = spread <= 1e-9 * scale
+        flat[flat.sum(axis=1) != 1] = False
+        return flat
+
     def _slip_rows(self, name: str, n_owned: int) -> np.ndarray:
         """Rows (blocked local index node*(gdim+1) + axis) of the normal velocity
-        component on the named slip boundary: each facet must be normal to a
-        coordinate axis (its vertices share that coordinate), else ValueError."""
-        mesh, fdim, gdim = self.mesh, self.mesh.topology.dim - 1, self.gdim
-        facets = self._facets[name]
-        x = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)][..., :gdim]
-        spread = np.ptp(x, axis=1) if x.size else np.zeros((0, gdim))  # (facets, gdim)
-        scale = np.maximum(spread.max(axis=1, keepdims=True), np.abs(x).max(axis=(1, 2))[:, None]) if x.size else spread
-        flat = spread <= 1e-9 * scale
-        bad = self.comm.allreduce(int(np.count_nonzero(flat.sum(axis=1) != 1)), op=MPI.SUM)
-        if bad:
-            raise ValueError(
-                f"boundaries[{name!r}]=Slip(): {bad} of its facets are not normal to a coordinate axis; "
-                "allowed: facets normal to x, y or z (use Wall() elsewhere)"
-            )
-        rows = []
+        component on the axis-normal facets of the named slip boundary."""
+        fdim, gdim = self.mesh.topology.dim - 1, self.gdim
+        flat, facets = self._slip_axes(name), self._facets[name]
+        rows = [np.zeros(0, np.int64)]
         for axis in range(gdim):
             nodes = dolfinx.fem.locate_dofs_topological(self.Q, fdim, facets[flat[:, axis]])
             rows.append(nodes[nodes < n_owned].astype(np.int64) * (gdim + 1) + axis)
         return np.unique(np.concatenate(rows))
+
+    def _weak_slip_tags(self, boundaries):
+        """(facet tags, tag): the mesh's facet tags with the slip facets normal
+        to no axis (the weak, penalty condition of
+        :func:`gransuspension.forms.vans.vans_step`) moved to a new tag; the
+        tag is None (and the tags the mesh's) when there are none on any rank."""
+        ft, fdim = self.facet_tags, self.mesh.topology.dim - 1
+        oblique = [self._facets[n][~self._slip_axes(n).any(axis=1)] for n, bc in boundaries.items()
+                   if isinstance(bc, Slip)]  # fmt: skip
+        oblique = np.unique(np.concatenate(oblique + [np.zeros(0, np.int32)])).astype(np.int32)
+        if not self.comm.allreduce(int(oblique.size), op=MPI.SUM):
+            return ft, None
+        tag = self.comm.allreduce(int(ft.values.max()) if ft.values.size else 0, op=MPI.MAX) + 1
+        values = ft.values.copy()
+        values[np.isin(ft.indices, oblique)] = tag
+        return dolfinx.mesh.meshtags(self.mesh, fdim, ft.indices, values), tag
 
     def _make_ksp(self, solver: str, user: dict) -> PETSc.KSP:
         """KSP with the default options of ``solver`` overridden by ``user``."""

@@ -959,7 +959,7 @@ class ChannelScene(DragScene):
             walls_bc = Slip() if p["fluid_walls"] == "slip" else Wall()
             fb = {"inlet": VelocityInlet(inlet), "outlet": Outlet(0.0), "walls": walls_bc}
             if p["cylinder"]:
-                fb["cylinder"] = Wall()
+                fb["cylinder"] = walls_bc
             guards = Guards(escape="off")  # grains above and below the fluid by design
             # (and so no validation: Simulation's refuses free grains outside the mesh)
             self.grains_outside_fluid = True
@@ -1287,12 +1287,12 @@ def channel_scene(
     the channel is filled with fluid on a mesh of ``cell_size`` (12.5 mm: D/3,
     2 grain diameters; docs/results.md has the fluid's own force on the
     cylinder against it) up to the channel's top (clear fluid above the
-    column): free slip on the walls (``fluid_walls="slip"``; ``"no_slip"``:
-    the paper's stated condition, which on cells two grains wide holds the
-    fluid at the wall nodes while the grains slide past, and so forces it
-    through the packing: the fluid's own force on the cylinder is then 20 % of
-    the drag in 3D instead of 2.5 %, docs/results.md; MigFlow's own drag
-    testcase moves its side walls with the flow), no slip on the cylinder,
+    column): free slip on the walls and the cylinder (``fluid_walls="slip"``,
+    as MigFlow's own drag testcase gives its cylinder, whose side walls move
+    with the flow; ``"no_slip"``: the paper's stated condition, which on
+    cells two grains wide holds the fluid at the wall nodes while the grains
+    slide past, and so forces it through the packing: the fluid's own force
+    on the cylinder is then 19 % of the drag in 3D, docs/results.md),
     clear fluid injected at the top
     with the mixture's mean velocity V (0 during the rest, ramped as the bed;
     the nodal inflow profile is scaled so that the flux is exactly V times

@@ -2,7 +2,7 @@
 
 - manufactured solution, porosity varying in space and time: L2 rates in 2D and 3D;
 - Poiseuille (phi = 1) and Brinkman (constant phi, drag) channels vs analytic profiles;
-- free-slip walls: the Taylor-Green cell's decay rate;
+- free-slip walls: the Taylor-Green cell's decay rate, plug flow in an inclined channel;
 - global mass balance every step, direct and iterative solvers;
 - 1 vs 2 MPI ranks;
 - bad input.
@@ -135,19 +135,27 @@ def test_brinkman():
         assert f < 0.006
 
 
-def taylor_green_decay(h, boundary, dt=0.05, t_end=1.0):
+def taylor_green_decay(h, boundary, dt=0.05, t_end=1.0, angle=None):
     """Taylor-Green cell in the unit box, v = (sin(pi x) cos(pi y),
     -cos(pi x) sin(pi y)) A(t), nu = 0.01 m^2/s: the kinetic energy's decay rate
-    [1/s] fitted over t_end with the given wall condition."""
-    meshes.box(h, 2, (1.0, 1.0), structured=True)
-    md = fluid.read_mesh(gmsh, MPI.COMM_WORLD, gdim=2)
-    gmsh.model.remove()
+    [1/s] fitted over t_end with the given wall condition. ``angle`` [degrees]:
+    the box (and the cell) rotated about the origin, its walls normal to no axis."""
+    if angle is None:
+        meshes.box(h, 2, (1.0, 1.0), structured=True)
+        md = fluid.read_mesh(gmsh, MPI.COMM_WORLD, gdim=2)
+        gmsh.model.remove()
+        R = np.eye(2)
+    else:
+        md, R = inclined_box(angle, h, 1.0, 1.0)
     bcs = {name: boundary for name in ("left", "right", "bottom", "top")}
     s = fluid.FluidSolver(md, density=1.0, viscosity=0.01, boundaries=bcs, solver="direct")
-    s.w.interpolate(
-        lambda x: np.vstack([np.sin(np.pi * x[0]) * np.cos(np.pi * x[1]),
-                             -np.cos(np.pi * x[0]) * np.sin(np.pi * x[1]), 0 * x[0]])
-    )  # fmt: skip
+
+    def initial(x):
+        xi, eta = R.T @ x[:2]  # the box's own coordinates
+        local = np.vstack([np.sin(np.pi * xi) * np.cos(np.pi * eta), -np.cos(np.pi * xi) * np.sin(np.pi * eta)])
+        return np.vstack([R @ local, 0 * x[0]])
+
+    s.w.interpolate(initial)
     energy = lambda: float(np.sum(s.w.x.array.reshape(-1, 3)[:, :2] ** 2))  # noqa: E731  (nodal: a fixed weighting)
     t, e = [0.0], [energy()]
     for _ in range(int(round(t_end / dt))):
@@ -155,6 +163,29 @@ def taylor_green_decay(h, boundary, dt=0.05, t_end=1.0):
         t.append(s.t)
         e.append(energy())
     return -fit_gradient(np.array(t), np.log(e))
+
+
+def inclined_box(angle_deg, h, length, width):
+    """The box [0, length] x [0, width] rotated by ``angle_deg`` about the origin,
+    groups "left", "right", "bottom", "top" as the box's own; (mesh data,
+    rotation matrix)."""
+    c, s = np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))
+    R = np.array([[c, -s], [s, c]])
+    corners = [R @ p for p in ((0, 0), (length, 0), (length, width), (0, width))]
+    meshes._gmsh.start("inclined")
+    occ = gmsh.model.occ
+    pts = [occ.addPoint(x, y, 0) for x, y in corners]
+    lines = [occ.addLine(pts[k], pts[(k + 1) % 4]) for k in range(4)]
+    surface = occ.addPlaneSurface([occ.addCurveLoop(lines)])
+    occ.synchronize()
+    gmsh.model.addPhysicalGroup(2, [surface], name="fluid")
+    for name, line in zip(("bottom", "right", "top", "left"), lines):
+        gmsh.model.addPhysicalGroup(1, [line], name=name)
+    gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+    gmsh.model.mesh.generate(2)
+    md = fluid.read_mesh(gmsh, MPI.COMM_WORLD, gdim=2)
+    gmsh.model.remove()
+    return md, R
 
 
 def test_slip_walls_taylor_green():
@@ -173,19 +204,28 @@ def test_slip_walls_taylor_green():
     assert taylor_green_decay(1 / 20, fluid.Wall()) > 1.2 * exact
 
 
-def test_slip_needs_axis_aligned_facets():
-    """A slip boundary whose facets are not normal to a coordinate axis is refused."""
-    gmsh.model.add("disk")
-    disk = gmsh.model.occ.addDisk(0, 0, 0, 1.0, 1.0)
-    gmsh.model.occ.synchronize()
-    gmsh.model.addPhysicalGroup(2, [disk], name="fluid")
-    gmsh.model.addPhysicalGroup(1, [b[1] for b in gmsh.model.getBoundary([(2, disk)])], name="rim")
-    gmsh.option.setNumber("Mesh.MeshSizeMax", 0.3)
-    gmsh.model.mesh.generate(2)
-    md = fluid.read_mesh(gmsh, MPI.COMM_WORLD, gdim=2)
-    gmsh.model.remove()
-    with pytest.raises(ValueError, match=r"boundaries\['rim'\]=Slip\(\): \d+ of its facets are not normal to a coordinate axis"):
-        fluid.FluidSolver(md, density=1.0, viscosity=1.0, boundaries={"rim": fluid.Slip()})
+def test_slip_on_inclined_walls():
+    """Slip() on walls normal to no axis (the weak, penalty condition):
+
+    - the Taylor-Green cell in the unit box rotated by 30 degrees decays at
+      4 pi^2 nu as above: measured 0.3953 (+0.13 %; the axis-aligned box with
+      its strong condition: 0.3986 on its structured mesh); tolerance 2 %;
+    - a channel inclined at 30 degrees fed with a uniform velocity U along it
+      keeps that plug flow (measured: to 1e-13 U, no flux through the walls);
+      with Wall() the profile develops towards Poiseuille's (centre 36 % above U).
+    """
+    inclined = taylor_green_decay(1 / 20, fluid.Slip(), angle=30.0)
+    print(f"Taylor-Green energy decay rate, inclined slip walls: {inclined:.4f}")
+    assert inclined == pytest.approx(4 * np.pi**2 * 0.01, rel=0.02)
+    U = 0.01
+    for wall, plug in ((fluid.Slip(), True), (fluid.Wall(), False)):
+        md, R = inclined_box(30.0, H / 10, L, H)
+        e = R[:, 0]
+        inlet = lambda x, t: np.tile((U * e)[:, None], (1, x.shape[1]))  # noqa: E731
+        bcs = {"left": fluid.VelocityInlet(inlet), "right": fluid.Outlet(), "bottom": wall, "top": wall}
+        s = steady(fluid.FluidSolver(md, density=1000.0, viscosity=1.0, boundaries=bcs, solver="direct"))
+        deviation = np.abs(s.v.x.array.reshape(-1, 2) - U * e).max()
+        assert (deviation < 1e-6 * U) if plug else (deviation > 0.1 * U)
 
 
 # ------------------------------------------------------------ mass balance

@@ -102,12 +102,12 @@ def test_immersed_2d_channel_fluid_force_is_negligible():
     """Sect. 4.2: the fluid's own force on the cylinder is negligible against
     the grains' drag (the paper: 3 to 4 orders below). A 2D channel with 0.4 m
     of grains in water, 2 s of rest, 2 s of flow, the scene's defaults (free-
-    slip walls, the fluid seeing 0.7 of each disk, 12.5 mm cells). Measured:
-    0.59 N/m along a drag of 151 N/m (0.4 %; seed 1: -0.03 %), the force's
-    fluctuations 6.4 N/m (the pressure noise of grains crossing cells), the
-    fluid moving with the grains (66 mm/s in the column for V = 64 mm/s).
+    slip walls and cylinder, the fluid seeing 0.7 of each disk, 12.5 mm
+    cells). Measured: -0.04 N/m along a drag of 150 N/m (-0.02 %), the force's
+    fluctuations 6.2 N/m (the pressure noise of grains crossing cells), the
+    fluid moving with the grains (63 mm/s in the column for V = 64 mm/s).
     Bound: 1 % of the drag. The paper's no-slip walls with the disks' own
-    volume give 15 % on the full channel (docs/results.md)."""
+    volume give 14 % on the full channel (docs/results.md)."""
     sc = channel_scene(2, fill_height=0.4, cylinder_height=0.12, t_rest=2.0, t_flow=2.0, transient=0.5,
                        tolerance=1e-5, seed=0, fluid_density=1000.0, fluid_viscosity=1e-3)  # fmt: skip
     s = sc.run().summary
