@@ -23,7 +23,7 @@
 #   `stress_field.png/.pdf` (Fig. 7).
 #
 # Run it with `make demo` or `python demos/channel_drag.py` (2D dry, about a
-# minute here); `--immersed` adds the 2D channel in water (about a minute),
+# minute here); `--immersed` adds the 2D channel in water (about two minutes),
 # `--immersed-3d` a 3D one (about 10 minutes). Scale up with the scene's arguments: `dim=3`, `t_rest=5`,
 # `t_flow=35` (the paper's run), `tolerance=1e-6`.
 
@@ -98,12 +98,12 @@ if __name__ == "__main__":
     import argparse
 
     parser = argparse.ArgumentParser(description="Drag on a cylinder in a channel flow (the paper's Sect. 3-4).")
-    parser.add_argument("--immersed", action="store_true", help="also run the 2D channel in water (~1 min here)")
+    parser.add_argument("--immersed", action="store_true", help="also run the 2D channel in water (~2 min here)")
     parser.add_argument("--immersed-3d", action="store_true", help="also run a 3D channel in water (~10 min here)")
     args = parser.parse_args()
     main(output="output/channel_drag/dry")  # what `make demo` runs: 2D dry, about a minute
     if args.immersed:
-        # the same channel in water: free-slip walls, the fluid sees 0.7 of
+        # the same channel in water: free-slip walls and cylinder, the fluid sees 0.7 of
         # each disk (a disk packing as porous as a sphere packing), 12.5 mm cells
         main(immersed=True, output="output/channel_drag/immersed")
     if args.immersed_3d:

@@ -390,8 +390,8 @@ class DragScene:
         if p["fluid_volume_factor"] is None:  # MigFlow's ratio_2d_3d: a disk packing with a sphere packing's porosity
             p["fluid_volume_factor"] = 0.7 if p["dim"] == 2 else 1.0
         _number("fluid_volume_factor", p["fluid_volume_factor"], 0, 1, lo_open=True, unit="")
-        if p["fluid_walls"] not in ("no_slip", "slip"):
-            raise _bad("fluid_walls", p["fluid_walls"], "'no_slip' or 'slip'")
+        if p["fluid_walls"] not in ("slip", "slip_walls", "no_slip"):
+            raise _bad("fluid_walls", p["fluid_walls"], "'slip', 'slip_walls' or 'no_slip'")
         if p["cylinder"] and p["diameter"] >= p["width"] - 4 * p["radius"]:
             raise _bad("diameter", p["diameter"], f"< width - 4 radius = {p['width'] - 4 * p['radius']:.4g} m "
                        "(grains must pass beside the cylinder)")  # fmt: skip
@@ -956,10 +956,10 @@ class ChannelScene(DragScene):
             # velocity is the grains' V), natural outlet at the bottom
             from gransuspension.fluid import Slip
 
-            walls_bc = Slip() if p["fluid_walls"] == "slip" else Wall()
-            fb = {"inlet": VelocityInlet(inlet), "outlet": Outlet(0.0), "walls": walls_bc}
+            fw = p["fluid_walls"]
+            fb = {"inlet": VelocityInlet(inlet), "outlet": Outlet(0.0), "walls": Wall() if fw == "no_slip" else Slip()}
             if p["cylinder"]:
-                fb["cylinder"] = walls_bc
+                fb["cylinder"] = Slip() if fw == "slip" else Wall()
             guards = Guards(escape="off")  # grains above and below the fluid by design
             # (and so no validation: Simulation's refuses free grains outside the mesh)
             self.grains_outside_fluid = True
@@ -982,7 +982,8 @@ class ChannelScene(DragScene):
         w = dolfinx.fem.Function(fl.Q)
         inlet = dolfinx.fem.locate_dofs_topological(fl.Q, fdim, md.facet_tags.find(tag))
         w.x.array[inlet] = 1.0
-        no_slip = ("walls", "cylinder") if self.params["fluid_walls"] == "no_slip" else ("cylinder",)
+        fw = self.params["fluid_walls"]
+        no_slip = {"no_slip": ("walls", "cylinder"), "slip_walls": ("cylinder",), "slip": ()}[fw]
         for name in no_slip:
             if name in md.physical_groups:
                 f = md.facet_tags.find(md.physical_groups[name].tag)
@@ -1289,7 +1290,8 @@ def channel_scene(
     cylinder against it) up to the channel's top (clear fluid above the
     column): free slip on the walls and the cylinder (``fluid_walls="slip"``,
     as MigFlow's own drag testcase gives its cylinder, whose side walls move
-    with the flow; ``"no_slip"``: the paper's stated condition, which on
+    with the flow; ``"slip_walls"``: on the walls only, no slip on the
+    cylinder; ``"no_slip"``: the paper's stated condition, which on
     cells two grains wide holds the fluid at the wall nodes while the grains
     slide past, and so forces it through the packing: the fluid's own force
     on the cylinder is then 19 % of the drag in 3D, docs/results.md),
