@@ -960,6 +960,7 @@ class ChannelScene(DragScene):
             fb = {"inlet": VelocityInlet(inlet), "outlet": Outlet(0.0), "walls": Wall() if fw == "no_slip" else Slip()}
             if p["cylinder"]:
                 fb["cylinder"] = Slip() if fw == "slip" else Wall()
+            self._fluid_boundaries = fb
             guards = Guards(escape="off")  # grains above and below the fluid by design
             # (and so no validation: Simulation's refuses free grains outside the mesh)
             self.grains_outside_fluid = True
@@ -976,16 +977,16 @@ class ChannelScene(DragScene):
         import dolfinx
         import ufl
 
+        from gransuspension.fluid import Wall
+
         fl, md = self.fluid, self.mesh_data
         fdim = fl.mesh.topology.dim - 1
         tag = md.physical_groups["inlet"].tag
         w = dolfinx.fem.Function(fl.Q)
         inlet = dolfinx.fem.locate_dofs_topological(fl.Q, fdim, md.facet_tags.find(tag))
         w.x.array[inlet] = 1.0
-        fw = self.params["fluid_walls"]
-        no_slip = {"no_slip": ("walls", "cylinder"), "slip_walls": ("cylinder",), "slip": ()}[fw]
-        for name in no_slip:
-            if name in md.physical_groups:
+        for name, bc in self._fluid_boundaries.items():
+            if isinstance(bc, Wall) and name in md.physical_groups:
                 f = md.facet_tags.find(md.physical_groups[name].tag)
                 w.x.array[dolfinx.fem.locate_dofs_topological(fl.Q, fdim, f)] = 0.0
         w.x.scatter_forward()
