@@ -606,15 +606,20 @@ class FluidSolver:
     def _slip_axes(self, name: str) -> np.ndarray:
         """(facets, gdim) bool: the coordinate axis each facet of the named
         boundary is normal to (its vertices share that coordinate); a row of
-        no True is a facet normal to no axis."""
+        no True is a facet normal to no axis. Computed once per boundary (the
+        weak-slip tags and the strong rows both use it)."""
+        cache = self.__dict__.setdefault("_slip_axes_cache", {})
+        if name in cache:
+            return cache[name]
         mesh, fdim, gdim = self.mesh, self.mesh.topology.dim - 1, self.gdim
         x = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, fdim, self._facets[name])][..., :gdim]
-        if not x.size:
-            return np.zeros((0, gdim), dtype=bool)
-        spread = np.ptp(x, axis=1)  # (facets, gdim): extent of each facet per axis
-        scale = np.maximum(spread.max(axis=1, keepdims=True), np.abs(x).max(axis=(1, 2))[:, None])
-        flat = spread <= 1e-9 * scale
-        flat[flat.sum(axis=1) != 1] = False
+        flat = np.zeros((0, gdim), dtype=bool)
+        if x.size:
+            spread = np.ptp(x, axis=1)  # (facets, gdim): extent of each facet per axis
+            scale = np.maximum(spread.max(axis=1, keepdims=True), np.abs(x).max(axis=(1, 2))[:, None])
+            flat = spread <= 1e-9 * scale
+            flat[flat.sum(axis=1) != 1] = False
+        cache[name] = flat
         return flat
 
     def _slip_rows(self, name: str, n_owned: int) -> np.ndarray:
