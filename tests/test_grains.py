@@ -322,8 +322,11 @@ def test_fixed_grains_move_at_their_velocity_and_push():
 
 
 def test_add_and_remove_keep_the_warm_start():
+    """Counted with the queue Gauss-Seidel, whose cost follows the distance
+    from the warm start (the Anderson solver's cold start costs only a few
+    times its warm one, so the ratio would say little about the warm start)."""
     g, b = column_of_grains(2, n_layers=6)
-    s = GrainSolver(g, b, gravity=(0, -G), friction=0.3, tolerance=1e-7, max_sweeps=100000)
+    s = GrainSolver(g, b, gravity=(0, -G), friction=0.3, tolerance=1e-7, max_sweeps=100000, solver="queue")
     for _ in range(40):
         rep = s.step(1e-3)
     warm = s.step(1e-3).solves
@@ -332,7 +335,7 @@ def test_add_and_remove_keep_the_warm_start():
     g.remove(np.arange(g.n) == top)
     g.add([[5e-3, 0.1]], 1e-3, 2500)
     rep = s.step(1e-3)
-    cold = GrainSolver(g, b, gravity=(0, -G), friction=0.3, tolerance=1e-7, max_sweeps=100000).step(1e-3)
+    cold = GrainSolver(g, b, gravity=(0, -G), friction=0.3, tolerance=1e-7, max_sweeps=100000, solver="queue").step(1e-3)
     assert rep.solves < 0.5 * cold.solves
     assert warm < 0.5 * cold.solves
 

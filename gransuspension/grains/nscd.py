@@ -65,7 +65,10 @@ import numpy as np
 
 from gransuspension.grains.boundaries import KIND_GRAIN
 
-__all__ = ["grain_rows", "pack_contacts", "unpack_contacts", "apply_impulses", "solve_contacts", "NCOL", "GCOL"]
+__all__ = [
+    "grain_rows", "pack_contacts", "unpack_contacts", "apply_impulses", "solve_contacts", "solve_contacts_anderson",
+    "NCOL", "GCOL",
+]
 
 # contact row: normal (dim columns), then, from o = dim:
 #   o+0 d/h, o+1 mu, o+2 1/W_NN, o+3 1/W_TT, o+4 P_N, o+5.. P_T (1 column in 2D, 3 in 3D)
@@ -214,8 +217,9 @@ def _apply(C, G, k, a, b, dpn, dt0, dt1, dt2, dim):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def apply_impulses(C, ends, G):
-    """Add the velocity changes of the packed impulses (the warm start)."""
+def apply_impulses(C, ends, G, sign=1.0):
+    """Add the velocity changes of the packed impulses (the warm start);
+    ``sign = -1`` takes them away (the free velocities back)."""
     m = C.shape[0]
     dim = 2 if C.shape[1] == 8 else 3
     o = dim
@@ -225,9 +229,9 @@ def apply_impulses(C, ends, G):
         a = ends[k, 0]
         b = ends[k, 1]
         if dim == 2:
-            _apply(C, G, k, a, b, C[k, o + 4], C[k, o + 5], 0.0, 0.0, 2)
+            _apply(C, G, k, a, b, sign * C[k, o + 4], sign * C[k, o + 5], 0.0, 0.0, 2)
         else:
-            _apply(C, G, k, a, b, C[k, o + 4], C[k, o + 5], C[k, o + 6], C[k, o + 7], 3)
+            _apply(C, G, k, a, b, sign * C[k, o + 4], sign * C[k, o + 5], sign * C[k, o + 6], sign * C[k, o + 7], 3)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -268,9 +272,19 @@ def solve_contacts(C, ends, G, zh, max_solves, verify=True, sweep_above=SWEEP_AB
     if m == 0:
         return 0, True
     dim = 2 if C.shape[1] == 8 else 3
-    o = dim
-    gi = 3 if dim == 2 else 6
     adj_start, adj = contact_adjacency(ends, G, dim)
+    return _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj):
+    """The kernel of :func:`solve_contacts`, given the contacts of each grain
+    (``adj_start``, ``adj``: :func:`contact_adjacency`). With
+    ``max_solves = len(C)`` and ``queue_below = 0`` it is one sweep over
+    every contact: (solves, whether no contact changed by more than zeta)."""
+    m = C.shape[0]
+    dim = 2 if C.shape[1] == 8 else 3
+    o = dim
     queue = np.empty(m, dtype=np.int32)
     inq = np.zeros(m, dtype=np.bool_)
     off = np.empty(m, dtype=np.int32)  # contacts the current sweep found off the tolerance
@@ -452,3 +466,223 @@ def solve_contacts(C, ends, G, zh, max_solves, verify=True, sweep_above=SWEEP_AB
                                 tail -= m
                             queue[tail] = j
                             count += 1
+
+
+#: differences kept by the Anderson solver (its depth): on flowing 2D channel states 3 to 30 gave the same
+#: sweep counts within 10 %, and each one kept costs a pass over the impulses per combination
+ANDERSON_DEPTH = 3
+#: plain sweeps between two Anderson combinations: on flowing 3D channel states (30-34k contacts) 2 took
+#: 12-25 % more sweeps than 1 but 20-35 % less time (a combination costs about a sweep there)
+ANDERSON_EVERY = 2
+#: the Anderson history restarts when the fixed-point residual grows by more than this factor in one sweep
+ANDERSON_RESTART = 2.0
+#: combinations without a 1 % fall of the smallest residual after which the solve goes on as the queue
+#: Gauss-Seidel (near round-off, at zeta = 1e-8 m, the combinations stop helping)
+ANDERSON_STALL = 10
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _impulses(C, x):
+    """Copy the impulse columns of the rows (P_N, then P_T: 1 or 3) into the flat vector ``x``."""
+    m = C.shape[0]
+    o = 2 if C.shape[1] == 8 else 3
+    nr = x.shape[0] // max(m, 1)
+    for k in range(m):
+        for j in range(nr):
+            x[k * nr + j] = C[k, o + 4 + j]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _set_projected(C, ends, G, x):
+    """Make ``x`` the impulses of the rows, projected on the Coulomb cones
+    (P_N >= 0, |P_T| <= mu P_N), and add the change to the velocities ``G``
+    (``x`` gets the projected values too). Rows of two infinite masses are
+    left as they are."""
+    m = C.shape[0]
+    dim = 2 if C.shape[1] == 8 else 3
+    o = dim
+    nr = 2 if dim == 2 else 4
+    for k in range(m):
+        if C[k, o + 2] == 0.0:
+            continue
+        i = k * nr
+        pn = max(x[i], 0.0)
+        lim = C[k, o + 1] * pn
+        x[i] = pn
+        dpn = pn - C[k, o + 4]
+        C[k, o + 4] = pn
+        if dim == 2:
+            t = min(max(x[i + 1], -lim), lim)
+            x[i + 1] = t
+            d0 = t - C[k, o + 5]
+            C[k, o + 5] = t
+            _apply(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, 0.0, 0.0, 2)
+        else:
+            t2 = x[i + 1] ** 2 + x[i + 2] ** 2 + x[i + 3] ** 2
+            f = lim / np.sqrt(t2) if t2 > lim * lim else 1.0
+            x[i + 1] *= f
+            x[i + 2] *= f
+            x[i + 3] *= f
+            d0 = x[i + 1] - C[k, o + 5]
+            d1 = x[i + 2] - C[k, o + 6]
+            d2 = x[i + 3] - C[k, o + 7]
+            C[k, o + 5] = x[i + 1]
+            C[k, o + 6] = x[i + 2]
+            C[k, o + 7] = x[i + 3]
+            _apply(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, d1, d2, 3)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _solve_small(A, b):
+    """Solve the small symmetric positive system ``A y = b`` by Gaussian
+    elimination with partial pivoting (overwrites both; no LAPACK needed)."""
+    n = b.shape[0]
+    for c in range(n):
+        p = c
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > abs(A[p, c]):
+                p = r
+        if p != c:
+            for j in range(n):
+                A[c, j], A[p, j] = A[p, j], A[c, j]
+            b[c], b[p] = b[p], b[c]
+        piv = A[c, c]
+        if piv == 0.0:
+            piv = 1e-300
+        for r in range(c + 1, n):
+            f = A[r, c] / piv
+            for j in range(c, n):
+                A[r, j] -= f * A[c, j]
+            b[r] -= f * b[c]
+    y = np.zeros(n)
+    for c in range(n - 1, -1, -1):
+        r = b[c]
+        for j in range(c + 1, n):
+            r -= A[c, j] * y[j]
+        y[c] = r / (A[c, c] if A[c, c] != 0.0 else 1e-300)
+    return y
+
+
+@nb.njit(cache=True, error_model="numpy")
+def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, restart=ANDERSON_RESTART,
+                            every=ANDERSON_EVERY, stall=ANDERSON_STALL, queue_below=0.1):
+    """Gauss-Seidel sweeps over every contact with Anderson acceleration;
+    ``zh = zeta / h``. Same arguments, updates and return as
+    :func:`solve_contacts`.
+
+    ``every`` sweeps make the map ``P -> GS(P)`` of the impulses (each contact
+    solved as in :func:`solve_contacts`, in order). Its fixed point is the NSCD
+    solution, and plain sweeps reach it slowly in a dense packing: a
+    correction spreads like a diffusion through the hyperstatic network, and
+    measured on flowing channel states the largest change of a sweep falls
+    from 5 zeta to zeta over 150-700 sweeps. Anderson's method (type II, as
+    Walker & Ni, SIAM J. Numer. Anal. 49, 2011) takes as the next iterate the
+    combination of the last ``depth + 1`` sweep images whose residuals
+    ``GS(P) - P`` combine to the least norm (a small least-squares problem),
+    projected on the Coulomb cones, its change added to the velocities. The history restarts when the residual grows by more than
+    ``restart`` times in one sweep (a contact changed status); after
+    ``stall`` combinations without a fall of the smallest residual the solve
+    goes on as :func:`solve_contacts` (``queue_below``).
+
+    Convergence is the test of :func:`solve_contacts`: a whole plain sweep
+    that changes no contact by more than zeta (Eq. 15). The sweep that passes
+    it is a plain one, not a combination, so the meaning of zeta is kept.
+
+    Measured on captured flowing states of the 3D channel (6.6k spheres,
+    30-34k contacts, zeta = 1e-6 m): 3.3-3.7 times fewer sweeps than the
+    queue with ``every = 1``, 2.6-3.0 times with 2, and 1.5-1.7 times less
+    time (benchmarks/flow.py). The history costs ``2 depth`` vectors of
+    ``(1 + 1 or 3) M`` floats.
+    """
+    m = C.shape[0]
+    if m == 0:
+        return 0, True
+    dim = 2 if C.shape[1] == 8 else 3
+    nr = 2 if dim == 2 else 4
+    adj_start, adj = contact_adjacency(ends, G, dim)
+    L = m * nr
+    dX = np.empty((depth, L))  # differences of consecutive sweep images GS(P), ring buffer
+    dF = np.empty((depth, L))  # differences of consecutive residuals GS(P) - P
+    A = np.zeros((depth, depth))  # Gram matrix of dF, updated one row per sweep
+    x = np.empty(L)  # the iterate P
+    g = np.empty(L)  # its image GS(P)
+    g_prev = np.empty(L)
+    f_prev = np.empty(L)
+    rhs = np.empty(depth)
+    count = 0  # differences held
+    slot = -1  # newest difference
+    have_prev = False
+    last_norm = np.inf
+    best_norm = np.inf
+    stalled = 0
+    solves = 0
+    _impulses(C, x)
+    while solves < max_solves:
+        s, ok = _gauss_seidel(C, ends, G, zh, min(every * m, max_solves - solves), True, 2.0, 0.0, adj_start, adj)
+        solves += s
+        if ok:
+            return solves, True
+        _impulses(C, g)
+        norm = 0.0
+        for i in range(L):
+            fi = g[i] - x[i]
+            norm += fi * fi
+            x[i] = fi  # x now holds the residual f
+        if norm > restart * restart * last_norm:
+            count = 0  # restart: a contact changed status
+        last_norm = norm
+        if norm < 0.98 * best_norm:
+            best_norm = norm
+            stalled = 0
+        else:
+            stalled += 1
+            if stalled >= stall:  # the combinations stopped helping: plain Gauss-Seidel from here
+                s, ok = _gauss_seidel(C, ends, G, zh, max_solves - solves, True, SWEEP_ABOVE, queue_below,
+                                      adj_start, adj)  # fmt: skip
+                return solves + s, ok
+        if have_prev:
+            slot = (slot + 1) % depth
+            for i in range(L):
+                dX[slot, i] = g[i] - g_prev[i]
+                dF[slot, i] = x[i] - f_prev[i]
+            count = min(count + 1, depth)
+            for b in range(count):
+                jb = (slot - b) % depth
+                r = 0.0
+                for i in range(L):
+                    r += dF[slot, i] * dF[jb, i]
+                A[slot, jb] = r
+                A[jb, slot] = r
+        have_prev = True
+        for i in range(L):
+            g_prev[i] = g[i]
+            f_prev[i] = x[i]
+        if count == 0:
+            for i in range(L):
+                x[i] = g[i]
+            continue
+        for b in range(count):
+            jb = (slot - b) % depth
+            r = 0.0
+            for i in range(L):
+                r += dF[jb, i] * x[i]
+            rhs[b] = r
+        Aq = np.empty((count, count))
+        tr = 0.0
+        for a in range(count):
+            ja = (slot - a) % depth
+            for b in range(count):
+                Aq[a, b] = A[ja, (slot - b) % depth]
+            tr += Aq[a, a]
+        for a in range(count):
+            Aq[a, a] += 1e-12 * tr + 1e-300  # regularised: nearly parallel residuals
+        gamma = _solve_small(Aq, rhs[:count].copy())
+        for i in range(L):
+            x[i] = g[i]
+        for b in range(count):
+            jb = (slot - b) % depth
+            gb = gamma[b]
+            for i in range(L):
+                x[i] -= gb * dX[jb, i]
+        _set_projected(C, ends, G, x)
+    return solves, False

@@ -9,9 +9,10 @@ set among :class:`~gransuspension.grains.boundaries.Boundaries`:
 2. in each part ``h``: contacts within the alert distance are detected,
    the free velocities ``u + h (g + f/m)`` are formed (Eq. 10, explicit
    external forces), the impulses of the previous step are the warm start,
-   the queue Gauss-Seidel solves the contacts (:mod:`~gransuspension.grains.nscd`),
+   the contacts are solved (:mod:`~gransuspension.grains.nscd`: Anderson-
+   accelerated Gauss-Seidel sweeps by default, or the paper's queue),
    and positions advance with the new velocities, ``q += h u``;
-3. if the queue does not empty within ``max_sweeps`` solves per contact, the
+3. if the solve does not converge within ``max_sweeps`` solves per contact, the
    part is undone and done as two halves with half the tolerance, recursively,
    up to ``max_splits`` levels; past that the step goes on and the report says
    it did not converge.
@@ -35,8 +36,12 @@ from gransuspension.grains.nscd import (
     grain_rows,
     pack_contacts,
     solve_contacts,
+    solve_contacts_anderson,
     unpack_contacts,
 )
+
+#: the contact solvers :class:`GrainSolver` takes by name
+CONTACT_SOLVERS = ("anderson", "queue")
 from gransuspension.grains.state import Grains
 
 __all__ = ["GrainSolver", "StepReport", "ContactSet"]
@@ -182,6 +187,14 @@ class GrainSolver:
         for every one (default). False stops when the queue empties, as the
         paper's algorithm does: cheaper, but the residual overlap then
         reaches several zeta (the sum of neighbours' sub-threshold changes).
+        Only for ``solver="queue"``.
+    solver: the contact solver. ``"anderson"`` (default): Gauss-Seidel
+        sweeps with Anderson acceleration
+        (:func:`~gransuspension.grains.nscd.solve_contacts_anderson`: 2.6-3.7
+        times fewer sweeps in dense flow); ``"queue"``: the paper's queue
+        Gauss-Seidel (:func:`~gransuspension.grains.nscd.solve_contacts`).
+        Both stop on the same test: a whole sweep with no contact changed by
+        more than ``tolerance`` (Eq. 15).
     """
 
     def __init__(
@@ -199,6 +212,7 @@ class GrainSolver:
         rotations: bool | None = None,
         overlap_recovery: float = 0.0,
         verify: bool = True,
+        solver: str = "anderson",
     ):
         if not isinstance(grains, Grains):
             raise TypeError(f"grains must be a Grains, got {type(grains).__name__}")
@@ -222,6 +236,8 @@ class GrainSolver:
             raise ValueError(f"overlap_recovery must lie in [0, 1], got {overlap_recovery!r}")
         if alert is not None and not (math.isfinite(alert) and alert > 0):
             raise ValueError(f"alert must be > 0 [m], got {alert!r}")
+        if solver not in CONTACT_SOLVERS:
+            raise ValueError(f"solver must be one of {CONTACT_SOLVERS}, got {solver!r}")
         self.grains = grains
         self.boundaries = boundaries
         self.dim = dim
@@ -234,6 +250,7 @@ class GrainSolver:
         self.max_displacement = float(max_displacement)
         self._rotations = rotations
         self.verify = bool(verify)
+        self.solver = solver
         self.overlap_recovery = float(overlap_recovery)
         self.time = 0.0
         self.step_count = 0
@@ -338,9 +355,11 @@ class GrainSolver:
         G = grain_rows(gr.u, omega, invm, gr.inverse_inertia, gr.r, bvel.reshape(-1, self.dim), rot)
         C, ends = pack_contacts(c.a, c.code, c.kind, c.group, c.normal, self._effective_gap(c.gap), mu, pn, pt, G, gr.n, h)
         apply_impulses(C, ends, G)
-        solves, ok = solve_contacts(
-            C, ends, G, zeta / h, self.max_sweeps * max(m, 1), self.verify, SWEEP_ABOVE, QUEUE_BELOW[self.dim]
-        )
+        max_solves = self.max_sweeps * max(m, 1)
+        if self.solver == "anderson":
+            solves, ok = solve_contacts_anderson(C, ends, G, zeta / h, max_solves, queue_below=QUEUE_BELOW[self.dim])
+        else:
+            solves, ok = solve_contacts(C, ends, G, zeta / h, max_solves, self.verify, SWEEP_ABOVE, QUEUE_BELOW[self.dim])
         stats["solves"] += solves
         stats["last_solves"] = solves
         if not ok and depth < self.max_splits:
