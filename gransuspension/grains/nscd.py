@@ -273,7 +273,8 @@ def solve_contacts(C, ends, G, zh, max_solves, verify=True, sweep_above=SWEEP_AB
         return 0, True
     dim = 2 if C.shape[1] == 8 else 3
     adj_start, adj = contact_adjacency(ends, G, dim)
-    return _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj)
+    solves, ok, _ = _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj)
+    return solves, ok
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -281,7 +282,8 @@ def _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, 
     """The kernel of :func:`solve_contacts`, given the contacts of each grain
     (``adj_start``, ``adj``: :func:`contact_adjacency`). With
     ``max_solves = len(C)`` and ``queue_below = 0`` it is one sweep over
-    every contact: (solves, whether no contact changed by more than zeta)."""
+    every contact. Returns (solves, converged, how many contacts the last
+    whole sweep found off the tolerance)."""
     m = C.shape[0]
     dim = 2 if C.shape[1] == 8 else 3
     o = dim
@@ -292,6 +294,7 @@ def _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, 
     sweeping = True  # the first pass is a sweep over every contact
     pos = 0  # next contact of the sweep
     n_off = 0
+    last_off = m  # contacts the last whole sweep found off the tolerance
     head = 0
     count = 0
     solves = 0
@@ -301,8 +304,9 @@ def _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, 
         if sweeping:
             if pos == m:
                 # end of a sweep over every contact
+                last_off = n_off
                 if n_off == 0:
-                    return solves, True  # none changed by more than zeta: converged
+                    return solves, True, 0  # none changed by more than zeta: converged
                 if n_off > queue_below * m:
                     pos = 0
                     n_off = 0
@@ -327,7 +331,7 @@ def _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, 
         else:
             if count == 0 or count > limit:
                 if count == 0 and not verify:
-                    return solves, True  # the queue emptied (the paper's stopping test)
+                    return solves, True, 0  # the queue emptied (the paper's stopping test)
                 # the queue emptied (verify with a sweep) or filled up (sweep instead)
                 for i in range(count):
                     j = head + i
@@ -345,7 +349,7 @@ def _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, 
             count -= 1
             inq[k] = False
         if solves >= max_solves:
-            return solves, False
+            return solves, False, last_off
         solves += 1
         iwn = C[k, o + 2]
         if iwn == 0.0:
@@ -618,7 +622,7 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
     solves = 0
     _impulses(C, x)
     while solves < max_solves:
-        s, ok = _gauss_seidel(C, ends, G, zh, min(every * m, max_solves - solves), True, 2.0, 0.0, adj_start, adj)
+        s, ok, _ = _gauss_seidel(C, ends, G, zh, min(every * m, max_solves - solves), True, 2.0, 0.0, adj_start, adj)
         solves += s
         if ok:
             return solves, True
@@ -636,10 +640,10 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
             stalled = 0
         else:
             stalled += 1
-            if stalled >= stall:  # the combinations stopped helping: plain Gauss-Seidel from here
-                s, ok = _gauss_seidel(C, ends, G, zh, max_solves - solves, True, SWEEP_ABOVE, queue_below,
-                                      adj_start, adj)  # fmt: skip
-                return solves + s, ok
+        if stalled >= stall:  # the combinations stopped helping: queue Gauss-Seidel from here
+            s, ok, _ = _gauss_seidel(C, ends, G, zh, max_solves - solves, True, SWEEP_ABOVE, queue_below,
+                                     adj_start, adj)  # fmt: skip
+            return solves + s, ok
         if have_prev:
             slot = (slot + 1) % depth
             for i in range(L):
