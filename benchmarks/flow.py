@@ -147,8 +147,17 @@ def main():
                 case["time_over_queue"] = o["seconds_per_step"] / ours["queue"]["seconds_per_step"]
                 case["sweeps_over_queue"] = o["sweeps"] / ours["queue"]["sweeps"]
             cases.append(case)
-    out = {"commit": commit(), "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-           "machine": platform.processor() or platform.machine(), "cases": cases}  # fmt: skip
+    stamp = {"commit": commit(), "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+             "machine": platform.processor() or platform.machine()}  # fmt: skip
+    for case in cases:
+        case.update(stamp)
+    # sizes not rerun keep their cases (each stamped with its own commit and date)
+    path = Path(a.output)
+    kept = []
+    if path.exists():
+        sizes = {c["size"] for c in cases}
+        kept = [c for c in json.loads(path.read_text()).get("cases", []) if c.get("size") not in sizes]
+    out = dict(stamp, cases=kept + cases)
     Path(a.output).parent.mkdir(parents=True, exist_ok=True)
     Path(a.output).write_text(json.dumps(out, indent=1))
     print(f"wrote {a.output}")

@@ -1,11 +1,14 @@
 """The NSCD grain solver against cases whose answer the physics fixes."""
 
+import copy
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from gransuspension import Boundaries, GrainSolver, Grains
+from gransuspension.grains import nscd
 
 G = 9.81
 
@@ -417,10 +420,95 @@ def test_overlap_recovery_pushes_out_the_given_fraction(recovery):
     g = Grains(2)
     d = 1e-5
     g.add([[0.0, 0.0], [2e-3 - d, 0.0]], 1e-3, 2500)
-    s = GrainSolver(g, tolerance=1e-14, overlap_recovery=recovery)
+    s = GrainSolver(g, tolerance=1e-14, overlap_recovery=recovery, overlap_limit=float("inf"))
     s.step(1e-3)
     gap = np.linalg.norm(g.x[1] - g.x[0]) - 2e-3
     assert gap == pytest.approx(-(1 - recovery) * d, abs=1e-15)
     np.testing.assert_allclose(g.momentum(), 0.0, atol=1e-18)
     with pytest.raises(ValueError, match="overlap_recovery"):
         GrainSolver(g, overlap_recovery=1.5)
+
+
+def test_overlap_limit_pushes_back_by_at_most_zeta_per_step():
+    """Two grains overlapping by d = 100 zeta at rest, no gravity: the first
+    step takes back exactly zeta of the overlap, and the pair never separates
+    faster than zeta/dt (the push-out speed is bounded by the solver's own
+    velocity tolerance: NSCD keeps separating velocities, so the pair goes on
+    apart at that speed, kinetic energy at most mu (zeta/dt)^2 / 2);
+    momentum kept."""
+    g = Grains(2)
+    d, zeta, dt = 1e-5, 1e-7, 1e-3
+    g.add([[0.0, 0.0], [2e-3 - d, 0.0]], 1e-3, 2500)
+    s = GrainSolver(g, tolerance=zeta)
+    assert s.overlap_limit == pytest.approx(5 * zeta)
+
+    def gap():
+        return np.linalg.norm(g.x[1] - g.x[0]) - 2e-3
+
+    s.step(dt)
+    assert gap() == pytest.approx(-(d - zeta), abs=1e-15)
+    for _ in range(120):  # past the limit: 95 steps at zeta a step
+        s.step(dt)
+        assert np.linalg.norm(g.u[1] - g.u[0]) == pytest.approx(zeta / dt, rel=1e-9)
+    assert gap() == pytest.approx(-d + 121 * zeta, abs=1e-13)
+    np.testing.assert_allclose(g.momentum(), 0.0, atol=1e-18)
+    with pytest.raises(ValueError, match="overlap_limit"):
+        GrainSolver(g, overlap_limit=-1.0)
+
+
+# ------------------------------------------------------------ contact solvers
+DATA = Path(__file__).parent / "data"
+
+
+def test_anderson_meets_eq15_in_fewer_solves_on_a_flowing_state():
+    """A contact problem captured in the flowing 2D channel (1,738 disks,
+    4,676 contacts, zeta = 1e-6 m, dt = 1 ms; benchmarks/flow_states.py):
+    both solvers converge, the Anderson solver in fewer single-contact solves
+    than the queue Gauss-Seidel (measured: 80 against 248 sweeps, 0.32), and
+    its answer passes the test of Eq. 15: one more plain sweep changes no
+    contact by more than zeta."""
+    st = np.load(DATA / "channel2d_flowing.npz")
+    C, ends, G, zh = st["C"], st["ends"], st["G"], float(st["zh"])
+    m = len(C)
+    Cq, Gq = C.copy(), G.copy()
+    queue, ok_q = nscd.solve_contacts(Cq, ends, Gq, zh, 2000 * m, True, nscd.SWEEP_ABOVE, nscd.QUEUE_BELOW[2])
+    Ca, Ga = C.copy(), G.copy()
+    anderson, ok_a = nscd.solve_contacts_anderson(Ca, ends, Ga, zh, 2000 * m, queue_below=nscd.QUEUE_BELOW[2])
+    assert ok_q and ok_a
+    assert anderson < 0.5 * queue
+    adj = nscd.contact_adjacency(ends, Ga, 2)
+    solves, ok, off = nscd._gauss_seidel(Ca, ends, Ga, zh, m, True, 2.0, 0.0, *adj)
+    assert ok and off == 0 and solves == m
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_static_pile_wall_loads_agree_between_solvers(dim):
+    """A column settled at rest, then 20 steps with each solver from the same
+    state: the loads on every wall agree to within what zeta allows. A
+    converged step leaves each contact's normal velocity within zeta/h of
+    the exact one, so a load on a wall with k contacts may differ by k m_max
+    zeta / h^2 (here 1e-3 of the weight per contact)."""
+    zeta, h = 1e-8, 1e-3
+    g, b = column_of_grains(dim, n_side=6 if dim == 2 else 4, n_layers=12 if dim == 2 else 8)
+    s = GrainSolver(g, b, gravity=-G * unit(dim, dim - 1), friction=0.3, tolerance=zeta, solver="queue")
+    for _ in range(300):
+        s.step(h)
+    loads = {}
+    for solver in ("queue", "anderson"):
+        s2 = copy.deepcopy(s)
+        s2.solver = solver
+        total = {grp.name: np.zeros(dim) for grp in s2.boundaries.groups}
+        for _ in range(20):
+            rep = s2.step(h)
+            assert rep.converged
+            for name in total:
+                total[name] += s2.boundaries.force(name)
+        loads[solver] = {name: v / 20 for name, v in total.items()}
+        counts = {grp.name: int(np.count_nonzero(s2.contacts.group == i)) for i, grp in enumerate(s2.boundaries.groups)}
+    weight = float(np.sum(g.m)) * G
+    floor = loads["queue"][f"wall_{'yz'[dim - 2]}min"]
+    assert abs(floor[dim - 1]) > 0.3 * weight  # the floor carries the column (the walls carry the rest by friction)
+    bound = float(g.m.max()) * zeta / h**2
+    for name in loads["queue"]:
+        diff = np.abs(loads["anderson"][name] - loads["queue"][name]).max()
+        assert diff <= max(counts[name], 1) * bound, (name, diff, counts[name] * bound)

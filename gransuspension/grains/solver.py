@@ -183,6 +183,14 @@ class GrainSolver:
         1.5e-9 J/m and 0.008 % with 0 (0.01 gives 1.5e-5 J/m, 0.3 %). The
         price of 0: overlaps made by impacts (the constant local frame of
         Eq. 10) stay, 1e-5 m (0.3 % of r) in that run.
+    overlap_limit: overlaps deeper than this [m] are pushed back towards it,
+        by at most ``tolerance`` per step (a push-out speed of at most
+        ``tolerance / h``, the solver's own velocity tolerance, so that a
+        resting pile is not stirred). Each converged step may leave an
+        overlap of up to zeta that nothing else takes back: without a limit
+        the overlaps of a resting pile creep (measured: 2e-6 to 5.5e-5 m over
+        1 s of the 3D channel's rest at zeta = 1e-6 m). Default (None):
+        ``5 * tolerance``; ``float("inf")`` turns it off.
     verify: end the queue on a sweep over all contacts that confirms Eq. 15
         for every one (default). False stops when the queue empties, as the
         paper's algorithm does: cheaper, but the residual overlap then
@@ -211,6 +219,7 @@ class GrainSolver:
         max_displacement: float = 0.25,
         rotations: bool | None = None,
         overlap_recovery: float = 0.0,
+        overlap_limit: float | None = None,
         verify: bool = True,
         solver: str = "anderson",
     ):
@@ -252,6 +261,7 @@ class GrainSolver:
         self.verify = bool(verify)
         self.solver = solver
         self.overlap_recovery = float(overlap_recovery)
+        self.set_overlap_limit(overlap_limit)
         self.time = 0.0
         self.step_count = 0
         self.contacts = _empty_contacts(dim, grains.n)
@@ -353,7 +363,7 @@ class GrainSolver:
         omega = gr.omega.reshape(gr.n, -1)  # (N, 1) view in 2D
         # one row per grain (velocity, r x spin, 1/m, r^2/I), then one per boundary group
         G = grain_rows(gr.u, omega, invm, gr.inverse_inertia, gr.r, bvel.reshape(-1, self.dim), rot)
-        C, ends = pack_contacts(c.a, c.code, c.kind, c.group, c.normal, self._effective_gap(c.gap), mu, pn, pt, G, gr.n, h)
+        C, ends = pack_contacts(c.a, c.code, c.kind, c.group, c.normal, self._effective_gap(c.gap, zeta), mu, pn, pt, G, gr.n, h)
         apply_impulses(C, ends, G)
         max_solves = self.max_sweeps * max(m, 1)
         if self.solver == "anderson":
@@ -390,11 +400,28 @@ class GrainSolver:
         self.contacts = c
         self._prev = (c.a, c.code, pn, pt, h)
 
-    def _effective_gap(self, gap: np.ndarray) -> np.ndarray:
-        """The gap the normal law sees: overlaps scaled by ``overlap_recovery``."""
+    @property
+    def overlap_limit(self) -> float:
+        """Overlaps deeper than this [m] are pushed back (see the constructor)."""
+        return 5.0 * self.tolerance if self._overlap_limit is None else float(self._overlap_limit)
+
+    def set_overlap_limit(self, limit: float | None) -> None:
+        """Set the overlap limit [m] (None: ``5 * tolerance``; inf: none)."""
+        if limit is not None and not (isinstance(limit, (int, float)) and limit > 0):
+            raise ValueError(f"overlap_limit must be > 0 [m] (inf: no limit) or None, got {limit!r}")
+        self._overlap_limit = limit
+
+    def _effective_gap(self, gap: np.ndarray, zeta: float) -> np.ndarray:
+        """The gap the normal law sees: overlaps scaled by ``overlap_recovery``,
+        and those deeper than ``overlap_limit`` pushed back by at most ``zeta``."""
         if self.overlap_recovery == 1.0:
             return gap
-        return np.where(gap < 0, self.overlap_recovery * gap, gap)
+        scaled = np.where(gap < 0, self.overlap_recovery * gap, gap)
+        limit = self.overlap_limit
+        if not math.isfinite(limit):
+            return scaled
+        excess = np.maximum(gap + limit, -zeta)  # < 0 only beyond the limit
+        return np.where(gap < -limit, np.minimum(scaled, excess), scaled)
 
     def _contact_friction(self, c: ContactSet) -> np.ndarray:
         mat = self.grains.material

@@ -1,0 +1,64 @@
+"""Overlaps of a resting pile: the channel's rest phase, each contact solver and overlap limit.
+
+    python benchmarks/rest.py --dim 3 --t-rest 5      # the paper's 5 s rest, 6.6k spheres
+
+At the end of the rest (zeta = 1e-6 m): the largest overlap [m and zeta], the
+kinetic energy of the free grains [J (2D: J/m)], the load on the bed and the
+CPU time. Today's behaviour is ``queue`` without a limit (``overlap_limit =
+inf``). Written to ``benchmarks/results/rest.json`` with the commit and date.
+"""
+
+import argparse
+import json
+import platform
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from flow import SIZES, commit
+from gransuspension.scenes import channel_scene
+
+#: name: (solver, overlap_limit); "queue" is the behaviour before the limit, "anderson+limit" the default
+CONFIGS = {"queue": ("queue", float("inf")), "anderson": ("anderson", float("inf")), "anderson+limit": ("anderson", None)}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dim", type=int, default=3)
+    ap.add_argument("--t-rest", type=float, default=5.0, help="[s]")
+    ap.add_argument("--tolerance", type=float, default=1e-6, help="zeta [m]")
+    ap.add_argument("--configs", default=",".join(CONFIGS), help="comma-separated, from: " + ", ".join(CONFIGS))
+    ap.add_argument("--output", default=str(Path(__file__).parent / "results" / "rest.json"))
+    a = ap.parse_args()
+    size = SIZES["6.6k"] if a.dim == 3 else {}
+    cases = []
+    for name in a.configs.split(","):
+        solver, limit = CONFIGS[name]
+        sc = channel_scene(a.dim, t_rest=a.t_rest, t_flow=1.0, tolerance=a.tolerance, progress_every=0, **size)
+        sc.solver.solver = solver
+        sc.solver.set_overlap_limit(limit)
+        overlaps = []
+        tic = time.process_time()
+        sc.run(t_end=a.t_rest - 0.5 * sc.params["dt"], callback=lambda s, info: overlaps.append(info.grains.max_overlap))
+        cpu = time.process_time() - tic
+        gr = sc.grains
+        free = ~gr.fixed
+        ke = 0.5 * float(np.sum(gr.m[free] * np.sum(gr.u[free] ** 2, axis=1)))
+        ke += 0.5 * float(np.sum(gr.inertia[free] * np.sum(gr.omega.reshape(gr.n, -1)[free] ** 2, axis=1)))
+        ov = np.array(overlaps)
+        case = {"config": name, "solver": solver, "overlap_limit": sc.solver.overlap_limit, "dim": a.dim,
+                "n_grains": int(gr.n), "t_rest": a.t_rest, "tolerance": a.tolerance,
+                "max_overlap_end": float(ov[-1]), "max_overlap_end_over_zeta": float(ov[-1] / a.tolerance),
+                "max_overlap_last_second": float(ov[-1000:].max()), "kinetic_energy_end": ke, "cpu_seconds": cpu}  # fmt: skip
+        print(case, flush=True)
+        cases.append(case)
+    out = {"commit": commit(), "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+           "machine": platform.processor() or platform.machine(), "cases": cases}  # fmt: skip
+    Path(a.output).write_text(json.dumps(out, indent=1))
+    print("wrote", a.output)
+
+
+if __name__ == "__main__":
+    main()
