@@ -38,16 +38,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import runpy
 import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-sys.path.insert(0, str(ROOT / "demos"))
 WORK = HERE / "work" / "coupled"
 RESULTS = HERE / "results" / "coupled.json"
 MIGFLOW_PY = ROOT / ".venv-migflow" / "bin" / "python"
@@ -57,7 +58,7 @@ DT = 1e-2
 
 def ours(steps: int, seed: int):
     """Run the drop with our code; (times, cloud velocities, CPU s per step, N, vertices)."""
-    import drop
+    drop = SimpleNamespace(**runpy.run_path(str(ROOT / "demos" / "drop.py")))  # the demo script, by path
 
     from gransuspension.simulation import Simulation
 

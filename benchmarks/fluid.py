@@ -18,15 +18,15 @@ from __future__ import annotations
 
 import json
 import os
+import runpy
 import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
 
 WORK = HERE / "work"
 RESULTS = HERE / "results" / "fluid.json"
@@ -46,7 +46,7 @@ def mesh_file(dim: int, h: float) -> tuple[Path, int]:
     """Write (once) the channel mesh of size h; return its path and vertex count."""
     import gmsh
 
-    import meshes
+    from gransuspension import meshes
 
     WORK.mkdir(parents=True, exist_ok=True)
     path = WORK / f"channel_cylinder_{dim}d_h{h:g}.msh"
@@ -96,7 +96,7 @@ def best(results: list) -> dict | None:
 
 def mms_series() -> list[dict]:
     """Our seconds per step against the velocity L2 error of the 2D manufactured solution."""
-    import fluid_mms
+    fluid_mms = SimpleNamespace(**runpy.run_path(str(ROOT / "tests" / "fluid_mms.py")))  # a test script, by path
 
     out = []
     for h in fluid_mms.MESH_SIZES[2] + [1 / 128]:

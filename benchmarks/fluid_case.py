@@ -10,13 +10,10 @@ step), median assembly and solve seconds, Krylov iterations.
 import json
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import gransuspension.fluid as fluid  # noqa: E402
-import numpy as np  # noqa: E402
-from mpi4py import MPI  # noqa: E402
+import gransuspension.fluid as fluid
+import numpy as np
+from mpi4py import MPI
 
 path, dim, steps, dt, rho, eta, u_in = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), *map(float, sys.argv[4:8])
 solver = sys.argv[8] if len(sys.argv) > 8 else "auto"

@@ -54,11 +54,10 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-sys.path.insert(0, str(HERE))
-from overlap import max_overlap  # noqa: E402
-from packing import lattice_packing, read_case, write_case  # noqa: E402
+from overlap import max_overlap  # benchmarks/, the script's directory, is on the path
+from packing import lattice_packing, read_case, write_case
 
-from gransuspension import Boundaries, GrainSolver, Grains  # noqa: E402
+from gransuspension import Boundaries, GrainSolver, Grains
 
 R = 1e-3
 DT = 1e-3

@@ -112,9 +112,8 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from packing import read_case  # noqa: E402
-from overlap import max_overlap  # noqa: E402
+from packing import read_case  # benchmarks/, the script's directory, is on the path
+from overlap import max_overlap
 
 
 def grain_masses(dim, radii, density):

@@ -33,17 +33,15 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+from mpi4py import MPI
+
+from gransuspension import Boundaries, Grains, GrainSolver
+from gransuspension.guards import SimulationError
+from gransuspension.simulation import Simulation
+from gransuspension.validation import ValidationError
+
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-import numpy as np  # noqa: E402
-from mpi4py import MPI  # noqa: E402
-
-from gransuspension import Boundaries, Grains, GrainSolver  # noqa: E402
-from gransuspension.guards import SimulationError  # noqa: E402
-from gransuspension.simulation import Simulation  # noqa: E402
-from gransuspension.validation import ValidationError  # noqa: E402
 
 BASE_DT = 1e-3
 STEPS = 25

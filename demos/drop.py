@@ -21,7 +21,6 @@
 # Run it with `python demos/drop.py`; open `output/drop/grains.pvd` and
 # `output/drop/fluid.bp` in ParaView.
 
-import sys
 import time
 from pathlib import Path
 
@@ -30,10 +29,8 @@ import numpy as np
 
 from gransuspension import Grains, GrainSolver
 from gransuspension.fluid import FluidSolver, Slip, read_mesh
+from gransuspension.meshes import drop_box
 from gransuspension.simulation import Simulation
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from meshes import drop_box  # noqa: E402
 
 # MigFlow's parameters
 RADIUS, RHO_P = 25e-6, 2450.0  # grain radius [m], density [kg/m^3]

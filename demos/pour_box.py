@@ -10,17 +10,14 @@
 # `output/pour_box/grains.pvd` and `contacts.pvd` in ParaView (Glyph filter,
 # sphere source, scale by `radius`).
 
-import sys
 from pathlib import Path
 
 import gmsh
 import numpy as np
 
 from gransuspension import Boundaries, GrainSolver, Grains
+from gransuspension.meshes.hopper import hopper_2d
 from gransuspension.simulation import Simulation
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "meshes"))
-from hopper import hopper_2d  # noqa: E402
 
 
 def main(n_grains=800, t_end=1.5, dt=1e-3, tolerance=1e-6, output="output/pour_box", seed=1, plot=True, verbose=True):

@@ -2,7 +2,7 @@
 
 One job: turn a few geometric and physical parameters (SI units) into ready
 solvers, with the paper's values as defaults where a scene has them. The mesh
-scripts live in the repository's ``meshes/`` package (gmsh API).
+scripts are :mod:`gransuspension.meshes` (gmsh API).
 
 - :func:`fluid_box`, :func:`box_walls`: a closed box of fluid;
 - :func:`channel_scene`, :func:`hopper_scene`: the paper's drag scenes
@@ -18,12 +18,13 @@ scripts live in the repository's ``meshes/`` package (gmsh API).
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
+
+from gransuspension import meshes as _meshes
 
 __all__ = [
     "ChannelScene",
@@ -39,20 +40,9 @@ __all__ = [
     "hopper_scene",
 ]
 
-_ROOT = Path(__file__).resolve().parent.parent
-
-
-def _meshes():
-    """The repository's ``meshes`` package (geometry scripts)."""
-    if str(_ROOT) not in sys.path:
-        sys.path.insert(0, str(_ROOT))
-    import meshes
-
-    return meshes
-
 
 def box_walls(dim: int) -> list[str]:
-    """Physical names of the sides of :func:`meshes.box`."""
+    """Physical names of the sides of :func:`gransuspension.meshes.box`."""
     return ["left", "right", "bottom", "top"] + (["front", "back"] if dim == 3 else [])
 
 
@@ -95,7 +85,7 @@ def fluid_box(
     if not (np.isfinite(cell_size) and 0 < cell_size <= max(lengths)):
         raise ValueError(f"cell_size={cell_size!r}: allowed a size in (0, {max(lengths)}] [m]")
     if comm.rank == 0:
-        _meshes().box(cell_size, dim, tuple(lengths) + (1.0,) * (3 - dim), structured=structured)
+        _meshes.box(cell_size, dim, tuple(lengths) + (1.0,) * (3 - dim), structured=structured)
     md = read_mesh(gmsh, comm, gdim=dim)
     if comm.rank == 0:
         gmsh.finalize()
@@ -935,9 +925,9 @@ class ChannelScene(DragScene):
         g["remove_below"] = bed_bottom
 
         def build_mesh():
-            _meshes().vertical_channel(dim, width=W, height=mesh_top, bottom=mesh_bottom, depth=p["depth"],
-                                       center=(xc, yc), diameter=p["diameter"], sides=sides,
-                                       cylinder=p["cylinder"], h=p["cell_size"])  # fmt: skip
+            _meshes.vertical_channel(dim, width=W, height=mesh_top, bottom=mesh_bottom, depth=p["depth"],
+                                     center=(xc, yc), diameter=p["diameter"], sides=sides,
+                                     cylinder=p["cylinder"], h=p["cell_size"])  # fmt: skip
 
         fb = None
         from gransuspension.guards import Guards
@@ -1117,11 +1107,10 @@ class HopperScene(DragScene):
         if p["cylinder"] and p["cylinder_height"] + R > p["fill_height"] - 2 * p["radius"]:
             raise _bad("cylinder_height", p["cylinder_height"],
                        f"<= fill_height - D/2 - 2 r = {p['fill_height'] - R - 2 * p['radius']:.4g} m")  # fmt: skip
-        mesh_mod = _meshes()
         self.rng = np.random.default_rng(p["seed"])
         r, W = p["radius"], p["width"]
         rmax = r * (1 + p["polydispersity"])
-        outline0 = np.array(mesh_mod.cylinder_scenes.hopper_points(W, 1.0, p["aperture"], p["funnel_angle"]))
+        outline0 = np.array(_meshes.cylinder_scenes.hopper_points(W, 1.0, p["aperture"], p["funnel_angle"]))
         yf = float(outline0[2, 1])
         xc, yc = 0.5 * W, yf + p["cylinder_height"]
         sides = int(p["sides"])
@@ -1140,7 +1129,7 @@ class HopperScene(DragScene):
         if dim == 3:
             col *= p["depth"]
         n = int(round(phi_guess * col / vol_mean)) if p["n_grains"] is None else int(p["n_grains"])
-        tall = np.array(mesh_mod.cylinder_scenes.hopper_points(W, 100.0, p["aperture"], p["funnel_angle"]))
+        tall = np.array(_meshes.cylinder_scenes.hopper_points(W, 100.0, p["aperture"], p["funnel_angle"]))
         self._outline = tall
 
         def inside(q):
@@ -1188,7 +1177,7 @@ class HopperScene(DragScene):
             walls.set_velocity("gate", lambda t: down if t0 <= t < t1 else np.zeros(dim))
 
         def build_mesh():
-            mesh_mod.hopper_with_cylinder(dim, width=W, height=height, depth=p["depth"], aperture=p["aperture"],
+            _meshes.hopper_with_cylinder(dim, width=W, height=height, depth=p["depth"], aperture=p["aperture"],
                                           angle=p["funnel_angle"], center=(xc, yc), diameter=p["diameter"],
                                           sides=sides, cylinder=p["cylinder"], h=p["cell_size"])  # fmt: skip
 

@@ -1,9 +1,13 @@
 """gmsh geometry scripts: each function builds a meshed gmsh model (the current one)
-and optionally writes it to a ``.msh`` file. Lengths in metres."""
+and optionally writes it to a ``.msh`` file. Lengths in metres.
 
-from meshes.box import box
-from meshes.channel_cylinder import channel_cylinder_2d, channel_cylinder_3d
-from meshes.cylinder_scenes import hopper_with_cylinder, vertical_channel
-from meshes.drop_box import drop_box
+Installed as :mod:`gransuspension.meshes` (setuptools ``package-dir``, like
+:mod:`gransuspension.forms`); run a script as ``python -m gransuspension.meshes.NAME``.
+"""
+
+from gransuspension.meshes.box import box
+from gransuspension.meshes.channel_cylinder import channel_cylinder_2d, channel_cylinder_3d
+from gransuspension.meshes.cylinder_scenes import hopper_with_cylinder, vertical_channel
+from gransuspension.meshes.drop_box import drop_box
 
 __all__ = ["box", "channel_cylinder_2d", "channel_cylinder_3d", "drop_box", "hopper_with_cylinder", "vertical_channel"]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from meshes import _gmsh
+from gransuspension.meshes import _gmsh
 
 
 def box(h: float, dim: int = 2, lengths=(1.0, 1.0, 1.0), path=None, structured: bool = False) -> dict[str, int]:

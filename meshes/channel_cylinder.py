@@ -6,7 +6,7 @@ other sides), "cylinder" (its surface) and the domain "fluid".
 
 from __future__ import annotations
 
-from meshes import _gmsh
+from gransuspension.meshes import _gmsh
 
 DIAMETER = 0.0381  # m, the cylinder of Chehata et al. and of the paper
 

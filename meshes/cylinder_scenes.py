@@ -22,14 +22,14 @@ Physical groups:
 
 Run as a script to write both 2D meshes::
 
-    python meshes/cylinder_scenes.py
+    python -m gransuspension.meshes.cylinder_scenes
 """
 
 from __future__ import annotations
 
 import math
 
-from meshes import _gmsh
+from gransuspension.meshes import _gmsh
 
 DIAMETER = 0.0381  # m, Chehata et al.'s cylinder, the paper's obstacle
 

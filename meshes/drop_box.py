@@ -9,7 +9,7 @@ the mesh is fixed, with size ``fine`` inside the rectangle [-R, R] x [y_lo, y_hi
 
 from __future__ import annotations
 
-from meshes import _gmsh
+from gransuspension.meshes import _gmsh
 
 
 def drop_box(

@@ -8,7 +8,7 @@ physical surface ``"inside"`` (so the same file serves an immersed scene).
 
 Run as a script to write ``hopper.msh``::
 
-    python meshes/hopper.py hopper.msh
+    python -m gransuspension.meshes.hopper hopper.msh
 """
 
 from __future__ import annotations

@@ -31,15 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+import gransuspension.fluid as fluid
+import ufl
+from mpi4py import MPI
 
-import gransuspension.fluid as fluid  # noqa: E402
-import ufl  # noqa: E402
-from mpi4py import MPI  # noqa: E402
-
-import dolfinx  # noqa: E402
+import dolfinx
 
 RHO, P0, STEPS = 1.0, 1.0, 3
 PARAMETERS = {2: dict(eta=0.05, dt=0.1), 3: dict(eta=0.005, dt=0.1)}
@@ -122,7 +118,7 @@ def run_mms(dim: int, h: float, comm=MPI.COMM_WORLD, solver: str = "direct", eta
     """
     import gmsh
 
-    import meshes
+    from gransuspension import meshes
 
     if comm.rank == 0:
         meshes.box(h, dim, (1.0, 1.0, 1.0))

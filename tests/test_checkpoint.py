@@ -161,8 +161,7 @@ def test_sigterm_checkpoints_and_stops_cleanly(tmp_path, caplog):
 
 
 KILL_SCRIPT = r"""
-import os, signal, sys
-sys.path.insert(0, {tests!r})
+import os, signal
 from test_checkpoint import dry_solver, record, DT
 from gransuspension import checkpoint
 from gransuspension.simulation import Simulation
@@ -182,8 +181,10 @@ sim.run(20 * DT, DT, callback=record)
 
 def test_killed_while_writing_restarts_from_the_previous_checkpoint(tmp_path):
     ck = tmp_path / "ck"
-    script = KILL_SCRIPT.format(tests=str(ROOT / "tests"), ck=str(ck))
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    script = KILL_SCRIPT.format(ck=str(ck))
+    # run from tests/: ``python -c`` puts its working directory on the path (test_checkpoint)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
+                          cwd=ROOT / "tests")  # fmt: skip
     assert proc.returncode == -signal.SIGKILL, proc.stdout + proc.stderr
     names = sorted(p.name for p in ck.iterdir())
     assert ckpt.checkpoint_name(5) in names and ckpt.checkpoint_name(10) not in names

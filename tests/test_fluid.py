@@ -11,25 +11,23 @@
 from __future__ import annotations
 
 import json
+import runpy
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
+import fluid_mms  # tests/ is on the path of pytest's test modules
+import gmsh
+import gransuspension.fluid as fluid
 import numpy as np
 import pytest
+from gransuspension import meshes
+from mpi4py import MPI
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
-sys.path.insert(0, str(ROOT / "tests" / "mpi"))
-
-import fluid_mms  # noqa: E402
-import fluid_parallel  # noqa: E402
-import gmsh  # noqa: E402
-import gransuspension.fluid as fluid  # noqa: E402
-from mpi4py import MPI  # noqa: E402
-
-import meshes  # noqa: E402
+#: the MPI script's functions (a script, not a module: loaded by path)
+fluid_parallel = SimpleNamespace(**runpy.run_path(str(ROOT / "tests" / "mpi" / "fluid_parallel.py")))
 
 # ------------------------------------------------------------------ helpers
 

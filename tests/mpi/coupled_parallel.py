@@ -10,16 +10,12 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+import numpy as np
+from mpi4py import MPI
 
-import numpy as np  # noqa: E402
-from mpi4py import MPI  # noqa: E402
-
-from gransuspension import Grains, GrainSolver  # noqa: E402
-from gransuspension.scenes import fluid_box  # noqa: E402
-from gransuspension.simulation import Simulation  # noqa: E402
+from gransuspension import Grains, GrainSolver
+from gransuspension.scenes import fluid_box
+from gransuspension.simulation import Simulation
 
 
 def run(steps: int = 15):

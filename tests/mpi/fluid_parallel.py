@@ -11,15 +11,11 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+import gransuspension.fluid as fluid
+import numpy as np
+from mpi4py import MPI
 
-import gransuspension.fluid as fluid  # noqa: E402
-import numpy as np  # noqa: E402
-from mpi4py import MPI  # noqa: E402
-
-import dolfinx.geometry  # noqa: E402
+import dolfinx.geometry
 
 RHO, ETA, U, DT, STEPS, H = 1000.0, 1e-3, 0.05, 1e-3, 4, 0.01
 WIDTH = 0.2
@@ -59,7 +55,7 @@ def probe(f, points):
 def run(comm=MPI.COMM_WORLD, solver="iterative", rtol=1e-10):
     import gmsh
 
-    import meshes
+    from gransuspension import meshes
 
     if comm.rank == 0:
         meshes.channel_cylinder_2d(H, width=WIDTH)

@@ -17,17 +17,13 @@ import signal
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+import numpy as np
+from mpi4py import MPI
 
-import numpy as np  # noqa: E402
-from mpi4py import MPI  # noqa: E402
-
-from gransuspension import Boundaries, Grains, GrainSolver  # noqa: E402
-from gransuspension.checkpoint import checkpoint_name, gather_function  # noqa: E402
-from gransuspension.scenes import fluid_box  # noqa: E402
-from gransuspension.simulation import Simulation  # noqa: E402
+from gransuspension import Boundaries, Grains, GrainSolver
+from gransuspension.checkpoint import checkpoint_name, gather_function
+from gransuspension.scenes import fluid_box
+from gransuspension.simulation import Simulation
 
 N, DT = 8, 2e-3
 
