@@ -2,9 +2,11 @@
 
 Every function takes plain arrays (or dicts of arrays: one entry per curve),
 never solver objects, writes ``<path>.png`` and ``<path>.pdf`` (a suffix on
-``path`` is dropped) and returns the two paths. The Agg backend is selected
-inside each function, so nothing here needs a display. SI units on the axes
-unless a label says otherwise (drag in N; N/m for 2D runs).
+``path`` is dropped) and returns the two paths. The figures are
+:class:`matplotlib.figure.Figure` objects saved by their own ``savefig``:
+no pyplot state, no backend chosen here, so nothing needs a display and a
+notebook's inline backend stays as it is. SI units on the axes unless a label
+says otherwise (drag in N; N/m for 2D runs).
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib import colormaps
+from matplotlib.figure import Figure
 
 from gransuspension import analysis
 
@@ -27,16 +31,14 @@ __all__ = [
 ]
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
+def _figure(nrows: int = 1, ncols: int = 1, *, figsize, squeeze: bool = True):
+    """A new figure, not registered with pyplot, and its axes (as ``pyplot.subplots``)."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, squeeze=squeeze)
 
 
-def _save(fig, path) -> tuple[Path, Path]:
+def _save(fig: Figure, path) -> tuple[Path, Path]:
+    """Write ``fig`` to ``<path>.png`` (150 dpi) and ``<path>.pdf``; return both paths."""
     p = Path(path)
     if p.suffix.lower() in (".png", ".pdf"):
         p = p.with_suffix("")
@@ -44,9 +46,6 @@ def _save(fig, path) -> tuple[Path, Path]:
     png, pdf = p.with_name(p.name + ".png"), p.with_name(p.name + ".pdf")
     fig.savefig(png, dpi=150, bbox_inches="tight")
     fig.savefig(pdf, bbox_inches="tight")
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
     return png, pdf
 
 
@@ -71,7 +70,6 @@ def plot_drag_time(t, F, path, *, span: float = 0.5, window=None, unit: str = "N
 
     ``t`` (T,) [s]; ``F`` (T,) drag norm or (T, dim) drag vectors (Eq. 24,
     [N], 2D [N/m]: set ``unit``)."""
-    plt = _pyplot()
     t = _1d("t", t)
     F = np.asarray(F, dtype=float)
     if F.ndim == 2:
@@ -79,7 +77,7 @@ def plot_drag_time(t, F, path, *, span: float = 0.5, window=None, unit: str = "N
     if F.shape != t.shape:
         raise ValueError(f"F must have len(t)={t.size} entries (or rows), got shape {F.shape}")
     avg = analysis.moving_average(t, F, span)
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = _figure(figsize=(6, 3.5))
     ax.plot(t, F, color="0.75", lw=0.5, label="per step")
     ax.plot(t, avg, color="k", lw=1.2, label=f"moving average ({span:g} s)")
     if window is not None:
@@ -102,9 +100,8 @@ def plot_janssen(profiles: dict, path, *, fits: dict | None = None, cylinder=Non
     (``H``, ``y0``, ``sigma0`` or ``phi_p``/``rho_p``, ``Q0``...; optional
     ``style`` "--" or ":"), drawn over the range of the profiles.
     ``cylinder``: ``(y_lo, y_hi)`` [m], shaded grey."""
-    plt = _pyplot()
     profiles = _series("profiles", profiles)
-    fig, ax = plt.subplots(figsize=(4.5, 5))
+    fig, ax = _figure(figsize=(4.5, 5))
     ymin, ymax = np.inf, -np.inf
     for label, (y, s) in profiles.items():
         y, s = _1d(f"profiles[{label!r}] y", y), _1d(f"profiles[{label!r}] sigma_yy", s)
@@ -134,9 +131,8 @@ def plot_drag_velocity(series: dict, path, *, unit: str = "N"):
     ``series``: label -> ``(V [m/s], F_mean [N], F_std [N] or None)``; a
     label starting with "exp" is drawn as markers only (experimental data).
     Velocities are shown in mm/s as in the paper."""
-    plt = _pyplot()
     series = _series("series", series)
-    fig, ax = plt.subplots(figsize=(5, 3.5))
+    fig, ax = _figure(figsize=(5, 3.5))
     for label, item in series.items():
         V, F = _1d(f"series[{label!r}] V", item[0]), _1d(f"series[{label!r}] F", item[1])
         err = None if len(item) < 3 or item[2] is None else _1d(f"series[{label!r}] std", item[2])
@@ -159,7 +155,6 @@ def plot_stress_field(points, sigma, path, *, cylinder=None, style: str = "ellip
     and 2x2 tensors); ``sigma`` (P, 2, 2) [Pa] (:func:`analysis.stress_grid`);
     ``cylinder`` ``(xc, yc, D)`` [m]; ``scale`` [m/Pa] (default: the largest
     stress spans 0.9 grid spacing); ``walls`` ``(x_lo, x_hi)`` [m]."""
-    plt = _pyplot()
     from matplotlib.collections import EllipseCollection, LineCollection
     from matplotlib.patches import Circle
 
@@ -178,12 +173,12 @@ def plot_stress_field(points, sigma, path, *, cylinder=None, style: str = "ellip
         else:
             h = 1.0
         scale = 0.9 * h / max(float(mag.max()), 1e-300)
-    fig, ax = plt.subplots(figsize=(5, 6))
+    fig, ax = _figure(figsize=(5, 6))
     ang = np.degrees(np.arctan2(v[:, 1, 0], v[:, 0, 0]))
     if style == "ellipse":
         ec = EllipseCollection(mag[:, 0] * scale, mag[:, 1] * scale, ang, units="xy", offsets=pts,
                                offset_transform=ax.transData, facecolors="none",
-                               edgecolors=plt.cm.viridis(mag[:, 0] / max(mag.max(), 1e-300)), linewidths=0.6)  # fmt: skip
+                               edgecolors=colormaps["viridis"](mag[:, 0] / max(mag.max(), 1e-300)), linewidths=0.6)  # fmt: skip
         ax.add_collection(ec)
     else:
         segs = []
@@ -216,7 +211,6 @@ def plot_drag_friction(mu_p, mu_w, F, path, *, mu_p_line: float = 0.45, unit: st
 
     ``mu_p``, ``mu_w``, ``F`` flat arrays, one entry per run [-, -, N];
     repeated pairs are averaged."""
-    plt = _pyplot()
     mp, mw, F = _1d("mu_p", mu_p), _1d("mu_w", mu_w), _1d("F", F)
     if not (mp.shape == mw.shape == F.shape):
         raise ValueError(f"mu_p, mu_w, F must have one shape, got {mp.shape}, {mw.shape}, {F.shape}")
@@ -227,7 +221,7 @@ def plot_drag_friction(mu_p, mu_w, F, path, *, mu_p_line: float = 0.45, unit: st
     s = np.bincount(cell, weights=F, minlength=kp.size * kw.size)
     with np.errstate(invalid="ignore", divide="ignore"):
         M = np.where(n > 0, s / np.maximum(n, 1), np.nan).reshape(kp.size, kw.size)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.8))
+    fig, (a1, a2) = _figure(1, 2, figsize=(9, 3.8))
     row = int(np.argmin(np.abs(kp - mu_p_line)))
     a1.plot(kw, M[row], "o-")
     a1.set_xlabel("μ_w")
@@ -249,13 +243,12 @@ def plot_fstar_friction(mu_p, mu_w, Fstar, path, *, fits: dict | None = None):
     (mu_p -> (A, B)) as solid lines.
 
     ``mu_p``, ``mu_w``, ``Fstar`` flat arrays, one entry per run."""
-    plt = _pyplot()
     mp, mw, fs = _1d("mu_p", mu_p), _1d("mu_w", mu_w), _1d("Fstar", Fstar)
     if not (mp.shape == mw.shape == fs.shape):
         raise ValueError(f"mu_p, mu_w, Fstar must have one shape, got {mp.shape}, {mw.shape}, {fs.shape}")
-    fig, ax = plt.subplots(figsize=(5, 3.8))
+    fig, ax = _figure(figsize=(5, 3.8))
     keys = np.unique(mp)
-    cmap = plt.cm.plasma
+    cmap = colormaps["plasma"]
     mm = np.linspace(mw.min(), mw.max(), 100) if mw.size else np.linspace(0, 0.6, 100)
     for k, key in enumerate(keys):  # one curve per friction value
         c = cmap(k / max(keys.size - 1, 1))
@@ -281,10 +274,9 @@ def plot_fstar_dimensionless(series: dict, path, *, power_laws: dict | None = No
     missing keys leave their panel out for that series. ``power_laws``:
     ``{"I_m": (c, e), "I_s": (c, e)}`` from :func:`analysis.fit_power_law`,
     drawn as dashed lines. Re, I_m, I_s on log axes."""
-    plt = _pyplot()
     series = _series("series", series)
     keys = [("V", "V [m/s]"), ("Re", "Re"), ("I_m", "I_m"), ("I_s", "I_s")]
-    fig, axes = plt.subplots(2, 2, figsize=(9, 7))
+    fig, axes = _figure(2, 2, figsize=(9, 7))
     for (key, xl), ax, tag in zip(keys, axes.ravel(), "abcd"):
         lo, hi = np.inf, -np.inf
         for label, d in series.items():
@@ -322,7 +314,6 @@ def plot_shear_velocity(axes_xy, shear_rate, path, *, profiles: dict | None = No
     (nx, ny) [1/s] (:func:`analysis.shear_rate_grid`); ``profiles``: label ->
     ``(x [m], |u|/V)`` drawn as grey dots with a running mean over
     ``smooth`` points (the black line); ``cylinder`` ``(xc, yc, D)`` [m]."""
-    plt = _pyplot()
     from matplotlib.patches import Circle
 
     xa, ya = _1d("x axis", axes_xy[0]), _1d("y axis", axes_xy[1])
@@ -331,7 +322,7 @@ def plot_shear_velocity(axes_xy, shear_rate, path, *, profiles: dict | None = No
         raise ValueError(f"shear_rate must have {xa.size}*{ya.size}={xa.size * ya.size} entries, got {g.size}")
     g = g.reshape(xa.size, ya.size)
     npan = 2 if profiles else 1
-    fig, axs = plt.subplots(1, npan, figsize=(4.5 * npan, 5), squeeze=False)
+    fig, axs = _figure(1, npan, figsize=(4.5 * npan, 5), squeeze=False)
     ax = axs[0, 0]
     im = ax.pcolormesh(xa, ya, g.T, shading="nearest", cmap="magma")
     fig.colorbar(im, ax=ax, label="shear rate [1/s]")

@@ -378,3 +378,28 @@ def test_every_plot_writes_png_and_pdf(tmp_path):
     for png, pdf in out:
         assert png.suffix == ".png" and pdf.suffix == ".pdf"
         assert png.stat().st_size > 1000 and pdf.stat().st_size > 1000
+
+
+PLOT_KEEPS_BACKEND = """
+import sys, matplotlib
+import numpy as np
+from gransuspension import plots
+t = np.linspace(0.0, 1.0, 50)
+plots.plot_drag_time(t, 1.0 + t, sys.argv[1])
+print(matplotlib.get_backend(), "matplotlib.pyplot" in sys.modules)
+"""
+
+
+def test_plots_leave_the_backend_and_pyplot_alone(tmp_path):
+    """A notebook's inline backend survives a plot: plots.py draws on
+    ``Figure`` objects and never calls ``matplotlib.use`` nor pyplot."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "MPLBACKEND": "svg"}  # any backend but Agg
+    proc = subprocess.run([sys.executable, "-c", PLOT_KEEPS_BACKEND, str(tmp_path / "fig3")], env=env,
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["svg", "False"]
+    assert (tmp_path / "fig3.png").stat().st_size > 1000
