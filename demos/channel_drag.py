@@ -24,8 +24,9 @@
 #
 # Run it with `make demo` or `python demos/channel_drag.py` (2D dry, about a
 # minute here); `--immersed` adds the 2D channel in water (about two minutes),
-# `--immersed-3d` a 3D one (about 10 minutes). Scale up with the scene's arguments: `dim=3`, `t_rest=5`,
-# `t_flow=35` (the paper's run), `tolerance=1e-6`.
+# `--immersed-3d` a 3D one (about 10 minutes); `--help` lists the sizes
+# (`--t-flow`, `--fill-height`...). Scale up with the scene's arguments:
+# `dim=3`, `t_rest=5`, `t_flow=35` (the paper's run), `tolerance=1e-6`.
 
 import sys
 from pathlib import Path
@@ -95,19 +96,31 @@ def main(dim=2, immersed=False, output="output/channel_drag", t_rest=1.5, t_flow
 
 
 if __name__ == "__main__":
-    import argparse
+    from gransuspension.cli import add_options, demo_parser, main_kwargs
 
-    parser = argparse.ArgumentParser(description="Drag on a cylinder in a channel flow (the paper's Sect. 3-4).")
+    parser = demo_parser("Drag on a cylinder in a channel flow (the paper's Sect. 3-4): 2D dry, then the "
+                         "immersed runs asked for, each in its folder under --output.", "output/channel_drag")  # fmt: skip
     parser.add_argument("--immersed", action="store_true", help="also run the 2D channel in water (~2 min here)")
     parser.add_argument("--immersed-3d", action="store_true", help="also run a 3D channel in water (~10 min here)")
-    args = parser.parse_args()
-    main(output="output/channel_drag/dry")  # what `make demo` runs: 2D dry, about a minute
-    if args.immersed:
+    # sizes: each run has its own defaults (main's; the 3D run's below), an option given replaces them in every run
+    add_options(parser, main, {"t_rest": (float, "rest before the bed moves [s]"), "t_flow": (float, "flow time [s]"),
+                               "transient": (float, "start of the flowing window after t_rest [s]"),
+                               "width": (float, "channel width [m]"), "fill_height": (float, "fill height [m]"),
+                               "cylinder_height": (float, "cylinder centre above the bed [m]"),
+                               "cell_size": (float, "fluid cell size [m]"),
+                               "tolerance": (float, "contact tolerance zeta [m]"),
+                               "seed": (int, "random seed of the packing")})  # fmt: skip
+    given = main_kwargs(parser.parse_args())
+    base = Path(given.pop("output"))
+    immersed, immersed_3d = given.pop("immersed"), given.pop("immersed_3d")
+    main(output=base / "dry", **given)  # what `make demo` runs: 2D dry, about a minute
+    if immersed:
         # the same channel in water: free-slip walls and cylinder, the fluid sees 0.7 of
         # each disk (a disk packing as porous as a sphere packing), 12.5 mm cells
-        main(immersed=True, output="output/channel_drag/immersed")
-    if args.immersed_3d:
+        main(immersed=True, output=base / "immersed", **given)
+    if immersed_3d:
         # 8 grain diameters deep with 4 fluid cells across
-        main(dim=3, immersed=True, output="output/channel_drag/immersed_3d", depth=0.05, fill_height=0.25,
-             cylinder_height=0.08, cell_size=0.0125, t_rest=2.0, t_flow=1.0, transient=0.3)  # fmt: skip
+        main(dim=3, immersed=True, output=base / "immersed_3d", **{
+            **dict(depth=0.05, fill_height=0.25, cylinder_height=0.08, cell_size=0.0125, t_rest=2.0, t_flow=1.0,
+                   transient=0.3), **given})  # fmt: skip
     sys.exit(0)

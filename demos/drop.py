@@ -111,13 +111,11 @@ def main(t_end=1.0, dt=1e-2, output="output/drop", seed=0, plot=True, verbose=Tr
 
 def plot_cloud(sim, t, v, path):
     """The cloud's mean velocity against time, and the grains at the end."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     x = sim.grains.grains.x
-    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 4))
+    fig = Figure(figsize=(9, 4))  # no pyplot: the backend is left to the user
+    a, b = fig.subplots(1, 2)
     a.plot(t, -v * 1e3)
     a.set_xlabel("t [s]")
     a.set_ylabel("mean fall velocity [mm/s]")
@@ -128,8 +126,14 @@ def plot_cloud(sim, t, v, path):
     b.set_title(f"t = {sim.time:.2f} s")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
-    plt.close(fig)
 
 
 if __name__ == "__main__":
-    main()
+    from gransuspension.cli import add_options, demo_parser, main_kwargs
+
+    parser = demo_parser("MigFlow's drop: a cloud of grains falling in a viscous fluid (2D).", "output/drop")
+    add_options(parser, main, {"t_end": "simulated time [s]", "dt": "time step [s]",
+                               "seed": "random seed of the cloud",
+                               "fine": (float, "cell size along the cloud's path [m]"),
+                               "coarse": (float, "cell size far from the path [m]")})  # fmt: skip
+    main(**main_kwargs(parser.parse_args()))

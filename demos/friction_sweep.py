@@ -61,4 +61,15 @@ def main(mu_p=(0.1, 0.3, 0.5), mu_w=(0.1, 0.3, 0.5), seeds=(0,), processes=2, ou
 
 
 if __name__ == "__main__":
-    main()
+    from gransuspension.cli import add_options, demo_parser, main_kwargs
+
+    parser = demo_parser("Drag against the friction coefficients: a sweep of the dry channel (Fig. 8-9).",
+                         "output/friction_sweep")  # fmt: skip
+    add_options(parser, main, {"mu_p": "grain-grain friction values", "mu_w": "grain-wall friction values",
+                               "seeds": "packing seeds", "processes": "parallel processes",
+                               "t_rest": "rest before the bed moves [s]", "t_flow": "flow time [s]",
+                               "transient": "start of the flowing window [s]",
+                               "width": (float, "channel width [m]"), "fill_height": (float, "fill height [m]"),
+                               "cylinder_height": (float, "cylinder centre height [m]"),
+                               "tolerance": (float, "contact tolerance zeta [m]")})  # fmt: skip
+    main(**main_kwargs(parser.parse_args()))

@@ -58,4 +58,13 @@ def main(dim=2, output="output/hopper_drag", t_rest=1.5, t_flow=2.5, transient=0
 
 
 if __name__ == "__main__":
-    main()
+    from gransuspension.cli import add_options, demo_parser, main_kwargs
+
+    parser = demo_parser("Drag on a cylinder in a hopper discharge (dry, the paper's Sect. 3).", "output/hopper_drag")
+    add_options(parser, main, {"dim": "2 or 3", "t_rest": "rest before the gate opens [s]",
+                               "t_flow": "discharge time [s]", "transient": "start of the flowing window [s]",
+                               "width": (float, "hopper width [m]"), "fill_height": (float, "fill height [m]"),
+                               "cylinder_height": (float, "cylinder centre above the funnel [m]"),
+                               "tolerance": (float, "contact tolerance zeta [m]"),
+                               "seed": (int, "random seed of the packing")})  # fmt: skip
+    main(**main_kwargs(parser.parse_args()))

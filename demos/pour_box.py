@@ -91,17 +91,15 @@ def main(n_grains=800, t_end=1.5, dt=1e-3, tolerance=1e-6, output="output/pour_b
 
 def plot_network(solver, path):
     """The grains and their contact network, line width and colour by force."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection, PatchCollection
+    from matplotlib.figure import Figure
     from matplotlib.patches import Circle
 
     g = solver.grains
     a, b, f = solver.contact_forces()
     norm = np.linalg.norm(f, axis=1)
-    fig, ax = plt.subplots(figsize=(5, 8))
+    fig = Figure(figsize=(5, 8))  # no pyplot: the backend is left to the user
+    ax = fig.subplots()
     ax.add_collection(PatchCollection([Circle(p, r) for p, r in zip(g.x, g.r)], facecolor="0.9", edgecolor="0.6", lw=0.3))
     if len(a):
         scale = norm / norm.max()
@@ -118,8 +116,13 @@ def plot_network(solver, path):
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     fig.savefig(path, dpi=150, bbox_inches="tight")
-    plt.close(fig)
 
 
 if __name__ == "__main__":
-    main()
+    from gransuspension.cli import add_options, demo_parser, main_kwargs
+
+    parser = demo_parser("Pour grains into a 2D hopper and let them settle (dry).", "output/pour_box")
+    add_options(parser, main, {"n_grains": "number of grains", "t_end": "simulated time [s]",
+                               "dt": "time step [s]", "tolerance": "contact tolerance zeta [m]",
+                               "seed": "random seed of the packing"})  # fmt: skip
+    main(**main_kwargs(parser.parse_args()))

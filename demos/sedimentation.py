@@ -61,12 +61,10 @@ def main(t_end=2.0, dt=2e-3, output="output/sedimentation", plot=True, verbose=T
         print(f"mean grain height {y[0] * 1e3:.1f} -> {y[-1] * 1e3:.1f} mm; largest grain speed at the end "
               f"{speed * 1e3:.2f} mm/s; smallest porosity {sim.coupling.last_info.min_porosity:.3f}")  # fmt: skip
     if plot:
-        import matplotlib
+        from matplotlib.figure import Figure
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, (a, b) = plt.subplots(1, 2, figsize=(8, 4))
+        fig = Figure(figsize=(8, 4))  # no pyplot: the backend is left to the user
+        a, b = fig.subplots(1, 2)
         a.plot(t, y * 1e3)
         a.set_xlabel("t [s]")
         a.set_ylabel("mean grain height [mm]")
@@ -77,9 +75,14 @@ def main(t_end=2.0, dt=2e-3, output="output/sedimentation", plot=True, verbose=T
         b.set_title(f"t = {sim.time:.2f} s")
         fig.tight_layout()
         fig.savefig(out / "sedimentation.png", dpi=130)
-        plt.close(fig)
     return sim, t, y
 
 
 if __name__ == "__main__":
-    main()
+    from gransuspension.cli import add_options, demo_parser, main_kwargs
+
+    parser = demo_parser("Grains settling to a bed in a closed box of fluid (2D).", "output/sedimentation")
+    add_options(parser, main, {"t_end": "simulated time [s]", "dt": "time step [s]",
+                               "n_grains": (int, "number of grains"), "cell": (float, "fluid cell size [m]"),
+                               "seed": (int, "random seed of the packing")})  # fmt: skip
+    main(**main_kwargs(parser.parse_args()))

@@ -1,6 +1,8 @@
 """The demos are the user's documentation: run them small, check their physics."""
 
 import runpy
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -66,3 +68,28 @@ def test_sedimentation_bed_carries_the_buoyant_weight(tmp_path):
     buoyant = (2500.0 - 1000.0) * g.volume.sum() * 9.81
     assert load == pytest.approx(buoyant, rel=0.02)
     assert (tmp_path / "sedimentation.png").stat().st_size > 0
+
+
+def test_every_demo_answers_help_without_running(tmp_path):
+    """``--help`` prints the options (the run's sizes among them) and runs nothing."""
+    demos = sorted(DEMOS.glob("*.py"))
+    assert len(demos) == 6
+    procs = {d.name: subprocess.Popen([sys.executable, str(d), "--help"], cwd=tmp_path, text=True,
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE) for d in demos}  # fmt: skip
+    for name, proc in procs.items():
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, (name, err)
+        assert out.startswith("usage:") and "--output" in out and "--no-plot" in out, (name, out)
+        assert "--t-end" in out or "--t-flow" in out, (name, out)  # the run's length
+    assert list(tmp_path.iterdir()) == []  # nothing written: no run
+
+
+def test_pour_box_from_its_command_line(tmp_path):
+    """The options reach ``main``: 40 grains for 0.05 s, no figure."""
+    proc = subprocess.run([sys.executable, str(DEMOS / "pour_box.py"), "--n-grains", "40", "--t-end", "0.05",
+                           "--output", str(tmp_path), "--quiet", "--no-plot"],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == ""  # --quiet
+    assert b'NumberOfPoints="40"' in (tmp_path / "grains_000050.vtu").read_bytes()  # 40 grains, 50 steps of 1 ms
+    assert not (tmp_path / "contact_network.png").exists()  # --no-plot
