@@ -31,7 +31,19 @@ demo: $(VENV)/.installed
 	$(PY) demos/channel_drag.py
 
 test: $(VENV)/.installed
+	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q tests
+
+# The MPI scripts of tests/mpi on 2 ranks (the tests also compare them with one rank).
+MPIRUN := $(VENV)/bin/mpirun
+MPI_OUT := output/test-mpi
+test-mpi: $(VENV)/.installed
+	rm -rf $(MPI_OUT) && mkdir -p $(MPI_OUT)
+	$(MPIRUN) -n 2 $(PY) tests/mpi/fluid_parallel.py $(MPI_OUT)/fluid.json iterative
+	$(MPIRUN) -n 2 $(PY) tests/mpi/coupled_parallel.py $(MPI_OUT)/coupled.json
+	$(MPIRUN) -n 2 $(PY) tests/mpi/restart_parallel.py $(MPI_OUT)/restart.json $(MPI_OUT)/checkpoints
+	$(PY) -c 'import json, sys; [print(f, {k: f"{len(v)} values" if isinstance(v, list) else v for k, v in json.load(open(f)).items()}) for f in sys.argv[1:]]' \
+		$(MPI_OUT)/fluid.json $(MPI_OUT)/coupled.json $(MPI_OUT)/restart.json
 
 # Timings against MigFlow, written to benchmarks/results/*.json (tens of minutes).
 bench: $(VENV)/.installed $(MIGFLOW_VENV)/.installed

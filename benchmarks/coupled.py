@@ -40,7 +40,6 @@ import json
 import os
 import runpy
 import subprocess
-import sys
 import time
 from pathlib import Path
 from types import SimpleNamespace

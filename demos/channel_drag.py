@@ -99,7 +99,8 @@ if __name__ == "__main__":
     from gransuspension.cli import add_options, demo_parser, main_kwargs
 
     parser = demo_parser("Drag on a cylinder in a channel flow (the paper's Sect. 3-4): 2D dry, then the "
-                         "immersed runs asked for, each in its folder under --output.", "output/channel_drag")  # fmt: skip
+                         "immersed runs asked for, each in its folder under --output.",
+                         "output/channel_drag")  # fmt: skip
     parser.add_argument("--immersed", action="store_true", help="also run the 2D channel in water (~2 min here)")
     parser.add_argument("--immersed-3d", action="store_true", help="also run a 3D channel in water (~10 min here)")
     # sizes: each run has its own defaults (main's; the 3D run's below), an option given replaces them in every run

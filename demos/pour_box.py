@@ -100,7 +100,8 @@ def plot_network(solver, path):
     norm = np.linalg.norm(f, axis=1)
     fig = Figure(figsize=(5, 8))  # no pyplot: the backend is left to the user
     ax = fig.subplots()
-    ax.add_collection(PatchCollection([Circle(p, r) for p, r in zip(g.x, g.r)], facecolor="0.9", edgecolor="0.6", lw=0.3))
+    disks = [Circle(p, r) for p, r in zip(g.x, g.r)]
+    ax.add_collection(PatchCollection(disks, facecolor="0.9", edgecolor="0.6", lw=0.3))
     if len(a):
         scale = norm / norm.max()
         segs = np.stack([g.x[a], g.x[b]], axis=1)

@@ -971,7 +971,8 @@ def fit_collapse(Fstar, P, gamma_dot, d: float, rho_p: float, eta, *, n=None, fi
     try:
         fs, P, gd, eta = np.broadcast_arrays(fs, P, gd, eta)
     except ValueError as exc:
-        raise ValueError(f"Fstar, P, gamma_dot, eta must broadcast, got {fs.shape}, {P.shape}, {gd.shape}, {eta.shape}") from exc
+        raise ValueError(f"Fstar, P, gamma_dot, eta must broadcast, got {fs.shape}, {P.shape}, {gd.shape}, "
+                         f"{eta.shape}") from exc
     lo, hi = (_positive("beta_bounds[0]", beta_bounds[0]), _positive("beta_bounds[1]", beta_bounds[1]))
 
     def number(beta, nn):
@@ -979,11 +980,11 @@ def fit_collapse(Fstar, P, gamma_dot, d: float, rho_p: float, eta, *, n=None, fi
         return np.sqrt((rho_p * (d * gd) ** 2 + beta * eff * gd) / P)
 
     def rss(beta, nn):
-        I = number(beta, nn)
-        sel = I >= I_min
+        i_m = number(beta, nn)
+        sel = i_m >= I_min
         if sel.sum() < 3:
             return 1e300
-        X, Y = np.log(I[sel]), np.log(fs[sel])
+        X, Y = np.log(i_m[sel]), np.log(fs[sel])
         coef = np.polyfit(X, Y, 1)
         return float(np.sum((np.polyval(coef, X) - Y) ** 2))
 
@@ -1004,10 +1005,10 @@ def fit_collapse(Fstar, P, gamma_dot, d: float, rho_p: float, eta, *, n=None, fi
         r = minimize_scalar(lambda q: rss(math.exp(q), nn), bounds=(a_, b_), method="bounded",
                             options={"xatol": 1e-10})  # fmt: skip
         beta = math.exp(r.x)
-    I = number(beta, nn)
-    sel = I >= I_min
-    c, e = fit_power_law(I[sel], fs[sel])
-    return {"beta": beta, "n": nn, "c": c, "e": e, "rss": rss(beta, nn), "I": I}
+    i_m = number(beta, nn)
+    sel = i_m >= I_min
+    c, e = fit_power_law(i_m[sel], fs[sel])
+    return {"beta": beta, "n": nn, "c": c, "e": e, "rss": rss(beta, nn), "I": i_m}
 
 
 # ---------------------------------------------------------- kinematics

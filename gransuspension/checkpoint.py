@@ -418,7 +418,8 @@ def capture(sim, driver: dict) -> dict | None:
             "time": float(gs.time),
             "step_count": int(gs.step_count),
             "step_alert": float(gs._step_alert),
-            "prev": None if gs._prev is None else tuple(np.copy(a) if isinstance(a, np.ndarray) else a for a in gs._prev),
+            "prev": None if gs._prev is None else tuple(np.copy(a) if isinstance(a, np.ndarray) else a
+                                                        for a in gs._prev),
             "contacts": {f: (np.copy(getattr(c, f)) if isinstance(getattr(c, f), np.ndarray) else getattr(c, f))
                          for f in ("a", "code", "kind", "group", "normal", "gap", "pn", "pt", "h", "n_grains")},
             "last_report": gs.last_report,
@@ -426,7 +427,8 @@ def capture(sim, driver: dict) -> dict | None:
         },  # fmt: skip
         "boundaries": {
             "groups": [
-                {"name": g.name, "displacement": np.copy(g.displacement), "impulse": np.copy(g.impulse), "dt": float(g.dt)}
+                {"name": g.name, "displacement": np.copy(g.displacement), "impulse": np.copy(g.impulse),
+                 "dt": float(g.dt)}
                 for g in gs.boundaries.groups
             ],
             "grid_reach": float(gs.boundaries._grid_reach),

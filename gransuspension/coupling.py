@@ -326,7 +326,6 @@ class Coupling:
     def porosity(self) -> tuple[np.ndarray, float, int]:
         """Nodal porosity of the grains' present positions (local array, with
         ghosts), its unclamped minimum and the number of clamped nodes."""
-        gr = self.grains.grains
         owned = np.flatnonzero(self.cell >= 0)
         solid = self._spread(owned, self.fluid_volume(owned))
         phi = 1.0 - solid
@@ -460,7 +459,8 @@ class Coupling:
         out = np.empty((self.nodal_volume.size, self.dim))
         nodes = self._nodes.ravel()
         for k in range(self.dim):
-            f.x.array[:] = np.bincount(nodes, weights=np.repeat(cell_grad[:, k], self.dim + 1), minlength=f.x.array.size)
+            weights = np.repeat(cell_grad[:, k], self.dim + 1)
+            f.x.array[:] = np.bincount(nodes, weights=weights, minlength=f.x.array.size)
             f.x.scatter_reverse(dolfinx.la.InsertMode.add)
             f.x.scatter_forward()
             out[:, k] = f.x.array / self.nodal_volume

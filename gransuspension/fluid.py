@@ -242,6 +242,11 @@ def iterative_options(rtol: float = 1e-7) -> dict:
 # ---------------------------------------------------------------- validation
 
 
+def _uniform_velocity(c: np.ndarray) -> Callable:
+    """``f(x, t)``: the velocity ``c`` [m/s] at every point of ``x`` (gdim, n), at every time."""
+    return lambda x, t: np.tile(c[:, None], (1, x.shape[1]))
+
+
 def _positive(name: str, value) -> float:
     try:
         x = float(value)
@@ -533,7 +538,8 @@ class FluidSolver:
         fdim = mesh.topology.dim - 1
         groups = {n: g for n, g in mesh_data.physical_groups.items() if g.dim == fdim}
         if not isinstance(boundaries, dict) or not boundaries:
-            raise ValueError(f"boundaries={boundaries!r}: allowed a dict {{physical name: Wall() | Slip() | VelocityInlet(...) | Outlet(...)}}")
+            raise ValueError(f"boundaries={boundaries!r}: allowed a dict "
+                             "{physical name: Wall() | Slip() | VelocityInlet(...) | Outlet(...)}")
         facets = {}
         for name, bc in boundaries.items():
             if name not in groups:
@@ -541,7 +547,8 @@ class FluidSolver:
                     f"boundaries: unknown physical name {name!r}; the mesh's facet groups are {sorted(groups)}"
                 )
             if not isinstance(bc, (Wall, Slip, VelocityInlet, Outlet)):
-                raise ValueError(f"boundaries[{name!r}]={bc!r}: allowed Wall(), Slip(), VelocityInlet(...) or Outlet(...)")
+                raise ValueError(f"boundaries[{name!r}]={bc!r}: allowed Wall(), Slip(), VelocityInlet(...) "
+                                 "or Outlet(...)")
             if isinstance(bc, Outlet) and not math.isfinite(float(bc.pressure)):
                 raise ValueError(f"boundaries[{name!r}].pressure={bc.pressure!r}: allowed a finite number [Pa]")
             facets[name] = ft.find(groups[name].tag)
@@ -581,7 +588,7 @@ class FluidSolver:
                 c = np.asarray(vel, dtype=float)
                 if c.shape != (gdim,):
                     raise ValueError(f"VelocityInlet velocity={vel!r}: allowed {gdim} values [m/s] or a callable")
-                vel = (lambda c: lambda x, t: np.tile(c[:, None], (1, x.shape[1])))(c)
+                vel = _uniform_velocity(c)
             self._inlets.append((where, xq[nodes].T.copy(), vel))
         wall_nodes = np.concatenate([n for n, _ in walls] + [np.zeros(0, np.int32)])
         self._wall_where = np.searchsorted(all_nodes, wall_nodes)

@@ -176,9 +176,10 @@ def plot_stress_field(points, sigma, path, *, cylinder=None, style: str = "ellip
     fig, ax = _figure(figsize=(5, 6))
     ang = np.degrees(np.arctan2(v[:, 1, 0], v[:, 0, 0]))
     if style == "ellipse":
+        colours = colormaps["viridis"](mag[:, 0] / max(mag.max(), 1e-300))
         ec = EllipseCollection(mag[:, 0] * scale, mag[:, 1] * scale, ang, units="xy", offsets=pts,
-                               offset_transform=ax.transData, facecolors="none",
-                               edgecolors=colormaps["viridis"](mag[:, 0] / max(mag.max(), 1e-300)), linewidths=0.6)  # fmt: skip
+                               offset_transform=ax.transData, facecolors="none", edgecolors=colours,
+                               linewidths=0.6)  # fmt: skip
         ax.add_collection(ec)
     else:
         segs = []

@@ -18,7 +18,11 @@ scripts are :mod:`gransuspension.meshes` (gmsh API).
 
 from __future__ import annotations
 
+import math as _math
+import time as _time
 from collections.abc import Sequence
+from dataclasses import dataclass as _dataclass
+from dataclasses import field as _field
 from pathlib import Path
 
 import numpy as np
@@ -129,10 +133,6 @@ def fluid_box(
 # slip on the walls and the cylinder, a velocity inlet at the top injecting the
 # mean velocity V (0 during the rest) and a natural outlet at the bottom; no
 # reloading, and the bed grains that leave are parked below the channel.
-
-import math as _math
-import time as _time
-from dataclasses import dataclass as _dataclass, field as _field
 
 G_DEFAULT = 9.81
 PAPER_DIAMETER = 0.0381
@@ -498,7 +498,8 @@ class DragScene:
         self.simulation = Simulation(self.solver, self.fluid, output=p["output"], output_every=p["output_every"],
                                      progress_every=p["progress_every"], guards=guards,
                                      fluid_volume_factor=p["fluid_volume_factor"],
-                                     validate=not (immersed and getattr(self, "grains_outside_fluid", False)))  # fmt: skip
+                                     validate=not (immersed and getattr(self, "grains_outside_fluid",
+                                                                        False)))  # fmt: skip
         self.cylinder = "cylinder" if p.get("cylinder", True) else None
 
     def _cylinder_force_forms(self, md):
@@ -542,7 +543,8 @@ class DragScene:
             if hi <= lo:
                 lo, hi = g["y_c"] - 1.5 * g["D"], g["y_c"] - 0.5 * g["D"]
             band = ufl.conditional(ufl.And(ufl.ge(x[1], lo), ufl.le(x[1], hi)), 1.0, 0.0)
-            self._band_forms = (dolfinx.fem.form(band * fl.v[1] * ufl.dx), dolfinx.fem.form(band * fl.porosity * ufl.dx))
+            self._band_forms = (dolfinx.fem.form(band * fl.v[1] * ufl.dx),
+                                dolfinx.fem.form(band * fl.porosity * ufl.dx))  # fmt: skip
         comm = self.fluid.comm
         a, b = (comm.allreduce(dolfinx.fem.assemble_scalar(f), op=MPI.SUM) for f in self._band_forms)
         return float(-a / b) if b > 0 else float("nan")
@@ -1315,7 +1317,9 @@ def channel_scene(
     """
     unknown = set(options) - set(_COMMON_DEFAULTS)
     if unknown:
-        raise ValueError(f"unknown parameter(s) {sorted(unknown)}: allowed {sorted(set(_COMMON_DEFAULTS) | {'dim', 'fill_height', 'cylinder_height', 'V', 'fluid_density', 'fluid_viscosity', 'bed_thickness', 'bed_margin', 'reload', 'ramp'})}")
+        named = {"dim", "fill_height", "cylinder_height", "V", "fluid_density", "fluid_viscosity", "bed_thickness",
+                 "bed_margin", "reload", "ramp"}
+        raise ValueError(f"unknown parameter(s) {sorted(unknown)}: allowed {sorted(set(_COMMON_DEFAULTS) | named)}")
     p = dict(_COMMON_DEFAULTS)
     p.update(options)
     p.update(dim=dim, width=width, depth=depth, fill_height=fill_height, cylinder_height=cylinder_height, V=V,

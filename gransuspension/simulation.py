@@ -304,7 +304,8 @@ class Simulation:
                     self._count("outside", msg)
             if coupling_info.clamped:
                 self._count("clamped", f"porosity clamped to min_porosity={self.coupling.min_porosity:g} at "
-                            f"{coupling_info.clamped} nodes (step {step_no}): cells too small for the grains")  # fmt: skip
+                            f"{coupling_info.clamped} nodes (step {step_no}): cells too small for the "
+                            "grains")  # fmt: skip
             try:
                 fluid_info = self.fluid.step(dt)
             except (RuntimeError, ValueError) as e:
@@ -367,7 +368,8 @@ class Simulation:
             self._unconverged_run += 1
             if g.max_unconverged and self._unconverged_run >= g.max_unconverged:
                 self._fail("contact", f"the contact solve did not converge after {report.splits} splits for "
-                           f"{self._unconverged_run} steps in a row ({report})", step_no, dt, report=str(report))  # fmt: skip
+                           f"{self._unconverged_run} steps in a row ({report})", step_no, dt,
+                           report=str(report))  # fmt: skip
             self._count("unconverged", f"step {step_no}: the contact solve did not converge after "
                         f"{report.splits} splits ({report})")  # fmt: skip
         else:
@@ -504,8 +506,8 @@ class Simulation:
                 if self._stop_requested():
                     name = signal.Signals(self._stop_signal).name if self._stop_signal else "signal"
                     self.interrupted = name
-                    self._warn(f"{name} received: stopping at t={self.time:.6g} s (step {self.step_count})"
-                               + ("" if self.checkpoint_dir is None else f"; checkpoint in {self.checkpoint_dir}"))  # fmt: skip
+                    where = "" if self.checkpoint_dir is None else f"; checkpoint in {self.checkpoint_dir}"
+                    self._warn(f"{name} received: stopping at t={self.time:.6g} s (step {self.step_count}){where}")
                     break
             completed = True
         except SimulationError:
@@ -567,7 +569,8 @@ class Simulation:
         gw = None
         if self._writers is not None and self._writers[0] is not None:
             w = self._writers[0]
-            gw = {"count": w.count, "grains": list(w.grains_series.entries), "contacts": list(w.contacts_series.entries)}
+            gw = {"count": w.count, "grains": list(w.grains_series.entries),
+                  "contacts": list(w.contacts_series.entries)}
         elif self._writer_state is not None:
             gw = self._writer_state.get("grain_writer")
         return {
@@ -595,7 +598,8 @@ class Simulation:
         err = None
         if self.rank == 0:
             try:
-                _ckpt.write_checkpoint(path, state, keep=self.checkpoint_keep if path.parent == self.checkpoint_dir else 0)
+                keep = self.checkpoint_keep if path.parent == self.checkpoint_dir else 0
+                _ckpt.write_checkpoint(path, state, keep=keep)
             except BaseException as e:  # noqa: BLE001 - every rank must learn of it
                 err = e
         if self.comm is not None and self.comm.size > 1:
@@ -641,7 +645,8 @@ class Simulation:
         ck_path, state = found
         changed = _ckpt.compare_fingerprints(state["fingerprint"], self._fingerprint)
         if changed and on_change == "raise":
-            raise _ckpt.CheckpointError(f"restart from {ck_path}: the scene's parameters changed: " + "; ".join(changed))
+            raise _ckpt.CheckpointError(f"restart from {ck_path}: the scene's parameters changed: "
+                                        + "; ".join(changed))
         _ckpt.restore(self, state)
         if self.rank == 0 and self.checkpoint_dir is not None:
             # checkpoints after this one belong to the abandoned continuation:
@@ -716,7 +721,10 @@ class Simulation:
             return
         r = info.grains
         left = elapsed / k * (n - k)
-        eta = f"~{left:.0f} s left" if left < 120 else f"~{int(left // 3600)}h{int(left % 3600 // 60):02d}m left ({left:.0f} s)"
+        if left < 120:
+            eta = f"~{left:.0f} s left"
+        else:
+            eta = f"~{int(left // 3600)}h{int(left % 3600 // 60):02d}m left ({left:.0f} s)"
         line = (
             f"step {info.step} t={info.time:.4g} s [{k}/{n} {100 * k / n:.0f}%, {elapsed:.1f} s, {eta}]  "
             f"contacts {r.contacts} active {r.active} sweeps {r.sweeps:.1f}"

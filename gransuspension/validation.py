@@ -447,7 +447,8 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
                 ck.grain_density("grain density", gr.m[free] / gr.volume[free])
         nmat = int(gr.material.max()) + 1
         if gs.friction.shape[0] > 1 and nmat > gs.friction.shape[0]:
-            ck.error("grains.material", nmat - 1, f"a material index below {gs.friction.shape[0]} (the friction table's size)")
+            ck.error("grains.material", nmat - 1,
+                     f"a material index below {gs.friction.shape[0]} (the friction table's size)")
     ck.gravity("gravity", gs.gravity, dim)
     ck.tolerance("tolerance", gs.tolerance, r_min)
     ck.friction("friction", gs.friction)
@@ -468,7 +469,8 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
             through = (s < 0) & ~gr.fixed[:, None]
             if through.any():
                 k, j = (int(v) for v in np.argwhere(through)[0])
-                ck.error(f"grains.x[{k}]", gr.x[k], f"a position on the inner side of wall plane {bd.groups[bd.plane_group[j]].name!r}",
+                plane = bd.groups[bd.plane_group[j]].name
+                ck.error(f"grains.x[{k}]", gr.x[k], f"a position on the inner side of wall plane {plane!r}",
                          f"{int(through.any(axis=1).sum())} grain(s) are outside the walls")  # fmt: skip
         if len(bd.points):
             from gransuspension.guards import boundary_box
@@ -479,7 +481,8 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
                 text = (f"{len(out)} grain(s) (e.g. grain {int(out[0])} at {gr.x[out[0]].tolist()} m) are outside the "
                         f"bounding box of the boundaries [{box[0].tolist()}, {box[1].tolist()}] m")  # fmt: skip
                 if strict:
-                    ck.error(f"grains.x[{int(out[0])}]", gr.x[out[0]], "a position inside the boundaries' bounding box", text)
+                    ck.error(f"grains.x[{int(out[0])}]", gr.x[out[0]], "a position inside the boundaries' bounding box",
+                             text)
                 else:
                     ck.warn(text)
         for text, depth in _overlaps(gs, overlap_tolerance):

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -138,8 +137,8 @@ def run_mms(dim: int, h: float, comm=MPI.COMM_WORLD, solver: str = "direct", eta
     seconds, mass = [], 0.0
     for n in range(STEPS):
         t = n * dt
-        s.porosity_old.interpolate(lambda x: exn.phi(x, t - dt))
-        s.porosity.interpolate(lambda x: exn.phi(x, t))
+        s.porosity_old.interpolate(lambda x, t=t: exn.phi(x, t - dt))
+        s.porosity.interpolate(lambda x, t=t: exn.phi(x, t))
         info = s.step(dt)
         seconds.append(info.assemble_seconds + info.solve_seconds)
         src, flux = s.mass_balance()

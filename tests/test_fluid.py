@@ -219,7 +219,7 @@ def test_slip_on_inclined_walls():
     for wall, plug in ((fluid.Slip(), True), (fluid.Wall(), False)):
         md, R = inclined_box(30.0, H / 10, L, H)
         e = R[:, 0]
-        inlet = lambda x, t: np.tile((U * e)[:, None], (1, x.shape[1]))  # noqa: E731
+        inlet = lambda x, t, e=e: np.tile((U * e)[:, None], (1, x.shape[1]))  # noqa: E731
         bcs = {"left": fluid.VelocityInlet(inlet), "right": fluid.Outlet(), "bottom": wall, "top": wall}
         s = steady(fluid.FluidSolver(md, density=1000.0, viscosity=1.0, boundaries=bcs, solver="direct"))
         deviation = np.abs(s.v.x.array.reshape(-1, 2) - U * e).max()
