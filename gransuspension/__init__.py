@@ -6,11 +6,13 @@ Grains are solved by Nonsmooth Contact Dynamics (Numba kernels,
 :mod:`gransuspension.fluid`). SI units throughout.
 """
 
-# dolfinx_solver must be imported before dolfinx or petsc4py so that one MPI
-# library is loaded; doing it here makes every import path safe.
+# dolfinx comes either from the "solver" extra (the dolfinx-solver-real wheels,
+# whose dolfinx_solver must be imported before dolfinx or petsc4py so that one
+# MPI library is loaded: doing it here, before any submodule, makes every import
+# path safe) or from conda, spack or a system install (no dolfinx_solver).
 try:
     import dolfinx_solver  # noqa: F401
-except ImportError:  # pragma: no cover - a dry install without the fluid wheels
+except ImportError:  # dolfinx from elsewhere, or a dry install without the fluid
     pass
 
 from gransuspension.grains import (  # noqa: E402

@@ -33,8 +33,6 @@ import typing
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-import dolfinx_solver  # noqa: F401  (one MPI: before dolfinx / petsc4py)
-
 import numpy as np
 import ufl
 from mpi4py import MPI

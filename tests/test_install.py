@@ -51,3 +51,21 @@ def test_non_editable_install_imports_forms_and_meshes_from_the_install(tmp_path
         assert not path.is_relative_to(ROOT), (key, path)
     assert Path(files["meshes"]).name == "channel_cylinder.py"
     assert Path(files["forms"]).parent.name == "forms"
+
+
+WITHOUT_SOLVER_WHEEL = """
+import sys
+sys.modules["dolfinx_solver"] = None  # as if dolfinx came from conda or spack: no dolfinx_solver
+import gransuspension, gransuspension.simulation
+dry = "dolfinx" in sys.modules
+import gransuspension.fluid
+print(dry, gransuspension.fluid.FluidSolver.__name__)
+"""
+
+
+def test_imports_without_the_solver_extra():
+    """dolfinx-solver-real is an extra: without its dolfinx_solver the package
+    imports, a dry scene without dolfinx at all, the fluid with the dolfinx found."""
+    proc = subprocess.run([sys.executable, "-c", WITHOUT_SOLVER_WHEEL], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["False", "FluidSolver"]
