@@ -449,7 +449,7 @@ def capture(sim, driver: dict) -> dict | None:
         gamma = cp._gamma if cp._gamma.shape[0] == n else np.zeros(n)
         uhat = cp._uhat if cp._uhat.shape[0] == n else np.zeros((n, cp.dim))
         phi_k = cp._phi_k if cp._phi_k.shape[0] == n else np.ones(n)
-        state["fluid"] = {"t": float(fl.t), "steps": int(fl._steps), "dt": float(fl.dt.value), "fields": fields,
+        state["fluid"] = {"t": float(fl.t), "steps": int(fl.steps), "dt": float(fl.dt.value), "fields": fields,
                           "w_prev_dt": fl._w_prev_dt, "factor": _capture_factorisation(fl)}  # fmt: skip
         state["coupling"] = {
             "contact": None if contact is None else (int(contact[0]), contact[1].copy()),

@@ -245,24 +245,37 @@ class Coupling:
         lam = np.einsum("kij,kj->ki", self._Jinv[cells], x - self._x0[cells])
         return np.column_stack([1.0 - lam.sum(axis=1), lam])
 
-    def locate(self) -> int:
-        """Find each grain's cell: keep last step's cell when it still holds the
-        grain, else search the bounding-box tree; settle shared faces and rank
-        boundaries by the lowest rank. Returns the number of relocated grains."""
-        gr = self.grains.grains
-        n, x = gr.n, gr.x
-        if self._revision != gr.revision or self.cell.shape[0] != n:
-            self.cell = np.full(n, -1, dtype=np.int64)
-            self.bary = np.zeros((n, self.dim + 1))
-            self._revision = gr.revision
-        cell, eps = self.cell, 1e-12
+    def find_cells(self, x: np.ndarray, guess: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+        """This rank's owned cell holding each point, without communication and
+        without touching the location cache.
+
+        Parameters
+        ----------
+        x
+            (n, dim) points [m].
+        guess
+            (n,) a cell per point to try first (-1: none), as last step's cells;
+            kept where it still holds the point, else the bounding-box tree is searched.
+
+        Returns
+        -------
+        cell : (n,) int64
+            The local cell holding each point (the first candidate that does), -1 where none.
+        lam : (n, dim + 1)
+            The point's barycentric coordinates in ``cell`` (rows of -1 cells: 0).
+        searched : int
+            How many points the tree was searched for (their guess failed or was -1).
+        """
+        n, eps = x.shape[0], 1e-12
+        cell = np.full(n, -1, dtype=np.int64) if guess is None else np.array(guess, dtype=np.int64)
+        lam_all = np.zeros((n, self.dim + 1))
         have = np.flatnonzero(cell >= 0)
         ok = np.zeros(n, dtype=bool)
         if have.size:
             lam = self._barycentric(cell[have], x[have])
             inside = lam.min(axis=1) >= -eps
             ok[have[inside]] = True
-            self.bary[have[inside]] = _weights(lam[inside])
+            lam_all[have[inside]] = lam[inside]
         todo = np.flatnonzero(~ok)
         cell[todo] = -1
         if todo.size:
@@ -282,7 +295,35 @@ class Coupling:
                 first[owner[idx]] = idx
                 found = first >= 0
                 cell[todo[found]] = links[first[found]]
-                self.bary[todo[found]] = _weights(lam[first[found]])
+                lam_all[todo[found]] = lam[first[found]]
+        return cell, lam_all, int(todo.size)
+
+    def outside(self, x: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+        """Indices of the points ``x`` (n, dim) [m], the same on every rank, that
+        no rank's cells hold (collective); ``guess`` as in :meth:`find_cells`.
+        The location cache is not touched."""
+        found = (self.find_cells(x, guess)[0] >= 0).astype(np.int32)
+        if self.comm.size > 1:
+            total = np.empty_like(found)
+            self.comm.Allreduce(found, total, op=MPI.MAX)
+            found = total
+        return np.flatnonzero(found == 0)
+
+    def locate(self) -> int:
+        """Find each grain's cell: keep last step's cell when it still holds the
+        grain, else search the bounding-box tree (:meth:`find_cells`); settle
+        shared faces and rank boundaries by the lowest rank. Returns the number
+        of relocated grains."""
+        gr = self.grains.grains
+        n, x = gr.n, gr.x
+        if self._revision != gr.revision or self.cell.shape[0] != n:
+            self.cell = np.full(n, -1, dtype=np.int64)
+            self.bary = np.zeros((n, self.dim + 1))
+            self._revision = gr.revision
+        cell, lam, searched = self.find_cells(x, self.cell)
+        found = cell >= 0
+        self.cell = cell
+        self.bary[found] = _weights(lam[found])
         # one owner per grain: the lowest rank that found it
         size = self.comm.size
         if size > 1:
@@ -290,7 +331,7 @@ class Coupling:
             low = np.empty_like(mine)
             self.comm.Allreduce(mine, low, op=MPI.MIN)
             cell[low != self.comm.rank] = -1
-        return int(self.comm.allreduce(int(todo.size), op=MPI.SUM)) if size > 1 else int(todo.size)
+        return int(self.comm.allreduce(searched, op=MPI.SUM)) if size > 1 else searched
 
     # ------------------------------------------------------------ spreading
     def _spread(self, owned: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -446,8 +487,8 @@ class Coupling:
         volume-weighted mean of the cells around each node, i.e. its lumped L2
         projection onto P1) and interpolated at the grain like the velocity.
         """
-        if self._grad_p_step != self.fluid._steps:
-            self._grad_p_step = self.fluid._steps
+        if self._grad_p_step != self.fluid.steps:
+            self._grad_p_step = self.fluid.steps
             self._grad_p = self._nodal_pressure_gradient()
         return self._sample(owned, self._grad_p)
 

@@ -690,9 +690,25 @@ class FluidSolver:
         self._opts_keys = [prefix + k for k in {**defaults, **user}]
         return ksp
 
-    def _clear_options(self) -> None:
+    @property
+    def steps(self) -> int:
+        """Number of steps taken (:meth:`step` calls that succeeded, over a restart too)."""
+        return self._steps
+
+    def max_inlet_speed(self, t: float) -> float:
+        """Largest speed [m/s] the velocity inlets prescribe at time ``t`` [s],
+        over all ranks (collective); 0 without inlets."""
+        local = 0.0
+        for _, x, vel in self._inlets:
+            if x.shape[1]:
+                vals = np.asarray(vel(x, t), dtype=float).reshape(self.gdim, -1)
+                local = max(local, float(np.sqrt((vals**2).sum(axis=0)).max()))
+        return float(self.comm.allreduce(local, op=MPI.MAX))
+
+    def clear_options(self) -> None:
         """Remove this solver's entries from the global PETSc options database
-        (after the first solve has read them all, or on destroy)."""
+        (after the first solve has read them all, or on destroy; a solver set
+        up again, as after a restart, calls it after its first solve)."""
         opts = PETSc.Options()
         for k in self._opts_keys:
             if opts.hasName(k):
@@ -741,7 +757,7 @@ class FluidSolver:
             )
         self.t = t_new
         if self._steps == 0:
-            self._clear_options()
+            self.clear_options()
         self._steps += 1
         self._update_views()
         return FluidStepInfo(t_new, its, res, toc - tic, time.perf_counter() - toc)
@@ -903,7 +919,7 @@ class FluidSolver:
 
     def destroy(self) -> None:
         """Free the PETSc objects."""
-        self._clear_options()
+        self.clear_options()
         for obj in {id(o): o for o in (self.ksp, self.A, self._A_block, self.b, self.Sp)}.values():
             if obj is not None:
                 obj.destroy()

@@ -195,35 +195,10 @@ def escaped_grains(grains, boundaries, margin: float | None = None, box=None) ->
 def outside_mesh(coupling) -> np.ndarray:
     """Grains (all ranks' view, collective) whose centre is in no cell of the
     coupling's fluid mesh at their present position, without touching the
-    coupling's location cache."""
-    import dolfinx.geometry
-    from mpi4py import MPI
-
+    coupling's location cache (:meth:`~gransuspension.coupling.Coupling.outside`)."""
     gr = coupling.grains.grains
-    n, x = gr.n, gr.x
-    found = np.zeros(n, dtype=np.int32)
-    cell = coupling.cell if coupling.cell.shape[0] == n else np.full(n, -1)
-    have = np.flatnonzero(cell >= 0)
-    if have.size:
-        lam = coupling._barycentric(cell[have], x[have])
-        found[have[lam.min(axis=1) >= -1e-12]] = 1
-    # the rest: the bounding-box tree of this rank's cells
-    todo = np.flatnonzero(found == 0)
-    if todo.size:
-        pts = np.zeros((todo.size, 3))
-        pts[:, : coupling.dim] = x[todo]
-        hits = dolfinx.geometry.compute_collisions_points(coupling._tree, pts)
-        links = hits.array.astype(np.int64)
-        if links.size:
-            owner = np.repeat(np.arange(todo.size), np.diff(hits.offsets))
-            lam = coupling._barycentric(links, x[todo][owner])
-            good = owner[lam.min(axis=1) >= -1e-12]
-            found[todo[np.unique(good)]] = 1
-    if coupling.comm.size > 1:
-        total = np.empty_like(found)
-        coupling.comm.Allreduce(found, total, op=MPI.MAX)
-        found = total
-    return np.flatnonzero(found == 0)
+    guess = coupling.cell if coupling.cell.shape[0] == gr.n else None
+    return coupling.outside(gr.x, guess)
 
 
 class WarningCounter:

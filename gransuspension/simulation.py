@@ -321,7 +321,7 @@ class Simulation:
                     guard, what = "fluid", "the fluid step refused its input"
                 self._fail(guard, f"{what}: {e}", step_no, dt, reason=str(e))
             if self._clear_fluid_options:  # a restarted solver read its options in this first solve
-                self.fluid._clear_options()
+                self.fluid.clear_options()
                 self._clear_fluid_options = False
             f = self.coupling.grain_forces()
             forces = f if extra is None else f + extra
@@ -424,17 +424,10 @@ class Simulation:
         if not factor or gr.n == 0:
             return
         limit = factor * self._v_ref
-        if self.fluid is not None and getattr(self.fluid, "_inlets", None) is not None:
+        if self.fluid is not None:
             # grains may follow the fluid that inlets drive: their present top speed
             # (interstitial: over a porosity ~0.4 of a bed)
-            from mpi4py import MPI
-
-            local = 0.0
-            for _, xs, vel in self.fluid._inlets:
-                if xs.shape[1]:
-                    vals = np.asarray(vel(xs, self.time), dtype=float).reshape(self.grains.dim, -1)
-                    local = max(local, float(np.sqrt((vals**2).sum(axis=0)).max()))
-            limit += factor * self.comm.allreduce(local, op=MPI.MAX) / 0.4
+            limit += factor * self.fluid.max_inlet_speed(self.time) / 0.4
         speed = np.linalg.norm(gr.u, axis=1)
         speed[gr.fixed] = 0.0
         k = int(np.argmax(speed))

@@ -159,6 +159,25 @@ def test_porosity_and_momentum_exchange(dim, volume_factor):
     assert np.allclose(on_fluid, -on_grains, rtol=0, atol=1e-12 * np.abs(on_grains).max())
 
 
+def test_find_cells_and_outside_leave_the_location_cache_alone():
+    """The guards' question (which grains left the mesh?) is answered by the
+    coupling's own search, without moving its cache; it agrees with locate."""
+    rng = np.random.default_rng(5)
+    lengths, d = [0.04, 0.05], 1e-3
+    fluid = fluid_box(lengths, 0.008, density=1000.0, viscosity=1e-3, gravity=[0, -G])
+    grains = random_grains(2, 50, lengths, d, rng, d)
+    cp = Coupling(GrainSolver(grains, gravity=[0, -G]), fluid)
+    cell, bary = cp.cell.copy(), cp.bary.copy()
+    found, lam, searched = cp.find_cells(grains.x)  # no guess: every point searched
+    assert searched == grains.n and np.array_equal(found, cell)
+    assert np.allclose(np.maximum(lam, 0) / np.maximum(lam, 0).sum(axis=1, keepdims=True), bary, atol=1e-12)
+    assert cp.find_cells(grains.x, cell)[2] == 0  # last step's cells still hold them
+    x = grains.x.copy()
+    x[[3, 7]] = [[-0.01, 0.02], [0.02, 0.06]]  # out of the box
+    assert cp.outside(x).tolist() == [3, 7]
+    assert np.array_equal(cp.cell, cell) and np.array_equal(cp.bary, bary)
+
+
 def test_bad_fluid_is_refused():
     fluid = fluid_box([0.02, 0.02], 0.01, density=1000.0, viscosity=1e-3, interaction=False)
     grains = Grains(2)

@@ -354,3 +354,26 @@ def test_output_vtx(small, tmp_path):
     assert mean / closed._volume == pytest.approx(101325.0, rel=1e-12)
     # at rest in a closed box: hydrostatic pressure, no flow
     assert np.abs(closed.v.x.array).max() < 1e-10
+
+
+# ------------------------------------------------------------ public state
+
+
+def test_public_state_steps_inlet_speed_options(small):
+    """What other modules read of a solver: its step count, the inlets' top
+    speed, and its PETSc options cleared after the first solve."""
+    from petsc4py import PETSc
+
+    ramp = lambda x, t: np.vstack([0.02 * t * np.ones(x.shape[1]), 0 * x[0]])  # noqa: E731
+    s = make(small, boundaries={"left": fluid.VelocityInlet(ramp), "right": fluid.Outlet(),
+             "bottom": fluid.Wall(), "top": fluid.Wall()})  # fmt: skip
+    assert s.steps == 0 and s.max_inlet_speed(0.5) == pytest.approx(0.01)
+    keys = list(s._opts_keys)
+    assert keys and all(PETSc.Options().hasName(k) for k in keys)
+    s.step(1e-2)
+    s.step(1e-2)
+    assert s.steps == 2
+    assert not any(PETSc.Options().hasName(k) for k in keys)  # read by the first solve, then removed
+    assert make(small).max_inlet_speed(1.0) == 0.0  # no inlet
+    s.clear_options()  # again: nothing left, no error
+    s.destroy()
