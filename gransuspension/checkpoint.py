@@ -387,13 +387,15 @@ def _sum_over_ranks(comm, a: np.ndarray) -> np.ndarray:
 def _capture_factorisation(fl) -> dict | None:
     """The ``"lu"`` fluid solver's kept factorisation, as the fields it was
     made of (a restart factorises them again: bit for bit on one rank)."""
-    if fl.factor_fields is None or not fl._keep_factor:
+    kept = fl.linear.kept_factorisation()
+    if kept is None:
         return None
-    return {"dt": float(fl._factor_dt), "fields": {k: gather_function(f) for k, f in fl.factor_fields.items()}}
+    dt, fields = kept
+    return {"dt": dt, "fields": {k: gather_function(f) for k, f in fields.items()}}
 
 
 def _restore_factorisation(fl, saved: dict | None) -> None:
-    fl._keep_factor = False
+    fl.linear.forget()
     if saved is None or fl.factor_fields is None:
         return  # factorised afresh at the next step
     for name, (keys, values) in saved["fields"].items():
@@ -450,7 +452,7 @@ def capture(sim, driver: dict) -> dict | None:
         uhat = cp._uhat if cp._uhat.shape[0] == n else np.zeros((n, cp.dim))
         phi_k = cp._phi_k if cp._phi_k.shape[0] == n else np.ones(n)
         state["fluid"] = {"t": float(fl.t), "steps": int(fl.steps), "dt": float(fl.dt.value), "fields": fields,
-                          "w_prev_dt": fl._w_prev_dt, "factor": _capture_factorisation(fl)}  # fmt: skip
+                          "w_prev_dt": fl.linear.w_prev_dt, "factor": _capture_factorisation(fl)}  # fmt: skip
         state["coupling"] = {
             "contact": None if contact is None else (int(contact[0]), contact[1].copy()),
             "cell": orig,
@@ -547,10 +549,10 @@ def restore(sim, state: dict) -> None:
             scatter_function(f, keys, values, name)
         fl.t = fd["t"]
         fl._steps = fd["steps"]
-        fl._schur_state = None
+        fl.linear.forget()  # the preconditioner is built anew (the factorisation: below)
         fl.dt.value = fd["dt"]
         fl.time.value = fd["t"]
-        fl._w_prev_dt = fd.get("w_prev_dt")
+        fl.linear.w_prev_dt = fd.get("w_prev_dt")
         _restore_factorisation(fl, fd.get("factor"))
         cd = state["coupling"]
         n = cd["cell"].shape[0]

@@ -368,7 +368,7 @@ def test_public_state_steps_inlet_speed_options(small):
     s = make(small, boundaries={"left": fluid.VelocityInlet(ramp), "right": fluid.Outlet(),
              "bottom": fluid.Wall(), "top": fluid.Wall()})  # fmt: skip
     assert s.steps == 0 and s.max_inlet_speed(0.5) == pytest.approx(0.01)
-    keys = list(s._opts_keys)
+    keys = [k for k in PETSc.Options().getAll() if k.startswith(s.linear.prefix)]
     assert keys and all(PETSc.Options().hasName(k) for k in keys)
     s.step(1e-2)
     s.step(1e-2)
@@ -377,3 +377,21 @@ def test_public_state_steps_inlet_speed_options(small):
     assert make(small).max_inlet_speed(1.0) == 0.0  # no inlet
     s.clear_options()  # again: nothing left, no error
     s.destroy()
+
+
+def test_linear_solvers_by_name(small):
+    """The strategies are objects chosen by name ("auto": the reused LU on a
+    small mesh, one process); each solves the same step to its tolerance."""
+    sols = {}
+    for name, cls in fluid.LINEAR_SOLVERS.items():
+        s = make(small, solver=name, boundaries={"left": fluid.VelocityInlet((0.01, 0.0)), "right": fluid.Outlet(),
+                 "bottom": fluid.Wall(), "top": fluid.Wall()})  # fmt: skip
+        assert isinstance(s.linear, cls) and s.solver_kind == name
+        s.step(1e-2)
+        sols[name] = s.w.x.array.copy()
+        s.destroy()
+    for name in ("lu", "iterative"):  # rtol 1e-7 against the direct solve
+        assert np.abs(sols[name] - sols["direct"]).max() < 1e-5 * np.abs(sols["direct"]).max()
+    assert make(small).solver_kind == "lu"
+    with pytest.raises(ValueError, match="solver='nope': allowed 'auto', 'lu', 'direct' or 'iterative'"):
+        make(small, solver="nope")

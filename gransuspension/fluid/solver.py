@@ -1,0 +1,488 @@
+r"""The fluid step: :class:`FluidSolver`, the implicit VANS step (Eq. 20-21).
+
+One job: advance the fluid of an unresolved FEM-DEM simulation by one implicit
+step, on a gmsh mesh distributed over MPI: the spaces and fields, the forms of
+:mod:`gransuspension.forms.vans` compiled once, their assembly every step with
+the Dirichlet rows of :class:`~gransuspension.fluid.boundaries.BoundaryConditions`,
+the solve by a :class:`~gransuspension.fluid.linear.LinearSolver` (PETSc objects
+created once, reused every step) and the diagnostics. SI units throughout.
+
+Pressure: the solver works with the dynamic pressure
+:math:`p_d = p - \rho\,g\cdot(x - x_{ref})`, which is exact for Eq. 21 (the weight
+:math:`\phi\rho g` and the pressure force :math:`\phi\nabla p` share the factor
+:math:`\phi`) and keeps the hydrostatic part out of the linear solve. The total
+pressure :math:`p` is :attr:`FluidSolver.p`.
+
+Coupling interface (all dolfinx Functions, updated in place):
+
+- :attr:`FluidSolver.v` superficial velocity [m/s] (P1 vector), :attr:`FluidSolver.p`
+  total pressure [Pa] (P1), both valid after :meth:`FluidSolver.step`;
+- :attr:`FluidSolver.porosity` :math:`\phi^n` and :attr:`FluidSolver.porosity_old`
+  :math:`\phi^{n-1}` (DG, -), :attr:`FluidSolver.drag_coefficient` G [kg/(m^3 s)] and
+  :attr:`FluidSolver.force_density` F [N/m^3] and :attr:`FluidSolver.pressure_drag`
+  C (-) (DG): written by the coupling before :meth:`FluidSolver.step`; the fluid
+  momentum gets :math:`F - G v - C\nabla p`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import typing
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import ufl
+from mpi4py import MPI
+from petsc4py import PETSc
+
+import dolfinx
+import dolfinx.fem.petsc
+from gransuspension.fluid.boundaries import BoundaryConditions
+from gransuspension.fluid.linear import LINEAR_SOLVERS, LinearSolver, make_linear_solver
+from gransuspension.fluid.output import FluidOutput
+from gransuspension.forms import vans
+
+__all__ = ["JIT_OPTIONS", "FluidSolver", "FluidStepInfo"]
+
+
+class FluidStepInfo(typing.NamedTuple):
+    """What one :meth:`FluidSolver.step` did: time [s] reached, Krylov iterations,
+    final residual norm, assembly and solve wall time [s]."""
+
+    time: float
+    iterations: int
+    residual: float
+    assemble_seconds: float
+    solve_seconds: float
+
+
+# ---------------------------------------------------------------- validation
+
+
+def _positive(name: str, value) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r}: allowed a positive finite number") from None
+    if not (math.isfinite(x) and x > 0):
+        raise ValueError(f"{name}={value!r}: allowed a positive finite number")
+    return x
+
+
+def _check_porosity(name: str, f: dolfinx.fem.Function) -> None:
+    comm = f.function_space.mesh.comm
+    a = f.x.array
+    lo = comm.allreduce(float(a.min()) if a.size else 1.0, op=MPI.MIN)
+    hi = comm.allreduce(float(a.max()) if a.size else 1.0, op=MPI.MAX)
+    if not (lo > 0.0 and hi <= 1.0):
+        raise ValueError(f"{name}: values in [{lo:g}, {hi:g}]; allowed (0, 1]")
+
+
+def _check_nonnegative(name: str, f: dolfinx.fem.Function) -> None:
+    comm = f.function_space.mesh.comm
+    a = f.x.array
+    lo = comm.allreduce(float(a.min()) if a.size else 0.0, op=MPI.MIN)
+    if not lo >= 0.0:
+        raise ValueError(f"{name}: minimum {lo:g}; allowed finite values >= 0 [kg/(m^3 s)]")
+
+
+# -------------------------------------------------------------------- solver
+
+#: compiler flags of the step's kernels: -O3 and the fast-math flags short of
+#: -ffinite-math-only (NaN and inf keep their meaning, so the NaN guards still
+#: see them). Measured on the drop scene's matrix (13k cells): 12.2 ms with
+#: dolfinx's default -O2, 8.5 ms with these; round-off level differences only.
+JIT_OPTIONS = {
+    "cffi_extra_compile_args": [
+        "-O3", "-g0", "-fno-math-errno", "-fno-trapping-math", "-fassociative-math",
+        "-fno-signed-zeros", "-freciprocal-math",
+    ]
+}  # fmt: skip
+
+class FluidSolver:
+    r"""Implicit VANS step (Eq. 20-21) on a gmsh mesh, P1-P1 PSPG/SUPG/LSIC.
+
+    Changeable between steps without recompiling: ``viscosity.value`` [Pa s],
+    ``outlet_pressure[name].value`` [Pa], the coefficient Functions, dt (an
+    argument of :meth:`step`). Density and gravity are fixed at construction (the
+    hydrostatic pressure is precomputed from them).
+
+    Args:
+        mesh_data: the output of :func:`read_mesh`.
+        density: fluid density rho [kg/m^3] > 0.
+        viscosity: dynamic viscosity eta [Pa s] > 0.
+        boundaries: ``{physical name: Wall() | Slip() | VelocityInlet(...) | Outlet(...)}``;
+            every exterior facet must be in one of them. Without an ``Outlet`` the
+            domain is closed: the pressure is pinned at one vertex and shifted so
+            that its mean is ``mean_pressure``.
+        gravity: g [m/s^2] (gdim values) or ``None`` (no gravity).
+        varying_porosity: ``True`` when the porosity changes in time: Eq. 20 gets
+            :math:`(\phi^n-\phi^{n-1})/\Delta t` and :attr:`porosity_old` exists.
+        interaction: ``True`` to include the fluid-grain terms :math:`F - G v`
+            (:attr:`drag_coefficient`, :attr:`force_density`).
+        body_force: optional callable ``body_force(x, t, dt)`` of the UFL spatial
+            coordinate and the ``Constant`` time [s] of the new step and step [s],
+            returning an extra force density [N/m^3] (UFL vector), e.g. a
+            manufactured source.
+        field_degree: degree of the DG spaces of porosity, G and F (0 or 1).
+        mean_pressure: mean total pressure [Pa] of a closed domain.
+        pressure_reference: the point x_ref [m] of the hydrostatic reference
+            (default: the origin).
+        solver: ``"lu"`` (GMRES on an LU factorisation reused over steps,
+            :func:`reused_lu_options`), ``"direct"`` (a fresh MUMPS LU every step),
+            ``"iterative"`` (FGMRES + Schur FieldSplit) or ``"auto"``: on one
+            process ``"lu"`` up to :data:`AUTO_LU_VERTICES` vertices, in parallel
+            ``"direct"`` up to :data:`AUTO_DIRECT_VERTICES`, else ``"iterative"``. The
+            iterative solver's preconditioner is built for time-dominated steps
+            (dt small against h^2/nu and h/|v|, the granular-flow regime); for
+            steady-like Stokes steps on large meshes check its iteration counts.
+        petsc_options: PETSc options overriding the defaults of the chosen solver
+            (:func:`reused_lu_options`, :func:`direct_options`,
+            :func:`iterative_options`), without prefix.
+        quadrature_degree: quadrature degree of all integrals.
+        t0: initial time [s].
+        schur_every: the iterative solver's Schur-complement approximation (and
+            its GAMG hierarchy) is rebuilt every ``schur_every`` steps and whenever
+            dt changes (it only preconditions: the solution does not depend on it).
+        mass_source: ``"porosity"`` (Eq. 20: the porosity change of the last
+            step) or ``"solid_flux"`` (the mixture's incompressibility with the
+            grains' volume flux of the new step, implicit in the new velocity and
+            pressure: :mod:`gransuspension.forms.vans`; needs ``interaction`` and
+            ``varying_porosity``). The second keeps dense immersed packings stable
+            where the first, one step late, lets the pressure and the grains
+            oscillate (measured: the 2D immersed channel, porosity 0.1-0.15,
+            blows up at t = 0.7 s with the first and runs with the second).
+            :attr:`solid_flux`, :attr:`solid_flux_drag` and
+            :attr:`solid_flux_pressure` hold its coefficients.
+        refactor_iterations: the ``"lu"`` solver factorises again at the next step
+            when a solve needed more than this many iterations, and whenever dt
+            changes (the factorisation only preconditions: the solution does not
+            depend on it). Measured on the drop scene: 1 iteration on a fresh
+            factorisation, 3-4 after 40 steps.
+    """
+
+    def __init__(
+        self,
+        mesh_data,
+        *,
+        density: float,
+        viscosity: float,
+        boundaries: dict,
+        gravity: Sequence[float] | None = None,
+        varying_porosity: bool = False,
+        interaction: bool = False,
+        body_force: Callable | None = None,
+        field_degree: int = 1,
+        mean_pressure: float = 0.0,
+        pressure_reference: Sequence[float] | None = None,
+        solver: str = "auto",
+        petsc_options: dict | None = None,
+        quadrature_degree: int = 2,
+        t0: float = 0.0,
+        schur_every: int = 10,
+        refactor_iterations: int = 8,
+        mass_source: str = "porosity",
+    ):
+        self.mesh = mesh = mesh_data.mesh
+        self.facet_tags = mesh_data.facet_tags
+        self.comm = comm = mesh.comm
+        gdim = self.gdim = mesh.geometry.dim
+        rho = _positive("density", density)
+        eta = _positive("viscosity", viscosity)
+        if field_degree not in (0, 1):
+            raise ValueError(f"field_degree={field_degree!r}: allowed 0 or 1")
+        if solver != "auto" and solver not in LINEAR_SOLVERS:
+            raise ValueError(f"solver={solver!r}: allowed 'auto', 'lu', 'direct' or 'iterative'")
+        if mass_source not in ("porosity", "solid_flux"):
+            raise ValueError(f"mass_source={mass_source!r}: allowed 'porosity' or 'solid_flux'")
+        if mass_source == "solid_flux" and not (interaction and varying_porosity):
+            raise ValueError("mass_source='solid_flux' needs interaction=True and varying_porosity=True")
+        if not (int(refactor_iterations) == refactor_iterations and refactor_iterations >= 1):
+            raise ValueError(f"refactor_iterations={refactor_iterations!r}: allowed an integer >= 1")
+        g = np.zeros(gdim) if gravity is None else np.asarray(gravity, dtype=float)
+        if g.shape != (gdim,) or not np.all(np.isfinite(g)):
+            raise ValueError(f"gravity={gravity!r}: allowed {gdim} finite values [m/s^2]")
+        self.bcs = BoundaryConditions(mesh_data, boundaries)
+
+        # spaces and fields
+        bs = gdim + 1
+        self.W = W = dolfinx.fem.functionspace(mesh, ("Lagrange", 1, (bs,)))
+        self.Q, qmaps = W.sub(gdim).collapse()
+        qmap = np.asarray(qmaps[0])
+        self.V = dolfinx.fem.functionspace(mesh, ("Lagrange", 1, (gdim,)))
+        nodes = np.arange(len(qmap))
+        if not np.array_equal(qmap, nodes * bs + gdim) or not np.allclose(
+            self.V.tabulate_dof_coordinates(), self.Q.tabulate_dof_coordinates()
+        ):
+            raise RuntimeError("unexpected dof layout of the blocked P1 space")
+        D = dolfinx.fem.functionspace(mesh, ("DG", field_degree))
+        self.w = dolfinx.fem.Function(W, name="solution")
+        self.w_old = dolfinx.fem.Function(W, name="solution_old")
+        self.v = dolfinx.fem.Function(self.V, name="velocity")
+        self.p = dolfinx.fem.Function(self.Q, name="pressure")
+        self.porosity = dolfinx.fem.Function(D, name="porosity")
+        self.porosity.x.array[:] = 1.0
+        self.porosity_old = None
+        if varying_porosity:
+            self.porosity_old = dolfinx.fem.Function(D, name="porosity_old")
+            self.porosity_old.x.array[:] = 1.0
+        self.drag_coefficient = self.force_density = self.pressure_drag = None
+        if interaction:
+            DV = dolfinx.fem.functionspace(mesh, ("DG", field_degree, (gdim,)))
+            self.drag_coefficient = dolfinx.fem.Function(D, name="drag_coefficient")
+            self.pressure_drag = dolfinx.fem.Function(D, name="pressure_drag")
+            self.force_density = dolfinx.fem.Function(DV, name="force_density")
+        self.mass_source = mass_source
+        self.solid_flux = self.solid_flux_drag = self.solid_flux_pressure = None
+        solid_flux = None
+        if mass_source == "solid_flux":
+            self.solid_flux = dolfinx.fem.Function(DV, name="solid_flux")
+            self.solid_flux_drag = dolfinx.fem.Function(D, name="solid_flux_drag")
+            self.solid_flux_pressure = dolfinx.fem.Function(D, name="solid_flux_pressure")
+            solid_flux = vans.SolidFlux(self.solid_flux, self.solid_flux_drag, self.solid_flux_pressure)
+
+        # constants (changing them never recompiles)
+        const = lambda x: dolfinx.fem.Constant(mesh, PETSc.ScalarType(x))  # noqa: E731
+        self.density, self.viscosity = const(rho), const(eta)
+        self.dt, self.time = const(1.0), const(t0)
+        self.gravity = g
+        self.t = float(t0)
+        x_ref = np.zeros(3) if pressure_reference is None else np.asarray(pressure_reference, float)
+        xq = self.Q.tabulate_dof_coordinates()
+        self._hydrostatic = rho * ((xq[:, :gdim] - x_ref[:gdim]) @ g)
+        self.mean_pressure = float(mean_pressure)
+
+        # forms
+        # one facet tagging for the forms' boundary integrals (dolfinx wants a
+        # single one): the mesh's, with the slip facets normal to no axis (the
+        # weak condition) under a tag of their own
+        form_tags, slip_tag = self.bcs.weak_slip_tags()
+        ds = ufl.Measure("ds", domain=mesh, subdomain_data=form_tags)
+        outlets, self.outlet_pressure = [], {}
+        for name, tag, pressure in self.bcs.outlets():
+            pc = const(pressure)
+            self.outlet_pressure[name] = pc
+            outlets.append(vans.Outlet(ds(tag, metadata={"quadrature_degree": quadrature_degree}), pc))
+        self.closed = self.bcs.closed
+        weak_slip = None if slip_tag is None else ds(slip_tag, metadata={"quadrature_degree": quadrature_degree})
+        source = None
+        if body_force is not None:
+            source = body_force(ufl.SpatialCoordinate(mesh), self.time, self.dt)
+        ncells = mesh.topology.index_map(mesh.topology.dim).size_global
+        volume = comm.allreduce(
+            dolfinx.fem.assemble_scalar(dolfinx.fem.form(dolfinx.fem.Constant(mesh, 1.0) * ufl.dx)), op=MPI.SUM
+        )
+        cell_size = const((volume / ncells) ** (1.0 / gdim))
+        self.forms = vans.vans_step(
+            W, self.w_old, self.porosity, self.density, self.viscosity, self.dt,
+            phi_old=self.porosity_old, drag=self.drag_coefficient, force=self.force_density, source=source,
+            pressure_drag=self.pressure_drag, solid_flux=solid_flux,
+            outlets=outlets, weak_slip=weak_slip, quadrature_degree=quadrature_degree, pressure_space=self.Q,
+            continuity_scale=self.density * cell_size / self.dt,
+        )  # fmt: skip
+        self.matrix_form = self.compile(self.forms.a)
+        self.rhs_form = self.compile(self.forms.L)
+
+        # Dirichlet rows, pressure pin
+        self.bcs.setup_rows(self.Q, xq)
+
+        # linear algebra, created once: the blocked matrix (BAIJ: ~30% cheaper
+        # insertion) and the strategy that solves with it
+        self.refactor_iterations = int(refactor_iterations)
+        self.schur_every = int(schur_every)
+        self._A_block = dolfinx.fem.petsc.create_matrix(self.matrix_form, kind="baij")
+        self._A_block.setOption(PETSc.Mat.Option.KEEP_NONZERO_PATTERN, True)
+        self.linear: LinearSolver = make_linear_solver(solver, self, petsc_options)
+        self.linear.setup(self._A_block)
+        self.b = dolfinx.fem.petsc.create_vector(W)
+        self.x = self.w.x.petsc_vec
+
+        self._mean_form = dolfinx.fem.form(self.p * ufl.dx)
+        self._volume = volume
+        self._balance_forms = None
+        self._steps = 0
+        self._update_views()
+
+    # ------------------------------------------------------------ accessors
+
+    def compile(self, form) -> dolfinx.fem.Form:
+        """A UFL form of this solver compiled with :data:`JIT_OPTIONS`."""
+        return dolfinx.fem.form(form, jit_options=JIT_OPTIONS)
+
+    @property
+    def solver_kind(self) -> str:
+        """The linear solver's name: ``"lu"``, ``"direct"`` or ``"iterative"``."""
+        return self.linear.name
+
+    @property
+    def ksp(self) -> PETSc.KSP:
+        """The linear solver's KSP."""
+        return self.linear.ksp
+
+    @property
+    def w_prev(self) -> dolfinx.fem.Function | None:
+        """The ``"lu"`` solver's solution before :attr:`w_old` (its initial guess), else None."""
+        return self.linear.w_prev
+
+    @property
+    def factor_fields(self) -> dict | None:
+        """The matrix coefficients of the ``"lu"`` solver's kept factorisation, else None."""
+        return self.linear.factor_fields
+
+    @property
+    def steps(self) -> int:
+        """Number of steps taken (:meth:`step` calls that succeeded, over a restart too)."""
+        return self._steps
+
+    def max_inlet_speed(self, t: float) -> float:
+        """Largest speed [m/s] the velocity inlets prescribe at time ``t`` [s],
+        over all ranks (collective); 0 without inlets."""
+        return self.bcs.max_inlet_speed(t)
+
+    def clear_options(self) -> None:
+        """Remove this solver's entries from the global PETSc options database
+        (after the first solve has read them all, or on destroy; a solver set
+        up again, as after a restart, calls it after its first solve)."""
+        self.linear.clear_options()
+
+    # ------------------------------------------------------------------ step
+
+    def step(self, dt: float) -> FluidStepInfo:
+        """Advance the fluid by ``dt`` [s] > 0: assemble, solve, update v and p.
+
+        The coupling writes :attr:`porosity` (and :attr:`porosity_old`,
+        :attr:`drag_coefficient`, :attr:`force_density` when enabled) before.
+        Raises ValueError on a bad dt or porosity (before assembly) and
+        RuntimeError when the linear solver does not converge.
+        """
+        dt = _positive("dt", dt)
+        _check_porosity("porosity", self.porosity)
+        if self.porosity_old is not None:
+            _check_porosity("porosity_old", self.porosity_old)
+        if self.drag_coefficient is not None:
+            _check_nonnegative("drag_coefficient", self.drag_coefficient)
+        self.dt.value = dt
+        t_new = self.t + dt
+        self.time.value = t_new
+        self.w_old.x.array[:] = self.w.x.array
+        self.linear.initial_guess(dt)
+
+        tic = time.perf_counter()
+        self._assemble(t_new)
+        toc = time.perf_counter()
+        reason, its, res = self.linear.solve(self.b, self.x, dt)
+        self.w.x.scatter_forward()
+        finite = self.comm.allreduce(bool(np.all(np.isfinite(self.w.x.array))), op=MPI.LAND)
+        if reason < 0 or not finite:
+            names = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if isinstance(v, int)}
+            raise RuntimeError(
+                f"fluid linear solve failed at t={t_new:g} s (dt={dt:g} s): KSP reason "
+                f"{names.get(reason, reason)} after {its} iterations, residual {res:.3e}, "
+                f"finite solution: {finite}. Check the time step, the boundary conditions, "
+                f"or change the PETSc options (prefix {self.linear.prefix!r})."
+            )
+        self.t = t_new
+        if self._steps == 0:
+            self.clear_options()
+        self._steps += 1
+        self._update_views()
+        return FluidStepInfo(t_new, its, res, toc - tic, time.perf_counter() - toc)
+
+    def matrix_coefficients(self) -> dict:
+        """The fields the step matrix depends on (besides dt and the constants), by name."""
+        fields = {"w_old": self.w_old, "porosity": self.porosity,
+                  "drag_coefficient": self.drag_coefficient, "pressure_drag": self.pressure_drag,
+                  "solid_flux_drag": self.solid_flux_drag, "solid_flux_pressure": self.solid_flux_pressure}  # fmt: skip
+        return {k: f for k, f in fields.items() if f is not None}
+
+    def refactorise(self, dt: float) -> None:
+        """Rebuild the ``"lu"`` solver's kept factorisation from
+        :attr:`factor_fields` and ``dt`` [s] (a restart: the run then goes on as
+        if never stopped). The current fields are left as they are."""
+        self.linear.refactor(dt)
+
+    def assemble_matrix(self) -> None:
+        """The step matrix with its Dirichlet rows (and the linear solver's copy of it)."""
+        A = self._A_block
+        A.zeroEntries()
+        dolfinx.fem.petsc.assemble_matrix(A, self.matrix_form)
+        A.assemble()
+        A.zeroRowsLocal(self.bcs.rows, diag=1.0)
+        self.linear.update_operator(A)
+
+    def _assemble(self, t: float) -> None:
+        """Matrix and right-hand side without BCs, then Dirichlet rows by hand
+        (faster than lifting: no second pass of the matrix kernel)."""
+        b = self.b
+        self.assemble_matrix()
+        self.linear.prepare(float(self.dt.value))
+        with b.localForm() as bl:
+            bl.set(0.0)
+        dolfinx.fem.petsc.assemble_vector(b, self.rhs_form)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        vals = self.bcs.values(t)
+        rows = self.bcs.rows
+        barr, xarr = b.array_w, self.x.array_w
+        barr[rows] = vals
+        xarr[rows] = vals
+
+    def _update_views(self) -> None:
+        """v and total p from the blocked solution (pressure shifted when closed)."""
+        bs = self.gdim + 1
+        arr = self.w.x.array.reshape(-1, bs)
+        self.v.x.array.reshape(-1, self.gdim)[:] = arr[:, : self.gdim]
+        self.p.x.array[:] = arr[:, self.gdim] + self._hydrostatic
+        if self.closed:
+            mean = self.comm.allreduce(dolfinx.fem.assemble_scalar(self._mean_form), op=MPI.SUM)
+            shift = self.mean_pressure - mean / self._volume
+            self.p.x.array[:] += shift
+            arr[:, self.gdim] += shift
+
+    # ------------------------------------------------------------ diagnostics
+
+    @property
+    def pressure_dynamic(self) -> np.ndarray:
+        """Dynamic pressure p - rho g.(x - x_ref) [Pa] at the P1 nodes (local, with ghosts)."""
+        return self.p.x.array - self._hydrostatic
+
+    def mass_balance(self) -> tuple[float, float]:
+        """Global mass balance of the last step: (integral of (phi^n - phi^{n-1})/dt
+        [m^3/s], boundary flux of v [m^3/s]); their sum vanishes to solver
+        tolerance with ``mass_source="porosity"``. With ``"solid_flux"`` the flux
+        is that of the grains' volume flux instead (0 in a closed domain) and the
+        sum is what the porosity change and the grains' flux differ by."""
+        if self._balance_forms is None:
+            n = ufl.FacetNormal(self.mesh)
+            src = 0 if self.porosity_old is None else (self.porosity - self.porosity_old) / self.dt
+            self._balance_forms = (
+                dolfinx.fem.form(src * ufl.dx(domain=self.mesh)) if self.porosity_old is not None else None,
+                dolfinx.fem.form(ufl.dot(self.v, n) * ufl.ds),
+            )
+        fs, fb = self._balance_forms
+        s = 0.0 if fs is None else dolfinx.fem.assemble_scalar(fs)
+        return (
+            self.comm.allreduce(s, op=MPI.SUM),
+            self.comm.allreduce(dolfinx.fem.assemble_scalar(fb), op=MPI.SUM),
+        )
+
+    def advance_porosity(self, values: np.ndarray | None = None) -> None:
+        """porosity_old <- porosity, then porosity <- values (DG dof array, local
+        with ghosts) when given: the hand-over for a new step."""
+        if self.porosity_old is None:
+            raise ValueError("advance_porosity: the solver was built with varying_porosity=False")
+        self.porosity_old.x.array[:] = self.porosity.x.array
+        if values is not None:
+            self.porosity.x.array[:] = values
+
+    def output(self, directory, suffix: str = "") -> FluidOutput:
+        """A writer of v, p (``fluid<suffix>.bp``) and porosity
+        (``porosity<suffix>.bp``) in ``directory``: VTX/ADIOS2 files that
+        ParaView opens (a restarted run writes new ones: VTX cannot append)."""
+        return FluidOutput(self, directory, suffix)
+
+    def destroy(self) -> None:
+        """Free the PETSc objects."""
+        self.linear.destroy()
+        for obj in (self._A_block, self.b):
+            obj.destroy()
