@@ -547,11 +547,8 @@ def restore(sim, state: dict) -> None:
             if f is None:
                 raise CheckpointError(f"checkpoint holds the fluid field {name!r}, which this fluid solver lacks")
             scatter_function(f, keys, values, name)
-        fl.t = fd["t"]
-        fl._steps = fd["steps"]
+        fl.set_clock(fd["t"], fd["steps"], fd["dt"])
         fl.linear.forget()  # the preconditioner is built anew (the factorisation: below)
-        fl.dt.value = fd["dt"]
-        fl.time.value = fd["t"]
         fl.linear.w_prev_dt = fd.get("w_prev_dt")
         _restore_factorisation(fl, fd.get("factor"))
         cd = state["coupling"]

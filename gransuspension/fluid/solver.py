@@ -100,6 +100,7 @@ JIT_OPTIONS = {
     ]
 }  # fmt: skip
 
+
 class FluidSolver:
     r"""Implicit VANS step (Eq. 20-21) on a gmsh mesh, P1-P1 PSPG/SUPG/LSIC.
 
@@ -108,58 +109,78 @@ class FluidSolver:
     argument of :meth:`step`). Density and gravity are fixed at construction (the
     hydrostatic pressure is precomputed from them).
 
-    Args:
-        mesh_data: the output of :func:`read_mesh`.
-        density: fluid density rho [kg/m^3] > 0.
-        viscosity: dynamic viscosity eta [Pa s] > 0.
-        boundaries: ``{physical name: Wall() | Slip() | VelocityInlet(...) | Outlet(...)}``;
-            every exterior facet must be in one of them. Without an ``Outlet`` the
-            domain is closed: the pressure is pinned at one vertex and shifted so
-            that its mean is ``mean_pressure``.
-        gravity: g [m/s^2] (gdim values) or ``None`` (no gravity).
-        varying_porosity: ``True`` when the porosity changes in time: Eq. 20 gets
-            :math:`(\phi^n-\phi^{n-1})/\Delta t` and :attr:`porosity_old` exists.
-        interaction: ``True`` to include the fluid-grain terms :math:`F - G v`
-            (:attr:`drag_coefficient`, :attr:`force_density`).
-        body_force: optional callable ``body_force(x, t, dt)`` of the UFL spatial
-            coordinate and the ``Constant`` time [s] of the new step and step [s],
-            returning an extra force density [N/m^3] (UFL vector), e.g. a
-            manufactured source.
-        field_degree: degree of the DG spaces of porosity, G and F (0 or 1).
-        mean_pressure: mean total pressure [Pa] of a closed domain.
-        pressure_reference: the point x_ref [m] of the hydrostatic reference
-            (default: the origin).
-        solver: ``"lu"`` (GMRES on an LU factorisation reused over steps,
-            :func:`reused_lu_options`), ``"direct"`` (a fresh MUMPS LU every step),
-            ``"iterative"`` (FGMRES + Schur FieldSplit) or ``"auto"``: on one
-            process ``"lu"`` up to :data:`AUTO_LU_VERTICES` vertices, in parallel
-            ``"direct"`` up to :data:`AUTO_DIRECT_VERTICES`, else ``"iterative"``. The
-            iterative solver's preconditioner is built for time-dominated steps
-            (dt small against h^2/nu and h/|v|, the granular-flow regime); for
-            steady-like Stokes steps on large meshes check its iteration counts.
-        petsc_options: PETSc options overriding the defaults of the chosen solver
-            (:func:`reused_lu_options`, :func:`direct_options`,
-            :func:`iterative_options`), without prefix.
-        quadrature_degree: quadrature degree of all integrals.
-        t0: initial time [s].
-        schur_every: the iterative solver's Schur-complement approximation (and
-            its GAMG hierarchy) is rebuilt every ``schur_every`` steps and whenever
-            dt changes (it only preconditions: the solution does not depend on it).
-        mass_source: ``"porosity"`` (Eq. 20: the porosity change of the last
-            step) or ``"solid_flux"`` (the mixture's incompressibility with the
-            grains' volume flux of the new step, implicit in the new velocity and
-            pressure: :mod:`gransuspension.forms.vans`; needs ``interaction`` and
-            ``varying_porosity``). The second keeps dense immersed packings stable
-            where the first, one step late, lets the pressure and the grains
-            oscillate (measured: the 2D immersed channel, porosity 0.1-0.15,
-            blows up at t = 0.7 s with the first and runs with the second).
-            :attr:`solid_flux`, :attr:`solid_flux_drag` and
-            :attr:`solid_flux_pressure` hold its coefficients.
-        refactor_iterations: the ``"lu"`` solver factorises again at the next step
-            when a solve needed more than this many iterations, and whenever dt
-            changes (the factorisation only preconditions: the solution does not
-            depend on it). Measured on the drop scene: 1 iteration on a fresh
-            factorisation, 3-4 after 40 steps.
+    Parameters
+    ----------
+    mesh_data
+        The output of :func:`read_mesh`.
+    density
+        Fluid density rho [kg/m^3] > 0.
+    viscosity
+        Dynamic viscosity eta [Pa s] > 0.
+    boundaries
+        ``{physical name: Wall() | Slip() | VelocityInlet(...) | Outlet(...)}``;
+        every exterior facet must be in one of them. Without an ``Outlet`` the
+        domain is closed: the pressure is pinned at one vertex and shifted so
+        that its mean is ``mean_pressure``.
+    gravity
+        G [m/s^2] (gdim values) or ``None`` (no gravity).
+    varying_porosity
+        ``True`` when the porosity changes in time: Eq. 20 gets
+        :math:`(\phi^n-\phi^{n-1})/\Delta t` and :attr:`porosity_old` exists.
+    interaction
+        ``True`` to include the fluid-grain terms :math:`F - G v`
+        (:attr:`drag_coefficient`, :attr:`force_density`).
+    body_force
+        Optional callable ``body_force(x, t, dt)`` of the UFL spatial
+        coordinate and the ``Constant`` time [s] of the new step and step [s],
+        returning an extra force density [N/m^3] (UFL vector), e.g. a
+        manufactured source.
+    field_degree
+        Degree of the DG spaces of porosity, G and F (0 or 1).
+    mean_pressure
+        Mean total pressure [Pa] of a closed domain.
+    pressure_reference
+        The point x_ref [m] of the hydrostatic reference
+        (default: the origin).
+    solver
+        ``"lu"`` (GMRES on an LU factorisation reused over steps,
+        :func:`reused_lu_options`), ``"direct"`` (a fresh MUMPS LU every step),
+        ``"iterative"`` (FGMRES + Schur FieldSplit) or ``"auto"``: on one
+        process ``"lu"`` up to :data:`AUTO_LU_VERTICES` vertices, in parallel
+        ``"direct"`` up to :data:`AUTO_DIRECT_VERTICES`, else ``"iterative"``. The
+        iterative solver's preconditioner is built for time-dominated steps
+        (dt small against h^2/nu and h/|v|, the granular-flow regime); for
+        steady-like Stokes steps on large meshes check its iteration counts.
+        The strategy is the object :attr:`linear` (:mod:`gransuspension.fluid.linear`).
+    petsc_options
+        PETSc options overriding the defaults of the chosen solver
+        (:func:`reused_lu_options`, :func:`direct_options`,
+        :func:`iterative_options`), without prefix.
+    quadrature_degree
+        Quadrature degree of all integrals.
+    t0
+        Initial time [s].
+    schur_every
+        The iterative solver's Schur-complement approximation (and
+        its GAMG hierarchy) is rebuilt every ``schur_every`` steps and whenever
+        dt changes (it only preconditions: the solution does not depend on it).
+    mass_source
+        ``"porosity"`` (Eq. 20: the porosity change of the last
+        step) or ``"solid_flux"`` (the mixture's incompressibility with the
+        grains' volume flux of the new step, implicit in the new velocity and
+        pressure: :mod:`gransuspension.forms.vans`; needs ``interaction`` and
+        ``varying_porosity``). The second keeps dense immersed packings stable
+        where the first, one step late, lets the pressure and the grains
+        oscillate (measured: the 2D immersed channel, porosity 0.1-0.15,
+        blows up at t = 0.7 s with the first and runs with the second).
+        :attr:`solid_flux`, :attr:`solid_flux_drag` and
+        :attr:`solid_flux_pressure` hold its coefficients.
+    refactor_iterations
+        The ``"lu"`` solver factorises again at the next step
+        when a solve needed more than this many iterations, and whenever dt
+        changes (the factorisation only preconditions: the solution does not
+        depend on it). Measured on the drop scene: 1 iteration on a fresh
+        factorisation, 3-4 after 40 steps.
     """
 
     def __init__(
@@ -334,6 +355,14 @@ class FluidSolver:
     def steps(self) -> int:
         """Number of steps taken (:meth:`step` calls that succeeded, over a restart too)."""
         return self._steps
+
+    def set_clock(self, t: float, steps: int, dt: float) -> None:
+        """Set the time ``t`` [s], the step count and the last step ``dt`` [s]
+        (a restart from a checkpoint)."""
+        self.t = t
+        self._steps = steps
+        self.dt.value = dt
+        self.time.value = t
 
     def max_inlet_speed(self, t: float) -> float:
         """Largest speed [m/s] the velocity inlets prescribe at time ``t`` [s],
