@@ -487,11 +487,8 @@ class DragScene:
             if p.get("mesh_path"):
                 gmsh.write(str(p["mesh_path"]))
             gmsh.finalize()
-        if immersed and comm.size > 1:  # the grain boundaries from rank 0's mesh
-            state = comm.bcast((walls.groups, walls.points, walls.entity_kind, walls.entity_nodes,
-                                walls.entity_group) if comm.rank == 0 else None, root=0)  # fmt: skip
-            if comm.rank != 0:
-                walls.groups, walls.points, walls.entity_kind, walls.entity_nodes, walls.entity_group = state
+        if immersed and comm.size > 1:  # the grain boundaries of rank 0's mesh, whole, on every rank
+            walls = self.boundaries = comm.bcast(walls if comm.rank == 0 else None, root=0)
         gravity = np.zeros(dim)
         gravity[1] = -p["gravity"]
         self.solver = GrainSolver(self.grains, walls, gravity=gravity, friction=p["mu_p"], tolerance=p["tolerance"])
