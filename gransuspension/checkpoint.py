@@ -387,13 +387,15 @@ def _sum_over_ranks(comm, a: np.ndarray) -> np.ndarray:
 def _capture_factorisation(fl) -> dict | None:
     """The ``"lu"`` fluid solver's kept factorisation, as the fields it was
     made of (a restart factorises them again: bit for bit on one rank)."""
-    if fl.factor_fields is None or not fl._keep_factor:
+    kept = fl.linear.kept_factorisation()
+    if kept is None:
         return None
-    return {"dt": float(fl._factor_dt), "fields": {k: gather_function(f) for k, f in fl.factor_fields.items()}}
+    dt, fields = kept
+    return {"dt": dt, "fields": {k: gather_function(f) for k, f in fields.items()}}
 
 
 def _restore_factorisation(fl, saved: dict | None) -> None:
-    fl._keep_factor = False
+    fl.linear.forget()
     if saved is None or fl.factor_fields is None:
         return  # factorised afresh at the next step
     for name, (keys, values) in saved["fields"].items():
@@ -418,7 +420,8 @@ def capture(sim, driver: dict) -> dict | None:
             "time": float(gs.time),
             "step_count": int(gs.step_count),
             "step_alert": float(gs._step_alert),
-            "prev": None if gs._prev is None else tuple(np.copy(a) if isinstance(a, np.ndarray) else a for a in gs._prev),
+            "prev": None if gs._prev is None else tuple(np.copy(a) if isinstance(a, np.ndarray) else a
+                                                        for a in gs._prev),
             "contacts": {f: (np.copy(getattr(c, f)) if isinstance(getattr(c, f), np.ndarray) else getattr(c, f))
                          for f in ("a", "code", "kind", "group", "normal", "gap", "pn", "pt", "h", "n_grains")},
             "last_report": gs.last_report,
@@ -426,7 +429,8 @@ def capture(sim, driver: dict) -> dict | None:
         },  # fmt: skip
         "boundaries": {
             "groups": [
-                {"name": g.name, "displacement": np.copy(g.displacement), "impulse": np.copy(g.impulse), "dt": float(g.dt)}
+                {"name": g.name, "displacement": np.copy(g.displacement), "impulse": np.copy(g.impulse),
+                 "dt": float(g.dt)}
                 for g in gs.boundaries.groups
             ],
             "grid_reach": float(gs.boundaries._grid_reach),
@@ -447,8 +451,8 @@ def capture(sim, driver: dict) -> dict | None:
         gamma = cp._gamma if cp._gamma.shape[0] == n else np.zeros(n)
         uhat = cp._uhat if cp._uhat.shape[0] == n else np.zeros((n, cp.dim))
         phi_k = cp._phi_k if cp._phi_k.shape[0] == n else np.ones(n)
-        state["fluid"] = {"t": float(fl.t), "steps": int(fl._steps), "dt": float(fl.dt.value), "fields": fields,
-                          "w_prev_dt": fl._w_prev_dt, "factor": _capture_factorisation(fl)}  # fmt: skip
+        state["fluid"] = {"t": float(fl.t), "steps": int(fl.steps), "dt": float(fl.dt.value), "fields": fields,
+                          "w_prev_dt": fl.linear.w_prev_dt, "factor": _capture_factorisation(fl)}  # fmt: skip
         state["coupling"] = {
             "contact": None if contact is None else (int(contact[0]), contact[1].copy()),
             "cell": orig,
@@ -543,12 +547,9 @@ def restore(sim, state: dict) -> None:
             if f is None:
                 raise CheckpointError(f"checkpoint holds the fluid field {name!r}, which this fluid solver lacks")
             scatter_function(f, keys, values, name)
-        fl.t = fd["t"]
-        fl._steps = fd["steps"]
-        fl._schur_state = None
-        fl.dt.value = fd["dt"]
-        fl.time.value = fd["t"]
-        fl._w_prev_dt = fd.get("w_prev_dt")
+        fl.set_clock(fd["t"], fd["steps"], fd["dt"])
+        fl.linear.forget()  # the preconditioner is built anew (the factorisation: below)
+        fl.linear.w_prev_dt = fd.get("w_prev_dt")
         _restore_factorisation(fl, fd.get("factor"))
         cd = state["coupling"]
         n = cd["cell"].shape[0]

@@ -2,7 +2,7 @@
 
 One job: turn a few geometric and physical parameters (SI units) into ready
 solvers, with the paper's values as defaults where a scene has them. The mesh
-scripts live in the repository's ``meshes/`` package (gmsh API).
+scripts are :mod:`gransuspension.meshes` (gmsh API).
 
 - :func:`fluid_box`, :func:`box_walls`: a closed box of fluid;
 - :func:`channel_scene`, :func:`hopper_scene`: the paper's drag scenes
@@ -18,12 +18,17 @@ scripts live in the repository's ``meshes/`` package (gmsh API).
 
 from __future__ import annotations
 
-import sys
+import math as _math
+import time as _time
 from collections.abc import Sequence
+from dataclasses import dataclass as _dataclass
+from dataclasses import field as _field
 from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
+
+from gransuspension import meshes as _meshes
 
 __all__ = [
     "ChannelScene",
@@ -39,20 +44,9 @@ __all__ = [
     "hopper_scene",
 ]
 
-_ROOT = Path(__file__).resolve().parent.parent
-
-
-def _meshes():
-    """The repository's ``meshes`` package (geometry scripts)."""
-    if str(_ROOT) not in sys.path:
-        sys.path.insert(0, str(_ROOT))
-    import meshes
-
-    return meshes
-
 
 def box_walls(dim: int) -> list[str]:
-    """Physical names of the sides of :func:`meshes.box`."""
+    """Physical names of the sides of :func:`gransuspension.meshes.box`."""
     return ["left", "right", "bottom", "top"] + (["front", "back"] if dim == 3 else [])
 
 
@@ -95,7 +89,7 @@ def fluid_box(
     if not (np.isfinite(cell_size) and 0 < cell_size <= max(lengths)):
         raise ValueError(f"cell_size={cell_size!r}: allowed a size in (0, {max(lengths)}] [m]")
     if comm.rank == 0:
-        _meshes().box(cell_size, dim, tuple(lengths) + (1.0,) * (3 - dim), structured=structured)
+        _meshes.box(cell_size, dim, tuple(lengths) + (1.0,) * (3 - dim), structured=structured)
     md = read_mesh(gmsh, comm, gdim=dim)
     if comm.rank == 0:
         gmsh.finalize()
@@ -139,10 +133,6 @@ def fluid_box(
 # slip on the walls and the cylinder, a velocity inlet at the top injecting the
 # mean velocity V (0 during the rest) and a natural outlet at the bottom; no
 # reloading, and the bed grains that leave are parked below the channel.
-
-import math as _math
-import time as _time
-from dataclasses import dataclass as _dataclass, field as _field
 
 G_DEFAULT = 9.81
 PAPER_DIAMETER = 0.0381
@@ -497,18 +487,16 @@ class DragScene:
             if p.get("mesh_path"):
                 gmsh.write(str(p["mesh_path"]))
             gmsh.finalize()
-        if immersed and comm.size > 1:  # the grain boundaries from rank 0's mesh
-            state = comm.bcast((walls.groups, walls.points, walls.entity_kind, walls.entity_nodes,
-                                walls.entity_group) if comm.rank == 0 else None, root=0)  # fmt: skip
-            if comm.rank != 0:
-                walls.groups, walls.points, walls.entity_kind, walls.entity_nodes, walls.entity_group = state
+        if immersed and comm.size > 1:  # the grain boundaries of rank 0's mesh, whole, on every rank
+            walls = self.boundaries = comm.bcast(walls if comm.rank == 0 else None, root=0)
         gravity = np.zeros(dim)
         gravity[1] = -p["gravity"]
         self.solver = GrainSolver(self.grains, walls, gravity=gravity, friction=p["mu_p"], tolerance=p["tolerance"])
         self.simulation = Simulation(self.solver, self.fluid, output=p["output"], output_every=p["output_every"],
                                      progress_every=p["progress_every"], guards=guards,
                                      fluid_volume_factor=p["fluid_volume_factor"],
-                                     validate=not (immersed and getattr(self, "grains_outside_fluid", False)))  # fmt: skip
+                                     validate=not (immersed and getattr(self, "grains_outside_fluid",
+                                                                        False)))  # fmt: skip
         self.cylinder = "cylinder" if p.get("cylinder", True) else None
 
     def _cylinder_force_forms(self, md):
@@ -552,7 +540,8 @@ class DragScene:
             if hi <= lo:
                 lo, hi = g["y_c"] - 1.5 * g["D"], g["y_c"] - 0.5 * g["D"]
             band = ufl.conditional(ufl.And(ufl.ge(x[1], lo), ufl.le(x[1], hi)), 1.0, 0.0)
-            self._band_forms = (dolfinx.fem.form(band * fl.v[1] * ufl.dx), dolfinx.fem.form(band * fl.porosity * ufl.dx))
+            self._band_forms = (dolfinx.fem.form(band * fl.v[1] * ufl.dx),
+                                dolfinx.fem.form(band * fl.porosity * ufl.dx))  # fmt: skip
         comm = self.fluid.comm
         a, b = (comm.allreduce(dolfinx.fem.assemble_scalar(f), op=MPI.SUM) for f in self._band_forms)
         return float(-a / b) if b > 0 else float("nan")
@@ -935,9 +924,9 @@ class ChannelScene(DragScene):
         g["remove_below"] = bed_bottom
 
         def build_mesh():
-            _meshes().vertical_channel(dim, width=W, height=mesh_top, bottom=mesh_bottom, depth=p["depth"],
-                                       center=(xc, yc), diameter=p["diameter"], sides=sides,
-                                       cylinder=p["cylinder"], h=p["cell_size"])  # fmt: skip
+            _meshes.vertical_channel(dim, width=W, height=mesh_top, bottom=mesh_bottom, depth=p["depth"],
+                                     center=(xc, yc), diameter=p["diameter"], sides=sides,
+                                     cylinder=p["cylinder"], h=p["cell_size"])  # fmt: skip
 
         fb = None
         from gransuspension.guards import Guards
@@ -1117,11 +1106,10 @@ class HopperScene(DragScene):
         if p["cylinder"] and p["cylinder_height"] + R > p["fill_height"] - 2 * p["radius"]:
             raise _bad("cylinder_height", p["cylinder_height"],
                        f"<= fill_height - D/2 - 2 r = {p['fill_height'] - R - 2 * p['radius']:.4g} m")  # fmt: skip
-        mesh_mod = _meshes()
         self.rng = np.random.default_rng(p["seed"])
         r, W = p["radius"], p["width"]
         rmax = r * (1 + p["polydispersity"])
-        outline0 = np.array(mesh_mod.cylinder_scenes.hopper_points(W, 1.0, p["aperture"], p["funnel_angle"]))
+        outline0 = np.array(_meshes.cylinder_scenes.hopper_points(W, 1.0, p["aperture"], p["funnel_angle"]))
         yf = float(outline0[2, 1])
         xc, yc = 0.5 * W, yf + p["cylinder_height"]
         sides = int(p["sides"])
@@ -1140,7 +1128,7 @@ class HopperScene(DragScene):
         if dim == 3:
             col *= p["depth"]
         n = int(round(phi_guess * col / vol_mean)) if p["n_grains"] is None else int(p["n_grains"])
-        tall = np.array(mesh_mod.cylinder_scenes.hopper_points(W, 100.0, p["aperture"], p["funnel_angle"]))
+        tall = np.array(_meshes.cylinder_scenes.hopper_points(W, 100.0, p["aperture"], p["funnel_angle"]))
         self._outline = tall
 
         def inside(q):
@@ -1188,7 +1176,7 @@ class HopperScene(DragScene):
             walls.set_velocity("gate", lambda t: down if t0 <= t < t1 else np.zeros(dim))
 
         def build_mesh():
-            mesh_mod.hopper_with_cylinder(dim, width=W, height=height, depth=p["depth"], aperture=p["aperture"],
+            _meshes.hopper_with_cylinder(dim, width=W, height=height, depth=p["depth"], aperture=p["aperture"],
                                           angle=p["funnel_angle"], center=(xc, yc), diameter=p["diameter"],
                                           sides=sides, cylinder=p["cylinder"], h=p["cell_size"])  # fmt: skip
 
@@ -1326,7 +1314,9 @@ def channel_scene(
     """
     unknown = set(options) - set(_COMMON_DEFAULTS)
     if unknown:
-        raise ValueError(f"unknown parameter(s) {sorted(unknown)}: allowed {sorted(set(_COMMON_DEFAULTS) | {'dim', 'fill_height', 'cylinder_height', 'V', 'fluid_density', 'fluid_viscosity', 'bed_thickness', 'bed_margin', 'reload', 'ramp'})}")
+        named = {"dim", "fill_height", "cylinder_height", "V", "fluid_density", "fluid_viscosity", "bed_thickness",
+                 "bed_margin", "reload", "ramp"}
+        raise ValueError(f"unknown parameter(s) {sorted(unknown)}: allowed {sorted(set(_COMMON_DEFAULTS) | named)}")
     p = dict(_COMMON_DEFAULTS)
     p.update(options)
     p.update(dim=dim, width=width, depth=depth, fill_height=fill_height, cylinder_height=cylinder_height, V=V,

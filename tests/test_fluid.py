@@ -11,25 +11,23 @@
 from __future__ import annotations
 
 import json
+import runpy
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
+import fluid_mms  # tests/ is on the path of pytest's test modules
+import gmsh
+import gransuspension.fluid as fluid
 import numpy as np
 import pytest
+from gransuspension import meshes
+from mpi4py import MPI
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
-sys.path.insert(0, str(ROOT / "tests" / "mpi"))
-
-import fluid_mms  # noqa: E402
-import fluid_parallel  # noqa: E402
-import gmsh  # noqa: E402
-import gransuspension.fluid as fluid  # noqa: E402
-from mpi4py import MPI  # noqa: E402
-
-import meshes  # noqa: E402
+#: the MPI script's functions (a script, not a module: loaded by path)
+fluid_parallel = SimpleNamespace(**runpy.run_path(str(ROOT / "tests" / "mpi" / "fluid_parallel.py")))
 
 # ------------------------------------------------------------------ helpers
 
@@ -221,7 +219,7 @@ def test_slip_on_inclined_walls():
     for wall, plug in ((fluid.Slip(), True), (fluid.Wall(), False)):
         md, R = inclined_box(30.0, H / 10, L, H)
         e = R[:, 0]
-        inlet = lambda x, t: np.tile((U * e)[:, None], (1, x.shape[1]))  # noqa: E731
+        inlet = lambda x, t, e=e: np.tile((U * e)[:, None], (1, x.shape[1]))  # noqa: E731
         bcs = {"left": fluid.VelocityInlet(inlet), "right": fluid.Outlet(), "bottom": wall, "top": wall}
         s = steady(fluid.FluidSolver(md, density=1000.0, viscosity=1.0, boundaries=bcs, solver="direct"))
         deviation = np.abs(s.v.x.array.reshape(-1, 2) - U * e).max()
@@ -356,3 +354,44 @@ def test_output_vtx(small, tmp_path):
     assert mean / closed._volume == pytest.approx(101325.0, rel=1e-12)
     # at rest in a closed box: hydrostatic pressure, no flow
     assert np.abs(closed.v.x.array).max() < 1e-10
+
+
+# ------------------------------------------------------------ public state
+
+
+def test_public_state_steps_inlet_speed_options(small):
+    """What other modules read of a solver: its step count, the inlets' top
+    speed, and its PETSc options cleared after the first solve."""
+    from petsc4py import PETSc
+
+    ramp = lambda x, t: np.vstack([0.02 * t * np.ones(x.shape[1]), 0 * x[0]])  # noqa: E731
+    s = make(small, boundaries={"left": fluid.VelocityInlet(ramp), "right": fluid.Outlet(),
+             "bottom": fluid.Wall(), "top": fluid.Wall()})  # fmt: skip
+    assert s.steps == 0 and s.max_inlet_speed(0.5) == pytest.approx(0.01)
+    keys = [k for k in PETSc.Options().getAll() if k.startswith(s.linear.prefix)]
+    assert keys and all(PETSc.Options().hasName(k) for k in keys)
+    s.step(1e-2)
+    s.step(1e-2)
+    assert s.steps == 2
+    assert not any(PETSc.Options().hasName(k) for k in keys)  # read by the first solve, then removed
+    assert make(small).max_inlet_speed(1.0) == 0.0  # no inlet
+    s.clear_options()  # again: nothing left, no error
+    s.destroy()
+
+
+def test_linear_solvers_by_name(small):
+    """The strategies are objects chosen by name ("auto": the reused LU on a
+    small mesh, one process); each solves the same step to its tolerance."""
+    sols = {}
+    for name, cls in fluid.LINEAR_SOLVERS.items():
+        s = make(small, solver=name, boundaries={"left": fluid.VelocityInlet((0.01, 0.0)), "right": fluid.Outlet(),
+                 "bottom": fluid.Wall(), "top": fluid.Wall()})  # fmt: skip
+        assert isinstance(s.linear, cls) and s.solver_kind == name
+        s.step(1e-2)
+        sols[name] = s.w.x.array.copy()
+        s.destroy()
+    for name in ("lu", "iterative"):  # rtol 1e-7 against the direct solve
+        assert np.abs(sols[name] - sols["direct"]).max() < 1e-5 * np.abs(sols["direct"]).max()
+    assert make(small).solver_kind == "lu"
+    with pytest.raises(ValueError, match="solver='nope': allowed 'auto', 'lu', 'direct' or 'iterative'"):
+        make(small, solver="nope")
