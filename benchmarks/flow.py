@@ -32,7 +32,7 @@ import pickle
 import platform
 import subprocess
 import time
-from datetime import datetime, timezone
+from datetime import datetime, UTC
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +49,11 @@ SIZES = {
     "25k": dict(width=0.1, depth=0.1, fill_height=0.5, cylinder_height=0.08),
     "100k": dict(width=0.2, depth=0.1, fill_height=1.0, cylinder_height=0.08),
 }
+
+
+#: name: (solver, overlap_limit [m]; None: the default 5 zeta). "queue" is the behaviour before the
+#: Anderson solver and the overlap limit; "anderson+limit" is the default now
+CONFIGS = {"queue": ("queue", float("inf")), "anderson": ("anderson", float("inf")), "anderson+limit": ("anderson", None)}
 
 
 def commit() -> str:
@@ -68,6 +73,7 @@ def settled(size: str, t_rest: float, tolerance: float):
     WORK.mkdir(parents=True, exist_ok=True)
     sc = channel_scene(3, t_rest=t_rest, t_flow=10.0, tolerance=tolerance, progress_every=0, **SIZES[size])
     sc.solver.solver = "queue"
+    sc.solver.set_overlap_limit(float("inf"))  # the rest as before the limit: every config starts from it
     tic = time.perf_counter()
     sc.run(t_end=t_rest + 0.5 * sc.params["dt"])
     print(f"  settled {size} ({sc.grains.n} grains) in {time.perf_counter() - tic:.0f} s", flush=True)
@@ -76,9 +82,10 @@ def settled(size: str, t_rest: float, tolerance: float):
     return sc
 
 
-def run_case(size: str, solver: str, steps: int, t_rest: float, tolerance: float, skip: int) -> dict:
+def run_case(size: str, config: str, steps: int, t_rest: float, tolerance: float, skip: int) -> dict:
     sc = settled(size, t_rest, tolerance)
-    sc.solver.solver = solver
+    sc.solver.solver, limit = CONFIGS[config]
+    sc.solver.set_overlap_limit(limit)
     dt = sc.params["dt"]
     rec = {"cpu": [], "sweeps": [], "converged": [], "splits": [], "overlap": [], "drag": [], "grains": []}
     last = [time.process_time()]
@@ -118,7 +125,7 @@ def run_case(size: str, solver: str, steps: int, t_rest: float, tolerance: float
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", default="6.6k", help="comma-separated, from " + ", ".join(SIZES))
-    ap.add_argument("--solvers", default="queue,anderson")
+    ap.add_argument("--configs", default="queue,anderson+limit", help="comma-separated, from " + ", ".join(CONFIGS))
     ap.add_argument("--steps", type=int, default=250, help="flowing steps per case (dt = 1 ms)")
     ap.add_argument("--skip", type=int, default=100, help="steps left out of the window (the bed's 0.1 s ramp)")
     ap.add_argument("--t-rest", type=float, default=1.0, help="rest before the flow [s]")
@@ -130,7 +137,7 @@ def main():
         if size not in SIZES:
             raise SystemExit(f"--sizes: {size!r} is not one of {list(SIZES)}")
         ours = {}
-        for solver in a.solvers.split(","):
+        for solver in a.configs.split(","):
             print(f"{size} {solver}", flush=True)
             ours[solver] = run_case(size, solver, a.steps, a.t_rest, a.tolerance, a.skip)
             o = ours[solver]
@@ -141,13 +148,14 @@ def main():
         sc = settled(size, a.t_rest, a.tolerance)
         for solver, o in ours.items():
             case = {"scene": "channel", "size": size, "dim": 3, "n_grains": int(sc.grains.n),
-                    "tolerance": a.tolerance, "steps": a.steps, "solver": solver, "ranks": 1, "ours": o,
+                    "tolerance": a.tolerance, "steps": a.steps, "solver": CONFIGS[solver][0], "config": solver,
+                    "overlap_limit": CONFIGS[solver][1], "ranks": 1, "ours": o,
                     "migflow": None, "ratio": None}  # fmt: skip
             if "queue" in ours and solver != "queue":
                 case["time_over_queue"] = o["seconds_per_step"] / ours["queue"]["seconds_per_step"]
                 case["sweeps_over_queue"] = o["sweeps"] / ours["queue"]["sweeps"]
             cases.append(case)
-    stamp = {"commit": commit(), "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    stamp = {"commit": commit(), "date": datetime.now(UTC).isoformat(timespec="seconds"),
              "machine": platform.processor() or platform.machine()}  # fmt: skip
     for case in cases:
         case.update(stamp)

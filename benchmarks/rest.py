@@ -12,16 +12,14 @@ import argparse
 import json
 import platform
 import time
-from datetime import datetime, timezone
+from datetime import datetime, UTC
 from pathlib import Path
 
 import numpy as np
 
-from flow import SIZES, commit
+from flow import CONFIGS, SIZES, commit
 from gransuspension.scenes import channel_scene
 
-#: name: (solver, overlap_limit); "queue" is the behaviour before the limit, "anderson+limit" the default
-CONFIGS = {"queue": ("queue", float("inf")), "anderson": ("anderson", float("inf")), "anderson+limit": ("anderson", None)}
 
 
 def main():
@@ -41,7 +39,7 @@ def main():
         sc.solver.set_overlap_limit(limit)
         overlaps = []
         tic = time.process_time()
-        sc.run(t_end=a.t_rest - 0.5 * sc.params["dt"], callback=lambda s, info: overlaps.append(info.grains.max_overlap))
+        sc.run(t_end=a.t_rest - 0.5 * sc.params["dt"], callback=lambda s, info, o=overlaps: o.append(info.grains.max_overlap))
         cpu = time.process_time() - tic
         gr = sc.grains
         free = ~gr.fixed
@@ -54,7 +52,7 @@ def main():
                 "max_overlap_last_second": float(ov[-1000:].max()), "kinetic_energy_end": ke, "cpu_seconds": cpu}  # fmt: skip
         print(case, flush=True)
         cases.append(case)
-    out = {"commit": commit(), "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    out = {"commit": commit(), "date": datetime.now(UTC).isoformat(timespec="seconds"),
            "machine": platform.processor() or platform.machine(), "cases": cases}  # fmt: skip
     Path(a.output).write_text(json.dumps(out, indent=1))
     print("wrote", a.output)
