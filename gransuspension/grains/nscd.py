@@ -365,9 +365,11 @@ def _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, 
             sx = G[a, 0] - G[b, 0] - w * ny
             sy = G[a, 1] - G[b, 1] + w * nx
             p_new = max((sx * nx + sy * ny - C[k, o]) * iwn + p_old, 0.0)
+            t_old = C[k, o + 5]
+            if p_new == 0.0 and p_old == 0.0 and t_old == 0.0:
+                continue  # open and staying open: nothing changes (half the contacts of a flowing packing)
             dpn = p_new - p_old
             # tangential, branch-free (mu = 0: lim = 0, t_new = 0)
-            t_old = C[k, o + 5]
             lim = mu * p_new
             t_new = min(max((sy * nx - sx * ny) * C[k, o + 3] + t_old, -lim), lim)
             dt0 = t_new - t_old
@@ -401,6 +403,8 @@ def _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, 
             sz = G[a, 2] - G[b, 2] + (ox * ny - oy * nx)
             un = sx * nx + sy * ny + sz * nz
             p_new = max((un - C[k, o]) * iwn + p_old, 0.0)
+            if p_new == 0.0 and p_old == 0.0 and C[k, o + 5] == 0.0 and C[k, o + 6] == 0.0 and C[k, o + 7] == 0.0:
+                continue  # open and staying open: nothing changes (half the contacts of a flowing packing)
             dpn = p_new - p_old
             dt0 = 0.0
             dt1 = 0.0
@@ -486,57 +490,6 @@ ANDERSON_STALL = 10
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _impulses(C, x):
-    """Copy the impulse columns of the rows (P_N, then P_T: 1 or 3) into the flat vector ``x``."""
-    m = C.shape[0]
-    o = 2 if C.shape[1] == 8 else 3
-    nr = x.shape[0] // max(m, 1)
-    for k in range(m):
-        for j in range(nr):
-            x[k * nr + j] = C[k, o + 4 + j]
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _set_projected(C, ends, G, x):
-    """Make ``x`` the impulses of the rows, projected on the Coulomb cones
-    (P_N >= 0, |P_T| <= mu P_N), and add the change to the velocities ``G``
-    (``x`` gets the projected values too). Rows of two infinite masses are
-    left as they are."""
-    m = C.shape[0]
-    dim = 2 if C.shape[1] == 8 else 3
-    o = dim
-    nr = 2 if dim == 2 else 4
-    for k in range(m):
-        if C[k, o + 2] == 0.0:
-            continue
-        i = k * nr
-        pn = max(x[i], 0.0)
-        lim = C[k, o + 1] * pn
-        x[i] = pn
-        dpn = pn - C[k, o + 4]
-        C[k, o + 4] = pn
-        if dim == 2:
-            t = min(max(x[i + 1], -lim), lim)
-            x[i + 1] = t
-            d0 = t - C[k, o + 5]
-            C[k, o + 5] = t
-            _apply(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, 0.0, 0.0, 2)
-        else:
-            t2 = x[i + 1] ** 2 + x[i + 2] ** 2 + x[i + 3] ** 2
-            f = lim / np.sqrt(t2) if t2 > lim * lim else 1.0
-            x[i + 1] *= f
-            x[i + 2] *= f
-            x[i + 3] *= f
-            d0 = x[i + 1] - C[k, o + 5]
-            d1 = x[i + 2] - C[k, o + 6]
-            d2 = x[i + 3] - C[k, o + 7]
-            C[k, o + 5] = x[i + 1]
-            C[k, o + 6] = x[i + 2]
-            C[k, o + 7] = x[i + 3]
-            _apply(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, d1, d2, 3)
-
-
-@nb.njit(cache=True, error_model="numpy")
 def _solve_small(A, b):
     """Solve the small symmetric positive system ``A y = b`` by Gaussian
     elimination with partial pivoting (overwrites both; no LAPACK needed)."""
@@ -602,39 +555,57 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
     if m == 0:
         return 0, True
     dim = 2 if C.shape[1] == 8 else 3
-    nr = 2 if dim == 2 else 4
     adj_start, adj = contact_adjacency(ends, G, dim)
+    nr = 2 if dim == 2 else 4  # impulse columns of a row: P_N, P_T
     L = m * nr
-    dX = np.empty((depth, L))  # differences of consecutive sweep images GS(P), ring buffer
+    dX = np.empty((depth, L))  # differences of consecutive images GS(P), ring buffer
     dF = np.empty((depth, L))  # differences of consecutive residuals GS(P) - P
-    A = np.zeros((depth, depth))  # Gram matrix of dF, updated one row per sweep
-    x = np.empty(L)  # the iterate P
-    g = np.empty(L)  # its image GS(P)
-    g_prev = np.empty(L)
-    f_prev = np.empty(L)
-    rhs = np.empty(depth)
+    A = np.zeros((depth, depth))  # Gram matrix of the dF, one row updated per combination
+    x = np.empty(L)  # the iterate P (as projected)
+    g = np.empty(L)  # the newest image GS(P)
+    f = np.empty(L)  # the newest residual
+    rhs = np.zeros(depth + 1)
+    for k in range(m):
+        for j in range(nr):
+            x[k * nr + j] = C[k, dim + 4 + j]
     count = 0  # differences held
-    slot = -1  # newest difference
+    slot = 0  # where the next difference goes
     have_prev = False
     last_norm = np.inf
     best_norm = np.inf
     stalled = 0
     solves = 0
-    _impulses(C, x)
     while solves < max_solves:
         s, ok, _ = _gauss_seidel(C, ends, G, zh, min(every * m, max_solves - solves), True, 2.0, 0.0, adj_start, adj)
         solves += s
         if ok:
             return solves, True
-        _impulses(C, g)
+        # pass 1: the new residual, the new differences and their products
+        q = min(count, depth - 1)  # older differences kept beside the new one
         norm = 0.0
-        for i in range(L):
-            fi = g[i] - x[i]
-            norm += fi * fi
-            x[i] = fi  # x now holds the residual f
-        if norm > restart * restart * last_norm:
-            count = 0  # restart: a contact changed status
-        last_norm = norm
+        for b in range(depth + 1):
+            rhs[b] = 0.0
+        for b in range(q + 1):
+            A[slot, (slot - b) % depth] = 0.0
+        for k in range(m):
+            for j in range(nr):
+                i = k * nr + j
+                gi = C[k, dim + 4 + j]
+                fi = gi - x[i]
+                norm += fi * fi
+                if have_prev:
+                    dfi = fi - f[i]
+                    dX[slot, i] = gi - g[i]
+                    dF[slot, i] = dfi
+                    rhs[0] += dfi * fi
+                    A[slot, slot] += dfi * dfi
+                    for b in range(1, q + 1):
+                        jb = (slot - b) % depth
+                        dfb = dF[jb, i]
+                        A[slot, jb] += dfi * dfb
+                        rhs[b] += dfb * fi
+                g[i] = gi
+                f[i] = fi
         if norm < 0.98 * best_norm:
             best_norm = norm
             stalled = 0
@@ -644,49 +615,63 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
             s, ok, _ = _gauss_seidel(C, ends, G, zh, max_solves - solves, True, SWEEP_ABOVE, queue_below,
                                      adj_start, adj)  # fmt: skip
             return solves + s, ok
-        if have_prev:
-            slot = (slot + 1) % depth
-            for i in range(L):
-                dX[slot, i] = g[i] - g_prev[i]
-                dF[slot, i] = x[i] - f_prev[i]
-            count = min(count + 1, depth)
-            for b in range(count):
-                jb = (slot - b) % depth
-                r = 0.0
-                for i in range(L):
-                    r += dF[slot, i] * dF[jb, i]
-                A[slot, jb] = r
-                A[jb, slot] = r
-        have_prev = True
-        for i in range(L):
-            g_prev[i] = g[i]
-            f_prev[i] = x[i]
-        if count == 0:
+        restarted = norm > restart * restart * last_norm  # a contact changed status: forget the history
+        last_norm = norm
+        if not have_prev or restarted:
+            have_prev = True
+            count = 0
             for i in range(L):
                 x[i] = g[i]
             continue
-        for b in range(count):
+        for b in range(1, q + 1):
             jb = (slot - b) % depth
-            r = 0.0
-            for i in range(L):
-                r += dF[jb, i] * x[i]
-            rhs[b] = r
-        Aq = np.empty((count, count))
+            A[jb, slot] = A[slot, jb]
+        count = q + 1
+        n_c = count
+        Aq = np.empty((n_c, n_c))
         tr = 0.0
-        for a in range(count):
+        for a in range(n_c):
             ja = (slot - a) % depth
-            for b in range(count):
+            for b in range(n_c):
                 Aq[a, b] = A[ja, (slot - b) % depth]
             tr += Aq[a, a]
-        for a in range(count):
+        for a in range(n_c):
             Aq[a, a] += 1e-12 * tr + 1e-300  # regularised: nearly parallel residuals
-        gamma = _solve_small(Aq, rhs[:count].copy())
-        for i in range(L):
-            x[i] = g[i]
-        for b in range(count):
-            jb = (slot - b) % depth
-            gb = gamma[b]
-            for i in range(L):
-                x[i] -= gb * dX[jb, i]
-        _set_projected(C, ends, G, x)
+        gamma = _solve_small(Aq, rhs[:n_c].copy())
+        # pass 2: the combination, projected on the Coulomb cones, its change added to the velocities
+        for k in range(m):
+            if C[k, dim + 2] == 0.0:
+                for j in range(nr):
+                    x[k * nr + j] = g[k * nr + j]
+                continue
+            i = k * nr
+            for j in range(nr):
+                v = g[i + j]
+                for b in range(n_c):
+                    v -= gamma[b] * dX[(slot - b) % depth, i + j]
+                x[i + j] = v
+            pn = max(x[i], 0.0)
+            lim = C[k, dim + 1] * pn
+            x[i] = pn
+            dpn = pn - C[k, dim + 4]
+            C[k, dim + 4] = pn
+            if dim == 2:
+                t = min(max(x[i + 1], -lim), lim)
+                x[i + 1] = t
+                d0 = t - C[k, 7]
+                C[k, 7] = t
+                _apply(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, 0.0, 0.0, 2)
+            else:
+                t2 = x[i + 1] * x[i + 1] + x[i + 2] * x[i + 2] + x[i + 3] * x[i + 3]
+                sc = lim / np.sqrt(t2) if t2 > lim * lim else 1.0
+                for j in range(1, 4):
+                    x[i + j] *= sc
+                d0 = x[i + 1] - C[k, 8]
+                d1 = x[i + 2] - C[k, 9]
+                d2 = x[i + 3] - C[k, 10]
+                C[k, 8] = x[i + 1]
+                C[k, 9] = x[i + 2]
+                C[k, 10] = x[i + 3]
+                _apply(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, d1, d2, 3)
+        slot = (slot + 1) % depth
     return solves, False
