@@ -45,8 +45,13 @@ test-mpi: $(VENV)/.installed
 	$(PY) -c 'import json, sys; [print(f, {k: f"{len(v)} values" if isinstance(v, list) else v for k, v in json.load(open(f)).items()}) for f in sys.argv[1:]]' \
 		$(MPI_OUT)/fluid.json $(MPI_OUT)/coupled.json $(MPI_OUT)/restart.json
 
-# Timings against MigFlow, written to benchmarks/results/*.json (tens of minutes).
+# Timings against MigFlow, written to benchmarks/results/*.json (a few hours here).
+# flow.py (the flowing 3D channel, each contact solver) and silo.py (a discharging
+# silo in both codes) are the grain solver's claims; rest.py the resting overlaps.
 bench: $(VENV)/.installed $(MIGFLOW_VENV)/.installed
+	$(PY) benchmarks/flow.py --sizes 6.6k,25k
+	$(PY) benchmarks/silo.py
+	$(PY) benchmarks/rest.py
 	$(PY) benchmarks/grains.py
 	$(PY) benchmarks/fluid.py
 	$(PY) benchmarks/coupled.py

@@ -64,6 +64,12 @@ def commit() -> str:
         return "unknown"
 
 
+def stamp() -> dict:
+    """Where a result comes from: commit, date (UTC) and machine."""
+    return {"commit": commit(), "date": datetime.now(UTC).isoformat(timespec="seconds"),
+            "machine": platform.processor() or platform.machine()}  # fmt: skip
+
+
 def settled(size: str, t_rest: float, tolerance: float):
     """The channel at the start of its flow (cached)."""
     path = WORK / f"flow_{size}_{t_rest:g}_{tolerance:g}.pkl"
@@ -155,17 +161,16 @@ def main():
                 case["time_over_queue"] = o["seconds_per_step"] / ours["queue"]["seconds_per_step"]
                 case["sweeps_over_queue"] = o["sweeps"] / ours["queue"]["sweeps"]
             cases.append(case)
-    stamp = {"commit": commit(), "date": datetime.now(UTC).isoformat(timespec="seconds"),
-             "machine": platform.processor() or platform.machine()}  # fmt: skip
+    st = stamp()
     for case in cases:
-        case.update(stamp)
+        case.update(st)
     # sizes not rerun keep their cases (each stamped with its own commit and date)
     path = Path(a.output)
     kept = []
     if path.exists():
         sizes = {c["size"] for c in cases}
         kept = [c for c in json.loads(path.read_text()).get("cases", []) if c.get("size") not in sizes]
-    out = dict(stamp, cases=kept + cases)
+    out = dict(st, cases=kept + cases)
     Path(a.output).parent.mkdir(parents=True, exist_ok=True)
     Path(a.output).write_text(json.dumps(out, indent=1))
     print(f"wrote {a.output}")

@@ -10,14 +10,12 @@ inf``). Written to ``benchmarks/results/rest.json`` with the commit and date.
 
 import argparse
 import json
-import platform
 import time
-from datetime import datetime, UTC
 from pathlib import Path
 
 import numpy as np
 
-from flow import CONFIGS, SIZES, commit
+from flow import CONFIGS, SIZES, stamp
 from gransuspension.scenes import channel_scene
 
 
@@ -52,8 +50,7 @@ def main():
                 "max_overlap_last_second": float(ov[-1000:].max()), "kinetic_energy_end": ke, "cpu_seconds": cpu}  # fmt: skip
         print(case, flush=True)
         cases.append(case)
-    out = {"commit": commit(), "date": datetime.now(UTC).isoformat(timespec="seconds"),
-           "machine": platform.processor() or platform.machine(), "cases": cases}  # fmt: skip
+    out = dict(stamp(), cases=cases)
     Path(a.output).write_text(json.dumps(out, indent=1))
     print("wrote", a.output)
 

@@ -52,6 +52,19 @@ the sweeps and the solve written once in the kernel's loop (a helper taking
 arrays, even inlined, costs atomic reference counts per call: 31 -> 19 ns
 in 2D).
 
+Dense flow: in a flowing packing the queue needs 150-700 sweeps per step
+(measured on states captured in the flowing channel, benchmarks/flow_states.py):
+a correction spreads like a diffusion through the hyperstatic network, and
+every sweep changes the status of a few contacts. The default solver,
+:func:`solve_contacts_anderson`, runs plain sweeps (the same solve, in
+order) and combines the last few sweep images by Anderson's method; it stops
+on the same test, a whole plain sweep with no contact changed by more than
+zeta. Tried on the same states and left (2D channel, median sweeps: queue
+250, plain sweeps 170-770): sweeps ordered along gravity (top-down, and
+symmetric): 295; over-relaxation 1.3-1.7: 570-690 (worse); a coarse
+correction by piecewise-constant stress per aggregate of 4-16 diameters
+(Galerkin, then projected): no gain (its projection on the cones undoes it).
+
 Impulses: ``pn`` [N s] (scalar, >= 0, pushes ``a`` away from its partner
 along ``-n``) and ``pt`` [N s], the tangential impulse on the partner (on
 ``a`` it is ``-pt``); in 2D the tangential impulse is a scalar along
