@@ -562,7 +562,10 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
     30-34k contacts, zeta = 1e-6 m): 3.3-3.7 times fewer sweeps than the
     queue with ``every = 1``, 2.6-3.0 times with 2, and 1.5-1.7 times less
     time (benchmarks/flow.py). The history costs ``2 depth`` vectors of
-    ``(1 + 1 or 3) M`` floats.
+    ``(1 + 1 or 3) M`` single-precision floats (differences only: the
+    products are summed in double precision, and the answer is the plain
+    sweep's; on the 3D states single precision took the same sweeps and
+    cut the combination's cost by 15 %).
     """
     m = C.shape[0]
     if m == 0:
@@ -571,12 +574,12 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
     adj_start, adj = contact_adjacency(ends, G, dim)
     nr = 2 if dim == 2 else 4  # impulse columns of a row: P_N, P_T
     L = m * nr
-    dX = np.empty((depth, L))  # differences of consecutive images GS(P), ring buffer
-    dF = np.empty((depth, L))  # differences of consecutive residuals GS(P) - P
+    dX = np.empty((depth, L), dtype=np.float32)  # differences of consecutive images GS(P), ring buffer
+    dF = np.empty((depth, L), dtype=np.float32)  # differences of consecutive residuals GS(P) - P
     A = np.zeros((depth, depth))  # Gram matrix of the dF, one row updated per combination
     x = np.empty(L)  # the iterate P (as projected)
-    g = np.empty(L)  # the newest image GS(P)
-    f = np.empty(L)  # the newest residual
+    g = np.zeros(L)  # the newest image GS(P)
+    f = np.zeros(L)  # the newest residual
     rhs = np.zeros(depth + 1)
     for k in range(m):
         for j in range(nr):
@@ -593,32 +596,32 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
         solves += s
         if ok:
             return solves, True
-        # pass 1: the new residual, the new differences and their products
+        # pass 1: the new residual and the new differences (g, f: the previous ones until overwritten)
         q = min(count, depth - 1)  # older differences kept beside the new one
+        dXn = dX[slot]
+        dFn = dF[slot]
         norm = 0.0
-        for b in range(depth + 1):
-            rhs[b] = 0.0
-        for b in range(q + 1):
-            A[slot, (slot - b) % depth] = 0.0
         for k in range(m):
             for j in range(nr):
                 i = k * nr + j
                 gi = C[k, dim + 4 + j]
                 fi = gi - x[i]
                 norm += fi * fi
-                if have_prev:
-                    dfi = fi - f[i]
-                    dX[slot, i] = gi - g[i]
-                    dF[slot, i] = dfi
-                    rhs[0] += dfi * fi
-                    A[slot, slot] += dfi * dfi
-                    for b in range(1, q + 1):
-                        jb = (slot - b) % depth
-                        dfb = dF[jb, i]
-                        A[slot, jb] += dfi * dfb
-                        rhs[b] += dfb * fi
+                dXn[i] = gi - g[i]
+                dFn[i] = fi - f[i]
                 g[i] = gi
                 f[i] = fi
+        # their products, one contiguous loop each
+        for b in range(q + 1):
+            jb = (slot - b) % depth
+            row = dF[jb]
+            r_a = 0.0
+            r_f = 0.0
+            for i in range(L):
+                r_a += dFn[i] * row[i]
+                r_f += row[i] * f[i]
+            A[slot, jb] = r_a
+            rhs[b] = r_f
         if norm < 0.98 * best_norm:
             best_norm = norm
             stalled = 0
@@ -652,17 +655,19 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
             Aq[a, a] += 1e-12 * tr + 1e-300  # regularised: nearly parallel residuals
         gamma = _solve_small(Aq, rhs[:n_c].copy())
         # pass 2: the combination, projected on the Coulomb cones, its change added to the velocities
+        for i in range(L):
+            x[i] = g[i]
+        for b in range(n_c):
+            row = dX[(slot - b) % depth]
+            gb = gamma[b]
+            for i in range(L):
+                x[i] -= gb * row[i]
         for k in range(m):
+            i = k * nr
             if C[k, dim + 2] == 0.0:
                 for j in range(nr):
-                    x[k * nr + j] = g[k * nr + j]
+                    x[i + j] = g[i + j]
                 continue
-            i = k * nr
-            for j in range(nr):
-                v = g[i + j]
-                for b in range(n_c):
-                    v -= gamma[b] * dX[(slot - b) % depth, i + j]
-                x[i + j] = v
             pn = max(x[i], 0.0)
             lim = C[k, dim + 1] * pn
             x[i] = pn
@@ -673,7 +678,8 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
                 x[i + 1] = t
                 d0 = t - C[k, 7]
                 C[k, 7] = t
-                _apply(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, 0.0, 0.0, 2)
+                if dpn != 0.0 or d0 != 0.0:
+                    _apply(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, 0.0, 0.0, 2)
             else:
                 t2 = x[i + 1] * x[i + 1] + x[i + 2] * x[i + 2] + x[i + 3] * x[i + 3]
                 sc = lim / np.sqrt(t2) if t2 > lim * lim else 1.0
@@ -685,6 +691,7 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
                 C[k, 8] = x[i + 1]
                 C[k, 9] = x[i + 2]
                 C[k, 10] = x[i + 3]
-                _apply(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, d1, d2, 3)
+                if dpn != 0.0 or d0 != 0.0 or d1 != 0.0 or d2 != 0.0:
+                    _apply(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, d1, d2, 3)
         slot = (slot + 1) % depth
     return solves, False
