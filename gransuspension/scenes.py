@@ -139,17 +139,19 @@ PAPER_DIAMETER = 0.0381
 
 
 def _bad(name, value, allowed):
-    return ValueError(f"{name}={value!r}: allowed {allowed}")
+    """The :class:`~gransuspension.validation.ValidationError` (a ValueError)
+    naming a parameter, its value and what is allowed."""
+    from gransuspension.validation import Problem, ValidationError, _text
+
+    return ValidationError([Problem(name, _text(value, 200), allowed)])
 
 
 def _number(name, value, lo=None, hi=None, *, lo_open=False, hi_open=False, unit="", integer=False):
-    """A finite number in [lo, hi] (open ends by flag), else ValueError naming it."""
-    if isinstance(value, bool):
-        raise _bad(name, value, "a number")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise _bad(name, value, f"a finite number{(' [' + unit + ']') if unit else ''}") from None
+    """A finite number in [lo, hi] (open ends by flag), else ValueError naming
+    it; never read from text (``"0.003"`` is refused)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise _bad(name, value, f"a finite {'integer' if integer else 'number'}{(' [' + unit + ']') if unit else ''}")
+    v = float(value)
     if integer and (v != int(v)):
         raise _bad(name, value, "an integer")
     lo_txt = "" if lo is None else (f"> {lo}" if lo_open else f">= {lo}")
@@ -274,7 +276,7 @@ class DragRun:
                 paths.append(self.write_stress(d / f"stress_{which}.csv", which))
         summary = d / "summary.json"
         tmp = summary.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(self.summary, indent=1, default=str))
+        tmp.write_text(json.dumps(_json_ready(self.summary), indent=1, allow_nan=False))
         tmp.replace(summary)
         return paths + [summary]
 
@@ -302,6 +304,23 @@ class DragRun:
             cols[f"s{k + 1}"] = w[:, k]
         cols["angle1"] = ang
         return _write_table(path, cols)
+
+
+def _json_ready(value):
+    """``value`` with NaN and infinities as None (JSON ``null``: NaN is not
+    JSON), NumPy scalars and arrays as Python numbers and lists, and any
+    other object as its text."""
+    if isinstance(value, dict):
+        return {str(k): _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float):
+        return value if _math.isfinite(value) else None
+    if isinstance(value, (bool, int, str)) or value is None:
+        return value
+    return str(value)
 
 
 def _write_table(path, cols: dict) -> Path:
@@ -358,8 +377,19 @@ class DragScene:
 
     # ------------------------------------------------------------ building
     def _common_checks(self, p):
+        from gransuspension.validation import check_path
+
         if p["dim"] not in (2, 3) or isinstance(p["dim"], bool):
             raise _bad("dim", p["dim"], "2 or 3")
+        if not isinstance(p["cylinder"], (bool, np.bool_)):
+            raise _bad("cylinder", p["cylinder"], "True or False")
+        for name in ("output_every", "progress_every"):
+            _number(name, p[name], 0, integer=True)
+        check_path("output", p["output"])
+        if p["mesh_path"] is not None:
+            check_path("mesh_path", p["mesh_path"], file=True)
+            if Path(p["mesh_path"]).suffix != ".msh":
+                raise _bad("mesh_path", str(p["mesh_path"]), "a path ending in .msh (gmsh's format)")
         for name, unit in (("width", "m"), ("radius", "m"), ("density", "kg/m^3"), ("diameter", "m"),
                            ("dt", "s"), ("tolerance", "m"), ("gravity", "m/s^2")):  # fmt: skip
             _number(name, p[name], 0, lo_open=True, unit=unit)
@@ -387,6 +417,20 @@ class DragScene:
                        "(grains must pass beside the cylinder)")  # fmt: skip
         if p["width"] < 6 * p["radius"]:
             raise _bad("width", p["width"], f">= 6 radius = {6 * p['radius']:.4g} m")
+
+    def _grain_count(self, fits: float) -> int:
+        """The number of free grains: ``n_grains``, or the ``fits`` grains the
+        column of ``fill_height`` holds at the scene's packing fraction; an
+        ``n_grains`` larger than that is refused (it would raise the column
+        above ``fill_height`` and grow the domain with it)."""
+        p = self.params
+        fits = int(round(fits))
+        if p["n_grains"] is None:
+            return fits
+        if p["n_grains"] > fits:
+            raise _bad("n_grains", p["n_grains"], f"at most {fits}, the grains a column of fill_height="
+                       f"{p['fill_height']:g} m holds (give a larger fill_height for more grains)")  # fmt: skip
+        return int(p["n_grains"])
 
     def _radii(self, n):
         p = self.params
@@ -892,7 +936,7 @@ class ChannelScene(DragScene):
         col = W * p["fill_height"] - (area if p["cylinder"] else 0.0)
         if dim == 3:
             col *= p["depth"]
-        n = int(round(phi_guess * col / vol_mean)) if p["n_grains"] is None else int(p["n_grains"])
+        n = self._grain_count(phi_guess * col / vol_mean)
         clear = (lambda q: self._clear_of_cylinder(q, 1.05 * rmax)) if p["cylinder"] else \
             (lambda q: np.ones(len(q), bool))  # fmt: skip
         free = self._lattice(bed_top + 1.05 * rmax, n, clear)
@@ -1127,7 +1171,7 @@ class HopperScene(DragScene):
         col = W * p["fill_height"] + funnel_area - (area if p["cylinder"] else 0.0)
         if dim == 3:
             col *= p["depth"]
-        n = int(round(phi_guess * col / vol_mean)) if p["n_grains"] is None else int(p["n_grains"])
+        n = self._grain_count(phi_guess * col / vol_mean)
         tall = np.array(_meshes.cylinder_scenes.hopper_points(W, 100.0, p["aperture"], p["funnel_angle"]))
         self._outline = tall
 
@@ -1321,7 +1365,9 @@ def channel_scene(
     p.update(options)
     p.update(dim=dim, width=width, depth=depth, fill_height=fill_height, cylinder_height=cylinder_height, V=V,
              fluid_density=fluid_density, fluid_viscosity=fluid_viscosity, bed_thickness=bed_thickness,
-             bed_margin=bed_margin, reload=reload if reload is None else bool(reload), ramp=ramp)  # fmt: skip
+             bed_margin=bed_margin, reload=reload, ramp=ramp)  # fmt: skip
+    if reload is not None and not isinstance(reload, (bool, np.bool_)):
+        raise _bad("reload", reload, "True, False or None")
     _number("bed_margin", bed_margin, 0, unit="m")
     _number("ramp", ramp, 0, unit="s")
     return ChannelScene(**p)

@@ -163,6 +163,8 @@ class Simulation:
                                  ("checkpoint_keep", checkpoint_keep, 0)):  # fmt: skip
             if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= low):
                 raise _val.ValidationError([_val.Problem(name, value, f"an integer >= {low}")])
+        if seed is not None and not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
+            raise _val.ValidationError([_val.Problem("seed", seed, "None or an integer >= 0")])
         if guards is not None and not isinstance(guards, Guards):
             raise TypeError(f"guards must be a gransuspension.guards.Guards, got {type(guards).__name__}")
         self.grains = grains
@@ -170,7 +172,7 @@ class Simulation:
         self.coupling = None
         self.comm = None if fluid is None else getattr(fluid, "comm", None)
         self.rank = 0 if self.comm is None else self.comm.rank
-        self.output = None if output is None else Path(output)
+        self.output = _val.check_path("output", output)
         self.output_every = int(output_every)
         self.progress_every = int(progress_every)
         self.grain_substeps = int(grain_substeps)
@@ -178,7 +180,7 @@ class Simulation:
         self.min_porosity = min_porosity
         self.log = log
         self.checkpoint_every = int(checkpoint_every)
-        self.checkpoint_dir = None if checkpoint_dir is None else Path(checkpoint_dir)
+        self.checkpoint_dir = _val.check_path("checkpoint_dir", checkpoint_dir)
         self.checkpoint_keep = int(checkpoint_keep)
         self.guards = guards or Guards()
         if validate not in (True, False, "strict"):

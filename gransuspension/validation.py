@@ -33,6 +33,8 @@ import numpy as np
 __all__ = [
     "Problem",
     "ValidationError",
+    "check_path",
+    "real_array",
     "validate_mesh",
     "validate_parameters",
     "validate_simulation",
@@ -84,6 +86,94 @@ class ValidationError(ValueError):
         super().__init__(msg)
 
 
+def _text(value, limit: int = 60) -> str:
+    """``repr(value)``, shortened to ``limit`` characters (a Problem's value)."""
+    t = repr(value)
+    return t if len(t) <= limit else t[: limit - 3] + "..."
+
+
+def real_array(name: str, value, *, shape=None, unit: str = "", finite: bool = True, integer: bool = False,
+               logical: bool = False) -> np.ndarray:
+    """``value`` as a NumPy array of real numbers (float; int64 with
+    ``integer``; bool with ``logical``), or :class:`ValidationError` naming
+    ``name`` and the value. Nothing is converted from text: a string where a
+    number is due (``"0.003"``, ``"3 mm"``) is an error, as are ``None``,
+    objects, ragged lists and (unless ``logical``) booleans. ``shape``: the
+    required shape, ``-1`` for any length (e.g. ``(-1, 2)``); ``finite``:
+    refuse NaN and infinities."""
+    u = f" [{unit}]" if unit else ""
+    kind = "booleans" if logical else ("integers" if integer else "real numbers")
+    what = kind if shape is None else f"{kind} of shape {tuple('n' if k == -1 else k for k in shape)}"
+
+    def fail(hint=""):
+        raise ValidationError([Problem(name, _text(value), f"{what}{u}", hint)])
+
+    if isinstance(value, (str, bytes)):
+        fail(f"got a {type(value).__name__}: numbers are not read from text (give {name} as a number)")
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as e:  # ragged sequences
+        fail(f"not an array ({e})")
+    if a.dtype.kind in "USO" or a.dtype.kind not in "biuf":
+        bad = next((v for v in a.ravel() if not isinstance(v, (numbers.Real, np.bool_))), None) if a.size else None
+        fail(f"got {type(bad).__name__ if bad is not None else a.dtype} entries: numbers are not read from text")
+    if logical:
+        if a.dtype.kind != "b" and not np.all((a == 0) | (a == 1)):
+            fail()
+        a = a.astype(bool)
+    else:
+        if a.dtype.kind == "b":
+            fail("got booleans")
+        if integer:
+            if a.dtype.kind == "f" and not np.all(np.isfinite(a) & (a == np.round(a))):
+                fail()
+            a = a.astype(np.int64)
+        else:
+            a = a.astype(float)
+            if finite and not np.all(np.isfinite(a)):
+                fail("not finite")
+    if shape is not None:
+        ok = a.ndim == len(shape) and all(k == -1 or k == m for k, m in zip(shape, a.shape))
+        if not ok:
+            fail(f"got shape {a.shape}")
+    return a
+
+
+def check_path(name: str, path, *, file: bool = False) -> Path | None:
+    """``path`` (a folder the run will write into, or with ``file`` a file to
+    write) as a :class:`~pathlib.Path`, or :class:`ValidationError` when it
+    cannot be written: not a str/PathLike, an existing entry of the other
+    kind in the way, a regular file among its parents, or a parent without
+    write permission. Creates nothing. None passes through."""
+    import os
+
+    if path is None:
+        return None
+    if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
+        raise ValidationError([Problem(name, _text(path), "a path (str or pathlib.Path)")])
+    p = Path(path)
+    if str(path) == "":
+        raise ValidationError([Problem(name, str(path), "a non-empty path")])
+    if p.exists():
+        if file and p.is_dir():
+            raise ValidationError([Problem(name, str(p), "a file path (a directory is in the way)")])
+        if not file and not p.is_dir():
+            raise ValidationError([Problem(name, str(p), "a directory (an existing file is in the way)")])
+        target = p if not file else p.parent
+    else:
+        target = p.parent
+    # the nearest existing ancestor must be a writable folder
+    q = target if str(target) else Path(".")
+    while not q.exists():
+        q = q.parent
+    if not q.is_dir():
+        raise ValidationError([Problem(name, str(p), "a path under a folder",
+                                       f"{str(q)!r} is a regular file, not a folder")])  # fmt: skip
+    if not os.access(q, os.W_OK | os.X_OK):
+        raise ValidationError([Problem(name, str(p), "a writable location", f"no write permission in {str(q)!r}")])
+    return p
+
+
 class _Checks:
     def __init__(self):
         self.errors: list[Problem] = []
@@ -124,11 +214,17 @@ class _Checks:
             return False
         return True
 
-    def vector(self, name, value, dim, unit=""):
+    def array(self, name, value, **kw):
+        """:func:`real_array`, its problem recorded (None) instead of raised."""
         try:
-            a = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            self.error(name, value, f"{dim} finite numbers [{unit}]")
+            return real_array(name, value, **kw)
+        except ValidationError as e:
+            self.errors += e.problems
+            return None
+
+    def vector(self, name, value, dim, unit=""):
+        a = self.array(name, value, unit=unit, finite=False)
+        if a is None:
             return None
         if a.shape != (dim,) or not np.all(np.isfinite(a)):
             self.error(name, value, f"{dim} finite numbers [{unit}]")
@@ -137,7 +233,10 @@ class _Checks:
 
     # ---------------------------------------------- physical quantities
     def radius(self, name, r):
-        r = np.atleast_1d(np.asarray(r, dtype=float))
+        r = self.array(name, r, unit="m", finite=False)
+        if r is None:
+            return
+        r = np.atleast_1d(r)
         if not np.all(np.isfinite(r)) or np.any(r <= 0):
             i = int(np.flatnonzero(~(np.isfinite(r) & (r > 0)))[0])
             self.error(f"{name}[{i}]" if r.size > 1 else name, float(r[i]), "a finite radius > 0 [m]")
@@ -153,7 +252,10 @@ class _Checks:
                        "radii are in metres")  # fmt: skip
 
     def grain_density(self, name, rho):
-        rho = np.atleast_1d(np.asarray(rho, dtype=float))
+        rho = self.array(name, rho, unit="kg/m^3", finite=False)
+        if rho is None:
+            return
+        rho = np.atleast_1d(rho)
         if rho.size == 0:
             return
         lo, hi = GRAIN_DENSITY_RANGE
@@ -209,7 +311,9 @@ class _Checks:
             self.warn(f"tolerance={zeta:g} m is {zeta / r_min:.1%} of the smallest radius: contacts are loosely solved")
 
     def friction(self, name, mu):
-        mu = np.asarray(mu, dtype=float)
+        mu = self.array(name, mu, finite=False)
+        if mu is None:
+            return
         if mu.size and (not np.all(np.isfinite(mu)) or np.any(mu < 0)):
             self.error(name, mu, "friction coefficients >= 0")
         elif mu.size and mu.max() > 2.0:
@@ -248,9 +352,13 @@ def validate_parameters(
         ck.number("n_grains", n_grains, low=0, integer=True)
     r_min = None
     if radius is not None:
+        n_before = len(ck.errors)
         ck.radius("radius", radius)
-        r = np.atleast_1d(np.asarray(radius, dtype=float))
-        r_min = float(r.min()) if r.size and np.all(r > 0) else None
+        if len(ck.errors) == n_before:
+            r = np.atleast_1d(np.asarray(radius, dtype=float))
+            r_min = float(r.min()) if r.size and np.all(r > 0) else None
+        else:
+            radius = None
     if grain_density is not None:
         ck.grain_density("grain_density", grain_density)
     if fluid_density is not None:
@@ -259,15 +367,18 @@ def validate_parameters(
         ck.viscosity("viscosity", viscosity)
     g = None
     if gravity is not None:
-        g = ck.gravity("gravity", gravity, dim or len(np.atleast_1d(gravity)))
+        g = ck.gravity("gravity", gravity, dim or np.size(gravity))
     if tolerance is not None:
         ck.tolerance("tolerance", tolerance, r_min or 0.0)
     if friction is not None:
         ck.friction("friction", friction)
     L = None
     if lengths is not None:
-        L = np.atleast_1d(np.asarray(lengths, dtype=float))
-        if L.size not in (2, 3) or not np.all(np.isfinite(L)) or np.any(L <= 0):
+        L = ck.array("lengths", lengths, unit="m", finite=False)
+        L = None if L is None else np.atleast_1d(L)
+        if L is None:
+            pass
+        elif L.size not in (2, 3) or not np.all(np.isfinite(L)) or np.any(L <= 0):
             ck.error("lengths", L, "2 or 3 positive side lengths [m]")
             L = None
         elif L.max() > 100.0:
@@ -282,8 +393,10 @@ def validate_parameters(
             ck.warn(f"cell_size={cell_size:g} m is less than two grain diameters: the porosity will be clamped "
                     "(the unresolved model needs cells several grain diameters wide)")  # fmt: skip
     if positions is not None:
-        x = np.asarray(positions, dtype=float)
-        if x.ndim != 2 or (dim is not None and x.shape[1] != dim) or not np.all(np.isfinite(x)):
+        x = ck.array("positions", positions, unit="m", finite=False)
+        if x is None:
+            pass
+        elif x.ndim != 2 or (dim is not None and x.shape[1] != dim) or not np.all(np.isfinite(x)):
             ck.error("positions", x.shape, f"a finite (n, {dim or 'dim'}) array [m]")
         elif L is not None and x.shape[1] == L.size:
             r = 0.0 if radius is None else np.broadcast_to(np.asarray(radius, float), (len(x),))
@@ -297,7 +410,8 @@ def validate_parameters(
         if t_end is not None and ck.number("t_end", t_end, low=0, low_open=True, unit="s") and dt > t_end:
             ck.error("dt", dt, f"a time step up to t_end={t_end:g} s")
         if r_min is not None:
-            v = 0.0 if velocity is None else float(np.max(np.abs(np.asarray(velocity, dtype=float))))
+            va = None if velocity is None else ck.array("velocity", velocity, unit="m/s")
+            v = 0.0 if va is None or va.size == 0 else float(np.max(np.abs(va)))
             gm = 0.0 if g is None else float(np.linalg.norm(g))
             _time_step(ck, dt, v, gm, r_min)
     elif t_end is not None:
@@ -395,6 +509,88 @@ def _overlaps(gs, tolerance: float):
     return out
 
 
+def _domain_box(gs, fluid):
+    """(lo, hi) [m] of a box the grains must lie in: the fluid mesh's, or
+    (dry) the box of the grains' own extents clipped by the axis-aligned wall
+    planes (grains beyond a wall are refused apart). Their total volume above
+    this box's means overlaps whatever the rest of the domain."""
+    dim = gs.dim
+    if fluid is not None:
+        from mpi4py import MPI
+
+        x = fluid.mesh.geometry.x[:, :dim]
+        a = np.array(x.min(axis=0) if len(x) else np.full(dim, np.inf))
+        b = np.array(x.max(axis=0) if len(x) else np.full(dim, -np.inf))
+        fluid.comm.Allreduce(MPI.IN_PLACE, a, op=MPI.MIN)
+        fluid.comm.Allreduce(MPI.IN_PLACE, b, op=MPI.MAX)
+        return a, b
+    gr = gs.grains
+    lo = (gr.x - gr.r[:, None]).min(axis=0)
+    hi = (gr.x + gr.r[:, None]).max(axis=0)
+    bd = gs.boundaries
+    if len(bd.plane_group):
+        pts = bd.plane_point + bd.displacement()[bd.plane_group]
+        for q, nrm in enumerate(bd.plane_normal):
+            k = int(np.argmax(np.abs(nrm)))
+            if abs(abs(nrm[k]) - 1.0) > 1e-12:
+                continue  # an oblique plane bounds nothing box-like
+            if nrm[k] > 0:
+                lo[k] = max(lo[k], pts[q, k])
+            else:
+                hi[k] = min(hi[k], pts[q, k])
+    return lo, hi
+
+
+def _crowding(ck: _Checks, gs, fluid, tolerance: float) -> bool:
+    """O(N log N) plausibility of the grain positions, before any contact
+    detection (which a pile of grains would make quadratic): the grains'
+    total volume against the domain's, coincident centres, and cells of
+    2 r_max holding more grains than fit in them. Records errors; True when
+    there were any."""
+    gr = gs.grains
+    n, dim = gr.n, gr.dim
+    found = False
+    box = _domain_box(gs, fluid)
+    if box is not None:
+        vol = float(np.prod(np.maximum(box[1] - box[0], 0.0)))
+        total = float(gr.volume.sum())
+        if total > vol:
+            ck.error("grains", f"{n} grains of total {'area' if dim == 2 else 'volume'} {total:.3g} "
+                     f"m^{dim}", f"a total grain {'area' if dim == 2 else 'volume'} up to the domain's "
+                     f"({vol:.3g} m^{dim}: box {box[0].tolist()} to {box[1].tolist()} m)",
+                     "the grains cannot fit: fewer grains, smaller radii or a larger domain")  # fmt: skip
+            return True
+    order = np.lexsort(gr.x.T[::-1])
+    xs = gr.x[order]
+    same = np.flatnonzero(np.all(xs[1:] == xs[:-1], axis=1))
+    if same.size:
+        pairs = [(int(order[k]), int(order[k + 1])) for k in same]
+        pairs = [(a, b) for a, b in pairs if not (gr.fixed[a] and gr.fixed[b])]
+        if pairs:
+            a, b = sorted(pairs[0])
+            ck.error(f"grains.x[{b}]", gr.x[b], f"a position other than grain {a}'s",
+                     f"grains {a} and {b} are at the same point (no contact normal); {len(pairs)} such pair(s)")
+            found = True
+    free = ~gr.fixed
+    if free.sum() > 1:
+        r_max, r_min = float(gr.r.max()), float(gr.r.min())
+        h = 2.0 * r_max
+        s = 2.0 * (1.0 - min(tolerance, 0.5)) * r_min
+        limit = 4.0 * (h / s + 1.0) ** dim  # points s apart in a cube of side h: at most (h/s + 1)^dim
+        xf = gr.x[free]
+        cells = np.floor((xf - xf.min(axis=0)) / h).astype(np.int64)
+        _, inv, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+        k = int(np.argmax(counts))
+        if counts[k] > limit:
+            i = int(np.flatnonzero(free)[np.flatnonzero(inv.ravel() == k)[0]])
+            ck.error("grain positions", f"{int(counts[k])} grains in a cell of {h:.3g} m",
+                     f"at most ~{limit:.0f} grains (radii {r_min:.3g} to {r_max:.3g} m) per cell of 2 r_max",
+                     f"the grains near grain {i} at {gr.x[i].tolist()} m are piled onto each other "
+                     f"({int((counts > limit).sum())} such cell(s))")  # fmt: skip
+            found = True
+    return found
+
+
 def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, strict: bool | None = None) -> list[str]:
     """Check a :class:`~gransuspension.simulation.Simulation`'s grains, boundaries,
     fluid and settings. Returns warnings; raises :class:`ValidationError`.
@@ -416,21 +612,22 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
     if sim.extra_forces is not None and not callable(sim.extra_forces):
         ck.error("extra_forces", sim.extra_forces, "a callable f(simulation) -> (N, dim) forces [N], or None")
     for name in ("output", "checkpoint_dir"):
-        p = getattr(sim, name)
-        if p is not None and p.exists() and not p.is_dir():
-            ck.error(name, str(p), "a directory (an existing file is in the way)")
+        try:
+            check_path(name, getattr(sim, name))
+        except ValidationError as e:
+            ck.errors += e.problems
     if sim.checkpoint_every and sim.checkpoint_dir is None:
         ck.error("checkpoint_dir", None, "a directory when checkpoint_every > 0")
     # grains
     n = gr.n
     if n == 0:
-        ck.warn("the scene has no grains")
+        ck.error("grains", f"Grains({dim}) with 0 grains", "at least one grain (add them with Grains.add)")
     for name in ("x", "u"):
         a = getattr(gr, name)
         bad = np.flatnonzero(~np.isfinite(a).all(axis=1)) if n else []
         if len(bad):
             ck.error(f"grains.{name}[{int(bad[0])}]", a[bad[0]], "finite values", f"{len(bad)} grain(s) are not")
-    om = gr.omega.reshape(n, -1)
+    om = gr.omega.reshape(n, -1) if n else np.zeros((0, 1))
     if n and not np.all(np.isfinite(om)):
         i = int(np.flatnonzero(~np.isfinite(om).all(axis=1))[0])
         ck.error(f"grains.omega[{i}]", gr.omega[i], "finite values [rad/s]")
@@ -485,7 +682,8 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
                              text)
                 else:
                     ck.warn(text)
-        for text, depth in _overlaps(gs, overlap_tolerance):
+        crowded = _crowding(ck, gs, sim.fluid, overlap_tolerance)
+        for text, depth in ([] if crowded else _overlaps(gs, overlap_tolerance)):
             if strict or gs.overlap_recovery > 0:
                 ck.error("grain positions", f"overlap {depth:.0%}", f"overlaps up to {overlap_tolerance:.0%} of the "
                          "smaller radius" + ("" if strict else f" with overlap_recovery={gs.overlap_recovery:g} "

@@ -33,32 +33,58 @@ def read_mesh(source, comm: MPI.Comm = MPI.COMM_WORLD, gdim: int | None = None, 
     """
     import gmsh
 
+    from gransuspension.validation import Problem, ValidationError
+
     is_file = isinstance(source, (str, Path))
-    if gdim is None:
-        dim = None
-        if comm.rank == rank:
+    if gdim is not None and gdim not in (2, 3):
+        raise ValueError(f"gdim={gdim!r}: allowed 2 or 3")
+    # probe on the reading rank: the file exists, is a gmsh mesh, and has
+    # physical groups of cells (dolfinx reads only those), named in the error
+    problem = dim = None
+    if comm.rank == rank:
+        name = f"mesh file {str(source)!r}" if is_file else "the gmsh model"
+        own = False
+        try:
             if is_file:
-                if not Path(source).exists():
-                    dim = f"mesh file {str(source)!r} does not exist"
-                else:
-                    started = not gmsh.isInitialized()
-                    if started:
-                        gmsh.initialize()
-                    gmsh.option.setNumber("General.Terminal", 0)
-                    gmsh.model.add("gs_probe")
+                if not Path(source).is_file():
+                    raise _Refused(Problem("mesh", str(source), "an existing .msh file", "the file does not exist"))
+                own = not gmsh.isInitialized()
+                if own:
+                    gmsh.initialize()
+                gmsh.option.setNumber("General.Terminal", 0)
+                gmsh.model.add("gs_probe")
+                try:
                     gmsh.merge(str(source))
-                    dim = gmsh.model.getDimension()
-                    gmsh.model.remove()
-                    if started:
-                        gmsh.finalize()
-            else:
-                dim = gmsh.model.getDimension()
-        dim = comm.bcast(dim, root=rank)
-        if isinstance(dim, str):
-            raise ValueError(dim)
-        gdim = dim
+                except Exception as e:  # noqa: BLE001 - gmsh raises a bare Exception
+                    why = f"gmsh cannot read it: {e}"
+                    raise _Refused(Problem("mesh", str(source), "a gmsh .msh file", why)) from None
+            elif not gmsh.isInitialized():
+                raise _Refused(Problem("mesh", "gmsh", "a .msh path or an initialized gmsh model with a mesh"))
+            dim = gmsh.model.getDimension() if gdim is None else gdim
+            cells = gmsh.model.getPhysicalGroups(dim) if dim in (2, 3) else []
+            if dim in (2, 3) and not cells:
+                raise _Refused(Problem("mesh", str(source) if is_file else "gmsh model",
+                                       f"a mesh with a physical group of its {dim}D cells",
+                                       f"{name} has no {dim}D physical group (in gmsh: Physical Surface/Volume "
+                                       "of the domain, Physical Curve/Surface of its boundaries)"))  # fmt: skip
+        except _Refused as e:
+            problem = e.problem
+        finally:
+            if is_file and gmsh.isInitialized():
+                gmsh.model.remove()
+                if own:
+                    gmsh.finalize()
+    problem, dim = comm.bcast((problem, dim), root=rank)
+    if problem is not None:
+        raise ValidationError([problem])
+    gdim = dim
     if gdim not in (2, 3):
         raise ValueError(f"gdim={gdim!r}: allowed 2 or 3")
     if is_file:
         return dolfinx.io.gmsh.read_from_msh(str(source), comm, rank, gdim=gdim)
     return dolfinx.io.gmsh.model_to_mesh(gmsh.model, comm, rank, gdim=gdim)
+
+
+class _Refused(Exception):
+    def __init__(self, problem):
+        self.problem = problem

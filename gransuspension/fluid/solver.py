@@ -61,10 +61,9 @@ class FluidStepInfo(typing.NamedTuple):
 
 
 def _positive(name: str, value) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}={value!r}: allowed a positive finite number") from None
+    if isinstance(value, (bool, str, bytes)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name}={value!r}: allowed a positive finite number (not text)")
+    x = float(value)
     if not (math.isfinite(x) and x > 0):
         raise ValueError(f"{name}={value!r}: allowed a positive finite number")
     return x

@@ -256,13 +256,18 @@ class Boundaries:
         if source is not None:
             from pathlib import Path
 
-            if not Path(source).is_file():
-                raise FileNotFoundError(f"gmsh mesh file {source!s} does not exist")
+            if not isinstance(source, (str, Path)) or not Path(source).is_file():
+                raise FileNotFoundError(f"source={source!r}: allowed an existing gmsh mesh file (it does not exist)")
             if not gmsh.isInitialized():
                 gmsh.initialize()
                 own = True
             gmsh.option.setNumber("General.Terminal", 0)
-            gmsh.open(str(source))
+            try:
+                gmsh.open(str(source))
+            except Exception as e:  # noqa: BLE001 - gmsh raises a bare Exception
+                if own:
+                    gmsh.finalize()
+                raise ValueError(f"source={str(source)!r}: allowed a gmsh .msh file; gmsh cannot read it: {e}") from None
         elif not gmsh.isInitialized():
             raise ValueError("source=None reads the current gmsh model, but gmsh is not initialized")
         try:
@@ -270,8 +275,10 @@ class Boundaries:
             available = {gmsh.model.getPhysicalName(d, t): (d, t) for d, t in gmsh.model.getPhysicalGroups(gdim)}
             missing = [n for n in names if n not in available]
             if missing:
+                where = f"mesh file {str(source)!r}" if source is not None else "the gmsh model"
                 raise ValueError(
-                    f"unknown physical group name(s) {missing}: the mesh's {gdim}D physical groups are {sorted(available)}"
+                    f"unknown physical group name(s) {missing} in {where}: its {gdim}D physical groups are "
+                    f"{sorted(available)}"
                 )
             tags, coords, _ = gmsh.model.mesh.getNodes()
             coords = coords.reshape(-1, 3)[:, : self.dim]

@@ -25,7 +25,25 @@ from gransuspension.grains.neighbours import cell_list
 
 __all__ = ["detect_contacts", "warm_start", "contact_gaps"]
 
-_BUFFER = 512  # most partners of one grain within the alert distance
+_BUFFER = 512  # initial partners of one grain within the alert distance (the buffer grows as needed)
+
+
+@nb.njit(cache=True)
+def _grow(bcode, bkind, bgroup, bn, bd):
+    """The per-grain partner buffers, twice as large, with their contents kept."""
+    m = 2 * bcode.shape[0]
+    c2 = np.empty(m, dtype=np.int64)
+    k2 = np.empty(m, dtype=np.int64)
+    g2 = np.empty(m, dtype=np.int64)
+    n2 = np.empty((m, bn.shape[1]))
+    d2 = np.empty(m)
+    k = bcode.shape[0]
+    c2[:k] = bcode
+    k2[:k] = bkind
+    g2[:k] = bgroup
+    n2[:k] = bn
+    d2[:k] = bd
+    return c2, k2, g2, n2, d2
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -108,6 +126,10 @@ def detect_contacts(
     Returns ``(a, code, kind, group, n, d, count)``; if more than ``capacity``
     contacts exist, ``count`` is -(needed) and nothing is valid: call again
     with a larger capacity. ``group`` is the boundary group (-1 for grains).
+    A grain may have any number of partners (the per-grain buffer grows). Two
+    grain centres at the same point get the normal along +x (a coincident
+    pair is refused up front by :mod:`gransuspension.validation`; the kernel
+    never makes a NaN normal).
     """
     n_grains, dim = x.shape
     n_ent = entity_kind.shape[0]
@@ -163,11 +185,17 @@ def detect_contacts(
                         for k in range(dim):
                             dk = x[b, k] - x[a, k]
                             dist2 += dk * dk
-                        if dist2 >= reach * reach or nb_ >= _BUFFER:
+                        if dist2 >= reach * reach:
                             continue
+                        if nb_ >= bcode.shape[0]:
+                            bcode, bkind, bgroup, bn, bd = _grow(bcode, bkind, bgroup, bn, bd)
                         dist = np.sqrt(dist2)
-                        for k in range(dim):
-                            bn[nb_, k] = (x[b, k] - x[a, k]) / dist
+                        if dist > 0.0:
+                            for k in range(dim):
+                                bn[nb_, k] = (x[b, k] - x[a, k]) / dist
+                        else:  # coincident centres: any unit normal, never NaN
+                            for k in range(dim):
+                                bn[nb_, k] = 1.0 if k == 0 else 0.0
                         bd[nb_] = dist - ra - r[b]
                         bcode[nb_] = b
                         bkind[nb_] = KIND_GRAIN
@@ -194,7 +222,9 @@ def detect_contacts(
                 for s in range(grid_start[base], grid_start[base + 1]):
                     e = grid_entity[s]
                     gap = _entity_gap(p, ra, entity_kind[e], e, entity_nodes, points, nrm)
-                    if gap < alert and nb_ < _BUFFER:
+                    if gap < alert:
+                        if nb_ >= bcode.shape[0]:
+                            bcode, bkind, bgroup, bn, bd = _grow(bcode, bkind, bgroup, bn, bd)
                         for k in range(dim):
                             bn[nb_, k] = nrm[k]
                         bd[nb_] = gap
@@ -208,7 +238,9 @@ def detect_contacts(
                 for k in range(dim):
                     s_ += (x[a, k] - plane_point[q, k] - displacement[g, k]) * plane_normal[q, k]
                 gap = s_ - ra
-                if gap < alert and nb_ < _BUFFER:
+                if gap < alert:
+                    if nb_ >= bcode.shape[0]:
+                        bcode, bkind, bgroup, bn, bd = _grow(bcode, bkind, bgroup, bn, bd)
                     for k in range(dim):
                         bn[nb_, k] = -plane_normal[q, k]
                     bd[nb_] = gap

@@ -39,7 +39,9 @@ def _require_finite(name: str, value: np.ndarray) -> None:
 
 
 def _broadcast(name: str, value, n: int, dtype=float) -> np.ndarray:
-    arr = np.asarray(value, dtype=dtype)
+    from gransuspension.validation import real_array
+
+    arr = real_array(name, value, finite=False, integer=dtype is np.int64, logical=dtype is bool)
     if arr.ndim == 0:
         arr = np.full(n, arr, dtype=dtype)
     if arr.shape != (n,):
@@ -136,7 +138,9 @@ class Grains:
         material: scalar or (n,) int >= 0, index into the solver's friction table.
         inertia_factor: ``a`` in ``I = a m r^2`` (2/5: solid sphere), in (0, 1].
         """
-        x = np.asarray(positions, dtype=float)
+        from gransuspension.validation import real_array
+
+        x = real_array("positions", positions, unit="m", finite=False)
         if x.ndim == 1 and x.size == self.dim:
             x = x.reshape(1, self.dim)
         if x.ndim != 2 or x.shape[1] != self.dim:
@@ -157,7 +161,7 @@ class Grains:
         if velocities is None:
             v = np.zeros((n, self.dim))
         else:
-            v = np.array(velocities, dtype=float)
+            v = real_array("velocities", velocities, unit="m/s", finite=False).copy()
             if v.ndim == 1 and v.size == self.dim:
                 v = np.tile(v, (n, 1))
             if v.shape != (n, self.dim):

@@ -1,0 +1,301 @@
+"""Bad inputs (issue 17), the second list: each refused up front with its own
+exception type, a message naming the parameter and its value, and nothing
+written (the output and checkpoint folders absent). Each case is small: well
+under 2 s."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from gransuspension import Boundaries, Grains, GrainSolver
+from gransuspension.scenes import channel_scene, fluid_box, hopper_scene
+from gransuspension.simulation import Simulation
+from gransuspension.validation import ValidationError, validate_parameters
+
+G = (0.0, -9.81)
+
+
+def grains(n=4, r=1e-3, **add):
+    g = Grains(2)
+    x = np.column_stack([0.005 + 3.0 * r * np.arange(n), np.full(n, 0.005)])
+    g.add(x, r, **{"density": 2500.0, **add})
+    return g
+
+
+def add(**kw):
+    """Grains.add with one argument replaced."""
+
+    def case(out):
+        args = {"positions": [[0.01, 0.01], [0.02, 0.01]], "radii": 1e-3, "density": 2500.0, **kw}
+        Grains(2).add(**args)
+
+    return case
+
+
+def boxed(g, **solver):
+    walls = Boundaries(2)
+    walls.add_box((0.0, 0.0), (0.05, 0.05), friction=0.3)
+    return GrainSolver(g, walls, gravity=G, friction=0.3, **solver)
+
+
+def sim(g=None, **kw):
+    def case(out):
+        opts = {"output": out / "out", "checkpoint_dir": out / "ck", **kw}
+        Simulation(boxed(grains() if g is None else g()), **opts)
+
+    return case
+
+
+def run(t_end=0.01, dt=1e-3):
+    def case(out):
+        s = Simulation(boxed(grains()), output=out / "out", checkpoint_dir=out / "ck")
+        s.run(t_end, dt)
+
+    return case
+
+
+def coincident():
+    g = grains()
+    g.x[2] = g.x[1]
+    return g
+
+
+def crowd():
+    """A loose lattice over the box, and forty grains piled within 0.2 mm: the
+    total area fits, the pile does not."""
+    g = Grains(2)
+    i, j = np.divmod(np.arange(400), 20)
+    g.add(np.column_stack([0.002 + 0.0024 * j, 0.002 + 0.0024 * i]), 5e-4, 2500.0)
+    g.add(np.random.default_rng(0).uniform(0.0101, 0.0103, (40, 2)), 5e-4, 2500.0)
+    return g
+
+
+def million_in_a_box(out):
+    """10^6 grains requested in a 1 cm box: refused at once, not after minutes."""
+    g = Grains(2)
+    g.add(np.random.default_rng(0).uniform(0.0, 0.01, (1_000_000, 2)), 1e-3, 2500.0)
+    walls = Boundaries(2)
+    walls.add_box((0.0, 0.0), (0.01, 0.01))
+    Simulation(GrainSolver(g, walls, gravity=G), output=out / "out")
+
+
+def under_a_file(name):
+    def case(out):
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "file").write_text("a regular file")
+        Simulation(boxed(grains()), **{name: out / "file" / "sub"})
+
+    return case
+
+
+def solver(**kw):
+    def case(out):
+        GrainSolver(grains(), **{"gravity": G, **kw})
+
+    return case
+
+
+def fluid(**kw):
+    def case(out):
+        fluid_box([0.02, 0.02], 0.005, **{"density": 1000.0, "viscosity": 1e-3, "gravity": G, **kw})
+
+    return case
+
+
+def mesh_without_groups(out):
+    import gmsh
+
+    from gransuspension.fluid import read_mesh
+
+    out.mkdir(parents=True, exist_ok=True)
+    gmsh.initialize()
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add("plain")
+    gmsh.model.occ.addRectangle(0, 0, 0, 0.02, 0.02)
+    gmsh.model.occ.synchronize()
+    gmsh.model.mesh.generate(2)
+    gmsh.write(str(out / "plain.msh"))
+    gmsh.finalize()
+    read_mesh(out / "plain.msh")
+
+
+def not_a_mesh(out):
+    from gransuspension.fluid import read_mesh
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "notes.msh").write_text("these are notes, not a mesh\n")
+    read_mesh(out / "notes.msh")
+
+
+def walls_from_groupless(out):
+    import gmsh
+
+    out.mkdir(parents=True, exist_ok=True)
+    gmsh.initialize()
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add("plain")
+    gmsh.model.occ.addRectangle(0, 0, 0, 0.02, 0.02)
+    gmsh.model.occ.synchronize()
+    gmsh.model.mesh.generate(2)
+    gmsh.write(str(out / "plain.msh"))
+    gmsh.finalize()
+    Boundaries(2).add_gmsh(["walls"], source=out / "plain.msh")
+
+
+def channel(**kw):
+    def case(out):
+        channel_scene(**{"t_rest": 0.01, "t_flow": 0.01, "output": out / "out", **kw})
+
+    return case
+
+
+def hopper(**kw):
+    def case(out):
+        hopper_scene(**{"t_rest": 0.01, "t_flow": 0.01, "output": out / "out", **kw})
+
+    return case
+
+
+def scene_under_a_file(out):
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "file").write_text("a regular file")
+    channel_scene(t_rest=0.01, t_flow=0.01, output=out / "file" / "out")
+
+
+def params(**kw):
+    def case(out):
+        validate_parameters(**kw)
+
+    return case
+
+
+VE = ValidationError
+# (id, case(out), exception type, regex naming the parameter and the value, files the case made itself)
+CASES = [
+    # Grains.add: never a conversion from text, never numpy's own message
+    ("radii numeric string", add(radii="0.003"), VE, r"radii='0\.003': allowed real numbers.*not read from text"),
+    ("radii with a unit", add(radii="3 mm"), VE, r"radii='3 mm': allowed real numbers"),
+    ("density numeric string", add(density="2500"), VE, r"density='2500': allowed real numbers"),
+    ("positions string", add(positions="0.01 0.01"), VE, r"positions='0\.01 0\.01': allowed real numbers"),
+    ("positions ragged", add(positions=[[0.01, 0.01], [0.02]]), VE, r"positions=\[\[0\.01, 0\.01\], \[0\.02\]\]: allowed"),
+    ("radii with None", add(radii=[1e-3, None]), VE, r"radii=\[0\.001, None\]: allowed real numbers"),
+    ("radii boolean", add(radii=True), VE, r"radii=True: allowed real numbers.*booleans"),
+    ("velocities string", add(velocities="0 0"), VE, r"velocities='0 0': allowed real numbers"),
+    ("fixed string", add(fixed="yes"), VE, r"fixed='yes': allowed booleans"),
+    ("fixed number 2", add(fixed=2), VE, r"fixed=2: allowed booleans"),
+    ("material string", add(material="0"), VE, r"material='0': allowed integers"),
+    ("material fraction", add(material=0.5), VE, r"material=0\.5: allowed integers"),
+    ("inertia_factor string", add(inertia_factor="0.4"), VE, r"inertia_factor='0\.4': allowed real numbers"),
+    # Simulation: the grains as a whole
+    ("no grains", sim(g=lambda: Grains(2)), VE, r"grains=Grains\(2\) with 0 grains: allowed at least one grain"),
+    ("coincident grains", sim(g=coincident), VE, r"grains\.x\[2\]=\[0\.008 +0\.005\]: allowed a position other than "
+     r"grain 1's; grains 1 and 2 are at the same point"),
+    ("grains piled up", sim(g=crowd), VE, r"grain positions=\d+ grains in a cell of 0\.001 m: allowed at most"),
+    ("million grains in 1 cm", million_in_a_box, VE, r"grains=1000000 grains of total area 3\.14 m\^2: allowed a "
+     r"total grain area up to the domain's \(0\.0001 m\^2"),
+    # paths
+    ("output under a file", under_a_file("output"), VE, r"output=.*file/sub: allowed a path under a folder; "
+     r".*file' is a regular file", ["file"]),
+    ("checkpoint_dir under a file", under_a_file("checkpoint_dir"), VE, r"checkpoint_dir=.*file/sub: allowed a path "
+     r"under a folder", ["file"]),
+    ("output not a path", sim(output=3), VE, r"output=3: allowed a path"),
+    ("output_every string", sim(output_every="10"), VE, r"output_every=10: allowed an integer >= 0"),
+    ("seed string", sim(seed="zero"), VE, r"seed=zero: allowed None or an integer >= 0"),
+    # run
+    ("t_end string", run(t_end="0.01"), ValueError, r"t_end='0\.01': allowed a time after the present one"),
+    ("dt string", run(dt="1e-3"), ValueError, r"dt='1e-3': allowed a finite number > 0"),
+    ("dt boolean", run(dt=True), VE, r"dt=True: allowed a finite number \[s\]; got a bool"),
+    # GrainSolver
+    ("tolerance string", solver(tolerance="1e-6"), ValueError, r"tolerance .*got '1e-6'"),
+    ("gravity string", solver(gravity="9.81"), ValueError, r"gravity .*got '9\.81'"),
+    # fluid
+    ("fluid density string", fluid(density="1000"), ValueError, r"density='1000': allowed a positive finite number"),
+    ("viscosity string", fluid(viscosity="1e-3"), ValueError, r"viscosity='1e-3': allowed a positive finite number"),
+    ("mesh without groups", mesh_without_groups, VE, r"mesh=.*plain\.msh: allowed a mesh with a physical group of "
+     r"its 2D cells; mesh file '.*plain\.msh' has no 2D physical group", ["plain.msh"]),
+    ("not a mesh", not_a_mesh, VE, r"mesh=.*notes\.msh: allowed a gmsh \.msh file; gmsh cannot read it", ["notes.msh"]),
+    ("walls from a mesh without groups", walls_from_groupless, ValueError, r"unknown physical group name\(s\) "
+     r"\['walls'\] in mesh file '.*plain\.msh'", ["plain.msh"]),
+    # scenes: before any mesh is built or file written
+    ("scene radius string", channel(radius="0.003"), VE, r"radius='0\.003': allowed a finite number \[m\]"),
+    ("scene density string", channel(density="2500"), VE, r"density='2500': allowed a finite number \[kg/m\^3\]"),
+    ("scene V string", channel(V="0.064"), VE, r"V='0\.064': allowed a finite number \[m/s\]"),
+    ("scene n_grains beyond fill_height", channel(n_grains=100000, fill_height=0.3), VE,
+     r"n_grains=100000: allowed at most \d+, the grains a column of fill_height=0\.3 m holds"),
+    ("scene cylinder string", channel(cylinder="no"), VE, r"cylinder='no': allowed True or False"),
+    ("scene reload string", channel(reload="yes"), VE, r"reload='yes': allowed True, False or None"),
+    ("scene output under a file", scene_under_a_file, VE, r"output=.*file/out: allowed a path under a folder",
+     ["file"]),
+    ("scene mesh_path not .msh", channel(mesh_path="mesh.vtk"), VE, r"mesh_path='mesh\.vtk': allowed a path ending "
+     r"in \.msh"),
+    ("scene output_every string", channel(output_every="5"), VE, r"output_every='5': allowed a finite integer"),
+    ("scene fluid density string", channel(fluid_density="1000", fluid_viscosity=1e-3), VE,
+     r"fluid_density='1000': allowed a finite number"),
+    ("hopper aperture string", hopper(aperture="0.03"), VE, r"aperture='0\.03': allowed a finite number \[m\]"),
+    ("hopper n_grains beyond fill_height", hopper(n_grains=10**6), VE, r"n_grains=1000000: allowed at most \d+"),
+    # raw parameters
+    ("parameters radius with a unit", params(radius="3 mm"), VE, r"radius='3 mm': allowed real numbers"),
+    ("parameters gravity string", params(gravity="9.81", dim=2), VE, r"gravity='9\.81': allowed real numbers"),
+    ("parameters lengths string", params(lengths="0.1 0.2"), VE, r"lengths='0\.1 0\.2': allowed real numbers"),
+    ("parameters positions string", params(positions="0 0", dim=2), VE, r"positions='0 0': allowed real numbers"),
+]
+
+
+def test_at_least_forty_cases():
+    assert len(CASES) >= 40
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
+def test_bad_input_is_refused_clearly_before_anything_is_written(tmp_path, case):
+    _, build, kind, message, *made = case
+    tic = time.perf_counter()
+    with pytest.raises(kind, match=message):
+        build(tmp_path)
+    assert time.perf_counter() - tic < 2.0
+    written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*"))
+    assert written == sorted(made[0] if made else []), written
+
+
+# ------------------------------------------------------------ no silent caps
+
+
+def test_a_grain_with_more_partners_than_the_initial_buffer_keeps_them_all():
+    """1000 small grains around a large one: all 1000 contacts (the buffer was 512)."""
+    g = Grains(2)
+    th = np.linspace(0.0, 2.0 * np.pi, 1000, endpoint=False)
+    ring = np.column_stack([np.cos(th), np.sin(th)]) * 0.010011
+    g.add(np.vstack([[0.0, 0.0], ring]), np.r_[0.01, np.full(1000, 1e-5)], 2500.0)
+    c = GrainSolver(g, tolerance=1e-7)._detect()
+    assert np.count_nonzero(c.a == 0) == 1000
+    assert np.all(np.isfinite(c.normal))
+
+
+def test_coincident_grains_get_a_finite_normal_in_the_kernel():
+    """Refused up front (CASES); the kernel itself still makes no NaN."""
+    g = Grains(3)
+    g.add([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]], 1e-3, 2500.0)
+    c = GrainSolver(g)._detect()
+    assert len(c) == 1 and np.all(np.isfinite(c.normal)) and np.isclose(np.linalg.norm(c.normal), 1.0)
+
+
+# ---------------------------------------------------------- summary.json
+
+
+def test_summary_json_holds_null_not_nan(tmp_path):
+    import json
+
+    from gransuspension.scenes import DragRun
+
+    run = DragRun(np.array([0.1, 0.2]), np.zeros((2, 2)), None, np.array([3, 3]), np.array([True, True]))
+    run.summary = {"drag_mean": float("nan"), "Fr": np.float64(np.inf), "K": np.float64(0.7), "n": np.int64(3),
+                   "scene": "channel"}  # fmt: skip
+    run.write_tables(tmp_path)
+
+    def refuse(name):
+        raise ValueError(f"{name} in summary.json")
+
+    data = json.loads((tmp_path / "summary.json").read_text(), parse_constant=refuse)
+    assert data == {"drag_mean": None, "Fr": None, "K": 0.7, "n": 3, "scene": "channel"}
