@@ -3,18 +3,31 @@
 One job: put the whole state of a run into one file, atomically, and put it
 back so that the run continues exactly as if it had never stopped.
 
-**What a checkpoint holds.** The grains (every array, the revision counter),
-the grain solver (time, step count, the last contact set, the warm-start
-impulses, the adapted alert distance, the last report), the boundaries'
-motion (displacement, impulse and step of every group), the fluid (the
-blocked solution and the old one, velocity, pressure, porosity and old
-porosity, drag coefficient and force density, time, step count), the
-coupling's state between steps (the contact forces of the last step, the
-grains' cells and barycentric coordinates, the Patankar coefficients), the
-driver's counters, its random generator ``Simulation.rng``, the user's
-accumulators ``Simulation.data`` (a dict the callback fills: anything that
-pickles), the output writers' counters, and a fingerprint of the scene's
-parameters.
+**What a checkpoint holds.** :meth:`Simulation.state_dict
+<gransuspension.simulation.Simulation.state_dict>`, which gathers the
+``state_dict()`` of each stateful class: the
+:class:`~gransuspension.grains.GrainSolver` (time, step count, the last
+contact set, the warm-start impulses, the adapted alert distance, the last
+report, the contact solver and overlap limit) with its
+:class:`~gransuspension.grains.Grains` (every array, the revision counter) and
+:class:`~gransuspension.grains.Boundaries` (displacement, impulse and step of
+every group, and a fingerprint of their geometry), the
+:class:`~gransuspension.fluid.FluidSolver` (its fields, clock, kept
+factorisation and a fingerprint of the mesh's geometry), the
+:class:`~gransuspension.coupling.Coupling` (the contact forces of the last
+step, the grains' cells and barycentric coordinates, the Patankar
+coefficients), the driver's counters, its random generator
+``Simulation.rng``, the user's accumulators ``Simulation.data`` (a dict the
+callback fills: anything that pickles), the output writers' counters, the
+objects attached with :meth:`Simulation.attach
+<gransuspension.simulation.Simulation.attach>` (a scene's
+:class:`~gransuspension.scenes.DragScene`: its phase, drag samples and
+stress snapshots), and a fingerprint of the scene's parameters. Only plain
+data: dicts, lists, NumPy arrays, numbers and strings (no class of the
+package is pickled, so a renamed attribute cannot break an old checkpoint
+silently: each ``load_state_dict`` checks what it reads). This module only
+writes and reads the files; the layout is versioned (:data:`FORMAT`), and a
+checkpoint of another version is refused with a clear error.
 
 **Format.** One file ``checkpoint_<step>.gsck``: a magic line, the SHA-256 of
 the payload, and the payload (a pickle; open only checkpoints you trust). A
@@ -73,7 +86,10 @@ __all__ = [
 logger = logging.getLogger("gransuspension")
 
 MAGIC = b"GRANSUSPENSION-CHECKPOINT 1\n"
-FORMAT = 1
+#: The layout's version: 2 since issue 17 (each class's ``state_dict``; 1 held
+#: the classes' private attributes and pickled NamedTuples). Another version is
+#: refused with a clear error.
+FORMAT = 2
 _NAME = re.compile(r"^checkpoint_(\d+)\.gsck$")
 
 
@@ -154,9 +170,15 @@ def read_checkpoint(path) -> dict:
             f"checkpoint {str(path)!r} is incomplete or corrupted ({len(payload)} of {size} bytes, checksum "
             f"{'mismatch' if len(payload) == size else 'not checked'})"
         )
-    state = pickle.loads(payload)
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
-        raise CheckpointError(f"checkpoint {str(path)!r}: format {state.get('format')!r}, this version reads {FORMAT}")
+    try:
+        state = pickle.loads(payload)
+    except Exception as e:  # noqa: BLE001 - a class the payload names may be gone
+        raise CheckpointError(f"checkpoint {str(path)!r} cannot be unpacked ({type(e).__name__}: {e})") from None
+    fmt = state.get("format") if isinstance(state, dict) else None
+    if fmt != FORMAT:
+        older = " (an older layout: restart it with the gransuspension version that wrote it)" if \
+            isinstance(fmt, int) and fmt < FORMAT else ""  # fmt: skip
+        raise CheckpointError(f"checkpoint {str(path)!r}: layout version {fmt!r}, this version reads {FORMAT}{older}")
     return state
 
 
@@ -298,6 +320,8 @@ def fingerprint(sim) -> dict:
         "max_displacement": float(gs.max_displacement),
         "overlap_recovery": float(gs.overlap_recovery),
         "verify": bool(gs.verify),
+        "contact solver": str(gs.solver),
+        "overlap_limit [m]": float(gs.overlap_limit),
         "alert [m]": None if gs.alert is None else float(gs.alert),
         "boundaries": [g_.name for g_ in gs.boundaries.groups],
         "boundary friction": [_num(g_.friction) for g_ in gs.boundaries.groups],
@@ -346,234 +370,26 @@ def compare_fingerprints(old: dict, new: dict) -> list[str]:
     return out
 
 
-# --------------------------------------------------------- capture / restore
-
-_GRAIN_ARRAYS = ("x", "u", "omega", "r", "m", "inertia", "fixed", "material")
-_FLUID_FIELDS = ("w", "w_old", "w_prev", "v", "p", "porosity", "porosity_old", "drag_coefficient", "pressure_drag",
-                 "force_density", "solid_flux", "solid_flux_drag", "solid_flux_pressure")
-#: fields a restart may drop: the "lu" solver's initial guess (another solver kind ignores it)
-_OPTIONAL_FIELDS = ("w_prev",)
+# ---------------------------------------------------------- the layout
 
 
-def _coupling_original_cells(cp) -> tuple[np.ndarray, np.ndarray]:
-    """Each grain's cell as its input index (-1: none) and barycentric
-    coordinates, the same on every rank (collective)."""
-    from mpi4py import MPI
+def plain_record(record) -> dict | None:
+    """A report (dataclass or NamedTuple) as a plain dict of its fields, for a
+    ``state_dict`` (None stays None); ``Type(**d)`` builds it again and fails
+    loudly if a field was renamed."""
+    import dataclasses
 
-    n = cp.cell.shape[0]
-    orig_all = np.asarray(cp.fluid.mesh.topology.original_cell_index, dtype=np.int64)
-    orig = np.full(n, -1, dtype=np.int64)
-    own = cp.cell >= 0
-    orig[own] = orig_all[cp.cell[own]]
-    bary = np.where(own[:, None], cp.bary, 0.0)
-    if cp.comm.size > 1:
-        o, b = np.empty_like(orig), np.empty_like(bary)
-        cp.comm.Allreduce(orig, o, op=MPI.MAX)
-        cp.comm.Allreduce(bary, b, op=MPI.SUM)
-        orig, bary = o, b
-    return orig, bary
-
-
-def _sum_over_ranks(comm, a: np.ndarray) -> np.ndarray:
-    from mpi4py import MPI
-
-    if comm is None or comm.size == 1:
-        return a.copy()
-    out = np.empty_like(a)
-    comm.Allreduce(np.ascontiguousarray(a), out, op=MPI.SUM)
-    return out
-
-
-def _capture_factorisation(fl) -> dict | None:
-    """The ``"lu"`` fluid solver's kept factorisation, as the fields it was
-    made of (a restart factorises them again: bit for bit on one rank)."""
-    kept = fl.linear.kept_factorisation()
-    if kept is None:
+    if record is None:
         return None
-    dt, fields = kept
-    return {"dt": dt, "fields": {k: gather_function(f) for k, f in fields.items()}}
+    if dataclasses.is_dataclass(record):
+        return {f.name: getattr(record, f.name) for f in dataclasses.fields(record)}
+    return dict(record._asdict())
 
 
-def _restore_factorisation(fl, saved: dict | None) -> None:
-    fl.linear.forget()
-    if saved is None or fl.factor_fields is None:
-        return  # factorised afresh at the next step
-    for name, (keys, values) in saved["fields"].items():
-        scatter_function(fl.factor_fields[name], keys, values, f"factorised {name}")
-    fl.refactorise(saved["dt"])
-
-
-def capture(sim, driver: dict) -> dict | None:
-    """The whole state of ``sim`` (module docstring) as a dict on rank 0, None
-    on the other ranks. Collective under MPI. ``driver``: the simulation's own
-    counters and user data."""
-    gs = sim.grains
-    gr = gs.grains
-    c = gs.contacts
-    state = {
-        "format": FORMAT,
-        "step": int(sim.step_count),
-        "time": float(gs.time),
-        "fingerprint": sim._fingerprint,
-        "grains": {**{k: getattr(gr, k).copy() for k in _GRAIN_ARRAYS}, "revision": int(gr.revision)},
-        "solver": {
-            "time": float(gs.time),
-            "step_count": int(gs.step_count),
-            "step_alert": float(gs._step_alert),
-            "prev": None if gs._prev is None else tuple(np.copy(a) if isinstance(a, np.ndarray) else a
-                                                        for a in gs._prev),
-            "contacts": {f: (np.copy(getattr(c, f)) if isinstance(getattr(c, f), np.ndarray) else getattr(c, f))
-                         for f in ("a", "code", "kind", "group", "normal", "gap", "pn", "pt", "h", "n_grains")},
-            "last_report": gs.last_report,
-            "revision": int(gs._revision),
-        },  # fmt: skip
-        "boundaries": {
-            "groups": [
-                {"name": g.name, "displacement": np.copy(g.displacement), "impulse": np.copy(g.impulse),
-                 "dt": float(g.dt)}
-                for g in gs.boundaries.groups
-            ],
-            "grid_reach": float(gs.boundaries._grid_reach),
-        },
-        "driver": driver,
-    }
-    fl, cp = sim.fluid, sim.coupling
-    if fl is not None:
-        fields = {}
-        for name in _FLUID_FIELDS:
-            f = getattr(fl, name)
-            if f is not None:
-                fields[name] = gather_function(f)
-        orig, bary = _coupling_original_cells(cp)
-        own = (cp.cell >= 0)[:, None]
-        contact = getattr(cp, "_contact", None)
-        n = cp.cell.shape[0]  # the location cache's grains (== gr.n unless grains were added since)
-        gamma = cp._gamma if cp._gamma.shape[0] == n else np.zeros(n)
-        uhat = cp._uhat if cp._uhat.shape[0] == n else np.zeros((n, cp.dim))
-        phi_k = cp._phi_k if cp._phi_k.shape[0] == n else np.ones(n)
-        state["fluid"] = {"t": float(fl.t), "steps": int(fl.steps), "dt": float(fl.dt.value), "fields": fields,
-                          "w_prev_dt": fl.linear.w_prev_dt, "factor": _capture_factorisation(fl)}  # fmt: skip
-        state["coupling"] = {
-            "contact": None if contact is None else (int(contact[0]), contact[1].copy()),
-            "cell": orig,
-            "bary": bary,
-            "revision": cp._revision,
-            "gamma": _sum_over_ranks(cp.comm, np.where(own[:, 0], gamma, 0.0)),
-            "uhat": _sum_over_ranks(cp.comm, np.where(own, uhat, 0.0)),
-            "phi_k": _sum_over_ranks(cp.comm, np.where(own[:, 0], phi_k, 0.0)),
-            "warned": bool(cp._warned),
-            "last_info": cp.last_info,
-        }
-    rank = 0 if sim.comm is None else sim.comm.rank
-    return state if rank == 0 else None
-
-
-def check_fit(sim, state: dict) -> None:
-    """Raise :class:`CheckpointError` (on every rank) if ``state`` cannot go into
-    ``sim``: dimension, boundary groups, dry or immersed, fluid mesh. Collective."""
-    gs = sim.grains
-    gr = gs.grains
-    gd = state["grains"]
-    if gd["x"].shape[1] != gr.dim:
-        raise CheckpointError(f"checkpoint: {gd['x'].shape[1]}D grains, the scene is {gr.dim}D")
-    names = [g["name"] for g in state["boundaries"]["groups"]]
-    if names != gs.boundaries.names:
-        raise CheckpointError(f"checkpoint: boundary groups {names}, the scene has {gs.boundaries.names}")
-    fl = sim.fluid
-    if (fl is None) != (state.get("fluid") is None):
-        raise CheckpointError(
-            f"checkpoint of a {'dry' if state.get('fluid') is None else 'immersed'} scene, "
-            f"the scene is {'dry' if fl is None else 'immersed'}"
-        )
-    if fl is not None:
-        for name, (keys, values) in state["fluid"]["fields"].items():
-            f = getattr(fl, name, None)
-            if f is None and name in _OPTIONAL_FIELDS:
-                continue
-            if f is None:
-                raise CheckpointError(f"checkpoint holds the fluid field {name!r}, which this fluid solver lacks")
-            msg = _misfit(fl.comm, f, keys, values, name)
-            if msg:
-                raise CheckpointError(msg)
-
-
-def restore(sim, state: dict) -> None:
-    """Put ``state`` (from :func:`capture`, on every rank) into ``sim``'s objects,
-    after :func:`check_fit` (nothing is changed when it does not fit)."""
-    from gransuspension.grains.solver import ContactSet
-
-    check_fit(sim, state)
-    gs = sim.grains
-    gr = gs.grains
-    gd = state["grains"]
-    for k in _GRAIN_ARRAYS:
-        setattr(gr, k, gd[k].copy())
-    gr.revision = gd["revision"]
-    gr._map = None
-    gr._n_taken = gr.n
-    sd = state["solver"]
-    gs.time = sd["time"]
-    gs.step_count = sd["step_count"]
-    gs._step_alert = sd["step_alert"]
-    gs._prev = None if sd["prev"] is None else tuple(np.copy(a) if isinstance(a, np.ndarray) else a for a in sd["prev"])
-    gs.contacts = ContactSet(**{k: (np.copy(v) if isinstance(v, np.ndarray) else v) for k, v in sd["contacts"].items()})
-    gs.last_report = sd["last_report"]
-    gs._revision = sd["revision"]
-    bd = gs.boundaries
-    groups = state["boundaries"]["groups"]
-    names = [g["name"] for g in groups]
-    if names != bd.names:
-        raise CheckpointError(f"checkpoint: boundary groups {names}, the scene has {bd.names}")
-    for g, saved in zip(bd.groups, groups):
-        g.displacement = saved["displacement"].copy()
-        g.impulse = saved["impulse"].copy()
-        g.dt = saved["dt"]
-    reach = state["boundaries"]["grid_reach"]
-    if reach > 0 and reach != bd._grid_reach:
-        bd._grid = None
-        bd.grid(reach / 1.5)  # the same grid as the run had
-    fl, cp = sim.fluid, sim.coupling
-    if (fl is None) != (state.get("fluid") is None):
-        raise CheckpointError(
-            f"checkpoint of a {'dry' if state.get('fluid') is None else 'immersed'} scene, "
-            f"the scene is {'dry' if fl is None else 'immersed'}"
-        )
-    if fl is not None:
-        fd = state["fluid"]
-        for name, (keys, values) in fd["fields"].items():
-            f = getattr(fl, name)
-            if f is None and name in _OPTIONAL_FIELDS:
-                continue
-            if f is None:
-                raise CheckpointError(f"checkpoint holds the fluid field {name!r}, which this fluid solver lacks")
-            scatter_function(f, keys, values, name)
-        fl.set_clock(fd["t"], fd["steps"], fd["dt"])
-        fl.linear.forget()  # the preconditioner is built anew (the factorisation: below)
-        fl.linear.w_prev_dt = fd.get("w_prev_dt")
-        _restore_factorisation(fl, fd.get("factor"))
-        cd = state["coupling"]
-        n = cd["cell"].shape[0]
-        orig_all = np.asarray(fl.mesh.topology.original_cell_index, dtype=np.int64)[: cp.n_cells]
-        order = np.argsort(orig_all)
-        cell = np.full(n, -1, dtype=np.int64)
-        have = np.flatnonzero(cd["cell"] >= 0)
-        if have.size and order.size:
-            pos = np.minimum(np.searchsorted(orig_all[order], cd["cell"][have]), order.size - 1)
-            hit = orig_all[order][pos] == cd["cell"][have]
-            cell[have[hit]] = order[pos[hit]]
-        cp.cell = cell
-        cp.bary = cd["bary"].copy()
-        cp._revision = cd["revision"]
-        mine = cell >= 0
-        cp._gamma = np.where(mine, cd["gamma"], 0.0)
-        cp._uhat = np.where(mine[:, None], cd["uhat"], 0.0)
-        cp._phi_k = np.where(mine, cd["phi_k"], 1.0)
-        if cd["contact"] is None:
-            if hasattr(cp, "_contact"):
-                del cp._contact
-        else:
-            cp._contact = (cd["contact"][0], cd["contact"][1].copy())
-        cp._warned = cd["warned"]
-        cp.last_info = cd["last_info"]
-        if hasattr(cp, "_grad_p_step"):  # a cache of the pressure gradient: recomputed from the restored p
-            cp._grad_p_step = -1
+def envelope(state: dict) -> dict:
+    """The file's layout around :meth:`Simulation.state_dict
+    <gransuspension.simulation.Simulation.state_dict>`: ``format`` (this
+    layout's version, :data:`FORMAT`), ``step``, ``time`` and ``fingerprint``
+    (read without unpacking the rest) and ``state``."""
+    return {"format": FORMAT, "step": int(state["driver"]["step_count"]), "time": float(state["grain_solver"]["time"]),
+            "fingerprint": state["fingerprint"], "state": state}  # fmt: skip

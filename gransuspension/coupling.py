@@ -169,6 +169,10 @@ class Coupling:
     """
 
     def __init__(self, grains, fluid, *, min_porosity: float = 0.05, volume_factor: float = 1.0):
+        from gransuspension.validation import real_array
+
+        real_array("min_porosity", min_porosity, shape=())
+        real_array("volume_factor", volume_factor, shape=())
         if not (0.0 < float(min_porosity) < 1.0):
             raise ValueError(f"min_porosity={min_porosity!r}: allowed a number in (0, 1)")
         if not (0.0 < float(volume_factor) <= 1.0):
@@ -571,3 +575,86 @@ class Coupling:
         fl = self.fluid
         form = dolfinx.fem.form((1.0 - fl.porosity) * ufl.dx(domain=fl.mesh))
         return float(self.comm.allreduce(dolfinx.fem.assemble_scalar(form), op=MPI.SUM))
+
+    # ---------------------------------------------------------- checkpoints
+    def _original_cells(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each grain's cell as its input index (-1: none) and barycentric
+        coordinates, the same on every rank (collective)."""
+        n = self.cell.shape[0]
+        orig_all = np.asarray(self.fluid.mesh.topology.original_cell_index, dtype=np.int64)
+        orig = np.full(n, -1, dtype=np.int64)
+        own = self.cell >= 0
+        orig[own] = orig_all[self.cell[own]]
+        bary = np.where(own[:, None], self.bary, 0.0)
+        if self.comm.size > 1:
+            o, b = np.empty_like(orig), np.empty_like(bary)
+            self.comm.Allreduce(orig, o, op=MPI.MAX)
+            self.comm.Allreduce(bary, b, op=MPI.SUM)
+            orig, bary = o, b
+        return orig, bary
+
+    def _sum_over_ranks(self, a: np.ndarray) -> np.ndarray:
+        if self.comm.size == 1:
+            return a.copy()
+        out = np.empty_like(a)
+        self.comm.Allreduce(np.ascontiguousarray(a), out, op=MPI.SUM)
+        return out
+
+    def state_dict(self) -> dict:
+        """The coupling's state between steps, the same on every rank
+        (collective): the contact forces of the last step, each grain's cell
+        (by the cell's input index: partition-independent) and barycentric
+        coordinates, the Patankar coefficients, the last info (a dict)."""
+        from gransuspension.checkpoint import plain_record
+
+        orig, bary = self._original_cells()
+        own = self.cell >= 0
+        n = self.cell.shape[0]  # the location cache's grains (== grains.n unless grains were added since)
+        gamma = self._gamma if self._gamma.shape[0] == n else np.zeros(n)
+        uhat = self._uhat if self._uhat.shape[0] == n else np.zeros((n, self.dim))
+        phi_k = self._phi_k if self._phi_k.shape[0] == n else np.ones(n)
+        contact = getattr(self, "_contact", None)
+        info = getattr(self, "last_info", None)
+        return {
+            "contact": None if contact is None else (int(contact[0]), contact[1].copy()),
+            "cell": orig,
+            "bary": bary,
+            "revision": self._revision,
+            "gamma": self._sum_over_ranks(np.where(own, gamma, 0.0)),
+            "uhat": self._sum_over_ranks(np.where(own[:, None], uhat, 0.0)),
+            "phi_k": self._sum_over_ranks(np.where(own, phi_k, 0.0)),
+            "warned": bool(self._warned),
+            "last_info": plain_record(info),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Put back a :meth:`state_dict` (on every rank): the cells are found
+        again by their input index on this partition."""
+        try:
+            info = None if state["last_info"] is None else CouplingInfo(**state["last_info"])
+        except TypeError as e:
+            raise ValueError(f"coupling state: last info of another layout ({e})") from None
+        n = state["cell"].shape[0]
+        orig_all = np.asarray(self.fluid.mesh.topology.original_cell_index, dtype=np.int64)[: self.n_cells]
+        order = np.argsort(orig_all)
+        cell = np.full(n, -1, dtype=np.int64)
+        have = np.flatnonzero(state["cell"] >= 0)
+        if have.size and order.size:
+            pos = np.minimum(np.searchsorted(orig_all[order], state["cell"][have]), order.size - 1)
+            hit = orig_all[order][pos] == state["cell"][have]
+            cell[have[hit]] = order[pos[hit]]
+        self.cell = cell
+        self.bary = np.array(state["bary"], copy=True)
+        self._revision = state["revision"]
+        mine = cell >= 0
+        self._gamma = np.where(mine, state["gamma"], 0.0)
+        self._uhat = np.where(mine[:, None], state["uhat"], 0.0)
+        self._phi_k = np.where(mine, state["phi_k"], 1.0)
+        if state["contact"] is None:
+            if hasattr(self, "_contact"):
+                del self._contact
+        else:
+            self._contact = (state["contact"][0], state["contact"][1].copy())
+        self._warned = state["warned"]
+        self.last_info = info
+        self._grad_p_step = -1  # the cached pressure gradient: recomputed from the restored p

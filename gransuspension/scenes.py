@@ -718,7 +718,7 @@ class DragScene:
                 self.static = self.stress_snapshot()
                 self._start_flow()
             elif self.flowing:
-                if t >= t_end - 0.5 * dt:  # the last step: before grains are removed
+                if sim.steps_until(t_end, dt) == 0:  # the last step: before grains are removed
                     state["flowing"] = self.stress_snapshot()
                 self._manage()
                 state["k"] += 1

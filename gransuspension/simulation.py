@@ -206,6 +206,7 @@ class Simulation:
         self._clear_fluid_options = False
         self._v_ref = None
         self._last_checkpoint_step = None
+        self._attached: dict = {}
         self.last_checkpoint: Path | None = None
         if self.validate:
             self.warnings += _val.validate_simulation(self)
@@ -461,11 +462,22 @@ class Simulation:
                 self._fail("outside", msg, self.step_count, grain=k, position=gr.x[k].tolist())
             self._count("outside", msg)
 
+    def steps_until(self, t_end: float, dt: float) -> int:
+        """The whole steps ``dt`` [s] from now to the last at or before
+        ``t_end`` [s] (a relative 1e-9 of a step of slack for the round-off
+        of the accumulated time); what :meth:`run` takes."""
+        return max(0, int(math.floor((t_end - self.time) / dt + 1e-9)))
+
     def run(self, t_end: float, dt: float, callback: Callable | None = None) -> StepInfo | None:
-        """Step until ``t_end`` [s] with steps ``dt`` [s] (the last one shortened
-        to land on t_end); ``callback(simulation, info)`` after every step.
-        Writes outputs every ``output_every`` steps and at the end, checkpoints
-        every ``checkpoint_every`` steps and at the end (module docstring)."""
+        """Step towards ``t_end`` [s] with whole steps ``dt`` [s]: the run
+        stops at the last whole step at or before t_end (:meth:`steps_until`;
+        no step is shortened, so a kept LU factorisation stays valid and
+        ``run(T)`` + checkpoint + restart + ``run(2 T)`` takes exactly the steps
+        of ``run(2 T)``, bit for bit). To land on t_end, give a t_end that is
+        a whole number of steps away. ``callback(simulation, info)`` after
+        every step. Writes outputs every ``output_every`` steps and at the
+        end, checkpoints every ``checkpoint_every`` steps and at the end
+        (module docstring)."""
         if not (isinstance(t_end, (int, float, np.floating)) and math.isfinite(t_end) and t_end > self.time):
             raise ValueError(f"t_end={t_end!r}: allowed a time after the present one ({self.time:g} s)")
         if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
@@ -474,7 +486,10 @@ class Simulation:
             for w in _val.validate_time_step(self, dt, t_end):
                 self._warn(w)
             self._checked_dt = dt
-        n_steps = int(math.ceil((t_end - self.time) / dt - 1e-9))
+        n_steps = self.steps_until(t_end, dt)
+        if n_steps < 1:
+            raise ValueError(f"t_end={t_end!r}: allowed a time at least one whole step dt={dt:g} s after the present "
+                             f"one ({self.time:g} s)")  # fmt: skip
         start = time.perf_counter()
         self.interrupted = None
         if self.output is not None and self.step_count == 0:
@@ -484,8 +499,7 @@ class Simulation:
         failed = completed = False
         try:
             for k in range(1, n_steps + 1):
-                h = min(dt, t_end - self.time) if k == n_steps else dt
-                info = self.step(h)
+                info = self.step(dt)
                 if callback is not None:
                     callback(self, info)
                 write_now = self.output is not None and self.output_every and self.step_count % self.output_every == 0
@@ -581,6 +595,89 @@ class Simulation:
                 self._writer_state and self._writer_state.get("written"))},  # fmt: skip
         }
 
+    def attach(self, name: str, obj) -> None:
+        """Make ``obj`` (with ``state_dict()`` and ``load_state_dict(state)``)
+        part of the checkpoints under ``name``: a scene's own state (phase,
+        samples) then comes back with the simulation's."""
+        if not (callable(getattr(obj, "state_dict", None)) and callable(getattr(obj, "load_state_dict", None))):
+            raise TypeError(f"attach({name!r}, ...): allowed an object with state_dict() and load_state_dict()")
+        self._attached[str(name)] = obj
+
+    @staticmethod
+    def _plain_info(info: StepInfo | None) -> dict | None:
+        if info is None:
+            return None
+        return {"step": int(info.step), "time": float(info.time),
+                "grains": _ckpt.plain_record(info.grains), "fluid": _ckpt.plain_record(info.fluid),
+                "coupling": _ckpt.plain_record(info.coupling),
+                "seconds": float(info.seconds)}  # fmt: skip
+
+    @staticmethod
+    def _info_from_plain(d: dict | None) -> StepInfo | None:
+        if d is None:
+            return None
+        from gransuspension.coupling import CouplingInfo
+        from gransuspension.fluid.solver import FluidStepInfo
+
+        return StepInfo(d["step"], d["time"], None if d["grains"] is None else StepReport(**d["grains"]),
+                        None if d["fluid"] is None else FluidStepInfo(**d["fluid"]),
+                        None if d["coupling"] is None else CouplingInfo(**d["coupling"]), d["seconds"])  # fmt: skip
+
+    def state_dict(self) -> dict | None:
+        """The whole state of the run (collective under MPI; the dict on rank
+        0, None on the others): the ``state_dict()`` of the grain solver (with
+        its grains and boundaries), of the fluid and of the coupling, the
+        driver's counters, :attr:`rng`, :attr:`data`, the output writers'
+        counters, the attached objects (:meth:`attach`) and the scene's
+        fingerprint. Plain data only (module :mod:`gransuspension.checkpoint`)."""
+        fluid = self.fluid.state_dict() if self.fluid is not None else None
+        coupling = self.coupling.state_dict() if self.coupling is not None else None
+        attached = {name: obj.state_dict() for name, obj in self._attached.items()}
+        if self.rank != 0:
+            return None
+        driver = self._driver_state()
+        driver["last"] = self._plain_info(driver["last"])
+        return {"grain_solver": self.grains.state_dict(), "fluid": fluid, "coupling": coupling,
+                "driver": driver, "attached": attached, "fingerprint": self._fingerprint}  # fmt: skip
+
+    def load_state_dict(self, state: dict) -> None:
+        """Put back a :meth:`state_dict` (given on every rank; collective).
+        Everything is checked before anything changes: ValueError naming what
+        does not fit (dimension, boundary groups or geometry, dry or immersed,
+        the fluid mesh's geometry, the attached objects)."""
+        gs = self.grains
+        sg = state["grain_solver"]
+        if sg["grains"]["dim"] != gs.dim:
+            raise ValueError(f"{sg['grains']['dim']}D grains in the checkpoint, the scene is {gs.dim}D")
+        if (self.fluid is None) != (state["fluid"] is None):
+            raise ValueError(f"checkpoint of a {'dry' if state['fluid'] is None else 'immersed'} scene, "
+                             f"the scene is {'dry' if self.fluid is None else 'immersed'}")  # fmt: skip
+        gs.boundaries.check_state_dict(sg["boundaries"])
+        if self.fluid is not None:
+            self.fluid.check_state_dict(state["fluid"])
+        if sorted(state["attached"]) != sorted(self._attached):
+            raise ValueError(f"attached objects {sorted(state['attached'])} in the checkpoint, the simulation has "
+                             f"{sorted(self._attached)}")  # fmt: skip
+        d = state["driver"]
+        last = self._info_from_plain(d["last"])
+        gs.load_state_dict(sg)
+        if self.fluid is not None:
+            self.fluid.load_state_dict(state["fluid"])
+            self.coupling.load_state_dict(state["coupling"])
+        self.step_count = d["step_count"]
+        self.data.clear()
+        self.data.update(d["data"])
+        self.rng.bit_generator.state = d["rng"]
+        self.last = last
+        self._last_dt = self._restart_dt = d["last_dt"]
+        self._unconverged_run = d["unconverged_run"]
+        self._v_ref = d.get("speed_scale", self._v_ref)
+        self._counter.counts = dict(d["warning_counts"])
+        self._writer_state = dict(d["writer"])
+        self._writers = None
+        for name, obj in self._attached.items():
+            obj.load_state_dict(state["attached"][name])
+
     def checkpoint(self, path=None) -> Path | None:
         """Write the whole state now (collective under MPI): to ``path``, or to
         ``checkpoint_dir/checkpoint_<step>.gsck``. Returns the path (on every rank)."""
@@ -589,7 +686,8 @@ class Simulation:
                 raise ValueError("checkpoint: no path given and no checkpoint_dir set")
             path = self.checkpoint_dir / _ckpt.checkpoint_name(self.step_count)
         path = Path(path)
-        state = _ckpt.capture(self, self._driver_state())
+        full = self.state_dict()
+        state = _ckpt.envelope(full) if full is not None else None
         err = None
         if self.rank == 0:
             try:
@@ -629,6 +727,12 @@ class Simulation:
                     found = _ckpt.latest_checkpoint(where)
                     if found is None:
                         err = f"restart: no whole checkpoint in {str(where)!r}"
+                        files = _ckpt.list_checkpoints(where)
+                        if files:
+                            try:
+                                _ckpt.read_checkpoint(files[-1])
+                            except _ckpt.CheckpointError as e:
+                                err += f" (the newest, {files[-1].name}, skipped: {e})"
                 else:
                     found = (where, _ckpt.read_checkpoint(where))
             except _ckpt.CheckpointError as e:
@@ -642,7 +746,10 @@ class Simulation:
         if changed and on_change == "raise":
             raise _ckpt.CheckpointError(f"restart from {ck_path}: the scene's parameters changed: "
                                         + "; ".join(changed))
-        _ckpt.restore(self, state)
+        try:
+            self.load_state_dict(state["state"])
+        except ValueError as e:
+            raise _ckpt.CheckpointError(f"restart from {ck_path}: {e}") from None
         if self.rank == 0 and self.checkpoint_dir is not None:
             # checkpoints after this one belong to the abandoned continuation:
             # set them aside so that they are neither the "latest" nor kept over new ones
@@ -652,18 +759,6 @@ class Simulation:
                     p.rename(p.with_name(p.name + ".abandoned"))
                     self._warn(f"restart from step {state['step']}: the later checkpoint {p.name} is set aside "
                                f"as {p.name}.abandoned")  # fmt: skip
-        d = state["driver"]
-        self.step_count = d["step_count"]
-        self.data.clear()
-        self.data.update(d["data"])
-        self.rng.bit_generator.state = d["rng"]
-        self.last = d["last"]
-        self._last_dt = self._restart_dt = d["last_dt"]
-        self._unconverged_run = d["unconverged_run"]
-        self._v_ref = d.get("speed_scale", self._v_ref)
-        self._counter.counts = dict(d["warning_counts"])
-        self._writer_state = dict(d["writer"])
-        self._writers = None
         self._last_checkpoint_step = self.step_count
         self._clear_fluid_options = self.fluid is not None
         info = RestartInfo(ck_path, state["step"], state["time"], changed)

@@ -711,7 +711,9 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
                             f"({4 * float(gr.r.max()):.3g} m): the porosity may be clamped there")  # fmt: skip
             if abs(fl.t - gs.time) > 1e-12 * max(1.0, abs(gs.time)):
                 ck.error("fluid time", fl.t, f"the grains' time {gs.time!r} s")
-    if not (0.0 < float(sim.min_porosity) < 1.0):
+    if not ck.number("min_porosity", sim.min_porosity):
+        pass
+    elif not (0.0 < float(sim.min_porosity) < 1.0):
         ck.error("min_porosity", sim.min_porosity, "a number in (0, 1)")
     return ck.done()
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from gransuspension import Boundaries, Grains, GrainSolver
+from gransuspension.fluid import Outlet, VelocityInlet
 from gransuspension.scenes import channel_scene, fluid_box, hopper_scene
 from gransuspension.simulation import Simulation
 from gransuspension.validation import ValidationError, validate_parameters
@@ -145,6 +146,21 @@ def walls_from_groupless(out):
     Boundaries(2).add_gmsh(["walls"], source=out / "plain.msh")
 
 
+def walls(call):
+    def case(out):
+        b = Boundaries(2)
+        call(b)
+
+    return case
+
+
+def fluid_bc(make):
+    def case(out):
+        make()
+
+    return case
+
+
 def channel(**kw):
     def case(out):
         channel_scene(**{"t_rest": 0.01, "t_flow": 0.01, "output": out / "out", **kw})
@@ -208,6 +224,21 @@ CASES = [
     ("t_end string", run(t_end="0.01"), ValueError, r"t_end='0\.01': allowed a time after the present one"),
     ("dt string", run(dt="1e-3"), ValueError, r"dt='1e-3': allowed a finite number > 0"),
     ("dt boolean", run(dt=True), VE, r"dt=True: allowed a finite number \[s\]; got a bool"),
+    ("min_porosity string", sim(min_porosity="0.05"), VE, r"min_porosity=0\.05: allowed a finite number"),
+    # boundaries
+    ("box corner string", walls(lambda b: b.add_box("0 0", (0.1, 0.1))), VE, r"lo='0 0': allowed real numbers"),
+    ("plane normal string", walls(lambda b: b.add_plane("floor", (0, 0), "up")), VE,
+     r"normal of plane 'floor'='up': allowed real numbers"),
+    ("boundary friction string", walls(lambda b: b.add_box((0, 0), (0.1, 0.1), friction="0.3")), VE,
+     r"friction of boundary 'wall_xmin'='0\.3': allowed real numbers"),
+    ("boundary velocity string", walls(lambda b: (b.add_box((0, 0), (0.1, 0.1)), b.set_velocity("wall_xmin", "0 1"))),
+     VE, r"velocity of boundary 'wall_xmin'='0 1': allowed real numbers"),
+    ("segment cells fractional", walls(lambda b: b.add_segments("s", [(0, 0), (1, 0)], [(0, 0.5)])), VE,
+     r"cells of boundary 's'=\[\(0, 0\.5\)\]: allowed integers"),
+    ("inlet velocity string", fluid_bc(lambda: VelocityInlet("0.1")),
+     VE, r"VelocityInlet velocity='0\.1': allowed real numbers"),
+    ("outlet pressure string", fluid_bc(lambda: Outlet("0")), VE,
+     r"Outlet pressure='0': allowed real numbers"),
     # GrainSolver
     ("tolerance string", solver(tolerance="1e-6"), ValueError, r"tolerance .*got '1e-6'"),
     ("gravity string", solver(gravity="9.81"), ValueError, r"gravity .*got '9\.81'"),

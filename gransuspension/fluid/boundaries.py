@@ -57,6 +57,12 @@ class VelocityInlet:
 
     velocity: Callable | Sequence[float]
 
+    def __post_init__(self):
+        if not callable(self.velocity):
+            from gransuspension.validation import real_array
+
+            real_array("VelocityInlet velocity", self.velocity, unit="m/s")
+
 
 @dataclasses.dataclass(frozen=True)
 class Outlet:
@@ -71,6 +77,11 @@ class Outlet:
     """
 
     pressure: float = 0.0
+
+    def __post_init__(self):
+        from gransuspension.validation import real_array
+
+        real_array("Outlet pressure", self.pressure, shape=(), unit="Pa")
 
 
 def _uniform_velocity(c: np.ndarray) -> Callable:

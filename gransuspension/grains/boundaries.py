@@ -47,7 +47,9 @@ class _Group:
 
 
 def _check_friction(name: str, friction) -> np.ndarray:
-    mu = np.atleast_1d(np.asarray(friction, dtype=float))
+    from gransuspension.validation import real_array
+
+    mu = np.atleast_1d(real_array(f"friction of boundary {name!r}", friction, finite=False))
     if mu.ndim != 1 or not np.all(np.isfinite(mu)) or np.any(mu < 0):
         raise ValueError(f"friction of boundary {name!r} must be >= 0 (scalar or one per material), got {friction!r}")
     return mu
@@ -110,7 +112,9 @@ class Boundaries:
         if velocity is None or callable(velocity):
             g.velocity = velocity
             return
-        v = np.asarray(velocity, dtype=float)
+        from gransuspension.validation import real_array
+
+        v = real_array(f"velocity of boundary {name!r}", velocity, unit="m/s", finite=False)
         if v.shape != (self.dim,) or not np.all(np.isfinite(v)):
             raise ValueError(f"velocity of boundary {name!r} must be a finite vector of length {self.dim}, got {velocity!r}")
         g.velocity = v
@@ -169,8 +173,10 @@ class Boundaries:
     def add_plane(self, name: str, point, normal, friction=0.0) -> None:
         """An analytic plane through ``point`` [m]; grains stay on the side
         ``normal`` points to (it need not be unit length)."""
-        p = np.asarray(point, dtype=float).reshape(self.dim)
-        nrm = np.asarray(normal, dtype=float).reshape(self.dim)
+        from gransuspension.validation import real_array
+
+        p = real_array(f"point of plane {name!r}", point, shape=(self.dim,), unit="m", finite=False)
+        nrm = real_array(f"normal of plane {name!r}", normal, shape=(self.dim,), finite=False)
         length = np.linalg.norm(nrm)
         if not np.all(np.isfinite(p)) or not np.isfinite(length) or length == 0:
             raise ValueError(f"plane {name!r} needs a finite point and a non-zero normal, got {point!r}, {normal!r}")
@@ -182,8 +188,10 @@ class Boundaries:
     def add_box(self, lo, hi, friction=0.0, prefix="wall", open_top=False) -> None:
         """The 2*dim walls of the box [lo, hi] as planes facing inward, named
         ``{prefix}_xmin``, ``{prefix}_xmax``, ... (``open_top``: no ymax/zmax)."""
-        lo = np.asarray(lo, dtype=float)
-        hi = np.asarray(hi, dtype=float)
+        from gransuspension.validation import real_array
+
+        lo = real_array("lo", lo, unit="m", finite=False)
+        hi = real_array("hi", hi, unit="m", finite=False)
         if lo.shape != (self.dim,) or hi.shape != (self.dim,) or np.any(hi <= lo):
             raise ValueError(f"box needs lo < hi, each of length {self.dim}; got lo={lo}, hi={hi}")
         axes = "xyz"
@@ -195,8 +203,10 @@ class Boundaries:
                 self.add_plane(f"{prefix}_{axes[d]}max", hi, -e, friction)
 
     def _add_mesh(self, name, points, cells, friction) -> None:
-        points = np.asarray(points, dtype=float)
-        cells = np.asarray(cells, dtype=np.int64)
+        from gransuspension.validation import real_array
+
+        points = real_array(f"points of boundary {name!r}", points, unit="m", finite=False)
+        cells = real_array(f"cells of boundary {name!r}", cells, integer=True)
         nv = self.dim  # nodes per cell: segment (2D) or triangle (3D)
         if points.ndim != 2 or points.shape[1] != self.dim or not np.all(np.isfinite(points)):
             raise ValueError(f"boundary {name!r}: points must be a finite ({'n'}, {self.dim}) array, got {points.shape}")
@@ -305,6 +315,55 @@ class Boundaries:
         finally:
             if own:
                 gmsh.finalize()
+
+    # ---------------------------------------------------------- checkpoints
+    def geometry_fingerprint(self) -> str:
+        """SHA-256 (hex) of the geometry: group names, mesh points, entities
+        and planes (a restart on other boundaries is refused even when the
+        counts agree; a changed friction is a parameter the restart reports)."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for g in self.groups:
+            h.update(g.name.encode() + b"\0")
+        for a in (self.points, self.entity_kind, self.entity_nodes, self.entity_group, self.plane_point,
+                  self.plane_normal, self.plane_group):  # fmt: skip
+            h.update(str(a.shape).encode())
+            h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()
+
+    def state_dict(self) -> dict:
+        """The state a run changes (copies): each group's displacement,
+        impulse and last step, the contact grid's reach, and the geometry's
+        fingerprint (checked by :meth:`load_state_dict`)."""
+        return {
+            "groups": [{"name": g.name, "displacement": np.copy(g.displacement), "impulse": np.copy(g.impulse),
+                        "dt": float(g.dt)} for g in self.groups],  # fmt: skip
+            "grid_reach": float(self._grid_reach),
+            "geometry": self.geometry_fingerprint(),
+        }
+
+    def check_state_dict(self, state: dict) -> None:
+        """ValueError when ``state`` is not of these boundaries (other groups
+        or another geometry)."""
+        names = [g["name"] for g in state["groups"]]
+        if names != self.names:
+            raise ValueError(f"boundary groups {names} in the checkpoint, the scene has {self.names}")
+        if state.get("geometry") != self.geometry_fingerprint():
+            raise ValueError("the boundaries' geometry (mesh points, entities or planes) differs from the "
+                             "checkpoint's, with the same groups")  # fmt: skip
+
+    def load_state_dict(self, state: dict) -> None:
+        """Put back a :meth:`state_dict` (after :meth:`check_state_dict`)."""
+        self.check_state_dict(state)
+        for g, saved in zip(self.groups, state["groups"]):
+            g.displacement = np.array(saved["displacement"], dtype=float)
+            g.impulse = np.array(saved["impulse"], dtype=float)
+            g.dt = float(saved["dt"])
+        reach = float(state["grid_reach"])
+        if reach > 0 and reach != self._grid_reach:
+            self._grid = None
+            self.grid(reach / 1.5)  # the same grid as the run had
 
     # ------------------------------------------------------------- the grid
     def grid(self, reach: float):

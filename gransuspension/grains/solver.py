@@ -500,3 +500,61 @@ class GrainSolver:
         c = self.contacts
         sel = (c.kind == KIND_GRAIN) & (c.pn > 0)
         return c.a[sel], c.code[sel], c.force[sel]
+
+    # ---------------------------------------------------------- checkpoints
+    def state_dict(self) -> dict:
+        """The whole state of the solver between steps (copies, plain NumPy
+        arrays, numbers and dicts): its grains' and boundaries'
+        (:meth:`Grains.state_dict`, :meth:`Boundaries.state_dict`), time and
+        step count, the last contact set and the warm-start impulses, the
+        adapted alert distance, the last report, the contact solver and the
+        overlap limit."""
+        import dataclasses
+
+        from gransuspension.checkpoint import plain_record
+
+        c = self.contacts
+        return {
+            "grains": self.grains.state_dict(),
+            "boundaries": self.boundaries.state_dict(),
+            "time": float(self.time),
+            "step_count": int(self.step_count),
+            "step_alert": float(self._step_alert),
+            "prev": None if self._prev is None else [np.copy(v) if isinstance(v, np.ndarray) else v
+                                                     for v in self._prev],
+            "contacts": {f.name: np.copy(getattr(c, f.name)) if isinstance(getattr(c, f.name), np.ndarray)
+                         else getattr(c, f.name) for f in dataclasses.fields(c)},
+            "last_report": plain_record(self.last_report),
+            "revision": int(self._revision),
+            "solver": str(self.solver),
+            "overlap_limit": self._overlap_limit,
+        }  # fmt: skip
+
+    def load_state_dict(self, state: dict) -> None:
+        """Put back a :meth:`state_dict`: the run goes on as if it had not
+        stopped (the contact solver and the overlap limit come back too: they
+        shape the trajectory). ValueError, with nothing changed, when the
+        state is not of these grains and boundaries."""
+        self.boundaries.check_state_dict(state["boundaries"])
+        if state["grains"]["dim"] != self.dim:
+            raise ValueError(f"grain solver state: {state['grains']['dim']}D grains, the solver is {self.dim}D")
+        if state["solver"] not in CONTACT_SOLVERS:
+            raise ValueError(f"grain solver state: contact solver {state['solver']!r}, allowed {CONTACT_SOLVERS}")
+        try:
+            contacts = ContactSet(**{k: np.copy(v) if isinstance(v, np.ndarray) else v
+                                     for k, v in state["contacts"].items()})  # fmt: skip
+            report = None if state["last_report"] is None else StepReport(**state["last_report"])
+        except TypeError as e:
+            raise ValueError(f"grain solver state: contacts or report of another layout ({e})") from None
+        self.grains.load_state_dict(state["grains"])
+        self.boundaries.load_state_dict(state["boundaries"])
+        self.time = float(state["time"])
+        self.step_count = int(state["step_count"])
+        self._step_alert = float(state["step_alert"])
+        prev = state["prev"]
+        self._prev = None if prev is None else tuple(np.copy(v) if isinstance(v, np.ndarray) else v for v in prev)
+        self.contacts = contacts
+        self.last_report = report
+        self._revision = int(state["revision"])
+        self.solver = state["solver"]
+        self.set_overlap_limit(state["overlap_limit"])

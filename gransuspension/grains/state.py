@@ -217,6 +217,33 @@ class Grains:
         self._n_taken = self.n
         return m
 
+    # ---------------------------------------------------------- checkpoints
+    _ARRAYS = ("x", "u", "omega", "r", "m", "inertia", "fixed", "material")
+
+    def state_dict(self) -> dict:
+        """The whole state (copies): every array of the module docstring, the
+        dimension and the revision counter; plain NumPy arrays and numbers."""
+        return {"dim": int(self.dim), "revision": int(self.revision),
+                **{k: getattr(self, k).copy() for k in self._ARRAYS}}  # fmt: skip
+
+    def load_state_dict(self, state: dict) -> None:
+        """Put back a :meth:`state_dict`; ValueError (nothing changed) when it
+        is another dimension or misses an array."""
+        missing = [k for k in ("dim", "revision", *self._ARRAYS) if k not in state]
+        if missing:
+            raise ValueError(f"grain state: {missing} missing")
+        if state["dim"] != self.dim:
+            raise ValueError(f"grain state: {state['dim']}D grains, these are {self.dim}D")
+        n = len(state["r"])
+        for k in self._ARRAYS:
+            if len(state[k]) != n:
+                raise ValueError(f"grain state: {k} has {len(state[k])} entries, r has {n}")
+        for k in self._ARRAYS:
+            setattr(self, k, np.array(state[k], copy=True))
+        self.revision = int(state["revision"])
+        self._map = None
+        self._n_taken = self.n
+
     # ------------------------------------------------------------- summaries
     def kinetic_energy(self) -> float:
         """Translational + rotational kinetic energy of the free grains [J]."""

@@ -1,0 +1,94 @@
+"""Exact restarts (issue 17): ``run(T)`` + checkpoint + restart + ``run(2 T)``
+takes exactly the steps of ``run(2 T)`` (whole steps of dt, none shortened),
+bit for bit dry and immersed with the direct fluid solver; the checkpoint
+layout is versioned and owned by the classes (``state_dict``), a restart on
+another geometry is refused, and a scene restarted in each of its phases
+writes the summary of the uninterrupted run."""
+
+from __future__ import annotations
+
+import pytest
+
+from gransuspension import checkpoint as ckpt
+
+from gransuspension.simulation import Simulation
+
+from test_checkpoint import DT, assert_identical, dry_solver, immersed_parts, record, state
+
+# T is not a whole number of steps: the runs stop at the last whole step before it
+T = 6.5 * DT
+
+
+def build(immersed, **kw):
+    if immersed:
+        gs, fluid = immersed_parts(solver="direct")
+        return Simulation(gs, fluid, seed=3, **kw)
+    return Simulation(dry_solver(), seed=3, **kw)
+
+
+@pytest.mark.parametrize("immersed", [False, True], ids=["dry", "immersed"])
+def test_run_then_restart_then_run_is_bit_for_bit_the_long_run(tmp_path, immersed):
+    full = build(immersed)
+    full.run(2 * T, DT, callback=record)
+    assert full.step_count == 13 and full.time == pytest.approx(13 * DT)  # floor(2 T / dt): no shortened step
+
+    first = build(immersed, checkpoint_dir=tmp_path / "ck")
+    first.run(T, DT, callback=record)
+    assert first.step_count == 6  # stopped at the last whole step before T
+    again = build(immersed, checkpoint_dir=tmp_path / "ck")
+    info = again.restart()
+    assert (info.step, info.changed) == (6, [])
+    again.run(2 * T, DT, callback=record)
+    assert again.step_count == 13
+    assert again.time == full.time
+    assert_identical(state(again), state(full), 0.0)
+
+
+def test_a_run_shorter_than_one_step_is_refused():
+    sim = Simulation(dry_solver())
+    with pytest.raises(ValueError, match=r"t_end=0\.0005: allowed a time at least one whole step dt=0\.001 s after"):
+        sim.run(0.5 * DT, DT)
+    assert sim.step_count == 0
+
+
+def test_a_restart_on_other_geometry_with_the_same_counts_is_refused(tmp_path):
+    Simulation(dry_solver(), checkpoint_dir=tmp_path / "dry").run(3 * DT, DT)
+    moved = dry_solver()
+    moved.boundaries.plane_point[1, 0] += 1e-3  # wall_xmax 1 mm further: the same groups and counts
+    sim = Simulation(moved)
+    with pytest.raises(ckpt.CheckpointError, match=r"the boundaries' geometry .* differs from the checkpoint's"):
+        sim.restart(tmp_path / "dry", on_change="ignore")
+    assert sim.step_count == 0 and moved.time == 0.0  # nothing half restored
+
+    gs, fluid = immersed_parts(solver="direct")
+    Simulation(gs, fluid, checkpoint_dir=tmp_path / "wet").run(2 * DT, DT)
+    gs2, fluid2 = immersed_parts(solver="direct")
+    fluid2.mesh.geometry.x[:, 0] *= 1.001  # the same vertices and cells, stretched by 0.1 %
+    sim = Simulation(gs2, fluid2)
+    with pytest.raises(ckpt.CheckpointError, match=r"the fluid mesh has the checkpoint's counts but another geometry"):
+        sim.restart(tmp_path / "wet", on_change="ignore")
+    assert sim.step_count == 0 and gs2.time == 0.0 and fluid2.t == 0.0
+
+
+def test_the_layout_is_versioned_and_holds_no_class_of_the_package(tmp_path):
+    import pickle
+    import pickletools
+
+    gs, fluid = immersed_parts(solver="lu")
+    sim = Simulation(gs, fluid, checkpoint_dir=tmp_path)
+    sim.run(3 * DT, DT, callback=record)
+    path, state = ckpt.latest_checkpoint(tmp_path)
+    assert state["format"] == ckpt.FORMAT == 2 and state["step"] == 3
+    assert set(state["state"]) == {"grain_solver", "fluid", "coupling", "driver", "attached", "fingerprint"}
+    payload = pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+    names = {arg for op, arg, _ in pickletools.genops(payload) if op.name in ("GLOBAL", "STACK_GLOBAL") and arg}
+    modules = [str(a) for a, b in zip(list(pickletools.genops(payload)), list(pickletools.genops(payload))[1:])
+               if a[0].name in ("SHORT_BINUNICODE", "BINUNICODE", "UNICODE") and str(a[1]).startswith("gransuspension")]
+    assert not modules and not any(str(n).startswith("gransuspension") for n in names), (modules, names)
+    # another layout version: refused, saying which
+    ckpt.write_checkpoint(tmp_path / "old" / ckpt.checkpoint_name(3), {**state, "format": 1})
+    with pytest.raises(ckpt.CheckpointError, match=r"layout version 1, this version reads 2 \(an older layout"):
+        ckpt.read_checkpoint(tmp_path / "old" / ckpt.checkpoint_name(3))
+    ckpt.write_checkpoint(tmp_path / "new" / ckpt.checkpoint_name(3), {**state, "format": 99})
+    with pytest.raises(ckpt.CheckpointError, match=r"no whole checkpoint .* layout version 99, this version reads 2"):
+        Simulation(*immersed_parts(solver="lu")).restart(tmp_path / "new")
