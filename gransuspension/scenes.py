@@ -386,6 +386,8 @@ class DragScene:
         for name in ("output_every", "progress_every"):
             _number(name, p[name], 0, integer=True)
         check_path("output", p["output"])
+        check_path("checkpoint_dir", p["checkpoint_dir"])
+        _number("checkpoint_every", p["checkpoint_every"], 0, integer=True)
         if p["mesh_path"] is not None:
             check_path("mesh_path", p["mesh_path"], file=True)
             if Path(p["mesh_path"]).suffix != ".msh":
@@ -410,6 +412,8 @@ class DragScene:
         if p["fluid_volume_factor"] is None:  # MigFlow's ratio_2d_3d: a disk packing with a sphere packing's porosity
             p["fluid_volume_factor"] = 0.7 if p["dim"] == 2 else 1.0
         _number("fluid_volume_factor", p["fluid_volume_factor"], 0, 1, lo_open=True, unit="")
+        if p["fluid_solver"] not in ("auto", "lu", "direct", "iterative"):
+            raise _bad("fluid_solver", p["fluid_solver"], "'auto', 'lu', 'direct' or 'iterative'")
         if p["fluid_walls"] not in ("slip", "slip_walls", "no_slip"):
             raise _bad("fluid_walls", p["fluid_walls"], "'slip', 'slip_walls' or 'no_slip'")
         if p["cylinder"] and p["diameter"] >= p["width"] - 4 * p["radius"]:
@@ -524,7 +528,8 @@ class DragScene:
             gvec[1] = -p["gravity"]
             self.fluid = FluidSolver(md, density=p["fluid_density"], viscosity=p["fluid_viscosity"],
                                      boundaries=fluid_boundaries, gravity=gvec, varying_porosity=True,
-                                     interaction=True, field_degree=1, mass_source=p["mass_source"])  # fmt: skip
+                                     interaction=True, field_degree=1, mass_source=p["mass_source"],
+                                     solver=p["fluid_solver"])  # fmt: skip
             if "cylinder" in md.physical_groups:
                 self._fluid_forms = self._cylinder_force_forms(md)
         if gmsh.isInitialized():
@@ -540,8 +545,12 @@ class DragScene:
                                      progress_every=p["progress_every"], guards=guards,
                                      fluid_volume_factor=p["fluid_volume_factor"],
                                      validate=not (immersed and getattr(self, "grains_outside_fluid",
-                                                                        False)))  # fmt: skip
+                                                                        False)),
+                                     checkpoint_every=p["checkpoint_every"],
+                                     checkpoint_dir=p["checkpoint_dir"])  # fmt: skip
         self.cylinder = "cylinder" if p.get("cylinder", True) else None
+        self._record = self._new_record()
+        self.simulation.attach("scene", self)  # the scene's state goes into the checkpoints
 
     def _cylinder_force_forms(self, md):
         """UFL facet integrals of the fluid's traction on the cylinder (one per
@@ -693,11 +702,9 @@ class DragScene:
         dt = p["dt"] if dt is None else _number("dt", dt, 0, lo_open=True, unit="s")
         if t_end <= self.simulation.time:
             raise _bad("t_end", t_end, f"a time after the present one ({self.simulation.time:g} s)")
-        times, drag, ffl, count, conv = [], [], [], [], []
-        vel_sum = None
-        vel_n = None
-        fluid_speed = []
-        state = {"k": 0}
+        rec = self._record
+        times, drag, ffl, count, conv = rec["times"], rec["drag"], rec["fluid_force"], rec["count"], rec["converged"]
+        fluid_speed = rec["fluid_speed"]
         tic = _time.perf_counter()
         if not self.flowing and self.simulation.time >= p["t_rest"] - 1e-12:
             if self.static is None:
@@ -705,7 +712,6 @@ class DragScene:
             self._start_flow()
 
         def after(sim, info):
-            nonlocal vel_sum, vel_n
             t = sim.time
             times.append(t)
             drag.append(self.boundaries.force(self.cylinder) if self.cylinder else np.zeros(self.dim))
@@ -719,17 +725,17 @@ class DragScene:
                 self._start_flow()
             elif self.flowing:
                 if sim.steps_until(t_end, dt) == 0:  # the last step: before grains are removed
-                    state["flowing"] = self.stress_snapshot()
+                    rec["flowing"] = self.stress_snapshot()
                 self._manage()
-                state["k"] += 1
-                if self._grid is not None and state["k"] % sample_every == 0 and t >= self.window[0]:
+                rec["k"] += 1
+                if self._grid is not None and rec["k"] % sample_every == 0 and t >= self.window[0]:
                     v, c = analysis.grain_velocity_grid(self._grid.points, self.grains.x, self.grains.u,
                                                         2.0 * p["radius"])  # fmt: skip
                     v = np.where(c[:, None] > 0, v, 0.0)
-                    if vel_sum is None:
-                        vel_sum, vel_n = np.zeros_like(v), np.zeros(len(v))
-                    vel_sum += v * c[:, None]
-                    vel_n += c
+                    if rec["vel_sum"] is None:
+                        rec["vel_sum"], rec["vel_n"] = np.zeros_like(v), np.zeros(len(v))
+                    rec["vel_sum"] += v * c[:, None]
+                    rec["vel_n"] += c
                     if self.fluid is not None:
                         fluid_speed.append(self.fluid_velocity())
             if callback is not None:
@@ -741,7 +747,8 @@ class DragScene:
                       np.array(ffl).reshape(-1, self.dim) if self.fluid is not None else None,
                       np.array(count), np.array(conv, dtype=bool), static=self.static)  # fmt: skip
         if self.flowing:
-            run.flowing = state.get("flowing")
+            run.flowing = rec["flowing"]
+            vel_sum, vel_n = rec["vel_sum"], rec["vel_n"]
             if vel_sum is not None:
                 with np.errstate(invalid="ignore", divide="ignore"):
                     run.velocity = np.where(vel_n[:, None] > 0, vel_sum / np.maximum(vel_n, 1)[:, None], np.nan)
@@ -751,6 +758,97 @@ class DragScene:
         self.last_run = run
         run.summary = self.summary(run)
         return run
+
+    # --------------------------------------------------------- checkpoints
+    @staticmethod
+    def _new_record() -> dict:
+        """What :meth:`run` records, kept over its calls (a second call goes on
+        recording: ``run(t1)`` then ``run(t2)`` records what ``run(t2)`` does)."""
+        return {"times": [], "drag": [], "fluid_force": [], "count": [], "converged": [], "fluid_speed": [],
+                "vel_sum": None, "vel_n": None, "k": 0, "flowing": None}  # fmt: skip
+
+    #: the scene's own state besides the grains, boundaries and fluid (those
+    #: are the simulation's): the phase and counters of the subclasses
+    _STATE = ("flowing", "measured_speed", "_speed", "wall_seconds", "removed", "reloaded")
+
+    @staticmethod
+    def _snapshot_state(snap):
+        if snap is None:
+            return None
+        from gransuspension.checkpoint import plain_record
+
+        d = plain_record(snap)
+        d["fit"] = plain_record(snap.fit)
+        return d
+
+    @staticmethod
+    def _snapshot_from_state(d):
+        if d is None:
+            return None
+        from gransuspension.analysis import JanssenFit
+
+        d = dict(d)
+        fit = d.pop("fit")
+        return StressSnapshot(**d, fit=None if fit is None else JanssenFit(**fit))
+
+    def state_dict(self) -> dict:
+        """The scene's own state, plain data: its phase (``flowing``), the
+        static stress snapshot, everything :meth:`run` recorded (drag samples,
+        grain counts, the flowing snapshot, the velocity sums), the counters
+        of its management (removed, reloaded, parked grains...) and its random
+        generator (reloads draw from it). The grains, boundaries and fluid are
+        the :class:`~gransuspension.simulation.Simulation`'s; the scene
+        attaches itself to it, so its checkpoints hold both."""
+        rec = self._record
+        out = {k: (np.copy(v) if isinstance(v, np.ndarray) else (list(v) if isinstance(v, list) else v))
+               for k, v in ((k, getattr(self, k)) for k in self._STATE)}  # fmt: skip
+        out["kind"] = self.kind
+        out["static"] = self._snapshot_state(self.static)
+        out["record"] = {**{k: [np.copy(x) if isinstance(x, np.ndarray) else x for x in rec[k]]
+                            for k in ("times", "drag", "fluid_force", "count", "converged", "fluid_speed")},
+                         "vel_sum": None if rec["vel_sum"] is None else rec["vel_sum"].copy(),
+                         "vel_n": None if rec["vel_n"] is None else rec["vel_n"].copy(),
+                         "k": int(rec["k"]), "flowing": self._snapshot_state(rec["flowing"])}  # fmt: skip
+        out["rng"] = self.rng.bit_generator.state
+        return out
+
+    def load_state_dict(self, state: dict) -> None:
+        """Put back a :meth:`state_dict`: the run goes on in the phase it
+        was in, with its samples and snapshots (ValueError if it is another
+        kind of scene)."""
+        if state.get("kind") != self.kind:
+            raise ValueError(f"scene state of a {state.get('kind')!r} scene, this is a {self.kind!r} scene")
+        static = self._snapshot_from_state(state["static"])
+        r = state["record"]
+        flowing_snap = self._snapshot_from_state(r["flowing"])
+        for k in self._STATE:
+            v = state[k]
+            setattr(self, k, list(v) if isinstance(v, list) else (np.copy(v) if isinstance(v, np.ndarray) else v))
+        self.static = static
+        self._record = {**{k: list(r[k]) for k in ("times", "drag", "fluid_force", "count", "converged",
+                                                   "fluid_speed")},
+                        "vel_sum": None if r["vel_sum"] is None else np.array(r["vel_sum"]),
+                        "vel_n": None if r["vel_n"] is None else np.array(r["vel_n"]),
+                        "k": int(r["k"]), "flowing": flowing_snap}  # fmt: skip
+        self.rng.bit_generator.state = state["rng"]
+        self._grid = self._flow_grid() if self.flowing else None
+
+    def restart(self, path=None, **options):
+        """Restart the scene (built with the same parameters) from a
+        checkpoint: :meth:`Simulation.restart
+        <gransuspension.simulation.Simulation.restart>` with the scene's own
+        state; then :meth:`run` goes on to its end as the uninterrupted run."""
+        return self.simulation.restart(path, **options)
+
+    def _flow_grid(self):
+        """The velocity grid of the flowing window: 1.5 D around the cylinder's height."""
+        from gransuspension import analysis
+
+        p, g = self.params, self.geometry
+        d = 2 * p["radius"]
+        lo = [0.0, max(g["y_floor"], g["y_c"] - 1.5 * g["D"])] + ([0.0] if self.dim == 3 else [])
+        hi = [p["width"], g["y_c"] + 1.5 * g["D"]] + ([p["depth"]] if self.dim == 3 else [])
+        return analysis.regular_grid(lo, hi, d)
 
     @property
     def window(self) -> tuple[float, float]:
@@ -776,7 +874,8 @@ class DragScene:
 
         p, g = self.params, self.geometry
         out = {k: v for k, v in p.items() if isinstance(v, (int, float, str, bool)) or v is None}
-        out.pop("output", None)
+        for k in ("output", "checkpoint_dir", "checkpoint_every"):  # where it ran, not what
+            out.pop(k, None)
         out["scene"] = self.kind
         nan = float("nan")
         t = run.t
@@ -863,6 +962,7 @@ class ChannelScene(DragScene):
     """The channel with a cylinder (built by :func:`channel_scene`)."""
 
     kind = "channel"
+    _STATE = DragScene._STATE + ("_deficit", "_parked", "_n_parked")
 
     def __init__(self, **p):
         self.params = p
@@ -1046,17 +1146,10 @@ class ChannelScene(DragScene):
 
     def _start_flow(self):
         """The bed starts moving down at V (ramped over ``ramp``)."""
-        p = self.params
         gr = self.grains
         gr.u[gr.fixed] = self._bed_velocity()
         self.flowing = True
-        g = self.geometry
-        from gransuspension import analysis
-
-        d = 2 * p["radius"]
-        lo = [0.0, max(g["y_floor"], g["y_c"] - g["D"] * 1.5)] + ([0.0] if self.dim == 3 else [])
-        hi = [p["width"], g["y_c"] + 1.5 * g["D"]] + ([p["depth"]] if self.dim == 3 else [])
-        self._grid = analysis.regular_grid(lo, hi, d)
+        self._grid = self._flow_grid()
 
     def _park(self, idx):
         """Move grains ``idx`` to rest in a block below the channel (x across it,
@@ -1125,6 +1218,7 @@ class HopperScene(DragScene):
     """The hopper with a cylinder (built by :func:`hopper_scene`)."""
 
     kind = "hopper"
+    _STATE = DragScene._STATE + ("_last_reload",)
 
     def __init__(self, **p):
         self.params = p
@@ -1237,13 +1331,7 @@ class HopperScene(DragScene):
     def _start_flow(self):
         """The gate slides down (its velocity function starts at t_rest)."""
         self.flowing = True
-        p, g = self.params, self.geometry
-        from gransuspension import analysis
-
-        d = 2 * p["radius"]
-        lo = [0.0, max(g["y_floor"], g["y_c"] - 1.5 * g["D"])] + ([0.0] if self.dim == 3 else [])
-        hi = [p["width"], g["y_c"] + 1.5 * g["D"]] + ([p["depth"]] if self.dim == 3 else [])
-        self._grid = analysis.regular_grid(lo, hi, d)
+        self._grid = self._flow_grid()
 
     def _manage(self):
         p, g = self.params, self.geometry
@@ -1274,7 +1362,7 @@ _COMMON_DEFAULTS = dict(
     cylinder=True, mu_p=0.15, mu_w=0.3, mu_c=None, t_rest=5.0, t_flow=5.0, transient=0.0, reload_until=None,
     dt=1e-3, tolerance=1e-6, gravity=G_DEFAULT, cell_size=0.0125, seed=0, n_grains=None, headroom=0.03,
     output=None, output_every=0, progress_every=0, mesh_path=None, mass_source=None, fluid_volume_factor=None,
-    fluid_walls="slip",
+    fluid_walls="slip", checkpoint_every=0, checkpoint_dir=None, fluid_solver="auto",
 )
 
 
@@ -1351,9 +1439,16 @@ def channel_scene(
     has the porosity of a 3D sphere packing (0.42), and 1 in 3D.
     Without them the scene is dry and builds no fluid.
 
+    ``fluid_solver``: the :class:`~gransuspension.fluid.FluidSolver`'s
+    ``solver`` ("auto").
+
     Output: ``output`` directory of the ParaView series (every
     ``output_every`` steps), ``progress_every`` progress lines, ``mesh_path``
-    to keep the .msh. Returns a :class:`ChannelScene`; bad parameters raise
+    to keep the .msh; ``checkpoint_every`` and ``checkpoint_dir`` as the
+    :class:`~gransuspension.simulation.Simulation`'s (the checkpoints hold the
+    scene's own state too: :meth:`~DragScene.restart` with the same
+    parameters, then :meth:`~DragScene.run`, writes the uninterrupted run's
+    summary). Returns a :class:`ChannelScene`; bad parameters raise
     ValueError naming the parameter, its value and what is allowed.
     """
     unknown = set(options) - set(_COMMON_DEFAULTS)

@@ -7,6 +7,7 @@ writes the summary of the uninterrupted run."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from gransuspension import checkpoint as ckpt
@@ -92,3 +93,79 @@ def test_the_layout_is_versioned_and_holds_no_class_of_the_package(tmp_path):
     ckpt.write_checkpoint(tmp_path / "new" / ckpt.checkpoint_name(3), {**state, "format": 99})
     with pytest.raises(ckpt.CheckpointError, match=r"no whole checkpoint .* layout version 99, this version reads 2"):
         Simulation(*immersed_parts(solver="lu")).restart(tmp_path / "new")
+
+
+# a dry channel at a tiny size: rest 30 steps, flow 50 steps fast enough that
+# bed grains leave and rows are reloaded (the scene's generator matters)
+CHANNEL = dict(width=0.06, fill_height=0.2, cylinder_height=0.06, tolerance=1e-5, t_rest=0.03, t_flow=0.05, V=0.5,
+               ramp=0.0, seed=1)  # fmt: skip
+
+
+def same_run(a, b):
+    """Two DragRuns: the same summary (but the wall time), samples and snapshots."""
+    sa = {k: v for k, v in a.summary.items() if k != "wall_seconds"}
+    sb = {k: v for k, v in b.summary.items() if k != "wall_seconds"}
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        assert sa[k] == sb[k] or (isinstance(sa[k], float) and np.isnan(sa[k]) and np.isnan(sb[k])), k
+    for name in ("t", "drag", "n_grains", "converged"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    for which in ("static", "flowing"):
+        x, y = getattr(a, which), getattr(b, which)
+        assert (x is None) == (y is None), which
+        if x is not None:
+            assert x.time == y.time, which
+            np.testing.assert_array_equal(x.sigma, y.sigma, err_msg=which)
+
+
+@pytest.mark.parametrize("stop", [0.015, 0.03, 0.05], ids=["rest", "end of rest", "flow"])
+def test_a_scene_restarted_in_each_phase_writes_the_uninterrupted_summary(tmp_path, stop):
+    from gransuspension.scenes import channel_scene
+
+    scene = channel_scene(**CHANNEL)
+    reference = scene.run()
+    assert scene.removed > 0 and scene.reloaded > 0 and reference.static is not None
+    first = channel_scene(**CHANNEL, checkpoint_dir=tmp_path / "ck")
+    first.run(t_end=stop)
+    again = channel_scene(**CHANNEL, checkpoint_dir=tmp_path / "ck")
+    info = again.restart()
+    assert info.step == round(stop / DT) and info.changed == []
+    assert again.flowing == first.flowing and (again.static is None) == (first.static is None)
+    run = again.run()
+    same_run(run, reference)
+    run.write_tables(tmp_path / "restarted")
+    reference.write_tables(tmp_path / "reference")
+    import json
+
+    a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("restarted", "reference"))
+    a.pop("wall_seconds"), b.pop("wall_seconds")
+    assert a == b
+
+
+@pytest.mark.parametrize("kind", ["hopper", "immersed channel"])
+def test_hopper_and_immersed_channel_restarted_in_their_flow_write_the_same_summary(tmp_path, kind):
+    from gransuspension.scenes import channel_scene, hopper_scene
+
+    if kind == "hopper":
+        args = dict(width=0.08, fill_height=0.15, cylinder_height=0.06, tolerance=1e-5, t_rest=0.02, t_flow=0.06,
+                    gate_speed=2.0)  # fmt: skip
+
+        def make(**kw):
+            return hopper_scene(**args, **kw)
+
+        stop = 0.05
+    else:
+        args = dict(CHANNEL, fill_height=0.15, cylinder_height=0.05, t_rest=0.01, t_flow=0.02, fluid_density=1000.0,
+                    fluid_viscosity=1e-3, fluid_solver="direct")  # fmt: skip
+
+        def make(**kw):
+            return channel_scene(**args, **kw)
+
+        stop = 0.02
+    reference = make().run()
+    first = make(checkpoint_dir=tmp_path / "ck")
+    first.run(t_end=stop)
+    assert first.flowing
+    again = make(checkpoint_dir=tmp_path / "ck")
+    again.restart()
+    same_run(again.run(), reference)

@@ -222,8 +222,12 @@ class Grains:
 
     def state_dict(self) -> dict:
         """The whole state (copies): every array of the module docstring, the
-        dimension and the revision counter; plain NumPy arrays and numbers."""
+        dimension, the revision counter and the index map of the grains added
+        or removed since the solver last took it (:meth:`take_index_map`: a
+        checkpoint after a removal keeps the warm start of the grains that
+        stay); plain NumPy arrays and numbers."""
         return {"dim": int(self.dim), "revision": int(self.revision),
+                "index_map": None if self._map is None else self._map.copy(), "n_taken": int(self._n_taken),
                 **{k: getattr(self, k).copy() for k in self._ARRAYS}}  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
@@ -241,8 +245,8 @@ class Grains:
         for k in self._ARRAYS:
             setattr(self, k, np.array(state[k], copy=True))
         self.revision = int(state["revision"])
-        self._map = None
-        self._n_taken = self.n
+        self._map = None if state.get("index_map") is None else np.array(state["index_map"], dtype=np.int64)
+        self._n_taken = int(state.get("n_taken", self.n))
 
     # ------------------------------------------------------------- summaries
     def kinetic_energy(self) -> float:
