@@ -73,11 +73,15 @@ import numpy as np
 
 __all__ = [
     "CheckpointError",
+    "checkpoint_step",
     "compare_fingerprints",
+    "envelope",
+    "field_misfit",
     "fingerprint",
     "gather_function",
     "latest_checkpoint",
     "list_checkpoints",
+    "plain_record",
     "read_checkpoint",
     "scatter_function",
     "write_checkpoint",
@@ -182,6 +186,12 @@ def read_checkpoint(path) -> dict:
     return state
 
 
+def checkpoint_step(path) -> int | None:
+    """The step of a checkpoint file's name (``checkpoint_<step>.gsck``), None for another name."""
+    m = _NAME.match(Path(path).name)
+    return int(m.group(1)) if m else None
+
+
 def list_checkpoints(directory) -> list[Path]:
     """Checkpoint files of ``directory``, oldest step first (temporary files excluded)."""
     d = Path(directory)
@@ -265,7 +275,7 @@ def _locate_keys(f, keys: np.ndarray, values: np.ndarray):
     return (idx if np.array_equal(keys[idx], own) else None), n_own, bs
 
 
-def _misfit(comm, f, keys, values, name) -> str | None:
+def field_misfit(comm, f, keys, values, name) -> str | None:
     """Collective: an error message if the stored field does not fit on some rank."""
     from mpi4py import MPI
 
@@ -280,7 +290,7 @@ def _misfit(comm, f, keys, values, name) -> str | None:
 
 def scatter_function(f, keys: np.ndarray, values: np.ndarray, name: str = "field") -> None:
     """Set a Function from :func:`gather_function`'s output (given on every rank). Collective."""
-    msg = _misfit(f.function_space.mesh.comm, f, keys, values, name)
+    msg = field_misfit(f.function_space.mesh.comm, f, keys, values, name)
     if msg:
         raise CheckpointError(msg)
     idx, n_own, bs = _locate_keys(f, keys, values)

@@ -81,11 +81,15 @@ def fluid_box(
 
     from gransuspension.fluid import FluidSolver, Wall, read_mesh
 
+    from gransuspension.validation import real_array
+
+    lengths = [float(v) for v in real_array("lengths", lengths, shape=(-1,), unit="m", finite=False)]
     dim = len(lengths)
     if dim not in (2, 3):
         raise ValueError(f"lengths={lengths!r}: allowed 2 (2D) or 3 (3D) side lengths [m]")
     if not all(np.isfinite(lengths)) or min(lengths) <= 0:
         raise ValueError(f"lengths={lengths!r}: allowed positive side lengths [m]")
+    cell_size = float(real_array("cell_size", cell_size, shape=(), unit="m", finite=False))
     if not (np.isfinite(cell_size) and 0 < cell_size <= max(lengths)):
         raise ValueError(f"cell_size={cell_size!r}: allowed a size in (0, {max(lengths)}] [m]")
     if comm.rank == 0:
@@ -268,7 +272,9 @@ class DragRun:
         and ``summary.json`` into ``directory``; returns the paths."""
         import json
 
-        d = Path(directory)
+        from gransuspension.validation import check_path
+
+        d = check_path("directory", directory)
         d.mkdir(parents=True, exist_ok=True)
         paths = [self.write_csv(d / "drag.csv")]
         for which in ("static", "flowing"):
@@ -327,7 +333,9 @@ def _write_table(path, cols: dict) -> Path:
     """CSV of equal-length columns, written to a temporary name then renamed."""
     import os
 
-    p = Path(path)
+    from gransuspension.validation import check_path
+
+    p = check_path("path", path, file=True)
     p.parent.mkdir(parents=True, exist_ok=True)
     names = list(cols)
     data = np.column_stack([np.asarray(cols[n], dtype=float) for n in names]) if names else np.zeros((0, 0))
@@ -513,7 +521,7 @@ class DragScene:
         if comm.rank == 0 or not immersed:
             friction = {"walls": p["mu_w"], "cylinder": p["mu_w"] if p["mu_c"] is None else p["mu_c"]}
             if boundary_names:
-                walls.add_gmsh(boundary_names, friction=friction)
+                walls.add_gmsh(boundary_names, friction={n: friction[n] for n in boundary_names if n in friction})
         if extra_boundaries is not None:
             extra_boundaries(walls)
         self.boundaries = walls
@@ -698,6 +706,9 @@ class DragScene:
         from gransuspension import analysis
 
         p = self.params
+        _number("sample_every", sample_every, 1, integer=True)
+        if callback is not None and not callable(callback):
+            raise _bad("callback", callback, "a callable callback(scene, info) or None")
         t_end = p["t_rest"] + p["t_flow"] if t_end is None else _number("t_end", t_end, unit="s")
         dt = p["dt"] if dt is None else _number("dt", dt, 0, lo_open=True, unit="s")
         if t_end <= self.simulation.time:

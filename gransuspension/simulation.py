@@ -263,8 +263,11 @@ class Simulation:
     # ----------------------------------------------------------------- steps
     def step(self, dt: float) -> StepInfo:
         """Advance the scene by ``dt`` [s] > 0 (one fluid step)."""
-        if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
+        if isinstance(dt, bool) or not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt={dt!r}: allowed a finite number > 0 [s]")
+        if self.grains.grains.n == 0:
+            raise ValueError(f"grains=Grains({self.grains.dim}) with 0 grains: allowed at least one grain (the grain "
+                             "solver cannot step an empty scene)")  # fmt: skip
         if self.validate and self._checked_dt is None:  # the first step; later, the guards watch
             for w in _val.validate_time_step(self, dt):
                 self._warn(w)
@@ -478,9 +481,10 @@ class Simulation:
         every step. Writes outputs every ``output_every`` steps and at the
         end, checkpoints every ``checkpoint_every`` steps and at the end
         (module docstring)."""
-        if not (isinstance(t_end, (int, float, np.floating)) and math.isfinite(t_end) and t_end > self.time):
+        if isinstance(t_end, bool) or not (isinstance(t_end, (int, float, np.floating)) and math.isfinite(t_end)
+                                           and t_end > self.time):  # fmt: skip
             raise ValueError(f"t_end={t_end!r}: allowed a time after the present one ({self.time:g} s)")
-        if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
+        if isinstance(dt, bool) or not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt={dt!r}: allowed a finite number > 0 [s]")
         if self.validate:
             for w in _val.validate_time_step(self, dt, t_end):
@@ -754,8 +758,8 @@ class Simulation:
             # checkpoints after this one belong to the abandoned continuation:
             # set them aside so that they are neither the "latest" nor kept over new ones
             for p in _ckpt.list_checkpoints(self.checkpoint_dir):
-                m = _ckpt._NAME.match(p.name)
-                if m and int(m.group(1)) > state["step"]:
+                k = _ckpt.checkpoint_step(p)
+                if k is not None and k > state["step"]:
                     p.rename(p.with_name(p.name + ".abandoned"))
                     self._warn(f"restart from step {state['step']}: the later checkpoint {p.name} is set aside "
                                f"as {p.name}.abandoned")  # fmt: skip

@@ -12,13 +12,24 @@ friction coefficient) is returned as warnings.
 
 Entry points:
 
+- :func:`real_array` for any number or array a class takes (``Grains.add``,
+  ``Boundaries``, the fluid's boundary conditions, the scenes): real numbers
+  only, never read from text (``"0.003"`` and ``"3 mm"`` are refused with the
+  parameter's name, not numpy's message), of the shape asked;
+- :func:`check_path` for a folder or file a run will write: refused when it
+  cannot be written (a regular file in the way or among its parents, no
+  permission), before anything is written;
 - :func:`validate_parameters` for raw numbers, before building anything
   (``radius=3e-3, grain_density=2500, viscosity=1e-3, dt=1e-3, ...``);
 - :func:`validate_mesh` for the physical names of a gmsh mesh;
 - :func:`validate_simulation` for built solvers, which
   :class:`~gransuspension.simulation.Simulation` calls in its constructor,
   and :func:`validate_time_step`, which it calls in ``run`` / the first ``step``,
-  both before any output is written.
+  both before any output is written. Besides each grain's values it checks
+  the grains as a whole in O(N log N), before any contact detection: none at
+  the same point, no pile of more grains in a cell of 2 r_max than fit there,
+  and a total volume the domain can hold (a million grains in a 1 cm box is
+  refused at once, not after minutes of overlap search).
 """
 
 from __future__ import annotations

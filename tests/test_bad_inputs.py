@@ -161,6 +161,47 @@ def fluid_bc(make):
     return case
 
 
+def walls_friction_unknown_group(out):
+    import gmsh
+
+    out.mkdir(parents=True, exist_ok=True)
+    gmsh.initialize()
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add("named")
+    gmsh.model.occ.addRectangle(0, 0, 0, 0.02, 0.02)
+    gmsh.model.occ.synchronize()
+    gmsh.model.addPhysicalGroup(1, [1, 2, 3, 4], name="walls")
+    gmsh.model.addPhysicalGroup(2, [1], name="fluid")
+    gmsh.model.mesh.generate(2)
+    gmsh.write(str(out / "named.msh"))
+    gmsh.finalize()
+    Boundaries(2).add_gmsh(["walls"], source=out / "named.msh", friction={"wall": 0.3})  # "wall": a typo
+
+
+def empty_step(out):
+    Simulation(GrainSolver(Grains(2)), validate=False).step(1e-3)
+
+
+def step_boolean(out):
+    Simulation(boxed(grains()), output=out / "out").step(True)
+
+
+def tables_under_a_file(out):
+    from gransuspension.scenes import DragRun
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "file").write_text("a regular file")
+    DragRun(np.array([0.1]), np.zeros((1, 2)), None, np.array([3]), np.array([True])).write_tables(out / "file" / "t")
+
+
+def scene_run(**kw):
+    def case(out):
+        channel_scene(width=0.06, fill_height=0.1, cylinder=False, t_rest=0.01, t_flow=0.01,
+                      output=out / "out").run(**kw)
+
+    return case
+
+
 def channel(**kw):
     def case(out):
         channel_scene(**{"t_rest": 0.01, "t_flow": 0.01, "output": out / "out", **kw})
@@ -223,7 +264,7 @@ CASES = [
     # run
     ("t_end string", run(t_end="0.01"), ValueError, r"t_end='0\.01': allowed a time after the present one"),
     ("dt string", run(dt="1e-3"), ValueError, r"dt='1e-3': allowed a finite number > 0"),
-    ("dt boolean", run(dt=True), VE, r"dt=True: allowed a finite number \[s\]; got a bool"),
+    ("dt boolean", run(dt=True), ValueError, r"dt=True: allowed a finite number > 0 \[s\]"),
     ("min_porosity string", sim(min_porosity="0.05"), VE, r"min_porosity=0\.05: allowed a finite number"),
     # boundaries
     ("box corner string", walls(lambda b: b.add_box("0 0", (0.1, 0.1))), VE, r"lo='0 0': allowed real numbers"),
@@ -267,6 +308,23 @@ CASES = [
      r"fluid_density='1000': allowed a finite number"),
     ("hopper aperture string", hopper(aperture="0.03"), VE, r"aperture='0\.03': allowed a finite number \[m\]"),
     ("hopper n_grains beyond fill_height", hopper(n_grains=10**6), VE, r"n_grains=1000000: allowed at most \d+"),
+    ("fluid_box lengths string", fluid_bc(lambda: fluid_box("0.02 0.02", 0.005, density=1000.0, viscosity=1e-3)), VE,
+     r"lengths='0\.02 0\.02': allowed real numbers"),
+    ("fluid_box cell_size string", fluid_bc(lambda: fluid_box([0.02, 0.02], "0.005", density=1000.0,
+                                                              viscosity=1e-3)), VE,
+     r"cell_size='0\.005': allowed real numbers"),
+    ("fluid gravity string", fluid(gravity="9.81"), VE, r"gravity='9\.81': allowed real numbers"),
+    ("walls friction of an unknown group", walls_friction_unknown_group, ValueError,
+     r"friction=\{'wall': 0\.3\}: allowed keys among the groups read, \['walls'\] \(unknown: \['wall'\]\)",
+     ["named.msh"]),
+    ("empty scene stepped", empty_step, ValueError, r"grains=Grains\(2\) with 0 grains: allowed at least one grain"),
+    ("step of True seconds", step_boolean, ValueError, r"dt=True: allowed a finite number > 0"),
+    ("run to t_end=True", run(t_end=True), ValueError, r"t_end=True: allowed a time after the present one"),
+    ("tables under a file", tables_under_a_file, VE, r"directory=.*file/t: allowed a path under a folder", ["file"]),
+    ("scene sample_every zero", scene_run(sample_every=0), VE, r"sample_every=0: allowed a finite integer >= 1"),
+    ("scene run t_end string", scene_run(t_end="1"), VE, r"t_end='1': allowed a finite number \[s\]"),
+    ("scene fluid_solver unknown", channel(fluid_solver="fast"), VE, r"fluid_solver='fast': allowed 'auto', 'lu'"),
+    ("scene checkpoint_every fraction", channel(checkpoint_every=2.5), VE, r"checkpoint_every=2\.5: allowed an integer"),
     # raw parameters
     ("parameters radius with a unit", params(radius="3 mm"), VE, r"radius='3 mm': allowed real numbers"),
     ("parameters gravity string", params(gravity="9.81", dim=2), VE, r"gravity='9\.81': allowed real numbers"),

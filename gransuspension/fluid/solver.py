@@ -220,7 +220,9 @@ class FluidSolver:
             raise ValueError("mass_source='solid_flux' needs interaction=True and varying_porosity=True")
         if not (int(refactor_iterations) == refactor_iterations and refactor_iterations >= 1):
             raise ValueError(f"refactor_iterations={refactor_iterations!r}: allowed an integer >= 1")
-        g = np.zeros(gdim) if gravity is None else np.asarray(gravity, dtype=float)
+        from gransuspension.validation import real_array
+
+        g = np.zeros(gdim) if gravity is None else real_array("gravity", gravity, unit="m/s^2", finite=False)
         if g.shape != (gdim,) or not np.all(np.isfinite(g)):
             raise ValueError(f"gravity={gravity!r}: allowed {gdim} finite values [m/s^2]")
         self.bcs = BoundaryConditions(mesh_data, boundaries)
@@ -576,7 +578,7 @@ class FluidSolver:
     def check_state_dict(self, state: dict) -> None:
         """ValueError (on every rank) when ``state`` does not fit this solver:
         another mesh (geometry, not only counts), a missing field. Collective."""
-        from gransuspension.checkpoint import _misfit
+        from gransuspension.checkpoint import field_misfit
 
         for name, (keys, values) in state["fields"].items():
             f = getattr(self, name, None)
@@ -584,7 +586,7 @@ class FluidSolver:
                 continue
             if f is None:
                 raise ValueError(f"the checkpoint holds the fluid field {name!r}, which this fluid solver lacks")
-            msg = _misfit(self.comm, f, keys, values, name)
+            msg = field_misfit(self.comm, f, keys, values, name)
             if msg:
                 raise ValueError(msg)
         if state.get("mesh") != self.geometry_fingerprint():

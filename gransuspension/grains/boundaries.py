@@ -283,6 +283,9 @@ class Boundaries:
         try:
             gdim = self.dim - 1
             available = {gmsh.model.getPhysicalName(d, t): (d, t) for d, t in gmsh.model.getPhysicalGroups(gdim)}
+            if isinstance(friction, dict) and set(friction) - set(names):
+                raise ValueError(f"friction={friction!r}: allowed keys among the groups read, {list(names)} "
+                                 f"(unknown: {sorted(set(friction) - set(names))})")  # fmt: skip
             missing = [n for n in names if n not in available]
             if missing:
                 where = f"mesh file {str(source)!r}" if source is not None else "the gmsh model"
