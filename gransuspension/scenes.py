@@ -139,6 +139,9 @@ def fluid_box(
 # reloading, and the bed grains that leave are parked below the channel.
 
 G_DEFAULT = 9.81
+#: A scene of more grains than this is refused (a unit confusion in the radius
+#: is likelier than a run of days: the paper's 3D runs had 1e5 grains).
+MAX_SCENE_GRAINS = 10_000_000
 PAPER_DIAMETER = 0.0381
 
 
@@ -437,6 +440,13 @@ class DragScene:
         above ``fill_height`` and grow the domain with it)."""
         p = self.params
         fits = int(round(fits))
+        rmax = p["radius"] * (1 + p["polydispersity"])
+        section = p["width"] * (p["depth"] if self.dim == 3 else 1.0)
+        bed = p.get("bed_thickness", 0.0) * section / (2.1 * rmax) ** self.dim
+        if p["n_grains"] is None and fits + bed > MAX_SCENE_GRAINS:
+            raise _bad("radius", p["radius"], f"a radius for which the scene holds at most {MAX_SCENE_GRAINS:.0e} "
+                       f"grains: radius={p['radius']:g} m with fill_height={p['fill_height']:g} m and width="
+                       f"{p['width']:g} m makes ~{fits + bed:.2g} (radii are in metres; or give n_grains)")  # fmt: skip
         if p["n_grains"] is None:
             return fits
         if p["n_grains"] > fits:
@@ -1032,6 +1042,13 @@ class ChannelScene(DragScene):
                              "cylinder_area": area if p["cylinder"] else 0.0}  # fmt: skip
         from gransuspension import Grains
 
+        vol_mean = np.pi * r**2 * (1 + p["polydispersity"] ** 2 / 3) if dim == 2 else \
+            4 / 3 * np.pi * r**3 * (1 + p["polydispersity"] ** 2)  # fmt: skip
+        phi_guess = 0.82 if dim == 2 else 0.60
+        col = W * p["fill_height"] - (area if p["cylinder"] else 0.0)
+        if dim == 3:
+            col *= p["depth"]
+        n = self._grain_count(phi_guess * col / vol_mean)
         gr = Grains(dim)
         # the bed: staggered rows of fixed grains filling [bed_bottom, bed_top]
         every = lambda q: np.ones(len(q), bool)  # noqa: E731
@@ -1041,13 +1058,6 @@ class ChannelScene(DragScene):
         gr.add(bed, self._radii(len(bed)), p["density"], fixed=True)
         self.n_bed = len(bed)
         # the free grains: a loose lattice above the bed, clear of the cylinder
-        vol_mean = np.pi * r**2 * (1 + p["polydispersity"] ** 2 / 3) if dim == 2 else \
-            4 / 3 * np.pi * r**3 * (1 + p["polydispersity"] ** 2)  # fmt: skip
-        phi_guess = 0.82 if dim == 2 else 0.60
-        col = W * p["fill_height"] - (area if p["cylinder"] else 0.0)
-        if dim == 3:
-            col *= p["depth"]
-        n = self._grain_count(phi_guess * col / vol_mean)
         clear = (lambda q: self._clear_of_cylinder(q, 1.05 * rmax)) if p["cylinder"] else \
             (lambda q: np.ones(len(q), bool))  # fmt: skip
         free = self._lattice(bed_top + 1.05 * rmax, n, clear)

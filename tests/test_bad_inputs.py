@@ -297,6 +297,8 @@ CASES = [
     ("scene V string", channel(V="0.064"), VE, r"V='0\.064': allowed a finite number \[m/s\]"),
     ("scene n_grains beyond fill_height", channel(n_grains=100000, fill_height=0.3), VE,
      r"n_grains=100000: allowed at most \d+, the grains a column of fill_height=0\.3 m holds"),
+    ("scene radius in micrometres", channel(radius=3e-6), VE, r"radius=3e-06: allowed a radius for which the scene "
+     r"holds at most 1e\+07 grains"),
     ("scene cylinder string", channel(cylinder="no"), VE, r"cylinder='no': allowed True or False"),
     ("scene reload string", channel(reload="yes"), VE, r"reload='yes': allowed True, False or None"),
     ("scene output under a file", scene_under_a_file, VE, r"output=.*file/out: allowed a path under a folder",
