@@ -390,7 +390,7 @@ class DragScene:
     def _common_checks(self, p):
         from gransuspension.validation import check_path
 
-        if p["dim"] not in (2, 3) or isinstance(p["dim"], bool):
+        if isinstance(p["dim"], bool) or not isinstance(p["dim"], (int, np.integer)) or p["dim"] not in (2, 3):
             raise _bad("dim", p["dim"], "2 or 3")
         if not isinstance(p["cylinder"], (bool, np.bool_)):
             raise _bad("cylinder", p["cylinder"], "True or False")

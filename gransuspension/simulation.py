@@ -183,6 +183,14 @@ class Simulation:
         self.checkpoint_dir = _val.check_path("checkpoint_dir", checkpoint_dir)
         self.checkpoint_keep = int(checkpoint_keep)
         self.guards = guards or Guards()
+        if not isinstance(handle_signals, (bool, np.bool_)):
+            raise _val.ValidationError([_val.Problem("handle_signals", handle_signals, "True or False")])
+        if log is not None and not (isinstance(log, logging.Logger) or callable(getattr(log, "write", None))):
+            raise _val.ValidationError([_val.Problem("log", _val._text(log), "None, a logging.Logger or a text "
+                                                     "stream (an object with write())")])  # fmt: skip
+        _val.real_array("fluid_volume_factor", fluid_volume_factor, shape=())
+        if not 0.0 < float(fluid_volume_factor) <= 1.0:
+            raise _val.ValidationError([_val.Problem("fluid_volume_factor", fluid_volume_factor, "a number in (0, 1]")])
         if validate not in (True, False, "strict"):
             raise _val.ValidationError([_val.Problem("validate", validate, "True, False or 'strict'")])
         self.validate = validate
@@ -289,7 +297,7 @@ class Simulation:
         x_before = gs.grains.x.copy()
         extra = None
         if self.extra_forces is not None:
-            extra = np.asarray(self.extra_forces(self), dtype=float)
+            extra = _val.real_array("extra_forces(simulation)", self.extra_forces(self), unit="N", finite=False)
             if extra.shape != (n, dim):
                 raise ValueError(f"extra_forces returned shape {extra.shape}: allowed ({n}, {dim}) [N]")
         self._consistent = False
@@ -486,6 +494,9 @@ class Simulation:
             raise ValueError(f"t_end={t_end!r}: allowed a time after the present one ({self.time:g} s)")
         if isinstance(dt, bool) or not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt={dt!r}: allowed a finite number > 0 [s]")
+        if callback is not None and not callable(callback):
+            raise _val.ValidationError([_val.Problem("callback", _val._text(callback),
+                                                     "a callable callback(simulation, info) or None")])  # fmt: skip
         if self.validate:
             for w in _val.validate_time_step(self, dt, t_end):
                 self._warn(w)
@@ -689,7 +700,7 @@ class Simulation:
             if self.checkpoint_dir is None:
                 raise ValueError("checkpoint: no path given and no checkpoint_dir set")
             path = self.checkpoint_dir / _ckpt.checkpoint_name(self.step_count)
-        path = Path(path)
+        path = _val.check_path("path", path, file=True)
         full = self.state_dict()
         state = _ckpt.envelope(full) if full is not None else None
         err = None

@@ -114,13 +114,16 @@ def real_array(name: str, value, *, shape=None, unit: str = "", finite: bool = T
     refuse NaN and infinities."""
     u = f" [{unit}]" if unit else ""
     kind = "booleans" if logical else ("integers" if integer else "real numbers")
-    what = kind if shape is None else f"{kind} of shape {tuple('n' if k == -1 else k for k in shape)}"
+    if shape == ():
+        what = "a boolean" if logical else ("an integer" if integer else "a real number")
+    else:
+        what = kind if shape is None else f"{kind} of shape {tuple('n' if k == -1 else k for k in shape)}"
 
     def fail(hint=""):
         raise ValidationError([Problem(name, _text(value), f"{what}{u}", hint)])
 
     if isinstance(value, (str, bytes)):
-        fail(f"got a {type(value).__name__}: numbers are not read from text (give {name} as a number)")
+        fail(f"got a {type(value).__name__}: numbers are not read from text")
     try:
         a = np.asarray(value)
     except (TypeError, ValueError) as e:  # ragged sequences
@@ -617,6 +620,11 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
     gs = sim.grains
     gr = gs.grains
     dim = gr.dim
+    from gransuspension.grains.boundaries import Boundaries
+
+    if not isinstance(gs.boundaries, Boundaries):
+        raise ValidationError([Problem("boundaries", type(gs.boundaries).__name__,
+                                       "a gransuspension.Boundaries (or None) given to the GrainSolver")])  # fmt: skip
     # driver settings
     for name, low in (("checkpoint_every", 0), ("checkpoint_keep", 0)):
         ck.number(name, getattr(sim, name), low=low, integer=True)
@@ -666,7 +674,7 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
     try:
         bd.velocity(gs.time)
     except (ValueError, TypeError) as e:
-        ck.error("boundary velocity", "", "a finite vector of length dim [m/s]", str(e))
+        ck.error("boundary velocity", f"at t={gs.time:g} s", "a finite vector of length dim [m/s]", str(e))
     # grains inside the domain
     if n:
         from gransuspension.guards import escaped_grains

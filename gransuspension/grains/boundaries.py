@@ -64,7 +64,7 @@ class Boundaries:
     """
 
     def __init__(self, dim: int):
-        if dim not in (2, 3):
+        if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r}")
         self.dim = dim
         self.groups: list[_Group] = []
@@ -125,7 +125,10 @@ class Boundaries:
         for i, g in enumerate(self.groups):
             if g.velocity is None:
                 continue
-            v = np.asarray(g.velocity(t) if callable(g.velocity) else g.velocity, dtype=float)
+            from gransuspension.validation import real_array
+
+            v = real_array(f"velocity of boundary {g.name!r} at t={t:g} s",
+                           g.velocity(t) if callable(g.velocity) else g.velocity, unit="m/s", finite=False)
             if v.shape != (self.dim,) or not np.all(np.isfinite(v)):
                 raise ValueError(f"velocity of boundary {g.name!r} at t={t} is {v!r}: need a finite vector of length {self.dim}")
             out[i] = v

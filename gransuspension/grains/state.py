@@ -63,7 +63,7 @@ class Grains:
     """
 
     def __init__(self, dim: int):
-        if dim not in (2, 3):
+        if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r}")
         self.dim = dim
         self.x = np.zeros((0, dim))
@@ -192,9 +192,11 @@ class Grains:
         Returns the map from old to new indices (-1 for removed grains), which
         the solver uses to keep the warm start of the remaining contacts.
         """
+        from gransuspension.validation import real_array
+
         mask = np.asarray(mask)
         if mask.dtype != bool:
-            idx = mask.astype(np.int64)
+            idx = real_array("mask", mask, integer=True)
             mask = np.zeros(self.n, dtype=bool)
             mask[idx] = True
         if mask.shape != (self.n,):
