@@ -25,25 +25,7 @@ from gransuspension.grains.neighbours import cell_list
 
 __all__ = ["detect_contacts", "warm_start", "contact_gaps"]
 
-_BUFFER = 512  # initial partners of one grain within the alert distance (the buffer grows as needed)
-
-
-@nb.njit(cache=True)
-def _grow(bcode, bkind, bgroup, bn, bd):
-    """The per-grain partner buffers, twice as large, with their contents kept."""
-    m = 2 * bcode.shape[0]
-    c2 = np.empty(m, dtype=np.int64)
-    k2 = np.empty(m, dtype=np.int64)
-    g2 = np.empty(m, dtype=np.int64)
-    n2 = np.empty((m, bn.shape[1]))
-    d2 = np.empty(m)
-    k = bcode.shape[0]
-    c2[:k] = bcode
-    k2[:k] = bkind
-    g2[:k] = bgroup
-    n2[:k] = bn
-    d2[:k] = bd
-    return c2, k2, g2, n2, d2
+_BUFFER = 512  # partners of one grain within the alert distance, at first (grown when more are found)
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -114,7 +96,6 @@ def _entity_gap(p, r, kind, e, nodes, points, n_out):
     return dist - r
 
 
-@nb.njit(cache=True, error_model="numpy")
 def detect_contacts(
     x, r, fixed, alert, capacity,
     points, entity_kind, entity_nodes, entity_group,
@@ -126,11 +107,36 @@ def detect_contacts(
     Returns ``(a, code, kind, group, n, d, count)``; if more than ``capacity``
     contacts exist, ``count`` is -(needed) and nothing is valid: call again
     with a larger capacity. ``group`` is the boundary group (-1 for grains).
-    A grain may have any number of partners (the per-grain buffer grows). Two
-    grain centres at the same point get the normal along +x (a coincident
-    pair is refused up front by :mod:`gransuspension.validation`; the kernel
-    never makes a NaN normal).
+    A grain may have any number of partners: the per-grain buffer (first
+    :data:`_BUFFER`) is grown and the detection run again when one has more
+    (nothing is dropped). Two grain centres at the same point get the normal
+    +x (such a pair is refused up front by :mod:`gransuspension.validation`;
+    the kernel never makes a NaN normal).
     """
+    buffer = _BUFFER
+    while True:
+        out = _detect(
+            x, r, fixed, alert, capacity, buffer,
+            points, entity_kind, entity_nodes, entity_group,
+            grid_origin, grid_h, grid_dims, grid_offsets, grid_start, grid_entity, displacement,
+            plane_point, plane_normal, plane_group,
+        )  # fmt: skip
+        most = out[-1]
+        if most <= buffer:
+            return out[:-1]
+        buffer = 1 << int(most - 1).bit_length()  # the next power of two
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _detect(
+    x, r, fixed, alert, capacity, buffer,
+    points, entity_kind, entity_nodes, entity_group,
+    grid_origin, grid_h, grid_dims, grid_offsets, grid_start, grid_entity, displacement,
+    plane_point, plane_normal, plane_group,
+):  # fmt: skip
+    """The kernel of :func:`detect_contacts` with a per-grain buffer of
+    ``buffer`` partners; returns its tuple and the most partners of one grain
+    (above ``buffer``: nothing is valid, call again with a larger one)."""
     n_grains, dim = x.shape
     n_ent = entity_kind.shape[0]
     rmax = 0.0
@@ -143,11 +149,12 @@ def detect_contacts(
     cg = np.empty(capacity, dtype=np.int64)
     cn = np.empty((capacity, dim))
     cd = np.empty(capacity)
-    bcode = np.empty(_BUFFER, dtype=np.int64)
-    bkind = np.empty(_BUFFER, dtype=np.int64)
-    bgroup = np.empty(_BUFFER, dtype=np.int64)
-    bn = np.empty((_BUFFER, dim))
-    bd = np.empty(_BUFFER)
+    bcode = np.empty(buffer, dtype=np.int64)
+    bkind = np.empty(buffer, dtype=np.int64)
+    bgroup = np.empty(buffer, dtype=np.int64)
+    bn = np.empty((buffer, dim))
+    bd = np.empty(buffer)
+    most = 0  # the most partners of one grain (all counted, stored up to buffer)
     p = np.empty(dim)
     nrm = np.empty(dim)
     m = 0
@@ -187,8 +194,9 @@ def detect_contacts(
                             dist2 += dk * dk
                         if dist2 >= reach * reach:
                             continue
-                        if nb_ >= bcode.shape[0]:
-                            bcode, bkind, bgroup, bn, bd = _grow(bcode, bkind, bgroup, bn, bd)
+                        if nb_ >= buffer:
+                            nb_ += 1  # counted, not stored: the caller runs again with a larger buffer
+                            continue
                         dist = np.sqrt(dist2)
                         if dist > 0.0:
                             for k in range(dim):
@@ -222,9 +230,9 @@ def detect_contacts(
                 for s in range(grid_start[base], grid_start[base + 1]):
                     e = grid_entity[s]
                     gap = _entity_gap(p, ra, entity_kind[e], e, entity_nodes, points, nrm)
-                    if gap < alert:
-                        if nb_ >= bcode.shape[0]:
-                            bcode, bkind, bgroup, bn, bd = _grow(bcode, bkind, bgroup, bn, bd)
+                    if gap < alert and nb_ >= buffer:
+                        nb_ += 1
+                    elif gap < alert:
                         for k in range(dim):
                             bn[nb_, k] = nrm[k]
                         bd[nb_] = gap
@@ -238,9 +246,9 @@ def detect_contacts(
                 for k in range(dim):
                     s_ += (x[a, k] - plane_point[q, k] - displacement[g, k]) * plane_normal[q, k]
                 gap = s_ - ra
-                if gap < alert:
-                    if nb_ >= bcode.shape[0]:
-                        bcode, bkind, bgroup, bn, bd = _grow(bcode, bkind, bgroup, bn, bd)
+                if gap < alert and nb_ >= buffer:
+                    nb_ += 1
+                elif gap < alert:
                     for k in range(dim):
                         bn[nb_, k] = -plane_normal[q, k]
                     bd[nb_] = gap
@@ -248,6 +256,10 @@ def detect_contacts(
                     bkind[nb_] = KIND_PLANE
                     bgroup[nb_] = g
                     nb_ += 1
+        if nb_ > buffer:
+            most = max(most, nb_)
+        if most > buffer:
+            continue  # the results will be discarded: count the rest only
         # sort this grain's partners by code (insertion sort: few entries)
         for i in range(1, nb_):
             j = i
@@ -276,9 +288,11 @@ def detect_contacts(
             for k in range(dim):
                 cn[m, k] = bn[i, k]
             m += 1
+    if most > buffer:
+        return ca[:0], cc[:0], ck[:0], cg[:0], cn[:0], cd[:0], 0, most
     if needed > capacity:
-        return ca, cc, ck, cg, cn, cd, -needed
-    return ca[:m], cc[:m], ck[:m], cg[:m], cn[:m], cd[:m], m
+        return ca, cc, ck, cg, cn, cd, -needed, buffer
+    return ca[:m], cc[:m], ck[:m], cg[:m], cn[:m], cd[:m], m, buffer
 
 
 @nb.njit(cache=True, error_model="numpy")
