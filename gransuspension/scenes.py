@@ -712,7 +712,13 @@ class DragScene:
         and at the end (flowing), and the mean grain velocity on the grid
         every ``sample_every`` steps of the flowing window (Eq. 37 shear
         rate). ``callback(scene, info)`` after each step. Returns a
-        :class:`DragRun` whose ``summary`` holds the measurements."""
+        :class:`DragRun` whose ``summary`` holds the measurements.
+
+        The recordings belong to the scene (:meth:`state_dict`): a second call
+        goes on from where the first stopped, and a scene restarted from a
+        checkpoint (:meth:`restart`) goes on with the samples recorded before
+        it, so that its summary is the uninterrupted run's. The run takes whole
+        steps of ``dt`` up to the last at or before ``t_end``."""
         from gransuspension import analysis
 
         p = self.params
