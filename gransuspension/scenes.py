@@ -81,11 +81,15 @@ def fluid_box(
 
     from gransuspension.fluid import FluidSolver, Wall, read_mesh
 
+    from gransuspension.validation import real_array
+
+    lengths = [float(v) for v in real_array("lengths", lengths, shape=(-1,), unit="m", finite=False)]
     dim = len(lengths)
     if dim not in (2, 3):
         raise ValueError(f"lengths={lengths!r}: allowed 2 (2D) or 3 (3D) side lengths [m]")
     if not all(np.isfinite(lengths)) or min(lengths) <= 0:
         raise ValueError(f"lengths={lengths!r}: allowed positive side lengths [m]")
+    cell_size = float(real_array("cell_size", cell_size, shape=(), unit="m", finite=False))
     if not (np.isfinite(cell_size) and 0 < cell_size <= max(lengths)):
         raise ValueError(f"cell_size={cell_size!r}: allowed a size in (0, {max(lengths)}] [m]")
     if comm.rank == 0:
@@ -135,21 +139,26 @@ def fluid_box(
 # reloading, and the bed grains that leave are parked below the channel.
 
 G_DEFAULT = 9.81
+#: A scene of more grains than this is refused (a unit confusion in the radius
+#: is likelier than a run of days: the paper's 3D runs had 1e5 grains).
+MAX_SCENE_GRAINS = 10_000_000
 PAPER_DIAMETER = 0.0381
 
 
 def _bad(name, value, allowed):
-    return ValueError(f"{name}={value!r}: allowed {allowed}")
+    """The :class:`~gransuspension.validation.ValidationError` (a ValueError)
+    naming a parameter, its value and what is allowed."""
+    from gransuspension.validation import Problem, ValidationError, _text
+
+    return ValidationError([Problem(name, _text(value, 200), allowed)])
 
 
 def _number(name, value, lo=None, hi=None, *, lo_open=False, hi_open=False, unit="", integer=False):
-    """A finite number in [lo, hi] (open ends by flag), else ValueError naming it."""
-    if isinstance(value, bool):
-        raise _bad(name, value, "a number")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise _bad(name, value, f"a finite number{(' [' + unit + ']') if unit else ''}") from None
+    """A finite number in [lo, hi] (open ends by flag), else ValueError naming
+    it; never read from text (``"0.003"`` is refused)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise _bad(name, value, f"a finite {'integer' if integer else 'number'}{(' [' + unit + ']') if unit else ''}")
+    v = float(value)
     if integer and (v != int(v)):
         raise _bad(name, value, "an integer")
     lo_txt = "" if lo is None else (f"> {lo}" if lo_open else f">= {lo}")
@@ -266,7 +275,9 @@ class DragRun:
         and ``summary.json`` into ``directory``; returns the paths."""
         import json
 
-        d = Path(directory)
+        from gransuspension.validation import check_path
+
+        d = check_path("directory", directory)
         d.mkdir(parents=True, exist_ok=True)
         paths = [self.write_csv(d / "drag.csv")]
         for which in ("static", "flowing"):
@@ -274,7 +285,7 @@ class DragRun:
                 paths.append(self.write_stress(d / f"stress_{which}.csv", which))
         summary = d / "summary.json"
         tmp = summary.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(self.summary, indent=1, default=str))
+        tmp.write_text(json.dumps(_json_ready(self.summary), indent=1, allow_nan=False))
         tmp.replace(summary)
         return paths + [summary]
 
@@ -304,11 +315,30 @@ class DragRun:
         return _write_table(path, cols)
 
 
+def _json_ready(value):
+    """``value`` with NaN and infinities as None (JSON ``null``: NaN is not
+    JSON), NumPy scalars and arrays as Python numbers and lists, and any
+    other object as its text."""
+    if isinstance(value, dict):
+        return {str(k): _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float):
+        return value if _math.isfinite(value) else None
+    if isinstance(value, (bool, int, str)) or value is None:
+        return value
+    return str(value)
+
+
 def _write_table(path, cols: dict) -> Path:
     """CSV of equal-length columns, written to a temporary name then renamed."""
     import os
 
-    p = Path(path)
+    from gransuspension.validation import check_path
+
+    p = check_path("path", path, file=True)
     p.parent.mkdir(parents=True, exist_ok=True)
     names = list(cols)
     data = np.column_stack([np.asarray(cols[n], dtype=float) for n in names]) if names else np.zeros((0, 0))
@@ -358,8 +388,21 @@ class DragScene:
 
     # ------------------------------------------------------------ building
     def _common_checks(self, p):
-        if p["dim"] not in (2, 3) or isinstance(p["dim"], bool):
+        from gransuspension.validation import check_path
+
+        if isinstance(p["dim"], bool) or not isinstance(p["dim"], (int, np.integer)) or p["dim"] not in (2, 3):
             raise _bad("dim", p["dim"], "2 or 3")
+        if not isinstance(p["cylinder"], (bool, np.bool_)):
+            raise _bad("cylinder", p["cylinder"], "True or False")
+        for name in ("output_every", "progress_every"):
+            _number(name, p[name], 0, integer=True)
+        check_path("output", p["output"])
+        check_path("checkpoint_dir", p["checkpoint_dir"])
+        _number("checkpoint_every", p["checkpoint_every"], 0, integer=True)
+        if p["mesh_path"] is not None:
+            check_path("mesh_path", p["mesh_path"], file=True)
+            if Path(p["mesh_path"]).suffix != ".msh":
+                raise _bad("mesh_path", str(p["mesh_path"]), "a path ending in .msh (gmsh's format)")
         for name, unit in (("width", "m"), ("radius", "m"), ("density", "kg/m^3"), ("diameter", "m"),
                            ("dt", "s"), ("tolerance", "m"), ("gravity", "m/s^2")):  # fmt: skip
             _number(name, p[name], 0, lo_open=True, unit=unit)
@@ -380,6 +423,8 @@ class DragScene:
         if p["fluid_volume_factor"] is None:  # MigFlow's ratio_2d_3d: a disk packing with a sphere packing's porosity
             p["fluid_volume_factor"] = 0.7 if p["dim"] == 2 else 1.0
         _number("fluid_volume_factor", p["fluid_volume_factor"], 0, 1, lo_open=True, unit="")
+        if p["fluid_solver"] not in ("auto", "lu", "direct", "iterative"):
+            raise _bad("fluid_solver", p["fluid_solver"], "'auto', 'lu', 'direct' or 'iterative'")
         if p["fluid_walls"] not in ("slip", "slip_walls", "no_slip"):
             raise _bad("fluid_walls", p["fluid_walls"], "'slip', 'slip_walls' or 'no_slip'")
         if p["cylinder"] and p["diameter"] >= p["width"] - 4 * p["radius"]:
@@ -387,6 +432,27 @@ class DragScene:
                        "(grains must pass beside the cylinder)")  # fmt: skip
         if p["width"] < 6 * p["radius"]:
             raise _bad("width", p["width"], f">= 6 radius = {6 * p['radius']:.4g} m")
+
+    def _grain_count(self, fits: float) -> int:
+        """The number of free grains: ``n_grains``, or the ``fits`` grains the
+        column of ``fill_height`` holds at the scene's packing fraction; an
+        ``n_grains`` larger than that is refused (it would raise the column
+        above ``fill_height`` and grow the domain with it)."""
+        p = self.params
+        fits = int(round(fits))
+        rmax = p["radius"] * (1 + p["polydispersity"])
+        section = p["width"] * (p["depth"] if self.dim == 3 else 1.0)
+        bed = p.get("bed_thickness", 0.0) * section / (2.1 * rmax) ** self.dim
+        if p["n_grains"] is None and fits + bed > MAX_SCENE_GRAINS:
+            raise _bad("radius", p["radius"], f"a radius for which the scene holds at most {MAX_SCENE_GRAINS:.0e} "
+                       f"grains: radius={p['radius']:g} m with fill_height={p['fill_height']:g} m and width="
+                       f"{p['width']:g} m makes ~{fits + bed:.2g} (radii are in metres; or give n_grains)")  # fmt: skip
+        if p["n_grains"] is None:
+            return fits
+        if p["n_grains"] > fits:
+            raise _bad("n_grains", p["n_grains"], f"at most {fits}, the grains a column of fill_height="
+                       f"{p['fill_height']:g} m holds (give a larger fill_height for more grains)")  # fmt: skip
+        return int(p["n_grains"])
 
     def _radii(self, n):
         p = self.params
@@ -465,7 +531,7 @@ class DragScene:
         if comm.rank == 0 or not immersed:
             friction = {"walls": p["mu_w"], "cylinder": p["mu_w"] if p["mu_c"] is None else p["mu_c"]}
             if boundary_names:
-                walls.add_gmsh(boundary_names, friction=friction)
+                walls.add_gmsh(boundary_names, friction={n: friction[n] for n in boundary_names if n in friction})
         if extra_boundaries is not None:
             extra_boundaries(walls)
         self.boundaries = walls
@@ -480,7 +546,8 @@ class DragScene:
             gvec[1] = -p["gravity"]
             self.fluid = FluidSolver(md, density=p["fluid_density"], viscosity=p["fluid_viscosity"],
                                      boundaries=fluid_boundaries, gravity=gvec, varying_porosity=True,
-                                     interaction=True, field_degree=1, mass_source=p["mass_source"])  # fmt: skip
+                                     interaction=True, field_degree=1, mass_source=p["mass_source"],
+                                     solver=p["fluid_solver"])  # fmt: skip
             if "cylinder" in md.physical_groups:
                 self._fluid_forms = self._cylinder_force_forms(md)
         if gmsh.isInitialized():
@@ -496,8 +563,12 @@ class DragScene:
                                      progress_every=p["progress_every"], guards=guards,
                                      fluid_volume_factor=p["fluid_volume_factor"],
                                      validate=not (immersed and getattr(self, "grains_outside_fluid",
-                                                                        False)))  # fmt: skip
+                                                                        False)),
+                                     checkpoint_every=p["checkpoint_every"],
+                                     checkpoint_dir=p["checkpoint_dir"])  # fmt: skip
         self.cylinder = "cylinder" if p.get("cylinder", True) else None
+        self._record = self._new_record()
+        self.simulation.attach("scene", self)  # the scene's state goes into the checkpoints
 
     def _cylinder_force_forms(self, md):
         """UFL facet integrals of the fluid's traction on the cylinder (one per
@@ -641,19 +712,26 @@ class DragScene:
         and at the end (flowing), and the mean grain velocity on the grid
         every ``sample_every`` steps of the flowing window (Eq. 37 shear
         rate). ``callback(scene, info)`` after each step. Returns a
-        :class:`DragRun` whose ``summary`` holds the measurements."""
+        :class:`DragRun` whose ``summary`` holds the measurements.
+
+        The recordings belong to the scene (:meth:`state_dict`): a second call
+        goes on from where the first stopped, and a scene restarted from a
+        checkpoint (:meth:`restart`) goes on with the samples recorded before
+        it, so that its summary is the uninterrupted run's. The run takes whole
+        steps of ``dt`` up to the last at or before ``t_end``."""
         from gransuspension import analysis
 
         p = self.params
+        _number("sample_every", sample_every, 1, integer=True)
+        if callback is not None and not callable(callback):
+            raise _bad("callback", callback, "a callable callback(scene, info) or None")
         t_end = p["t_rest"] + p["t_flow"] if t_end is None else _number("t_end", t_end, unit="s")
         dt = p["dt"] if dt is None else _number("dt", dt, 0, lo_open=True, unit="s")
         if t_end <= self.simulation.time:
             raise _bad("t_end", t_end, f"a time after the present one ({self.simulation.time:g} s)")
-        times, drag, ffl, count, conv = [], [], [], [], []
-        vel_sum = None
-        vel_n = None
-        fluid_speed = []
-        state = {"k": 0}
+        rec = self._record
+        times, drag, ffl, count, conv = rec["times"], rec["drag"], rec["fluid_force"], rec["count"], rec["converged"]
+        fluid_speed = rec["fluid_speed"]
         tic = _time.perf_counter()
         if not self.flowing and self.simulation.time >= p["t_rest"] - 1e-12:
             if self.static is None:
@@ -661,7 +739,6 @@ class DragScene:
             self._start_flow()
 
         def after(sim, info):
-            nonlocal vel_sum, vel_n
             t = sim.time
             times.append(t)
             drag.append(self.boundaries.force(self.cylinder) if self.cylinder else np.zeros(self.dim))
@@ -674,18 +751,18 @@ class DragScene:
                 self.static = self.stress_snapshot()
                 self._start_flow()
             elif self.flowing:
-                if t >= t_end - 0.5 * dt:  # the last step: before grains are removed
-                    state["flowing"] = self.stress_snapshot()
+                if sim.steps_until(t_end, dt) == 0:  # the last step: before grains are removed
+                    rec["flowing"] = self.stress_snapshot()
                 self._manage()
-                state["k"] += 1
-                if self._grid is not None and state["k"] % sample_every == 0 and t >= self.window[0]:
+                rec["k"] += 1
+                if self._grid is not None and rec["k"] % sample_every == 0 and t >= self.window[0]:
                     v, c = analysis.grain_velocity_grid(self._grid.points, self.grains.x, self.grains.u,
                                                         2.0 * p["radius"])  # fmt: skip
                     v = np.where(c[:, None] > 0, v, 0.0)
-                    if vel_sum is None:
-                        vel_sum, vel_n = np.zeros_like(v), np.zeros(len(v))
-                    vel_sum += v * c[:, None]
-                    vel_n += c
+                    if rec["vel_sum"] is None:
+                        rec["vel_sum"], rec["vel_n"] = np.zeros_like(v), np.zeros(len(v))
+                    rec["vel_sum"] += v * c[:, None]
+                    rec["vel_n"] += c
                     if self.fluid is not None:
                         fluid_speed.append(self.fluid_velocity())
             if callback is not None:
@@ -697,7 +774,8 @@ class DragScene:
                       np.array(ffl).reshape(-1, self.dim) if self.fluid is not None else None,
                       np.array(count), np.array(conv, dtype=bool), static=self.static)  # fmt: skip
         if self.flowing:
-            run.flowing = state.get("flowing")
+            run.flowing = rec["flowing"]
+            vel_sum, vel_n = rec["vel_sum"], rec["vel_n"]
             if vel_sum is not None:
                 with np.errstate(invalid="ignore", divide="ignore"):
                     run.velocity = np.where(vel_n[:, None] > 0, vel_sum / np.maximum(vel_n, 1)[:, None], np.nan)
@@ -707,6 +785,97 @@ class DragScene:
         self.last_run = run
         run.summary = self.summary(run)
         return run
+
+    # --------------------------------------------------------- checkpoints
+    @staticmethod
+    def _new_record() -> dict:
+        """What :meth:`run` records, kept over its calls (a second call goes on
+        recording: ``run(t1)`` then ``run(t2)`` records what ``run(t2)`` does)."""
+        return {"times": [], "drag": [], "fluid_force": [], "count": [], "converged": [], "fluid_speed": [],
+                "vel_sum": None, "vel_n": None, "k": 0, "flowing": None}  # fmt: skip
+
+    #: the scene's own state besides the grains, boundaries and fluid (those
+    #: are the simulation's): the phase and counters of the subclasses
+    _STATE = ("flowing", "measured_speed", "_speed", "wall_seconds", "removed", "reloaded")
+
+    @staticmethod
+    def _snapshot_state(snap):
+        if snap is None:
+            return None
+        from gransuspension.checkpoint import plain_record
+
+        d = plain_record(snap)
+        d["fit"] = plain_record(snap.fit)
+        return d
+
+    @staticmethod
+    def _snapshot_from_state(d):
+        if d is None:
+            return None
+        from gransuspension.analysis import JanssenFit
+
+        d = dict(d)
+        fit = d.pop("fit")
+        return StressSnapshot(**d, fit=None if fit is None else JanssenFit(**fit))
+
+    def state_dict(self) -> dict:
+        """The scene's own state, plain data: its phase (``flowing``), the
+        static stress snapshot, everything :meth:`run` recorded (drag samples,
+        grain counts, the flowing snapshot, the velocity sums), the counters
+        of its management (removed, reloaded, parked grains...) and its random
+        generator (reloads draw from it). The grains, boundaries and fluid are
+        the :class:`~gransuspension.simulation.Simulation`'s; the scene
+        attaches itself to it, so its checkpoints hold both."""
+        rec = self._record
+        out = {k: (np.copy(v) if isinstance(v, np.ndarray) else (list(v) if isinstance(v, list) else v))
+               for k, v in ((k, getattr(self, k)) for k in self._STATE)}  # fmt: skip
+        out["kind"] = self.kind
+        out["static"] = self._snapshot_state(self.static)
+        out["record"] = {**{k: [np.copy(x) if isinstance(x, np.ndarray) else x for x in rec[k]]
+                            for k in ("times", "drag", "fluid_force", "count", "converged", "fluid_speed")},
+                         "vel_sum": None if rec["vel_sum"] is None else rec["vel_sum"].copy(),
+                         "vel_n": None if rec["vel_n"] is None else rec["vel_n"].copy(),
+                         "k": int(rec["k"]), "flowing": self._snapshot_state(rec["flowing"])}  # fmt: skip
+        out["rng"] = self.rng.bit_generator.state
+        return out
+
+    def load_state_dict(self, state: dict) -> None:
+        """Put back a :meth:`state_dict`: the run goes on in the phase it
+        was in, with its samples and snapshots (ValueError if it is another
+        kind of scene)."""
+        if state.get("kind") != self.kind:
+            raise ValueError(f"scene state of a {state.get('kind')!r} scene, this is a {self.kind!r} scene")
+        static = self._snapshot_from_state(state["static"])
+        r = state["record"]
+        flowing_snap = self._snapshot_from_state(r["flowing"])
+        for k in self._STATE:
+            v = state[k]
+            setattr(self, k, list(v) if isinstance(v, list) else (np.copy(v) if isinstance(v, np.ndarray) else v))
+        self.static = static
+        self._record = {**{k: list(r[k]) for k in ("times", "drag", "fluid_force", "count", "converged",
+                                                   "fluid_speed")},
+                        "vel_sum": None if r["vel_sum"] is None else np.array(r["vel_sum"]),
+                        "vel_n": None if r["vel_n"] is None else np.array(r["vel_n"]),
+                        "k": int(r["k"]), "flowing": flowing_snap}  # fmt: skip
+        self.rng.bit_generator.state = state["rng"]
+        self._grid = self._flow_grid() if self.flowing else None
+
+    def restart(self, path=None, **options):
+        """Restart the scene (built with the same parameters) from a
+        checkpoint: :meth:`Simulation.restart
+        <gransuspension.simulation.Simulation.restart>` with the scene's own
+        state; then :meth:`run` goes on to its end as the uninterrupted run."""
+        return self.simulation.restart(path, **options)
+
+    def _flow_grid(self):
+        """The velocity grid of the flowing window: 1.5 D around the cylinder's height."""
+        from gransuspension import analysis
+
+        p, g = self.params, self.geometry
+        d = 2 * p["radius"]
+        lo = [0.0, max(g["y_floor"], g["y_c"] - 1.5 * g["D"])] + ([0.0] if self.dim == 3 else [])
+        hi = [p["width"], g["y_c"] + 1.5 * g["D"]] + ([p["depth"]] if self.dim == 3 else [])
+        return analysis.regular_grid(lo, hi, d)
 
     @property
     def window(self) -> tuple[float, float]:
@@ -732,7 +901,8 @@ class DragScene:
 
         p, g = self.params, self.geometry
         out = {k: v for k, v in p.items() if isinstance(v, (int, float, str, bool)) or v is None}
-        out.pop("output", None)
+        for k in ("output", "checkpoint_dir", "checkpoint_every"):  # where it ran, not what
+            out.pop(k, None)
         out["scene"] = self.kind
         nan = float("nan")
         t = run.t
@@ -819,6 +989,7 @@ class ChannelScene(DragScene):
     """The channel with a cylinder (built by :func:`channel_scene`)."""
 
     kind = "channel"
+    _STATE = DragScene._STATE + ("_deficit", "_parked", "_n_parked")
 
     def __init__(self, **p):
         self.params = p
@@ -877,6 +1048,13 @@ class ChannelScene(DragScene):
                              "cylinder_area": area if p["cylinder"] else 0.0}  # fmt: skip
         from gransuspension import Grains
 
+        vol_mean = np.pi * r**2 * (1 + p["polydispersity"] ** 2 / 3) if dim == 2 else \
+            4 / 3 * np.pi * r**3 * (1 + p["polydispersity"] ** 2)  # fmt: skip
+        phi_guess = 0.82 if dim == 2 else 0.60
+        col = W * p["fill_height"] - (area if p["cylinder"] else 0.0)
+        if dim == 3:
+            col *= p["depth"]
+        n = self._grain_count(phi_guess * col / vol_mean)
         gr = Grains(dim)
         # the bed: staggered rows of fixed grains filling [bed_bottom, bed_top]
         every = lambda q: np.ones(len(q), bool)  # noqa: E731
@@ -886,13 +1064,6 @@ class ChannelScene(DragScene):
         gr.add(bed, self._radii(len(bed)), p["density"], fixed=True)
         self.n_bed = len(bed)
         # the free grains: a loose lattice above the bed, clear of the cylinder
-        vol_mean = np.pi * r**2 * (1 + p["polydispersity"] ** 2 / 3) if dim == 2 else \
-            4 / 3 * np.pi * r**3 * (1 + p["polydispersity"] ** 2)  # fmt: skip
-        phi_guess = 0.82 if dim == 2 else 0.60
-        col = W * p["fill_height"] - (area if p["cylinder"] else 0.0)
-        if dim == 3:
-            col *= p["depth"]
-        n = int(round(phi_guess * col / vol_mean)) if p["n_grains"] is None else int(p["n_grains"])
         clear = (lambda q: self._clear_of_cylinder(q, 1.05 * rmax)) if p["cylinder"] else \
             (lambda q: np.ones(len(q), bool))  # fmt: skip
         free = self._lattice(bed_top + 1.05 * rmax, n, clear)
@@ -1002,17 +1173,10 @@ class ChannelScene(DragScene):
 
     def _start_flow(self):
         """The bed starts moving down at V (ramped over ``ramp``)."""
-        p = self.params
         gr = self.grains
         gr.u[gr.fixed] = self._bed_velocity()
         self.flowing = True
-        g = self.geometry
-        from gransuspension import analysis
-
-        d = 2 * p["radius"]
-        lo = [0.0, max(g["y_floor"], g["y_c"] - g["D"] * 1.5)] + ([0.0] if self.dim == 3 else [])
-        hi = [p["width"], g["y_c"] + 1.5 * g["D"]] + ([p["depth"]] if self.dim == 3 else [])
-        self._grid = analysis.regular_grid(lo, hi, d)
+        self._grid = self._flow_grid()
 
     def _park(self, idx):
         """Move grains ``idx`` to rest in a block below the channel (x across it,
@@ -1081,6 +1245,7 @@ class HopperScene(DragScene):
     """The hopper with a cylinder (built by :func:`hopper_scene`)."""
 
     kind = "hopper"
+    _STATE = DragScene._STATE + ("_last_reload",)
 
     def __init__(self, **p):
         self.params = p
@@ -1127,7 +1292,7 @@ class HopperScene(DragScene):
         col = W * p["fill_height"] + funnel_area - (area if p["cylinder"] else 0.0)
         if dim == 3:
             col *= p["depth"]
-        n = int(round(phi_guess * col / vol_mean)) if p["n_grains"] is None else int(p["n_grains"])
+        n = self._grain_count(phi_guess * col / vol_mean)
         tall = np.array(_meshes.cylinder_scenes.hopper_points(W, 100.0, p["aperture"], p["funnel_angle"]))
         self._outline = tall
 
@@ -1193,13 +1358,7 @@ class HopperScene(DragScene):
     def _start_flow(self):
         """The gate slides down (its velocity function starts at t_rest)."""
         self.flowing = True
-        p, g = self.params, self.geometry
-        from gransuspension import analysis
-
-        d = 2 * p["radius"]
-        lo = [0.0, max(g["y_floor"], g["y_c"] - 1.5 * g["D"])] + ([0.0] if self.dim == 3 else [])
-        hi = [p["width"], g["y_c"] + 1.5 * g["D"]] + ([p["depth"]] if self.dim == 3 else [])
-        self._grid = analysis.regular_grid(lo, hi, d)
+        self._grid = self._flow_grid()
 
     def _manage(self):
         p, g = self.params, self.geometry
@@ -1230,7 +1389,7 @@ _COMMON_DEFAULTS = dict(
     cylinder=True, mu_p=0.15, mu_w=0.3, mu_c=None, t_rest=5.0, t_flow=5.0, transient=0.0, reload_until=None,
     dt=1e-3, tolerance=1e-6, gravity=G_DEFAULT, cell_size=0.0125, seed=0, n_grains=None, headroom=0.03,
     output=None, output_every=0, progress_every=0, mesh_path=None, mass_source=None, fluid_volume_factor=None,
-    fluid_walls="slip",
+    fluid_walls="slip", checkpoint_every=0, checkpoint_dir=None, fluid_solver="auto",
 )
 
 
@@ -1307,9 +1466,16 @@ def channel_scene(
     has the porosity of a 3D sphere packing (0.42), and 1 in 3D.
     Without them the scene is dry and builds no fluid.
 
+    ``fluid_solver``: the :class:`~gransuspension.fluid.FluidSolver`'s
+    ``solver`` ("auto").
+
     Output: ``output`` directory of the ParaView series (every
     ``output_every`` steps), ``progress_every`` progress lines, ``mesh_path``
-    to keep the .msh. Returns a :class:`ChannelScene`; bad parameters raise
+    to keep the .msh; ``checkpoint_every`` and ``checkpoint_dir`` as the
+    :class:`~gransuspension.simulation.Simulation`'s (the checkpoints hold the
+    scene's own state too: :meth:`~DragScene.restart` with the same
+    parameters, then :meth:`~DragScene.run`, writes the uninterrupted run's
+    summary). Returns a :class:`ChannelScene`; bad parameters raise
     ValueError naming the parameter, its value and what is allowed.
     """
     unknown = set(options) - set(_COMMON_DEFAULTS)
@@ -1321,7 +1487,9 @@ def channel_scene(
     p.update(options)
     p.update(dim=dim, width=width, depth=depth, fill_height=fill_height, cylinder_height=cylinder_height, V=V,
              fluid_density=fluid_density, fluid_viscosity=fluid_viscosity, bed_thickness=bed_thickness,
-             bed_margin=bed_margin, reload=reload if reload is None else bool(reload), ramp=ramp)  # fmt: skip
+             bed_margin=bed_margin, reload=reload, ramp=ramp)  # fmt: skip
+    if reload is not None and not isinstance(reload, (bool, np.bool_)):
+        raise _bad("reload", reload, "True, False or None")
     _number("bed_margin", bed_margin, 0, unit="m")
     _number("ramp", ramp, 0, unit="s")
     return ChannelScene(**p)

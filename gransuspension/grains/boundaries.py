@@ -47,7 +47,9 @@ class _Group:
 
 
 def _check_friction(name: str, friction) -> np.ndarray:
-    mu = np.atleast_1d(np.asarray(friction, dtype=float))
+    from gransuspension.validation import real_array
+
+    mu = np.atleast_1d(real_array(f"friction of boundary {name!r}", friction, finite=False))
     if mu.ndim != 1 or not np.all(np.isfinite(mu)) or np.any(mu < 0):
         raise ValueError(f"friction of boundary {name!r} must be >= 0 (scalar or one per material), got {friction!r}")
     return mu
@@ -62,7 +64,7 @@ class Boundaries:
     """
 
     def __init__(self, dim: int):
-        if dim not in (2, 3):
+        if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r}")
         self.dim = dim
         self.groups: list[_Group] = []
@@ -110,7 +112,9 @@ class Boundaries:
         if velocity is None or callable(velocity):
             g.velocity = velocity
             return
-        v = np.asarray(velocity, dtype=float)
+        from gransuspension.validation import real_array
+
+        v = real_array(f"velocity of boundary {name!r}", velocity, unit="m/s", finite=False)
         if v.shape != (self.dim,) or not np.all(np.isfinite(v)):
             raise ValueError(f"velocity of boundary {name!r} must be a finite vector of length {self.dim}, got {velocity!r}")
         g.velocity = v
@@ -121,7 +125,10 @@ class Boundaries:
         for i, g in enumerate(self.groups):
             if g.velocity is None:
                 continue
-            v = np.asarray(g.velocity(t) if callable(g.velocity) else g.velocity, dtype=float)
+            from gransuspension.validation import real_array
+
+            v = real_array(f"velocity of boundary {g.name!r} at t={t:g} s",
+                           g.velocity(t) if callable(g.velocity) else g.velocity, unit="m/s", finite=False)
             if v.shape != (self.dim,) or not np.all(np.isfinite(v)):
                 raise ValueError(f"velocity of boundary {g.name!r} at t={t} is {v!r}: need a finite vector of length {self.dim}")
             out[i] = v
@@ -169,8 +176,10 @@ class Boundaries:
     def add_plane(self, name: str, point, normal, friction=0.0) -> None:
         """An analytic plane through ``point`` [m]; grains stay on the side
         ``normal`` points to (it need not be unit length)."""
-        p = np.asarray(point, dtype=float).reshape(self.dim)
-        nrm = np.asarray(normal, dtype=float).reshape(self.dim)
+        from gransuspension.validation import real_array
+
+        p = real_array(f"point of plane {name!r}", point, shape=(self.dim,), unit="m", finite=False)
+        nrm = real_array(f"normal of plane {name!r}", normal, shape=(self.dim,), finite=False)
         length = np.linalg.norm(nrm)
         if not np.all(np.isfinite(p)) or not np.isfinite(length) or length == 0:
             raise ValueError(f"plane {name!r} needs a finite point and a non-zero normal, got {point!r}, {normal!r}")
@@ -182,8 +191,10 @@ class Boundaries:
     def add_box(self, lo, hi, friction=0.0, prefix="wall", open_top=False) -> None:
         """The 2*dim walls of the box [lo, hi] as planes facing inward, named
         ``{prefix}_xmin``, ``{prefix}_xmax``, ... (``open_top``: no ymax/zmax)."""
-        lo = np.asarray(lo, dtype=float)
-        hi = np.asarray(hi, dtype=float)
+        from gransuspension.validation import real_array
+
+        lo = real_array("lo", lo, unit="m", finite=False)
+        hi = real_array("hi", hi, unit="m", finite=False)
         if lo.shape != (self.dim,) or hi.shape != (self.dim,) or np.any(hi <= lo):
             raise ValueError(f"box needs lo < hi, each of length {self.dim}; got lo={lo}, hi={hi}")
         axes = "xyz"
@@ -195,8 +206,10 @@ class Boundaries:
                 self.add_plane(f"{prefix}_{axes[d]}max", hi, -e, friction)
 
     def _add_mesh(self, name, points, cells, friction) -> None:
-        points = np.asarray(points, dtype=float)
-        cells = np.asarray(cells, dtype=np.int64)
+        from gransuspension.validation import real_array
+
+        points = real_array(f"points of boundary {name!r}", points, unit="m", finite=False)
+        cells = real_array(f"cells of boundary {name!r}", cells, integer=True)
         nv = self.dim  # nodes per cell: segment (2D) or triangle (3D)
         if points.ndim != 2 or points.shape[1] != self.dim or not np.all(np.isfinite(points)):
             raise ValueError(f"boundary {name!r}: points must be a finite ({'n'}, {self.dim}) array, got {points.shape}")
@@ -256,22 +269,32 @@ class Boundaries:
         if source is not None:
             from pathlib import Path
 
-            if not Path(source).is_file():
-                raise FileNotFoundError(f"gmsh mesh file {source!s} does not exist")
+            if not isinstance(source, (str, Path)) or not Path(source).is_file():
+                raise FileNotFoundError(f"source={source!r}: allowed an existing gmsh mesh file (it does not exist)")
             if not gmsh.isInitialized():
                 gmsh.initialize()
                 own = True
             gmsh.option.setNumber("General.Terminal", 0)
-            gmsh.open(str(source))
+            try:
+                gmsh.open(str(source))
+            except Exception as e:  # noqa: BLE001 - gmsh raises a bare Exception
+                if own:
+                    gmsh.finalize()
+                raise ValueError(f"source={str(source)!r}: allowed a gmsh .msh file; gmsh cannot read it: {e}") from None
         elif not gmsh.isInitialized():
             raise ValueError("source=None reads the current gmsh model, but gmsh is not initialized")
         try:
             gdim = self.dim - 1
             available = {gmsh.model.getPhysicalName(d, t): (d, t) for d, t in gmsh.model.getPhysicalGroups(gdim)}
+            if isinstance(friction, dict) and set(friction) - set(names):
+                raise ValueError(f"friction={friction!r}: allowed keys among the groups read, {list(names)} "
+                                 f"(unknown: {sorted(set(friction) - set(names))})")  # fmt: skip
             missing = [n for n in names if n not in available]
             if missing:
+                where = f"mesh file {str(source)!r}" if source is not None else "the gmsh model"
                 raise ValueError(
-                    f"unknown physical group name(s) {missing}: the mesh's {gdim}D physical groups are {sorted(available)}"
+                    f"unknown physical group name(s) {missing} in {where}: its {gdim}D physical groups are "
+                    f"{sorted(available)}"
                 )
             tags, coords, _ = gmsh.model.mesh.getNodes()
             coords = coords.reshape(-1, 3)[:, : self.dim]
@@ -298,6 +321,55 @@ class Boundaries:
         finally:
             if own:
                 gmsh.finalize()
+
+    # ---------------------------------------------------------- checkpoints
+    def geometry_fingerprint(self) -> str:
+        """SHA-256 (hex) of the geometry: group names, mesh points, entities
+        and planes (a restart on other boundaries is refused even when the
+        counts agree; a changed friction is a parameter the restart reports)."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for g in self.groups:
+            h.update(g.name.encode() + b"\0")
+        for a in (self.points, self.entity_kind, self.entity_nodes, self.entity_group, self.plane_point,
+                  self.plane_normal, self.plane_group):  # fmt: skip
+            h.update(str(a.shape).encode())
+            h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()
+
+    def state_dict(self) -> dict:
+        """The state a run changes (copies): each group's displacement,
+        impulse and last step, the contact grid's reach, and the geometry's
+        fingerprint (checked by :meth:`load_state_dict`)."""
+        return {
+            "groups": [{"name": g.name, "displacement": np.copy(g.displacement), "impulse": np.copy(g.impulse),
+                        "dt": float(g.dt)} for g in self.groups],  # fmt: skip
+            "grid_reach": float(self._grid_reach),
+            "geometry": self.geometry_fingerprint(),
+        }
+
+    def check_state_dict(self, state: dict) -> None:
+        """ValueError when ``state`` is not of these boundaries (other groups
+        or another geometry)."""
+        names = [g["name"] for g in state["groups"]]
+        if names != self.names:
+            raise ValueError(f"boundary groups {names} in the checkpoint, the scene has {self.names}")
+        if state.get("geometry") != self.geometry_fingerprint():
+            raise ValueError("the boundaries' geometry (mesh points, entities or planes) differs from the "
+                             "checkpoint's, with the same groups")  # fmt: skip
+
+    def load_state_dict(self, state: dict) -> None:
+        """Put back a :meth:`state_dict` (after :meth:`check_state_dict`)."""
+        self.check_state_dict(state)
+        for g, saved in zip(self.groups, state["groups"]):
+            g.displacement = np.array(saved["displacement"], dtype=float)
+            g.impulse = np.array(saved["impulse"], dtype=float)
+            g.dt = float(saved["dt"])
+        reach = float(state["grid_reach"])
+        if reach > 0 and reach != self._grid_reach:
+            self._grid = None
+            self.grid(reach / 1.5)  # the same grid as the run had
 
     # ------------------------------------------------------------- the grid
     def grid(self, reach: float):

@@ -25,7 +25,7 @@ from gransuspension.grains.neighbours import cell_list
 
 __all__ = ["detect_contacts", "warm_start", "contact_gaps"]
 
-_BUFFER = 512  # most partners of one grain within the alert distance
+_BUFFER = 512  # partners of one grain within the alert distance, at first (grown when more are found)
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -96,7 +96,6 @@ def _entity_gap(p, r, kind, e, nodes, points, n_out):
     return dist - r
 
 
-@nb.njit(cache=True, error_model="numpy")
 def detect_contacts(
     x, r, fixed, alert, capacity,
     points, entity_kind, entity_nodes, entity_group,
@@ -108,7 +107,36 @@ def detect_contacts(
     Returns ``(a, code, kind, group, n, d, count)``; if more than ``capacity``
     contacts exist, ``count`` is -(needed) and nothing is valid: call again
     with a larger capacity. ``group`` is the boundary group (-1 for grains).
+    A grain may have any number of partners: the per-grain buffer (first
+    :data:`_BUFFER`) is grown and the detection run again when one has more
+    (nothing is dropped). Two grain centres at the same point get the normal
+    +x (such a pair is refused up front by :mod:`gransuspension.validation`;
+    the kernel never makes a NaN normal).
     """
+    buffer = _BUFFER
+    while True:
+        out = _detect(
+            x, r, fixed, alert, capacity, buffer,
+            points, entity_kind, entity_nodes, entity_group,
+            grid_origin, grid_h, grid_dims, grid_offsets, grid_start, grid_entity, displacement,
+            plane_point, plane_normal, plane_group,
+        )  # fmt: skip
+        most = out[-1]
+        if most <= buffer:
+            return out[:-1]
+        buffer = 1 << int(most - 1).bit_length()  # the next power of two
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _detect(
+    x, r, fixed, alert, capacity, buffer,
+    points, entity_kind, entity_nodes, entity_group,
+    grid_origin, grid_h, grid_dims, grid_offsets, grid_start, grid_entity, displacement,
+    plane_point, plane_normal, plane_group,
+):  # fmt: skip
+    """The kernel of :func:`detect_contacts` with a per-grain buffer of
+    ``buffer`` partners; returns its tuple and the most partners of one grain
+    (above ``buffer``: nothing is valid, call again with a larger one)."""
     n_grains, dim = x.shape
     n_ent = entity_kind.shape[0]
     rmax = 0.0
@@ -121,11 +149,12 @@ def detect_contacts(
     cg = np.empty(capacity, dtype=np.int64)
     cn = np.empty((capacity, dim))
     cd = np.empty(capacity)
-    bcode = np.empty(_BUFFER, dtype=np.int64)
-    bkind = np.empty(_BUFFER, dtype=np.int64)
-    bgroup = np.empty(_BUFFER, dtype=np.int64)
-    bn = np.empty((_BUFFER, dim))
-    bd = np.empty(_BUFFER)
+    bcode = np.empty(buffer, dtype=np.int64)
+    bkind = np.empty(buffer, dtype=np.int64)
+    bgroup = np.empty(buffer, dtype=np.int64)
+    bn = np.empty((buffer, dim))
+    bd = np.empty(buffer)
+    most = 0  # the most partners of one grain (all counted, stored up to buffer)
     p = np.empty(dim)
     nrm = np.empty(dim)
     m = 0
@@ -163,11 +192,18 @@ def detect_contacts(
                         for k in range(dim):
                             dk = x[b, k] - x[a, k]
                             dist2 += dk * dk
-                        if dist2 >= reach * reach or nb_ >= _BUFFER:
+                        if dist2 >= reach * reach:
+                            continue
+                        if nb_ >= buffer:
+                            nb_ += 1  # counted, not stored: the caller runs again with a larger buffer
                             continue
                         dist = np.sqrt(dist2)
-                        for k in range(dim):
-                            bn[nb_, k] = (x[b, k] - x[a, k]) / dist
+                        if dist > 0.0:
+                            for k in range(dim):
+                                bn[nb_, k] = (x[b, k] - x[a, k]) / dist
+                        else:  # coincident centres: any unit normal, never NaN
+                            for k in range(dim):
+                                bn[nb_, k] = 1.0 if k == 0 else 0.0
                         bd[nb_] = dist - ra - r[b]
                         bcode[nb_] = b
                         bkind[nb_] = KIND_GRAIN
@@ -194,7 +230,9 @@ def detect_contacts(
                 for s in range(grid_start[base], grid_start[base + 1]):
                     e = grid_entity[s]
                     gap = _entity_gap(p, ra, entity_kind[e], e, entity_nodes, points, nrm)
-                    if gap < alert and nb_ < _BUFFER:
+                    if gap < alert and nb_ >= buffer:
+                        nb_ += 1
+                    elif gap < alert:
                         for k in range(dim):
                             bn[nb_, k] = nrm[k]
                         bd[nb_] = gap
@@ -208,7 +246,9 @@ def detect_contacts(
                 for k in range(dim):
                     s_ += (x[a, k] - plane_point[q, k] - displacement[g, k]) * plane_normal[q, k]
                 gap = s_ - ra
-                if gap < alert and nb_ < _BUFFER:
+                if gap < alert and nb_ >= buffer:
+                    nb_ += 1
+                elif gap < alert:
                     for k in range(dim):
                         bn[nb_, k] = -plane_normal[q, k]
                     bd[nb_] = gap
@@ -216,6 +256,10 @@ def detect_contacts(
                     bkind[nb_] = KIND_PLANE
                     bgroup[nb_] = g
                     nb_ += 1
+        if nb_ > buffer:
+            most = max(most, nb_)
+        if most > buffer:
+            continue  # the results will be discarded: count the rest only
         # sort this grain's partners by code (insertion sort: few entries)
         for i in range(1, nb_):
             j = i
@@ -244,9 +288,11 @@ def detect_contacts(
             for k in range(dim):
                 cn[m, k] = bn[i, k]
             m += 1
+    if most > buffer:
+        return ca[:0], cc[:0], ck[:0], cg[:0], cn[:0], cd[:0], 0, most
     if needed > capacity:
-        return ca, cc, ck, cg, cn, cd, -needed
-    return ca[:m], cc[:m], ck[:m], cg[:m], cn[:m], cd[:m], m
+        return ca, cc, ck, cg, cn, cd, -needed, buffer
+    return ca[:m], cc[:m], ck[:m], cg[:m], cn[:m], cd[:m], m, buffer
 
 
 @nb.njit(cache=True, error_model="numpy")

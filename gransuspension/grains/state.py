@@ -39,7 +39,9 @@ def _require_finite(name: str, value: np.ndarray) -> None:
 
 
 def _broadcast(name: str, value, n: int, dtype=float) -> np.ndarray:
-    arr = np.asarray(value, dtype=dtype)
+    from gransuspension.validation import real_array
+
+    arr = real_array(name, value, finite=False, integer=dtype is np.int64, logical=dtype is bool)
     if arr.ndim == 0:
         arr = np.full(n, arr, dtype=dtype)
     if arr.shape != (n,):
@@ -61,7 +63,7 @@ class Grains:
     """
 
     def __init__(self, dim: int):
-        if dim not in (2, 3):
+        if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r}")
         self.dim = dim
         self.x = np.zeros((0, dim))
@@ -136,7 +138,9 @@ class Grains:
         material: scalar or (n,) int >= 0, index into the solver's friction table.
         inertia_factor: ``a`` in ``I = a m r^2`` (2/5: solid sphere), in (0, 1].
         """
-        x = np.asarray(positions, dtype=float)
+        from gransuspension.validation import real_array
+
+        x = real_array("positions", positions, unit="m", finite=False)
         if x.ndim == 1 and x.size == self.dim:
             x = x.reshape(1, self.dim)
         if x.ndim != 2 or x.shape[1] != self.dim:
@@ -157,7 +161,7 @@ class Grains:
         if velocities is None:
             v = np.zeros((n, self.dim))
         else:
-            v = np.array(velocities, dtype=float)
+            v = real_array("velocities", velocities, unit="m/s", finite=False).copy()
             if v.ndim == 1 and v.size == self.dim:
                 v = np.tile(v, (n, 1))
             if v.shape != (n, self.dim):
@@ -188,9 +192,11 @@ class Grains:
         Returns the map from old to new indices (-1 for removed grains), which
         the solver uses to keep the warm start of the remaining contacts.
         """
+        from gransuspension.validation import real_array
+
         mask = np.asarray(mask)
         if mask.dtype != bool:
-            idx = mask.astype(np.int64)
+            idx = real_array("mask", mask, integer=True)
             mask = np.zeros(self.n, dtype=bool)
             mask[idx] = True
         if mask.shape != (self.n,):
@@ -212,6 +218,37 @@ class Grains:
         self._map = None
         self._n_taken = self.n
         return m
+
+    # ---------------------------------------------------------- checkpoints
+    _ARRAYS = ("x", "u", "omega", "r", "m", "inertia", "fixed", "material")
+
+    def state_dict(self) -> dict:
+        """The whole state (copies): every array of the module docstring, the
+        dimension, the revision counter and the index map of the grains added
+        or removed since the solver last took it (:meth:`take_index_map`: a
+        checkpoint after a removal keeps the warm start of the grains that
+        stay); plain NumPy arrays and numbers."""
+        return {"dim": int(self.dim), "revision": int(self.revision),
+                "index_map": None if self._map is None else self._map.copy(), "n_taken": int(self._n_taken),
+                **{k: getattr(self, k).copy() for k in self._ARRAYS}}  # fmt: skip
+
+    def load_state_dict(self, state: dict) -> None:
+        """Put back a :meth:`state_dict`; ValueError (nothing changed) when it
+        is another dimension or misses an array."""
+        missing = [k for k in ("dim", "revision", *self._ARRAYS) if k not in state]
+        if missing:
+            raise ValueError(f"grain state: {missing} missing")
+        if state["dim"] != self.dim:
+            raise ValueError(f"grain state: {state['dim']}D grains, these are {self.dim}D")
+        n = len(state["r"])
+        for k in self._ARRAYS:
+            if len(state[k]) != n:
+                raise ValueError(f"grain state: {k} has {len(state[k])} entries, r has {n}")
+        for k in self._ARRAYS:
+            setattr(self, k, np.array(state[k], copy=True))
+        self.revision = int(state["revision"])
+        self._map = None if state.get("index_map") is None else np.array(state["index_map"], dtype=np.int64)
+        self._n_taken = int(state.get("n_taken", self.n))
 
     # ------------------------------------------------------------- summaries
     def kinetic_energy(self) -> float:
