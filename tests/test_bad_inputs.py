@@ -281,8 +281,8 @@ CASES = [
     ("outlet pressure string", fluid_bc(lambda: Outlet("0")), VE,
      r"Outlet pressure='0': allowed a real number \[Pa\]"),
     # GrainSolver
-    ("tolerance string", solver(tolerance="1e-6"), ValueError, r"tolerance .*got '1e-6'"),
-    ("gravity string", solver(gravity="9.81"), ValueError, r"gravity .*got '9\.81'"),
+    ("tolerance string", solver(tolerance="1e-6"), VE, r"tolerance='1e-6': allowed a real number \[m\]"),
+    ("gravity string", solver(gravity="9.81"), VE, r"gravity='9\.81': allowed real numbers"),
     # fluid
     ("fluid density string", fluid(density="1000"), ValueError, r"density='1000': allowed a positive finite number"),
     ("viscosity string", fluid(viscosity="1e-3"), ValueError, r"viscosity='1e-3': allowed a positive finite number"),

@@ -512,3 +512,22 @@ def test_static_pile_wall_loads_agree_between_solvers(dim):
     for name in loads["queue"]:
         diff = np.abs(loads["anderson"][name] - loads["queue"][name]).max()
         assert diff <= max(counts[name], 1) * bound, (name, diff, counts[name] * bound)
+
+
+def test_numbers_are_not_read_from_text_and_an_empty_set_steps():
+    """A string where a number is due is refused with the parameter's name
+    (not converted); a solver over no grains advances its clock and its
+    moving boundaries, with nothing to solve."""
+    g = Grains(2)
+    for name, value in [("friction", "0.3"), ("tolerance", "1e-6"), ("max_displacement", "0.25"),
+                        ("gravity", ("0", "-9.81")), ("max_sweeps", "100"), ("alert", "1e-4"),
+                        ("overlap_limit", "1e-5"), ("overlap_recovery", True)]:  # fmt: skip
+        with pytest.raises(ValueError, match=name):
+            GrainSolver(g, **{name: value})
+    b = Boundaries(2)
+    b.add_plane("floor", (0.0, 0.0), (0.0, 1.0))
+    b.set_velocity("floor", (0.0, -0.5))
+    s = GrainSolver(g, b, gravity=(0, -G))
+    rep = s.step(1e-3)
+    assert rep.contacts == 0 and rep.converged and s.time == pytest.approx(1e-3)
+    np.testing.assert_allclose(b.displacement()[0], [0.0, -0.5e-3], rtol=1e-12)

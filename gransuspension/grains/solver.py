@@ -43,6 +43,7 @@ from gransuspension.grains.nscd import (
 #: the contact solvers :class:`GrainSolver` takes by name
 CONTACT_SOLVERS = ("anderson", "queue")
 from gransuspension.grains.state import Grains
+from gransuspension.validation import real_array
 
 __all__ = ["GrainSolver", "StepReport", "ContactSet"]
 
@@ -138,7 +139,7 @@ def _speed_bound(u0: np.ndarray, u1: np.ndarray, relative: bool) -> float:
 
 
 def _friction_matrix(friction) -> np.ndarray:
-    mu = np.atleast_2d(np.asarray(friction, dtype=float))
+    mu = np.atleast_2d(real_array("friction", friction))
     if mu.shape[0] != mu.shape[1] or not np.all(np.isfinite(mu)) or np.any(mu < 0):
         raise ValueError(
             f"friction must be >= 0: a scalar or a symmetric (materials x materials) table, got {friction!r}"
@@ -230,21 +231,27 @@ class GrainSolver:
             boundaries = Boundaries(dim)
         if boundaries.dim != dim:
             raise ValueError(f"boundaries are {boundaries.dim}D but grains are {dim}D")
-        g = np.zeros(dim) if gravity is None else np.asarray(gravity, dtype=float)
-        if g.shape != (dim,) or not np.all(np.isfinite(g)):
-            raise ValueError(f"gravity must be a finite vector of length {dim} [m/s^2], got {gravity!r}")
-        if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and tolerance > 0):
+        # numbers are numbers: text, booleans and None where a number is due are refused (real_array)
+        g = np.zeros(dim) if gravity is None else real_array("gravity", gravity, shape=(dim,), unit="m/s^2")
+        tolerance = float(real_array("tolerance", tolerance, shape=(), unit="m"))
+        if not tolerance > 0:
             raise ValueError(f"tolerance (zeta, Eq. 15) must be > 0 [m], got {tolerance!r}")
-        if not (int(max_sweeps) == max_sweeps and max_sweeps >= 1):
+        max_sweeps = int(real_array("max_sweeps", max_sweeps, shape=(), integer=True))
+        if max_sweeps < 1:
             raise ValueError(f"max_sweeps must be an integer >= 1, got {max_sweeps!r}")
-        if not (int(max_splits) == max_splits and max_splits >= 0):
+        max_splits = int(real_array("max_splits", max_splits, shape=(), integer=True))
+        if max_splits < 0:
             raise ValueError(f"max_splits must be an integer >= 0, got {max_splits!r}")
+        max_displacement = float(real_array("max_displacement", max_displacement, shape=()))
         if not (0 < max_displacement <= 1):
             raise ValueError(f"max_displacement must lie in (0, 1] (a fraction of the radius), got {max_displacement!r}")
+        overlap_recovery = float(real_array("overlap_recovery", overlap_recovery, shape=()))
         if not (0.0 <= overlap_recovery <= 1.0):
             raise ValueError(f"overlap_recovery must lie in [0, 1], got {overlap_recovery!r}")
-        if alert is not None and not (math.isfinite(alert) and alert > 0):
-            raise ValueError(f"alert must be > 0 [m], got {alert!r}")
+        if alert is not None:
+            alert = float(real_array("alert", alert, shape=(), unit="m"))
+            if not alert > 0:
+                raise ValueError(f"alert must be > 0 [m], got {alert!r}")
         if solver not in CONTACT_SOLVERS:
             raise ValueError(f"solver must be one of {CONTACT_SOLVERS}, got {solver!r}")
         self.grains = grains
@@ -306,6 +313,15 @@ class GrainSolver:
         for grp in self.boundaries.groups:
             grp.impulse[:] = 0.0
             grp.dt = dt
+        if n == 0:  # nothing to solve: the clock and the moving boundaries go on
+            for i, grp in enumerate(self.boundaries.groups):
+                if grp.velocity is not None:
+                    grp.displacement += dt * self.boundaries.velocity(self.time)[i]
+            self.time += dt
+            self.step_count += 1
+            self.contacts = _empty_contacts(self.dim, 0)
+            self.last_report = StepReport(self.time, 0, 0, 0, 0.0, True, 0, 1, 0.0)
+            return self.last_report
         invm = gr.inverse_mass
         accel = np.where(gr.fixed[:, None], 0.0, self.gravity[None, :] + f * invm[:, None])
         # sub-steps from the largest displacement the free velocities allow
@@ -407,8 +423,10 @@ class GrainSolver:
 
     def set_overlap_limit(self, limit: float | None) -> None:
         """Set the overlap limit [m] (None: ``5 * tolerance``; inf: none)."""
-        if limit is not None and not (isinstance(limit, (int, float)) and limit > 0):
-            raise ValueError(f"overlap_limit must be > 0 [m] (inf: no limit) or None, got {limit!r}")
+        if limit is not None:
+            limit = float(real_array("overlap_limit", limit, shape=(), unit="m", finite=False))
+            if not limit > 0:
+                raise ValueError(f"overlap_limit must be > 0 [m] (inf: no limit) or None, got {limit!r}")
         self._overlap_limit = limit
 
     def _effective_gap(self, gap: np.ndarray, zeta: float) -> np.ndarray:
