@@ -4,7 +4,7 @@ A sweep that pushes the numerics of the coupled scene: the time step from 1 to
 16 times the base 1 ms, the density ratio rho_p / rho_f from 1.05 to 2500, the
 viscosity from 1e-5 to 10 Pa s, loose and dense packings, dry and immersed, and
 the same on 2 MPI ranks with grains crossing the rank boundary (the fluid box
-is cut between the ranks, the grains fill its width). Each case runs 25 steps
+is cut between the ranks, the grains fill its width). Each case runs ``--steps`` (200) steps
 of a small 2D scene (seconds) through :class:`~gransuspension.simulation.Simulation`
 with its validation and guards on, and ends as
 
@@ -41,10 +41,12 @@ from gransuspension.guards import SimulationError
 from gransuspension.simulation import Simulation
 from gransuspension.validation import ValidationError
 
+from flow import stamp  # benchmarks/ (the script's folder): the one stamp of commit, date and machine
+
 ROOT = Path(__file__).resolve().parents[1]
 
 BASE_DT = 1e-3
-STEPS = 25
+STEPS = 200  # per case, the default of --steps
 G = (0.0, -9.81)
 WIDTH, HEIGHT, CELL, RADIUS = 0.02, 0.03, 0.003, 5e-4
 
@@ -121,7 +123,7 @@ class _Collect(logging.Handler):
         self.messages.append(record.getMessage())
 
 
-def run_case(c, comm=MPI.COMM_WORLD):
+def run_case(c, comm=MPI.COMM_WORLD, steps=STEPS):
     p = c["parameters"]
     dt = BASE_DT * p["dt_factor"]
     handler = _Collect()
@@ -149,7 +151,7 @@ def run_case(c, comm=MPI.COMM_WORLD):
                 metrics["max_patankar"] = max(metrics["max_patankar"], info.coupling.max_patankar)
                 metrics["fluid_iterations"] += info.fluid.iterations
 
-        sim.run(STEPS * dt * (1 - 1e-12), dt, callback=watch)
+        sim.run((steps + 0.5) * dt, dt, callback=watch)
         g = gs.grains
         finite = bool(np.all(np.isfinite(g.x)) and np.all(np.isfinite(g.u)) and np.all(np.isfinite(g.omega)))
         if fluid is not None:
@@ -175,9 +177,9 @@ def run_case(c, comm=MPI.COMM_WORLD):
     return out
 
 
-def worker(names, path):
+def worker(names, path, steps):
     comm = MPI.COMM_WORLD
-    results = [run_case(c, comm) for c in all_cases() if c["name"] in names]
+    results = [run_case(c, comm, steps) for c in all_cases() if c["name"] in names]
     if comm.rank == 0:
         Path(path).write_text(json.dumps(results))
 
@@ -187,9 +189,10 @@ def main():
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "stability.json"))
     ap.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
     ap.add_argument("--worker-out", help=argparse.SUPPRESS)
+    ap.add_argument("--steps", type=int, default=STEPS, help="steps per case (default %(default)s)")
     args = ap.parse_args()
     if args.worker:
-        worker(args.worker, args.worker_out)
+        worker(args.worker, args.worker_out, args.steps)
         return
     logging.getLogger("gransuspension").setLevel(logging.WARNING)
     logging.getLogger("gransuspension").propagate = False  # collected per case, not printed
@@ -198,14 +201,14 @@ def main():
     serial = [c for c in cases if c["parameters"]["ranks"] == 1]
     parallel = [c for c in cases if c["parameters"]["ranks"] == 2]
     for c in serial:
-        results.append(run_case(c))
+        results.append(run_case(c, steps=args.steps))
         print(_row(results[-1]), flush=True)
     if parallel:
         with tempfile.TemporaryDirectory() as d:
             tmp = Path(d) / "mpi.json"
             mpirun = Path(sys.executable).parent / "mpirun"
-            cmd = [str(mpirun), "-n", "2", sys.executable, __file__, "--worker-out", str(tmp), "--worker",
-                   *[c["name"] for c in parallel]]  # fmt: skip
+            cmd = [str(mpirun), "-n", "2", sys.executable, __file__, "--steps", str(args.steps), "--worker-out", str(tmp),
+                   "--worker", *[c["name"] for c in parallel]]  # fmt: skip
             env = {**os.environ, "OMP_NUM_THREADS": "1"}
             proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1200)
             if proc.returncode != 0 or not tmp.exists():
@@ -218,7 +221,8 @@ def main():
     summary = {k: sum(r["outcome"] == k for r in results) for k in ("stable", "stopped", "silent-nan", "error")}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps({
-        "description": "benchmarks/stability.py: 25 steps per case of a 2D box (0.02 x 0.03 m, cells 3 mm, "
+        **stamp(),
+        "description": f"benchmarks/stability.py: {args.steps} steps per case of a 2D box (0.02 x 0.03 m, cells 3 mm, "
                        f"grains r = {RADIUS} m, rho_p = 2500 kg/m^3 unless said), base dt = {BASE_DT} s",
         "summary": summary,
         "cases": results,
