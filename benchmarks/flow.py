@@ -138,6 +138,7 @@ def main():
     ap.add_argument("--tolerance", type=float, default=1e-6, help="zeta [m]")
     ap.add_argument("--output", default=str(RESULTS))
     a = ap.parse_args()
+    st = stamp()  # the code that runs: taken before, not after, the long runs
     cases = []
     for size in a.sizes.split(","):
         if size not in SIZES:
@@ -161,7 +162,6 @@ def main():
                 case["time_over_queue"] = o["seconds_per_step"] / ours["queue"]["seconds_per_step"]
                 case["sweeps_over_queue"] = o["sweeps"] / ours["queue"]["sweeps"]
             cases.append(case)
-    st = stamp()
     for case in cases:
         case.update(st)
     # sizes not rerun keep their cases (each stamped with its own commit and date)

@@ -28,6 +28,7 @@ def main():
     ap.add_argument("--configs", default=",".join(CONFIGS), help="comma-separated, from: " + ", ".join(CONFIGS))
     ap.add_argument("--output", default=str(Path(__file__).parent / "results" / "rest.json"))
     a = ap.parse_args()
+    st = stamp()  # the code that runs: taken before, not after, the long runs
     size = SIZES["6.6k"] if a.dim == 3 else {}
     cases = []
     for name in a.configs.split(","):
@@ -50,7 +51,7 @@ def main():
                 "max_overlap_last_second": float(ov[-1000:].max()), "kinetic_energy_end": ke, "cpu_seconds": cpu}  # fmt: skip
         print(case, flush=True)
         cases.append(case)
-    out = dict(stamp(), cases=cases)
+    out = dict(st, cases=cases)
     Path(a.output).write_text(json.dumps(out, indent=1))
     print("wrote", a.output)
 

@@ -153,6 +153,7 @@ def main():
     ap.add_argument("--migflow-budget", type=float, default=1800.0, help="wall seconds MigFlow may take")
     ap.add_argument("--no-migflow", action="store_true")
     a = ap.parse_args()
+    st = stamp()  # the code that runs: taken before, not after, the long runs
     case = settle()
     n = len(case["radii"])
     mig = None if a.no_migflow else run_migflow(a.steps, a.warmup, a.migflow_budget)
@@ -176,7 +177,6 @@ def main():
             c["discharge_difference"] = o["discharge_rate"] - mig["discharge_rate"]
             c["discharge_noise"] = float(2 * noise)
         cases.append(c)
-    st = stamp()
     for c in cases:
         c.update(st)
     old = json.loads(RESULTS.read_text()).get("cases", []) if RESULTS.exists() else []
