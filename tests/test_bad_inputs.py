@@ -106,21 +106,30 @@ def fluid(**kw):
     return case
 
 
-def mesh_without_groups(out):
+def square_mesh(path, named=False):
+    """A 2 cm square meshed by gmsh, written to ``path``; ``named``: with the
+    physical groups ``walls`` (its sides) and ``fluid`` (its surface)."""
     import gmsh
 
-    from gransuspension.fluid import read_mesh
-
-    out.mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
     gmsh.initialize()
     gmsh.option.setNumber("General.Terminal", 0)
-    gmsh.model.add("plain")
+    gmsh.model.add("square")
     gmsh.model.occ.addRectangle(0, 0, 0, 0.02, 0.02)
     gmsh.model.occ.synchronize()
+    if named:
+        gmsh.model.addPhysicalGroup(1, [1, 2, 3, 4], name="walls")
+        gmsh.model.addPhysicalGroup(2, [1], name="fluid")
     gmsh.model.mesh.generate(2)
-    gmsh.write(str(out / "plain.msh"))
+    gmsh.write(str(path))
     gmsh.finalize()
-    read_mesh(out / "plain.msh")
+    return path
+
+
+def mesh_without_groups(out):
+    from gransuspension.fluid import read_mesh
+
+    read_mesh(square_mesh(out / "plain.msh"))
 
 
 def not_a_mesh(out):
@@ -132,18 +141,7 @@ def not_a_mesh(out):
 
 
 def walls_from_groupless(out):
-    import gmsh
-
-    out.mkdir(parents=True, exist_ok=True)
-    gmsh.initialize()
-    gmsh.option.setNumber("General.Terminal", 0)
-    gmsh.model.add("plain")
-    gmsh.model.occ.addRectangle(0, 0, 0, 0.02, 0.02)
-    gmsh.model.occ.synchronize()
-    gmsh.model.mesh.generate(2)
-    gmsh.write(str(out / "plain.msh"))
-    gmsh.finalize()
-    Boundaries(2).add_gmsh(["walls"], source=out / "plain.msh")
+    Boundaries(2).add_gmsh(["walls"], source=square_mesh(out / "plain.msh"))
 
 
 def walls(call):
@@ -162,20 +160,8 @@ def fluid_bc(make):
 
 
 def walls_friction_unknown_group(out):
-    import gmsh
-
-    out.mkdir(parents=True, exist_ok=True)
-    gmsh.initialize()
-    gmsh.option.setNumber("General.Terminal", 0)
-    gmsh.model.add("named")
-    gmsh.model.occ.addRectangle(0, 0, 0, 0.02, 0.02)
-    gmsh.model.occ.synchronize()
-    gmsh.model.addPhysicalGroup(1, [1, 2, 3, 4], name="walls")
-    gmsh.model.addPhysicalGroup(2, [1], name="fluid")
-    gmsh.model.mesh.generate(2)
-    gmsh.write(str(out / "named.msh"))
-    gmsh.finalize()
-    Boundaries(2).add_gmsh(["walls"], source=out / "named.msh", friction={"wall": 0.3})  # "wall": a typo
+    source = square_mesh(out / "named.msh", named=True)
+    Boundaries(2).add_gmsh(["walls"], source=source, friction={"wall": 0.3})  # "wall": a typo
 
 
 def empty_step(out):
