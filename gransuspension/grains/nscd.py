@@ -63,7 +63,12 @@ zeta. Tried on the same states and left (2D channel, median sweeps: queue
 250, plain sweeps 170-770): sweeps ordered along gravity (top-down, and
 symmetric): 295; over-relaxation 1.3-1.7: 570-690 (worse); a coarse
 correction by piecewise-constant stress per aggregate of 4-16 diameters
-(Galerkin, then projected): no gain (its projection on the cones undoes it).
+(Galerkin, then projected): no gain (that space holds 0.1 % of the error's
+energy); an extrapolated warm start: 7-30 % more. On the 3D states (queue
+190-404 sweeps, Anderson 52-128): Anderson's depth 2-8 and its restarts
+change nothing (the few status changes of each sweep limit it, not the
+history); a mixing factor of 1.5 saves 6 %, 0.4-0.8 costs 6-40 %; handing
+over to the queue once few contacts are off costs 2-3 times more.
 
 Impulses: ``pn`` [N s] (scalar, >= 0, pushes ``a`` away from its partner
 along ``-n``) and ``pt`` [N s], the tangential impulse on the partner (on
