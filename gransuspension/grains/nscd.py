@@ -564,9 +564,11 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
     it is a plain one, not a combination, so the meaning of zeta is kept.
 
     Measured on captured flowing states of the 3D channel (6.6k spheres,
-    30-34k contacts, zeta = 1e-6 m): 3.3-3.7 times fewer sweeps than the
-    queue with ``every = 1``, 2.6-3.0 times with 2, and 1.5-1.7 times less
-    time (benchmarks/flow.py). The history costs ``2 depth`` vectors of
+    30-34k contacts, zeta = 1e-6 m): 3.2-3.7 times fewer sweeps than the
+    queue with ``every = 1``, 2.8-3.0 times with 2 (the default: a
+    combination costs about 1.3 sweeps); over the flowing window of
+    benchmarks/flow.py 0.61 (6.6k spheres) and 0.59 (26.6k) of the queue's
+    time per step. The history costs ``2 depth`` vectors of
     ``(1 + 1 or 3) M`` single-precision floats (differences only: the
     products are summed in double precision, and the answer is the plain
     sweep's; on the 3D states single precision took the same sweeps and

@@ -39,11 +39,11 @@ from gransuspension.grains.nscd import (
     solve_contacts_anderson,
     unpack_contacts,
 )
+from gransuspension.grains.state import Grains
+from gransuspension.validation import real_array
 
 #: the contact solvers :class:`GrainSolver` takes by name
 CONTACT_SOLVERS = ("anderson", "queue")
-from gransuspension.grains.state import Grains
-from gransuspension.validation import real_array
 
 __all__ = ["GrainSolver", "StepReport", "ContactSet"]
 
@@ -199,8 +199,9 @@ class GrainSolver:
         Only for ``solver="queue"``.
     solver: the contact solver. ``"anderson"`` (default): Gauss-Seidel
         sweeps with Anderson acceleration
-        (:func:`~gransuspension.grains.nscd.solve_contacts_anderson`: 2.6-3.7
-        times fewer sweeps in dense flow); ``"queue"``: the paper's queue
+        (:func:`~gransuspension.grains.nscd.solve_contacts_anderson`: in the
+        flowing 3D channel 2.8-3.0 times fewer sweeps and 0.6 of the queue's
+        time per step, benchmarks/flow.py); ``"queue"``: the paper's queue
         Gauss-Seidel (:func:`~gransuspension.grains.nscd.solve_contacts`).
         Both stop on the same test: a whole sweep with no contact changed by
         more than ``tolerance`` (Eq. 15).
