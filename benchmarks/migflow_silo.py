@@ -27,7 +27,6 @@ import numpy as np
 
 import silo_scene as scene
 from migflow_grains import QUEUE_WARNING, _StdoutLog
-from overlap import max_overlap
 
 
 def main(argv=None):
@@ -89,26 +88,18 @@ def main(argv=None):
                 pos = pp.position()
                 rr = pp.r()[:, 0]
                 grain = rr > 0
-                xg, rg = pos[grain], rr[grain]
-                inside = xg[:, 1] > -p["drop"]
                 rec["cpu"].append(c1 - c0)
                 rec["sweeps"].append(solves / max(ncont, 1))
                 rec["converged"].append(bool(ok) and nfail == 0)
-                rec["overlap"].append(max(max_overlap(xg[inside], rg[inside]), scene.side_overlap(xg, rg)))
+                rec["overlap"].append(scene.overlap_now(pos[grain], rr[grain]))
                 rec["grains"].append(int(grain.sum()))
     finally:
         log.close()
-    steps = len(rec["cpu"])
-    cpu = np.array(rec["cpu"])
-    res = {"seconds_per_step": float(np.median(cpu)),
-           "us_per_grain_step": float(np.median(cpu) / np.mean(rec["grains"]) * 1e6),
-           "sweeps": float(np.median(rec["sweeps"])), "converged_fraction": float(np.mean(rec["converged"])),
-           "max_overlap": float(np.max(rec["overlap"])), "discharge_rate": (gone - gone_at_warmup) / (steps * p["dt"]),
-           "n_grains_mean": float(np.mean(rec["grains"])), "window_steps": steps,
-           "code": "MigFlow scontact", "mode": "iterate(force_motion=1)", "alert": pp.contact_detection_d}  # fmt: skip
+    res = scene.summarise(rec, gone - gone_at_warmup)
+    res.update(code="MigFlow scontact", mode="iterate(force_motion=1)", alert=pp.contact_detection_d)
     with open(a.out, "w") as f:
         json.dump(res, f, indent=1)
-    print(f"MigFlow silo: {res['seconds_per_step']:.4g} s/step over {steps} steps", file=sys.stderr)
+    print(f"MigFlow silo: {res['seconds_per_step']:.4g} s/step over {res['window_steps']} steps", file=sys.stderr)
 
 
 if __name__ == "__main__":

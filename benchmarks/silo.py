@@ -39,7 +39,6 @@ import numpy as np
 import silo_scene as scene
 from flow import CONFIGS, RESULTS, WORK, stamp
 from gransuspension import Boundaries, GrainSolver, Grains
-from overlap import max_overlap
 
 ROOT = Path(__file__).resolve().parent
 MESH = WORK / "silo.msh"
@@ -90,12 +89,6 @@ def settle(seconds: float = 0.8) -> dict:
     return out
 
 
-def overlap_now(x, r) -> float:
-    """Grain pairs and side walls: the same measure for both codes."""
-    inside = x[:, 1] > -scene.PARAMS["drop"]
-    return max(max_overlap(x[inside], r[inside]), scene.side_overlap(x, r))
-
-
 def run_ours(case: dict, config: str, steps: int, warmup: int) -> dict:
     p = scene.PARAMS
     solver, limit = CONFIGS[config]
@@ -119,18 +112,9 @@ def run_ours(case: dict, config: str, steps: int, warmup: int) -> dict:
             rec["cpu"].append(c1 - c0)
             rec["sweeps"].append(rep.solves / max(rep.contacts, 1))
             rec["converged"].append(rep.converged)
-            rec["overlap"].append(overlap_now(g.x, g.r))
+            rec["overlap"].append(scene.overlap_now(g.x, g.r))
             rec["grains"].append(g.n)
-    return summarise(rec, (gone - gone_at_warmup) / (steps * p["dt"]))
-
-
-def summarise(rec: dict, rate: float) -> dict:
-    cpu = np.array(rec["cpu"])
-    n = float(np.mean(rec["grains"]))
-    return {"seconds_per_step": float(np.median(cpu)), "us_per_grain_step": float(np.median(cpu) / n * 1e6),
-            "sweeps": float(np.median(rec["sweeps"])), "converged_fraction": float(np.mean(rec["converged"])),
-            "max_overlap": float(np.max(rec["overlap"])), "discharge_rate": rate, "n_grains_mean": n,
-            "window_steps": len(cpu)}  # fmt: skip
+    return scene.summarise(rec, gone - gone_at_warmup)
 
 
 def run_migflow(steps: int, warmup: int, budget: float) -> dict | None:

@@ -9,12 +9,14 @@ MigFlow with ``ParticleProblem.load_msh_boundaries`` (triangles, edges and
 vertices in both). Grains falling ``drop`` below the floor leave the
 simulation in both codes.
 
-Numpy and gmsh only: importable from both venvs.
+Numpy, scipy (``overlap.py``) and gmsh only: importable from both venvs.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from overlap import max_overlap
 
 #: the scene [m, kg/m^3, s]: width (x) and depth (z) of the silo, its height, the orifice's side, the
 #: free grains' fill height, the grains and their friction, the step and zeta
@@ -88,3 +90,21 @@ def side_overlap(x, r, p=PARAMS) -> float:
     xi, ri = x[inside], r[inside]
     d = np.minimum.reduce([xi[:, 0], p["width"] - xi[:, 0], xi[:, 2], p["depth"] - xi[:, 2]])
     return float(max(0.0, np.max(ri - d)))
+
+
+def overlap_now(x, r, p=PARAMS) -> float:
+    """Largest overlap [m] of the grains still in the silo: grain pairs and side walls (both codes)."""
+    inside = x[:, 1] > -p["drop"]
+    return max(max_overlap(x[inside], r[inside]), side_overlap(x, r, p))
+
+
+def summarise(rec: dict, gone: int, p=PARAMS) -> dict:
+    """One code's numbers over the timed window (both codes): ``rec`` holds per
+    step ``cpu`` [s], ``sweeps``, ``converged``, ``overlap`` [m] and
+    ``grains``; ``gone`` grains left through the orifice during it."""
+    cpu = np.array(rec["cpu"])
+    n = float(np.mean(rec["grains"]))
+    return {"seconds_per_step": float(np.median(cpu)), "us_per_grain_step": float(np.median(cpu) / n * 1e6),
+            "sweeps": float(np.median(rec["sweeps"])), "converged_fraction": float(np.mean(rec["converged"])),
+            "max_overlap": float(np.max(rec["overlap"])), "discharge_rate": gone / (len(cpu) * p["dt"]),
+            "n_grains_mean": n, "window_steps": len(cpu)}  # fmt: skip

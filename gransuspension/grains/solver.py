@@ -315,9 +315,7 @@ class GrainSolver:
             grp.impulse[:] = 0.0
             grp.dt = dt
         if n == 0:  # nothing to solve: the clock and the moving boundaries go on
-            for i, grp in enumerate(self.boundaries.groups):
-                if grp.velocity is not None:
-                    grp.displacement += dt * self.boundaries.velocity(self.time)[i]
+            self._move_boundaries(dt, self.boundaries.velocity(self.time))
             self.time += dt
             self.step_count += 1
             self.contacts = _empty_contacts(self.dim, 0)
@@ -404,9 +402,7 @@ class GrainSolver:
         # positions (Eq. 10: q^{n+1} = q^n + h u^{n+1}); fixed grains move at their prescribed u
         gr.x += h * gr.u
         if len(bvel):
-            for i, grp in enumerate(bd.groups):
-                if grp.velocity is not None:
-                    grp.displacement += h * bvel[i]
+            self._move_boundaries(h, bvel)
             if np.any(nb):
                 imp = c.pn[nb, None] * c.normal[nb] + c.pt[nb]
                 acc = np.zeros((len(bd.groups), self.dim))
@@ -416,6 +412,12 @@ class GrainSolver:
         self.time += h
         self.contacts = c
         self._prev = (c.a, c.code, pn, pt, h)
+
+    def _move_boundaries(self, h: float, bvel: np.ndarray) -> None:
+        """Advance the moving boundary groups by ``h`` [s] at their velocities ``bvel`` (groups, dim) [m/s]."""
+        for i, grp in enumerate(self.boundaries.groups):
+            if grp.velocity is not None:
+                grp.displacement += h * bvel[i]
 
     @property
     def overlap_limit(self) -> float:
