@@ -29,14 +29,12 @@ from __future__ import annotations
 import argparse
 import json
 import pickle
-import platform
-import subprocess
 import time
-from datetime import datetime, UTC
 from pathlib import Path
 
 import numpy as np
 
+from gransuspension import provenance
 from gransuspension.scenes import channel_scene
 
 ROOT = Path(__file__).resolve().parent
@@ -56,18 +54,9 @@ SIZES = {
 CONFIGS = {"queue": ("queue", float("inf")), "anderson": ("anderson", float("inf")), "anderson+limit": ("anderson", None)}
 
 
-def commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                              check=True).stdout.strip()  # fmt: skip
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def stamp() -> dict:
-    """Where a result comes from: commit, date (UTC) and machine."""
-    return {"commit": commit(), "date": datetime.now(UTC).isoformat(timespec="seconds"),
-            "machine": platform.processor() or platform.machine()}  # fmt: skip
+    """Where a result comes from: commit, date (UTC), machine (:func:`gransuspension.provenance.stamp`)."""
+    return provenance.stamp(ROOT)
 
 
 def settled(size: str, t_rest: float, tolerance: float):

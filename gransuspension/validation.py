@@ -45,6 +45,9 @@ __all__ = [
     "Problem",
     "ValidationError",
     "check_path",
+    "invalid",
+    "number",
+    "optional_number",
     "real_array",
     "validate_mesh",
     "validate_parameters",
@@ -151,6 +154,43 @@ def real_array(name: str, value, *, shape=None, unit: str = "", finite: bool = T
         if not ok:
             fail(f"got shape {a.shape}")
     return a
+
+
+def invalid(name: str, value, allowed: str, hint: str = "") -> ValidationError:
+    """The :class:`ValidationError` (a ``ValueError``) naming a parameter, its
+    value and what is allowed, to raise: ``raise invalid("dt", dt, "> 0 [s]")``."""
+    return ValidationError([Problem(name, _text(value, 200), allowed, hint)])
+
+
+def number(name: str, value, lo=None, hi=None, *, lo_open: bool = False, hi_open: bool = False, unit: str = "",
+           integer: bool = False) -> float | int:
+    """``value`` as a finite float (``integer``: an int) in [lo, hi] (``lo_open``,
+    ``hi_open``: the open end), or :class:`ValidationError` naming ``name``, the
+    value and the allowed range with its ``unit``. Never read from text
+    (``"0.003"`` is refused), booleans are not numbers."""
+    kind = "integer" if integer else "number"
+    u = f" [{unit}]" if unit else ""
+    ends = [] if lo is None else [f"> {lo}" if lo_open else f">= {lo}"]
+    ends += [] if hi is None else [f"< {hi}" if hi_open else f"<= {hi}"]
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise invalid(name, value, f"a finite {kind} {' and '.join(ends)}{u}".replace("  ", " ").rstrip(),
+                      "numbers are not read from text" if isinstance(value, str) else "")
+    v = float(value)
+    if integer and math.isfinite(v) and v != int(v):
+        raise invalid(name, value, "an integer")
+    ok = math.isfinite(v)
+    if lo is not None:
+        ok = ok and (v > lo if lo_open else v >= lo)
+    if hi is not None:
+        ok = ok and (v < hi if hi_open else v <= hi)
+    if not ok:
+        raise invalid(name, value, f"a finite {kind} {' and '.join(ends)}{u}".replace("  ", " ").rstrip())
+    return int(v) if integer else v
+
+
+def optional_number(name: str, value, *args, **kwargs) -> float | int | None:
+    """None, or :func:`number` of ``value``."""
+    return None if value is None else number(name, value, *args, **kwargs)
 
 
 def check_path(name: str, path, *, file: bool = False) -> Path | None:

@@ -278,9 +278,9 @@ CASES = [
     ("walls from a mesh without groups", walls_from_groupless, ValueError, r"unknown physical group name\(s\) "
      r"\['walls'\] in mesh file '.*plain\.msh'", ["plain.msh"]),
     # scenes: before any mesh is built or file written
-    ("scene radius string", channel(radius="0.003"), VE, r"radius='0\.003': allowed a finite number \[m\]"),
-    ("scene density string", channel(density="2500"), VE, r"density='2500': allowed a finite number \[kg/m\^3\]"),
-    ("scene V string", channel(V="0.064"), VE, r"V='0\.064': allowed a finite number \[m/s\]"),
+    ("scene radius string", channel(radius="0.003"), VE, r"radius='0\.003': allowed a finite number > 0 \[m\]; numbers are not read from text"),
+    ("scene density string", channel(density="2500"), VE, r"density='2500': allowed a finite number > 0 \[kg/m\^3\]"),
+    ("scene V string", channel(V="0.064"), VE, r"V='0\.064': allowed a finite number >= 0 \[m/s\]"),
     ("scene n_grains beyond fill_height", channel(n_grains=100000, fill_height=0.3), VE,
      r"n_grains=100000: allowed at most \d+, the grains a column of fill_height=0\.3 m holds"),
     ("scene radius in micrometres", channel(radius=3e-6), VE, r"radius=3e-06: allowed a radius for which the scene "
@@ -294,7 +294,7 @@ CASES = [
     ("scene output_every string", channel(output_every="5"), VE, r"output_every='5': allowed a finite integer"),
     ("scene fluid density string", channel(fluid_density="1000", fluid_viscosity=1e-3), VE,
      r"fluid_density='1000': allowed a finite number"),
-    ("hopper aperture string", hopper(aperture="0.03"), VE, r"aperture='0\.03': allowed a finite number \[m\]"),
+    ("hopper aperture string", hopper(aperture="0.03"), VE, r"aperture='0\.03': allowed a finite number >= 0\.012 and < 0\.1 \[m\]"),
     ("hopper n_grains beyond fill_height", hopper(n_grains=10**6), VE, r"n_grains=1000000: allowed at most \d+"),
     ("fluid_box lengths string", fluid_bc(lambda: fluid_box("0.02 0.02", 0.005, density=1000.0, viscosity=1e-3)), VE,
      r"lengths='0\.02 0\.02': allowed real numbers"),

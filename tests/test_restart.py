@@ -139,6 +139,11 @@ def test_a_scene_restarted_in_each_phase_writes_the_uninterrupted_summary(tmp_pa
 
     a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("restarted", "reference"))
     a.pop("wall_seconds"), b.pop("wall_seconds")
+    # where each ran from (its date, its checkpoint folder) apart, the same file
+    for k in ("date", "machine", "python"):
+        a.pop(k), b.pop(k)
+    pa, pb = a.pop("parameters"), b.pop("parameters")
+    assert pa.pop("checkpoint_dir") is not None and pb.pop("checkpoint_dir") is None and pa == pb
     assert a == b
 
 

@@ -1,0 +1,75 @@
+"""A closed box of fluid: the simplest scene a coupled run starts from."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from mpi4py import MPI
+
+from gransuspension import meshes as _meshes
+
+__all__ = ["box_walls", "fluid_box"]
+
+
+def box_walls(dim: int) -> list[str]:
+    """Physical names of the sides of :func:`gransuspension.meshes.box`."""
+    return ["left", "right", "bottom", "top"] + (["front", "back"] if dim == 3 else [])
+
+
+def fluid_box(
+    lengths: Sequence[float],
+    cell_size: float,
+    *,
+    density: float,
+    viscosity: float,
+    gravity: Sequence[float] | None = None,
+    comm: MPI.Comm = MPI.COMM_WORLD,
+    structured: bool = False,
+    **fluid_options,
+):
+    """A closed box [0, Lx] x [0, Ly] (x [0, Lz]) of fluid with no-slip walls,
+    ready for coupling (varying porosity, interaction terms, DG1 fields).
+
+    Args:
+        lengths: box sides [m], 2 (2D) or 3 (3D) values.
+        cell_size: mesh size [m]; for the unresolved coupling use cells several
+            grain diameters wide.
+        density: fluid density [kg/m^3]; viscosity: dynamic viscosity [Pa s].
+        gravity: g [m/s^2] or None.
+        comm: MPI communicator of the fluid.
+        structured: a transfinite (structured simplex) mesh.
+        fluid_options: other :class:`~gransuspension.fluid.FluidSolver` arguments.
+
+    Returns:
+        the :class:`~gransuspension.fluid.FluidSolver`.
+    """
+    import gmsh
+
+    from gransuspension.fluid import FluidSolver, Wall, read_mesh
+
+    from gransuspension.validation import real_array
+
+    lengths = [float(v) for v in real_array("lengths", lengths, shape=(-1,), unit="m", finite=False)]
+    dim = len(lengths)
+    if dim not in (2, 3):
+        raise ValueError(f"lengths={lengths!r}: allowed 2 (2D) or 3 (3D) side lengths [m]")
+    if not all(np.isfinite(lengths)) or min(lengths) <= 0:
+        raise ValueError(f"lengths={lengths!r}: allowed positive side lengths [m]")
+    cell_size = float(real_array("cell_size", cell_size, shape=(), unit="m", finite=False))
+    if not (np.isfinite(cell_size) and 0 < cell_size <= max(lengths)):
+        raise ValueError(f"cell_size={cell_size!r}: allowed a size in (0, {max(lengths)}] [m]")
+    if comm.rank == 0:
+        _meshes.box(cell_size, dim, tuple(lengths) + (1.0,) * (3 - dim), structured=structured)
+    md = read_mesh(gmsh, comm, gdim=dim)
+    if comm.rank == 0:
+        gmsh.finalize()
+    opts = {"varying_porosity": True, "interaction": True, "field_degree": 1, **fluid_options}
+    return FluidSolver(
+        md,
+        density=density,
+        viscosity=viscosity,
+        boundaries={name: Wall() for name in box_walls(dim)},
+        gravity=gravity,
+        **opts,
+    )
