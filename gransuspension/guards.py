@@ -38,10 +38,11 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import typing
 
 import numpy as np
 
-__all__ = ["GUARDS", "Guards", "SimulationError", "escaped_grains", "first_nonfinite", "outside_mesh"]
+__all__ = ["GUARDS", "Guards", "RunGuards", "SimulationError", "escaped_grains", "first_nonfinite", "outside_mesh"]
 
 logger = logging.getLogger("gransuspension")
 
@@ -212,3 +213,165 @@ class WarningCounter:
         c = self.counts.get(kind, 0) + 1
         self.counts[kind] = c
         return c if (c == 1 or math.log10(c).is_integer()) else None
+
+
+class RunGuards:
+    """The guards of one run: the checks a :class:`~gransuspension.simulation.Simulation`
+    makes around each step, with their thresholds (:class:`Guards`) and their
+    memory (unconverged steps in a row, the scene's speed scale, how often each
+    warning was given), which its checkpoints keep (:meth:`state_dict`).
+
+    Args:
+        guards: the thresholds.
+        rank: the MPI rank (only rank 0 logs).
+    """
+
+    def __init__(self, guards: Guards, rank: int = 0):
+        self.guards = guards
+        self.rank = rank
+        self.counter = WarningCounter()
+        self.unconverged_run = 0
+        #: the scene's speed scale [m/s] (:meth:`reference_speed`)
+        self.speed_scale: float | None = None
+
+    # ------------------------------------------------------------ reporting
+    def warn(self, message: str) -> None:
+        """Log a warning (rank 0)."""
+        if self.rank == 0:
+            logger.warning(message)
+
+    def count(self, kind: str, message: str) -> None:
+        """One suspicious event of ``kind``: logged at its 1st, 10th, 100th... time."""
+        c = self.counter.hit(kind)
+        if c is not None:
+            self.warn(message + (f" ({c} times so far)" if c > 1 else ""))
+
+    def fail(self, guard: str, message: str, step: int, t: float, during: float | None = None,
+             **where) -> typing.NoReturn:  # fmt: skip
+        """Raise the guard's :class:`SimulationError`: at time ``t`` [s] after
+        ``step``, or, with ``during`` (the step's length [s]), inside the step
+        that started at ``t``."""
+        if during is not None:
+            text = f"{message} during step {step} (t={t:.6g} -> {t + during:.6g} s)"
+        else:
+            text = f"{message} at t={t:.6g} s (after step {step})"
+        err = SimulationError(text, guard=guard, time=t, step=step, where=where or None)
+        if self.rank == 0:
+            logger.error("run stopped by the %r guard: %s", guard, text)
+        raise err
+
+    # --------------------------------------------------------------- checks
+    def check_report(self, grain_solver, report, step: int, t0: float, dt: float) -> None:
+        """After a grain step (its :class:`~gransuspension.grains.StepReport`):
+        unconverged solves in a row, the overlap, the sub-steps."""
+        g = self.guards
+        gr = grain_solver.grains
+        if not report.converged:
+            self.unconverged_run += 1
+            if g.max_unconverged and self.unconverged_run >= g.max_unconverged:
+                self.fail("contact", f"the contact solve did not converge after {report.splits} splits for "
+                          f"{self.unconverged_run} steps in a row ({report})", step, t0, dt,
+                          report=str(report))  # fmt: skip
+            self.count("unconverged", f"step {step}: the contact solve did not converge after "
+                       f"{report.splits} splits ({report})")  # fmt: skip
+        else:
+            self.unconverged_run = 0
+        r_min = float(gr.r.min()) if gr.n else 0.0
+        if r_min > 0 and report.max_overlap > 0:
+            depth = report.max_overlap / r_min
+            if g.max_overlap and depth > g.max_overlap:
+                c = grain_solver.contacts
+                k = int(c.a[np.argmin(c.gap)]) if len(c) else -1
+                self.fail("overlap", f"interpenetration {report.max_overlap:.3g} m = {depth:.0%} of the smallest "
+                          f"radius (allowed {g.max_overlap:g}), near grain {k}", step, t0, dt,
+                          grain=k, position=gr.x[k].tolist() if k >= 0 else None)  # fmt: skip
+            if depth > g.overlap_warning:
+                self.count("overlap", f"step {step}: interpenetration {report.max_overlap:.3g} m = "
+                           f"{depth:.1%} of the smallest radius")  # fmt: skip
+        if report.substeps >= g.substeps_warning:
+            self.count("substeps", f"step {step}: the grain solver cut the step into {report.substeps} "
+                       "sub-steps: the time step is large for the grains' speed")  # fmt: skip
+
+    def reference_speed(self, grain_solver, fluid=None, mesh_box=None, comm=None) -> float:
+        """The scene's speed scale [m/s] at the start: free fall over its size,
+        sqrt(2 |g| L), plus the largest initial grain, boundary and fluid speeds
+        (kept as :attr:`speed_scale`)."""
+        gs = grain_solver
+        gr = gs.grains
+        pts = [gr.x] if gr.n else []
+        bd = gs.boundaries
+        if len(bd.points):
+            pts.append(bd.points)
+        if mesh_box is not None:
+            pts += [mesh_box[0][None], mesh_box[1][None]]
+        allp = np.vstack(pts) if pts else np.zeros((1, gs.dim))
+        size = float(np.max(allp.max(axis=0) - allp.min(axis=0))) if len(allp) else 0.0
+        size = max(size, 10.0 * float(gr.r.max()) if gr.n else 0.0)
+        v = math.sqrt(2.0 * float(np.linalg.norm(gs.gravity)) * size)
+        if gr.n:
+            v += float(np.max(np.linalg.norm(gr.u, axis=1)))
+        bv = bd.velocity(gs.time)
+        if len(bv):
+            v += float(np.max(np.linalg.norm(bv, axis=1)))
+        if fluid is not None:  # the fluid's initial top speed
+            from mpi4py import MPI
+
+            fv = fluid.v.x.array.reshape(-1, gs.dim)
+            local = float(np.sqrt((fv**2).sum(axis=1).max())) if len(fv) else 0.0
+            v += comm.allreduce(local, op=MPI.MAX)
+        self.speed_scale = v
+        return v
+
+    def check_speed(self, grains, step: int, t0: float, dt: float, inlet_speed: float = 0.0) -> None:
+        """No free grain faster than ``max_speed_factor`` times the speed scale
+        (plus, immersed, what the inlets drive: ``inlet_speed`` [m/s] over a
+        bed's porosity of ~0.4)."""
+        factor = self.guards.max_speed_factor
+        if not factor or grains.n == 0:
+            return
+        limit = factor * self.speed_scale + factor * inlet_speed / 0.4
+        speed = np.linalg.norm(grains.u, axis=1)
+        speed[grains.fixed] = 0.0
+        k = int(np.argmax(speed))
+        if limit > 0 and speed[k] > limit:
+            self.fail("speed", f"grain {k} at x={grains.x[k].tolist()} m moves at {speed[k]:.3g} m/s, more than "
+                      f"{factor:g} times the scene's speed scale {limit / factor:.3g} m/s (free fall over its size, "
+                      "initial, boundary and fluid speeds): the numbers are blowing up", step, t0, dt,
+                      grain=k, position=grains.x[k].tolist(), speed=float(speed[k]))  # fmt: skip
+
+    def check_escape(self, grain_solver, step: int, t: float, *, coupling=None, mesh_box=None,
+                     exact: bool = False) -> None:  # fmt: skip
+        """Grains out of the domain (the fluid mesh's box, and with ``exact``
+        its cells; dry: the boundaries' planes and box): stop or warn by
+        ``Guards.escape``."""
+        mode = self.guards.escape
+        if mode == "off":
+            return
+        gr = grain_solver.grains
+        if mesh_box is not None:
+            out, why = escaped_grains(gr, None, margin=1e-9 * float(np.max(mesh_box[1] - mesh_box[0])), box=mesh_box)
+            if exact:
+                extra = outside_mesh(coupling)
+                out = np.union1d(out, extra[~gr.fixed[extra]])
+                why = why or "outside the fluid mesh"
+        else:
+            out, why = escaped_grains(gr, grain_solver.boundaries, self.guards.escape_margin)
+        if len(out):
+            k = int(out[0])
+            msg = f"{len(out)} grain(s) left the domain, e.g. grain {k} at x={gr.x[k].tolist()} m ({why})"
+            if mode == "stop":
+                self.fail("outside", msg, step, t, grain=k, position=gr.x[k].tolist())
+            self.count("outside", msg)
+
+    # ---------------------------------------------------------------- state
+    def state_dict(self) -> dict:
+        """The guards' memory: ``unconverged_run``, ``speed_scale``, ``warning_counts``."""
+        return {"unconverged_run": self.unconverged_run, "speed_scale": self.speed_scale,
+                "warning_counts": dict(self.counter.counts)}  # fmt: skip
+
+    def load_state_dict(self, state: dict) -> None:
+        """Put back a :meth:`state_dict`."""
+        self.unconverged_run = state["unconverged_run"]
+        if state.get("speed_scale") is not None:
+            self.speed_scale = state["speed_scale"]
+        self.counter.counts = dict(state["warning_counts"])

@@ -13,6 +13,10 @@ and keeps ``grains.pvd`` and ``contacts.pvd`` up to date after each write, so
 a run stopped at any time leaves a readable series. Files are written to a
 temporary name and renamed, so no half-written file is ever referenced.
 Data are raw little-endian binary in an appended section (compact, exact).
+
+:class:`RunOutputs` holds the writers of one run (grains, and the fluid's VTX
+files) and what a restart needs to go on with their series;
+:func:`progress_line` is the line a run prints every few steps.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_vtu", "PVDSeries", "GrainWriter"]
+__all__ = ["write_vtu", "PVDSeries", "GrainWriter", "RunOutputs", "progress_line"]
 
 _VTK_VERTEX, _VTK_LINE = 1, 3
 
@@ -156,3 +160,92 @@ class GrainWriter:
         )
         self.contacts_series.add(solver.time, cname)
         self.count += 1
+
+    def state_dict(self) -> dict:
+        """The series so far (``count``, the ``grains`` and ``contacts`` entries)."""
+        return {"count": self.count, "grains": list(self.grains_series.entries),
+                "contacts": list(self.contacts_series.entries)}  # fmt: skip
+
+    def load_state_dict(self, state: dict) -> None:
+        """Go on with the series of a :meth:`state_dict` (the next file numbers after it)."""
+        self.count = state["count"]
+        self.grains_series.entries = list(state["grains"])
+        self.contacts_series.entries = list(state["contacts"])
+
+
+class RunOutputs:
+    """The output files of a run in ``directory``: the grains and contacts
+    (:class:`GrainWriter`, on rank 0) and the fluid (its VTX ``.bp`` files,
+    :meth:`~gransuspension.fluid.FluidSolver.output`), opened at the first
+    :meth:`write`. After a restart (:meth:`load_state_dict`) the grain series
+    goes on where it was and the fluid's files get a ``_from_<step>`` suffix
+    (a VTX file cannot be appended to).
+    """
+
+    def __init__(self, directory, rank: int = 0):
+        self.directory = Path(directory)
+        self.rank = rank
+        self._grains: GrainWriter | None = None
+        self._fluid = None
+        self._open = False
+        self._restored: dict | None = None
+
+    def write(self, grain_solver, fluid, time: float, step: int) -> None:
+        """Write the present state: ``grain_solver``'s grains and contacts, and
+        ``fluid`` (or None) at ``time`` [s]; ``step``: the step count (the
+        suffix of a restarted fluid series)."""
+        if not self._open:
+            restored = self._restored or {}
+            if self.rank == 0:
+                self._grains = GrainWriter(self.directory)
+                if restored.get("grain_writer"):
+                    self._grains.load_state_dict(restored["grain_writer"])
+            if fluid is not None:
+                suffix = f"_from_{step:06d}" if restored.get("written") else ""
+                self._fluid = fluid.output(self.directory, suffix=suffix) if suffix else fluid.output(self.directory)
+            self._open = True
+        if self._grains is not None:
+            self._grains.write(grain_solver)
+        if self._fluid is not None:
+            self._fluid.write(time)
+
+    def close(self) -> None:
+        """Close the files (a later :meth:`write` opens new ones, going on with the series)."""
+        if self._fluid is not None:
+            self._fluid.close()
+        if self._open:
+            self._restored = self.state_dict()
+        self._grains = self._fluid = None
+        self._open = False
+
+    def state_dict(self) -> dict:
+        """``grain_writer`` (the grain series, or None) and ``written`` (whether anything was written)."""
+        if self._grains is not None:
+            return {"grain_writer": self._grains.state_dict(), "written": True}
+        restored = self._restored or {}
+        return {"grain_writer": restored.get("grain_writer"), "written": self._open or bool(restored.get("written"))}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Go on with the series of a :meth:`state_dict` at the next :meth:`write`."""
+        self.close()
+        self._restored = dict(state)
+
+
+def progress_line(info, k: int, n: int, elapsed: float) -> str:
+    """The progress line of step ``k`` of ``n`` of a run (a
+    :class:`~gransuspension.simulation.StepInfo`), ``elapsed`` [s] since its
+    start: the time, the share done, the time left, the contact solve (and the
+    fluid's iterations and lowest porosity)."""
+    r = info.grains
+    left = elapsed / k * (n - k)
+    eta = f"~{left:.0f} s left"
+    if left >= 120:
+        eta = f"~{int(left // 3600)}h{int(left % 3600 // 60):02d}m left ({left:.0f} s)"
+    line = (
+        f"step {info.step} t={info.time:.4g} s [{k}/{n} {100 * k / n:.0f}%, {elapsed:.1f} s, {eta}]  "
+        f"contacts {r.contacts} active {r.active} sweeps {r.sweeps:.1f}"
+        f"{'' if r.converged else ' NOT CONVERGED'} overlap {r.max_overlap:.2e} m"
+    )
+    if info.fluid is not None:
+        line += f"  fluid its {info.fluid.iterations} phi_min {info.coupling.min_porosity:.3f}"
+    return line

@@ -57,7 +57,8 @@ import numpy as np
 from gransuspension import checkpoint as _ckpt
 from gransuspension import validation as _val
 from gransuspension.grains import GrainSolver, StepReport
-from gransuspension.guards import Guards, SimulationError, WarningCounter, escaped_grains, first_nonfinite, outside_mesh
+from gransuspension.guards import Guards, RunGuards, SimulationError, first_nonfinite, outside_mesh
+from gransuspension.io import RunOutputs, progress_line
 
 __all__ = ["RestartInfo", "Simulation", "SimulationError", "StepInfo"]
 
@@ -202,18 +203,16 @@ class Simulation:
         self.interrupted: str | None = None
         self.restarted_from: RestartInfo | None = None
         self.warnings: list[str] = []
-        self._writers = None
-        self._writer_state = None  # restored output counters
+        self.watch = RunGuards(self.guards, self.rank)  # the guards' checks and memory
+        self.outputs = RunOutputs(self.output, self.rank) if self.output is not None else None
         self._stop_signal = None
         self._consistent = True
-        self._unconverged_run = 0
-        self._counter = WarningCounter()
         self._checked_dt = None
         self._last_dt = None
         self._restart_dt = None
         self._clear_fluid_options = False
-        self._v_ref = None
         self._last_checkpoint_step = None
+        self._mesh_box = None  # immersed: the fluid mesh's bounding box (lo, hi) [m]
         self._attached: dict = {}
         self.last_checkpoint: Path | None = None
         if self.validate:
@@ -236,7 +235,7 @@ class Simulation:
             self._mesh_box = (lo, hi)
         for w in self.warnings:
             self._warn(w)
-        self._v_ref = self._reference_speed()
+        self.watch.reference_speed(grains, fluid, self._mesh_box, self.comm)
         self._fingerprint = _ckpt.fingerprint(self)
 
     @property
@@ -246,27 +245,15 @@ class Simulation:
 
     # --------------------------------------------------------------- logging
     def _warn(self, message: str) -> None:
-        if self.rank == 0:
-            logger.warning(message)
+        self.watch.warn(message)
 
     def _count(self, kind: str, message: str) -> None:
-        c = self._counter.hit(kind)
-        if c is not None:
-            self._warn(message + (f" ({c} times so far)" if c > 1 else ""))
+        self.watch.count(kind, message)
 
     def _fail(self, guard: str, message: str, step: int, during: float | None = None, **where) -> typing.NoReturn:
         """Raise the guard's SimulationError; ``during``: the step's length when
         it failed inside the step (the time then is the step's start)."""
-        if during is not None:
-            t = self._t0
-            text = f"{message} during step {step} (t={t:.6g} -> {t + during:.6g} s)"
-        else:
-            t = self.grains.time
-            text = f"{message} at t={t:.6g} s (after step {step})"
-        err = SimulationError(text, guard=guard, time=t, step=step, where=where or None)
-        if self.rank == 0:
-            logger.error("run stopped by the %r guard: %s", guard, text)
-        raise err
+        self.watch.fail(guard, message, step, self._t0 if during is not None else self.grains.time, during, **where)
 
     # ----------------------------------------------------------------- steps
     def step(self, dt: float) -> StepInfo:
@@ -366,112 +353,15 @@ class Simulation:
             self._fail("nan", f"grain positions or velocities became non-finite: grain {bad}, at "
                        f"x={x_before[bad].tolist()} m at the start of the step", step_no, dt,
                        grain=bad, position=x_before[bad].tolist())  # fmt: skip
-        self._check_report(report, step_no, dt)
-        self._check_speed(step_no, dt)
+        self.watch.check_report(gs, report, step_no, self._t0, dt)
+        inlet = self.fluid.max_inlet_speed(self.time) if self.fluid is not None else 0.0
+        self.watch.check_speed(gr, step_no, self._t0, dt, inlet_speed=inlet)
         self.step_count += 1
         self._last_dt = dt
         self._consistent = True
         info = StepInfo(self.step_count, gs.time, report, fluid_info, coupling_info, time.perf_counter() - tic)
         self.last = info
         return info
-
-    def _check_report(self, report: StepReport, step_no: int, dt: float) -> None:
-        g = self.guards
-        gr = self.grains.grains
-        if not report.converged:
-            self._unconverged_run += 1
-            if g.max_unconverged and self._unconverged_run >= g.max_unconverged:
-                self._fail("contact", f"the contact solve did not converge after {report.splits} splits for "
-                           f"{self._unconverged_run} steps in a row ({report})", step_no, dt,
-                           report=str(report))  # fmt: skip
-            self._count("unconverged", f"step {step_no}: the contact solve did not converge after "
-                        f"{report.splits} splits ({report})")  # fmt: skip
-        else:
-            self._unconverged_run = 0
-        r_min = float(gr.r.min()) if gr.n else 0.0
-        if r_min > 0 and report.max_overlap > 0:
-            depth = report.max_overlap / r_min
-            if g.max_overlap and depth > g.max_overlap:
-                c = self.grains.contacts
-                k = int(c.a[np.argmin(c.gap)]) if len(c) else -1
-                self._fail("overlap", f"interpenetration {report.max_overlap:.3g} m = {depth:.0%} of the smallest "
-                           f"radius (allowed {g.max_overlap:g}), near grain {k}", step_no, dt,
-                           grain=k, position=gr.x[k].tolist() if k >= 0 else None)  # fmt: skip
-            if depth > g.overlap_warning:
-                self._count("overlap", f"step {step_no}: interpenetration {report.max_overlap:.3g} m = "
-                            f"{depth:.1%} of the smallest radius")  # fmt: skip
-        if report.substeps >= g.substeps_warning:
-            self._count("substeps", f"step {step_no}: the grain solver cut the step into {report.substeps} "
-                        "sub-steps: the time step is large for the grains' speed")  # fmt: skip
-
-    def _reference_speed(self) -> float:
-        """The speed scale [m/s] of the scene at the start: free fall over its
-        size, sqrt(2 |g| L), plus the largest initial grain and boundary speeds."""
-        gs = self.grains
-        gr = gs.grains
-        pts = [gr.x] if gr.n else []
-        bd = gs.boundaries
-        if len(bd.points):
-            pts.append(bd.points)
-        if self.fluid is not None:
-            pts += [self._mesh_box[0][None], self._mesh_box[1][None]]
-        allp = np.vstack(pts) if pts else np.zeros((1, gs.dim))
-        size = float(np.max(allp.max(axis=0) - allp.min(axis=0))) if len(allp) else 0.0
-        size = max(size, 10.0 * float(gr.r.max()) if gr.n else 0.0)
-        v = math.sqrt(2.0 * float(np.linalg.norm(gs.gravity)) * size)
-        if gr.n:
-            v += float(np.max(np.linalg.norm(gr.u, axis=1)))
-        bv = bd.velocity(gs.time)
-        if len(bv):
-            v += float(np.max(np.linalg.norm(bv, axis=1)))
-        if self.fluid is not None:  # the fluid's initial top speed
-            from mpi4py import MPI
-
-            fv = self.fluid.v.x.array.reshape(-1, gs.dim)
-            local = float(np.sqrt((fv**2).sum(axis=1).max())) if len(fv) else 0.0
-            v += self.comm.allreduce(local, op=MPI.MAX)
-        return v
-
-    def _check_speed(self, step_no: int, dt: float) -> None:
-        factor = self.guards.max_speed_factor
-        gr = self.grains.grains
-        if not factor or gr.n == 0:
-            return
-        limit = factor * self._v_ref
-        if self.fluid is not None:
-            # grains may follow the fluid that inlets drive: their present top speed
-            # (interstitial: over a porosity ~0.4 of a bed)
-            limit += factor * self.fluid.max_inlet_speed(self.time) / 0.4
-        speed = np.linalg.norm(gr.u, axis=1)
-        speed[gr.fixed] = 0.0
-        k = int(np.argmax(speed))
-        if limit > 0 and speed[k] > limit:
-            self._fail("speed", f"grain {k} at x={gr.x[k].tolist()} m moves at {speed[k]:.3g} m/s, more than "
-                       f"{factor:g} times the scene's speed scale {limit / factor:.3g} m/s (free fall over its size, "
-                       "initial, boundary and fluid speeds): the numbers are blowing up", step_no, dt,
-                       grain=k, position=gr.x[k].tolist(), speed=float(speed[k]))  # fmt: skip
-
-    def _check_escape(self, exact: bool = False) -> None:
-        """Grains out of the domain after the user's callback (module guards)."""
-        mode = self.guards.escape
-        if mode == "off":
-            return
-        gr = self.grains.grains
-        if self.fluid is not None:
-            out, why = escaped_grains(gr, None, margin=1e-9 * float(np.max(self._mesh_box[1] - self._mesh_box[0])),
-                                      box=self._mesh_box)  # fmt: skip
-            if exact:
-                extra = outside_mesh(self.coupling)
-                out = np.union1d(out, extra[~gr.fixed[extra]])
-                why = why or "outside the fluid mesh"
-        else:
-            out, why = escaped_grains(gr, self.grains.boundaries, self.guards.escape_margin)
-        if len(out):
-            k = int(out[0])
-            msg = f"{len(out)} grain(s) left the domain, e.g. grain {k} at x={gr.x[k].tolist()} m ({why})"
-            if mode == "stop":
-                self._fail("outside", msg, self.step_count, grain=k, position=gr.x[k].tolist())
-            self._count("outside", msg)
 
     def steps_until(self, t_end: float, dt: float) -> int:
         """The whole steps ``dt`` [s] from now to the last at or before
@@ -520,13 +410,15 @@ class Simulation:
                 write_now = self.output is not None and self.output_every and self.step_count % self.output_every == 0
                 ckpt_now = self.checkpoint_dir is not None and self.checkpoint_every and (
                     self.step_count % self.checkpoint_every == 0)  # fmt: skip
-                self._check_escape(exact=bool(write_now or ckpt_now))
+                self.watch.check_escape(self.grains, self.step_count, self.time, coupling=self.coupling,
+                                        mesh_box=self._mesh_box,
+                                        exact=bool(write_now or ckpt_now))  # fmt: skip
                 if write_now:
                     self.write()
                 if ckpt_now:
                     self.checkpoint()
                 if self.progress_every and (k % self.progress_every == 0 or k == n_steps):
-                    self._progress(info, k, n_steps, time.perf_counter() - start)
+                    self._progress(progress_line(info, k, n_steps, time.perf_counter() - start))
                 if self._stop_requested():
                     name = signal.Signals(self._stop_signal).name if self._stop_signal else "signal"
                     self.interrupted = name
@@ -590,24 +482,15 @@ class Simulation:
 
     # ---------------------------------------------------------- checkpoints
     def _driver_state(self) -> dict:
-        gw = None
-        if self._writers is not None and self._writers[0] is not None:
-            w = self._writers[0]
-            gw = {"count": w.count, "grains": list(w.grains_series.entries),
-                  "contacts": list(w.contacts_series.entries)}
-        elif self._writer_state is not None:
-            gw = self._writer_state.get("grain_writer")
         return {
             "step_count": self.step_count,
             "data": self.data,
             "rng": self.rng.bit_generator.state,
             "last": self.last,
             "last_dt": self._last_dt,
-            "unconverged_run": self._unconverged_run,
-            "speed_scale": self._v_ref,
-            "warning_counts": dict(self._counter.counts),
-            "writer": {"grain_writer": gw, "written": self._writers is not None or bool(
-                self._writer_state and self._writer_state.get("written"))},  # fmt: skip
+            **self.watch.state_dict(),  # unconverged_run, speed_scale, warning_counts
+            "writer": self.outputs.state_dict() if self.outputs is not None else {"grain_writer": None,
+                                                                                 "written": False},
         }
 
     def attach(self, name: str, obj) -> None:
@@ -685,11 +568,9 @@ class Simulation:
         self.rng.bit_generator.state = d["rng"]
         self.last = last
         self._last_dt = self._restart_dt = d["last_dt"]
-        self._unconverged_run = d["unconverged_run"]
-        self._v_ref = d.get("speed_scale", self._v_ref)
-        self._counter.counts = dict(d["warning_counts"])
-        self._writer_state = dict(d["writer"])
-        self._writers = None
+        self.watch.load_state_dict(d)
+        if self.outputs is not None:
+            self.outputs.load_state_dict(d["writer"])
         for name, obj in self._attached.items():
             obj.load_state_dict(state["attached"][name])
 
@@ -787,56 +668,19 @@ class Simulation:
     # --------------------------------------------------------------- outputs
     def write(self) -> None:
         """Write the present state to the output directory (grains and
-        contacts as ``.pvd`` series, the fluid as VTX ``.bp``)."""
-        if self.output is None:
-            return
-        if self._writers is None:
-            from gransuspension.io import GrainWriter
-
-            grain_writer = GrainWriter(self.output) if self.rank == 0 else None
-            restored = self._writer_state
-            if grain_writer is not None and restored and restored.get("grain_writer"):
-                gw = restored["grain_writer"]
-                grain_writer.count = gw["count"]
-                grain_writer.grains_series.entries = list(gw["grains"])
-                grain_writer.contacts_series.entries = list(gw["contacts"])
-            fluid_writer = None
-            if self.fluid is not None:
-                if restored and restored.get("written"):
-                    fluid_writer = self.fluid.output(self.output, suffix=f"_from_{self.step_count:06d}")
-                else:
-                    fluid_writer = self.fluid.output(self.output)
-            self._writers = (grain_writer, fluid_writer)
-        grain_writer, fluid_writer = self._writers
-        if grain_writer is not None:
-            grain_writer.write(self.grains)
-        if fluid_writer is not None:
-            fluid_writer.write(self.time)
+        contacts as ``.pvd`` series, the fluid as VTX ``.bp``:
+        :class:`~gransuspension.io.RunOutputs`)."""
+        if self.outputs is not None:
+            self.outputs.write(self.grains, self.fluid, self.time, self.step_count)
 
     def close(self) -> None:
         """Close the output files."""
-        if self._writers is not None and self._writers[1] is not None:
-            self._writers[1].close()
-        if self._writers is not None:
-            self._writer_state = self._driver_state()["writer"]
-        self._writers = None
+        if self.outputs is not None:
+            self.outputs.close()
 
-    def _progress(self, info: StepInfo, k: int, n: int, elapsed: float) -> None:
+    def _progress(self, line: str) -> None:
         if self.rank != 0:
             return
-        r = info.grains
-        left = elapsed / k * (n - k)
-        if left < 120:
-            eta = f"~{left:.0f} s left"
-        else:
-            eta = f"~{int(left // 3600)}h{int(left % 3600 // 60):02d}m left ({left:.0f} s)"
-        line = (
-            f"step {info.step} t={info.time:.4g} s [{k}/{n} {100 * k / n:.0f}%, {elapsed:.1f} s, {eta}]  "
-            f"contacts {r.contacts} active {r.active} sweeps {r.sweeps:.1f}"
-            f"{'' if r.converged else ' NOT CONVERGED'} overlap {r.max_overlap:.2e} m"
-        )
-        if info.fluid is not None:
-            line += f"  fluid its {info.fluid.iterations} phi_min {info.coupling.min_porosity:.3f}"
         if isinstance(self.log, logging.Logger):
             self.log.info(line)
         else:
