@@ -1,0 +1,125 @@
+"""Regular grids over a column, and the sum of grain values within a radius of each grid point (Numba).
+
+SI units; see :mod:`gransuspension.analysis`."""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from gransuspension.analysis._checks import _array, _positive
+
+
+class Grid(NamedTuple):
+    """A regular grid: ``points`` (P, dim) [m] in C order of ``shape``
+    (axis k of ``shape`` is coordinate k), ``spacing`` [m], ``axes`` the
+    coordinates along each axis [m]."""
+
+    points: np.ndarray
+    shape: tuple
+    spacing: float
+    axes: tuple
+
+
+def regular_grid(lo, hi, d: float, spacing: float | None = None) -> Grid:
+    """Regular grid of the stress measurement (Eq. 25): points ``sqrt(2) d``
+    apart (``d`` the grain diameter [m]) filling the box ``[lo, hi]`` [m],
+    centred in it. ``spacing`` [m] overrides ``sqrt(2) d``. Returns a
+    :class:`Grid` (points in C order of its shape, first axis = x)."""
+    lo = _array("lo", lo, ndim=1)
+    hi = _array("hi", hi, ndim=1)
+    if lo.shape != hi.shape or lo.size not in (2, 3):
+        raise ValueError(f"lo and hi must be two points of the same dimension 2 or 3, got {lo.shape}, {hi.shape}")
+    if np.any(hi < lo):
+        raise ValueError(f"hi must be >= lo on every axis, got lo={lo.tolist()}, hi={hi.tolist()}")
+    d = _positive("d", d)
+    s = math.sqrt(2.0) * d if spacing is None else _positive("spacing", spacing)
+    axes = []
+    for k in range(lo.size):
+        n = int(math.floor((hi[k] - lo[k]) / s * (1 + 1e-12))) + 1
+        off = 0.5 * ((hi[k] - lo[k]) - (n - 1) * s)
+        axes.append(lo[k] + off + s * np.arange(n))
+    mesh = np.meshgrid(*axes, indexing="ij")
+    pts = np.stack([m.reshape(-1) for m in mesh], axis=1)
+    return Grid(pts, tuple(len(a) for a in axes), s, tuple(axes))
+
+
+@njit(cache=True)
+def _scatter_within(points3, order, start, lo3, h, ncell, loc3, values, r2, out, count):  # pragma: no cover - numba
+    """For every source k and every point p with |points[p] - loc[k]|^2 <= r2:
+    out[p] += values[k], count[p] += 1. Points are bucketed in cells of size
+    h >= sqrt(r2) (one ring of neighbour cells)."""
+    nx, ny, nz = ncell[0], ncell[1], ncell[2]
+    K = values.shape[1]
+    for k in range(loc3.shape[0]):
+        cx = int(math.floor((loc3[k, 0] - lo3[0]) / h))
+        cy = int(math.floor((loc3[k, 1] - lo3[1]) / h))
+        cz = int(math.floor((loc3[k, 2] - lo3[2]) / h))
+        for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
+            for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                for iz in range(max(cz - 1, 0), min(cz + 2, nz)):
+                    c = (ix * ny + iy) * nz + iz
+                    for s in range(start[c], start[c + 1]):
+                        p = order[s]
+                        dx = points3[p, 0] - loc3[k, 0]
+                        dy = points3[p, 1] - loc3[k, 1]
+                        dz = points3[p, 2] - loc3[k, 2]
+                        if dx * dx + dy * dy + dz * dz <= r2:
+                            for j in range(K):
+                                out[p, j] += values[k, j]
+                            count[p] += 1
+
+
+def _sum_within(points: np.ndarray, loc: np.ndarray, values: np.ndarray, radius: float):
+    """(P, K) sums of ``values`` (M, K) over the sources ``loc`` (M, dim)
+    within ``radius`` of each point, and the (P,) counts."""
+    P, dim = points.shape
+    K = values.shape[1]
+    out = np.zeros((P, K))
+    count = np.zeros(P, dtype=np.int64)
+    if P == 0 or loc.shape[0] == 0:
+        return out, count
+    pad = np.zeros((P, 3))
+    pad[:, :dim] = points
+    lpad = np.zeros((loc.shape[0], 3))
+    lpad[:, :dim] = loc
+    lo = pad.min(axis=0)
+    ext = pad.max(axis=0) - lo
+    h = max(radius, 1e-300)
+    cap = 8 * P + 1024
+    while True:
+        ncell = (np.floor(ext / h).astype(np.int64) + 1)
+        if int(np.prod(ncell)) <= cap:
+            break
+        h *= 2.0
+    idx = np.minimum(np.floor((pad - lo) / h).astype(np.int64), ncell - 1)
+    flat = (idx[:, 0] * ncell[1] + idx[:, 1]) * ncell[2] + idx[:, 2]
+    order = np.argsort(flat, kind="stable").astype(np.int64)
+    start = np.zeros(int(np.prod(ncell)) + 1, dtype=np.int64)
+    start[1:] = np.cumsum(np.bincount(flat, minlength=int(np.prod(ncell))))
+    _scatter_within(pad, order, start, lo, float(h), ncell, lpad, np.ascontiguousarray(values, dtype=float),
+                    radius * radius, out, count)  # fmt: skip
+    return out, count
+
+
+def _ball_volume(dim: int, radius: float) -> float:
+    return math.pi * radius**2 if dim == 2 else 4.0 / 3.0 * math.pi * radius**3
+
+def _bin_index(c: np.ndarray, bins, range) -> tuple[np.ndarray, np.ndarray]:
+    """Bin edges from ``bins`` (an int: equal bins over ``range``; or edges
+    [m]) and the bin of each coordinate in ``c`` (``len(edges) - 1`` for those
+    outside: an extra bin the callers drop)."""
+    if np.ndim(bins) == 0:
+        if not (int(bins) == bins and bins >= 1):
+            raise ValueError(f"bins must be an integer >= 1 or an array of edges, got {bins!r}")
+        edges = np.linspace(float(range[0]), float(range[1]), int(bins) + 1)
+    else:
+        edges = _array("bins", bins, ndim=1)
+    if edges.size < 2 or np.any(np.diff(edges) <= 0):
+        raise ValueError(f"bin edges must be strictly increasing (>= 2 entries), got {edges.tolist()}")
+    nb = edges.size - 1
+    k = np.clip(np.searchsorted(edges, c, side="right") - 1, 0, nb - 1)
+    return edges, np.where((c >= edges[0]) & (c <= edges[-1]), k, nb)
