@@ -359,7 +359,7 @@ def fingerprint(sim) -> dict:
 
 
 def _cell_sizes(fluid):
-    from gransuspension.validation import fluid_cell_size
+    from gransuspension.preflight import fluid_cell_size
 
     return fluid_cell_size(fluid)
 

@@ -55,6 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from gransuspension import checkpoint as _ckpt
+from gransuspension import preflight
 from gransuspension import validation as _val
 from gransuspension.grains import GrainSolver, StepReport
 from gransuspension.guards import Guards, RunGuards, SimulationError, first_nonfinite, outside_mesh
@@ -187,7 +188,7 @@ class Simulation:
         if not isinstance(handle_signals, (bool, np.bool_)):
             raise _val.ValidationError([_val.Problem("handle_signals", handle_signals, "True or False")])
         if log is not None and not (isinstance(log, logging.Logger) or callable(getattr(log, "write", None))):
-            raise _val.ValidationError([_val.Problem("log", _val._text(log), "None, a logging.Logger or a text "
+            raise _val.ValidationError([_val.Problem("log", _val.shown(log), "None, a logging.Logger or a text "
                                                      "stream (an object with write())")])  # fmt: skip
         _val.real_array("fluid_volume_factor", fluid_volume_factor, shape=())
         if not 0.0 < float(fluid_volume_factor) <= 1.0:
@@ -216,7 +217,7 @@ class Simulation:
         self._attached: dict = {}
         self.last_checkpoint: Path | None = None
         if self.validate:
-            self.warnings += _val.validate_simulation(self)
+            self.warnings += preflight.validate_simulation(self)
         if fluid is not None:
             from gransuspension.coupling import Coupling
 
@@ -224,7 +225,7 @@ class Simulation:
             if abs(fluid.t - grains.time) > 1e-12 * max(1.0, abs(grains.time)):
                 raise ValueError(f"fluid time {fluid.t!r} s and grain time {grains.time!r} s differ")
             if self.validate:
-                _val.validate_in_mesh(self)
+                preflight.validate_in_mesh(self)
             from mpi4py import MPI
 
             x = fluid.mesh.geometry.x[:, : fluid.gdim]
@@ -264,7 +265,7 @@ class Simulation:
             raise ValueError(f"grains=Grains({self.grains.dim}) with 0 grains: allowed at least one grain (the grain "
                              "solver cannot step an empty scene)")  # fmt: skip
         if self.validate and self._checked_dt is None:  # the first step; later, the guards watch
-            for w in _val.validate_time_step(self, dt):
+            for w in preflight.validate_time_step(self, dt):
                 self._warn(w)
             self._checked_dt = dt
         if self._restart_dt is not None:
@@ -385,10 +386,10 @@ class Simulation:
         if isinstance(dt, bool) or not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt={dt!r}: allowed a finite number > 0 [s]")
         if callback is not None and not callable(callback):
-            raise _val.ValidationError([_val.Problem("callback", _val._text(callback),
+            raise _val.ValidationError([_val.Problem("callback", _val.shown(callback),
                                                      "a callable callback(simulation, info) or None")])  # fmt: skip
         if self.validate:
-            for w in _val.validate_time_step(self, dt, t_end):
+            for w in preflight.validate_time_step(self, dt, t_end):
                 self._warn(w)
             self._checked_dt = dt
         n_steps = self.steps_until(t_end, dt)
