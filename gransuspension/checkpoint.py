@@ -77,7 +77,6 @@ __all__ = [
     "compare_fingerprints",
     "envelope",
     "field_misfit",
-    "fingerprint",
     "gather_function",
     "latest_checkpoint",
     "list_checkpoints",
@@ -299,69 +298,6 @@ def scatter_function(f, keys: np.ndarray, values: np.ndarray, name: str = "field
 
 
 # -------------------------------------------------------- fingerprint
-
-
-def _num(x):
-    a = np.asarray(x, dtype=float)
-    return float(a) if a.ndim == 0 else a.tolist()
-
-
-def fingerprint(sim) -> dict:
-    """The parameters of a scene that a restart should not change silently:
-    grain solver and grains, boundaries, fluid and driver settings."""
-    gs = sim.grains
-    g = gs.grains
-    free = ~g.fixed
-    rho = g.m[free] / g.volume[free] if free.any() else np.zeros(1)
-    fp = {
-        "dim": int(g.dim),
-        "grains": int(g.n),
-        "fixed grains": int(np.count_nonzero(g.fixed)),
-        "radius min [m]": float(g.r.min()) if g.n else 0.0,
-        "radius max [m]": float(g.r.max()) if g.n else 0.0,
-        "grain density min [kg/m^3]": float(rho.min()),
-        "grain density max [kg/m^3]": float(rho.max()),
-        "initial positions (sha1)": hashlib.sha1(np.ascontiguousarray(g.x).tobytes()).hexdigest()[:16],
-        "gravity [m/s^2]": _num(gs.gravity),
-        "friction": _num(gs.friction),
-        "tolerance [m]": float(gs.tolerance),
-        "max_sweeps": int(gs.max_sweeps),
-        "max_splits": int(gs.max_splits),
-        "max_displacement": float(gs.max_displacement),
-        "overlap_recovery": float(gs.overlap_recovery),
-        "verify": bool(gs.verify),
-        "contact solver": str(gs.solver),
-        "overlap_limit [m]": float(gs.overlap_limit),
-        "alert [m]": None if gs.alert is None else float(gs.alert),
-        "boundaries": [g_.name for g_ in gs.boundaries.groups],
-        "boundary friction": [_num(g_.friction) for g_ in gs.boundaries.groups],
-        "boundary entities": int(len(gs.boundaries.entity_kind) + len(gs.boundaries.plane_group)),
-        "grain_substeps": int(sim.grain_substeps),
-        "fluid": sim.fluid is not None,
-    }
-    fl = sim.fluid
-    if fl is not None:
-        m = fl.mesh
-        tdim = m.topology.dim
-        fp.update({
-            "fluid density [kg/m^3]": float(fl.density.value),
-            "viscosity [Pa s]": float(fl.viscosity.value),
-            "fluid gravity [m/s^2]": _num(fl.gravity),
-            "mesh vertices": int(m.geometry.index_map().size_global),
-            "mesh cells": int(m.topology.index_map(tdim).size_global),
-            "mesh cell size min/max [m]": [float(h) for h in _cell_sizes(fl)],
-            "fluid solver": str(fl.solver_kind),
-            "fluid mass source": str(getattr(fl, "mass_source", "porosity")),
-            "min_porosity": float(sim.coupling.min_porosity),
-            "fluid volume factor": float(sim.coupling.volume_factor),
-        })  # fmt: skip
-    return fp
-
-
-def _cell_sizes(fluid):
-    from gransuspension.preflight import fluid_cell_size
-
-    return fluid_cell_size(fluid)
 
 
 def compare_fingerprints(old: dict, new: dict) -> list[str]:

@@ -13,6 +13,8 @@ guards.
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from gransuspension.validation import (
@@ -24,7 +26,7 @@ from gransuspension.validation import (
     check_time_step,
 )
 
-__all__ = ["fluid_cell_size", "validate_in_mesh", "validate_simulation", "validate_time_step"]
+__all__ = ["fingerprint", "fluid_cell_size", "validate_in_mesh", "validate_simulation", "validate_time_step"]
 
 
 def _overlaps(gs, tolerance: float):
@@ -323,3 +325,62 @@ def validate_time_step(sim, dt, t_end=None) -> list[str]:
                 g = float(np.linalg.norm(gs.gravity)) if gr.fixed.any() else 0.0
             check_time_step(ck, float(dt), v, g, float(gr.r.min()))
     return ck.done()
+
+
+def _num(x):
+    a = np.asarray(x, dtype=float)
+    return float(a) if a.ndim == 0 else a.tolist()
+
+
+def fingerprint(sim) -> dict:
+    """The parameters of a scene that a restart should not change silently:
+    grain solver and grains, boundaries, fluid and driver settings (plain data,
+    kept in every checkpoint and compared by
+    :func:`gransuspension.checkpoint.compare_fingerprints`)."""
+    gs = sim.grains
+    g = gs.grains
+    free = ~g.fixed
+    rho = g.m[free] / g.volume[free] if free.any() else np.zeros(1)
+    fp = {
+        "dim": int(g.dim),
+        "grains": int(g.n),
+        "fixed grains": int(np.count_nonzero(g.fixed)),
+        "radius min [m]": float(g.r.min()) if g.n else 0.0,
+        "radius max [m]": float(g.r.max()) if g.n else 0.0,
+        "grain density min [kg/m^3]": float(rho.min()),
+        "grain density max [kg/m^3]": float(rho.max()),
+        "initial positions (sha1)": hashlib.sha1(np.ascontiguousarray(g.x).tobytes()).hexdigest()[:16],
+        "gravity [m/s^2]": _num(gs.gravity),
+        "friction": _num(gs.friction),
+        "tolerance [m]": float(gs.tolerance),
+        "max_sweeps": int(gs.max_sweeps),
+        "max_splits": int(gs.max_splits),
+        "max_displacement": float(gs.max_displacement),
+        "overlap_recovery": float(gs.overlap_recovery),
+        "verify": bool(gs.verify),
+        "contact solver": str(gs.solver),
+        "overlap_limit [m]": float(gs.overlap_limit),
+        "alert [m]": None if gs.alert is None else float(gs.alert),
+        "boundaries": [g_.name for g_ in gs.boundaries.groups],
+        "boundary friction": [_num(g_.friction) for g_ in gs.boundaries.groups],
+        "boundary entities": int(len(gs.boundaries.entity_kind) + len(gs.boundaries.plane_group)),
+        "grain_substeps": int(sim.grain_substeps),
+        "fluid": sim.fluid is not None,
+    }
+    fl = sim.fluid
+    if fl is not None:
+        m = fl.mesh
+        tdim = m.topology.dim
+        fp.update({
+            "fluid density [kg/m^3]": float(fl.density.value),
+            "viscosity [Pa s]": float(fl.viscosity.value),
+            "fluid gravity [m/s^2]": _num(fl.gravity),
+            "mesh vertices": int(m.geometry.index_map().size_global),
+            "mesh cells": int(m.topology.index_map(tdim).size_global),
+            "mesh cell size min/max [m]": [float(h) for h in fluid_cell_size(fl)],
+            "fluid solver": str(fl.solver_kind),
+            "fluid mass source": str(getattr(fl, "mass_source", "porosity")),
+            "min_porosity": float(sim.coupling.min_porosity),
+            "fluid volume factor": float(sim.coupling.volume_factor),
+        })  # fmt: skip
+    return fp

@@ -237,7 +237,7 @@ class Simulation:
         for w in self.warnings:
             self._warn(w)
         self.watch.reference_speed(grains, fluid, self._mesh_box, self.comm)
-        self._fingerprint = _ckpt.fingerprint(self)
+        self._fingerprint = preflight.fingerprint(self)
 
     @property
     def time(self) -> float:

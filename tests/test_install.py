@@ -69,3 +69,58 @@ def test_imports_without_the_solver_extra():
     proc = subprocess.run([sys.executable, "-c", WITHOUT_SOLVER_WHEEL], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["False", "FluidSolver"]
+
+
+#: the layers, bottom up: a module may import its own layer's and the ones below, never one above
+LAYERS = [
+    {"validation", "forms", "meshes", "checkpoint"},
+    {"grains", "fluid"},
+    {"guards", "coupling", "io", "preflight", "provenance"},
+    {"simulation", "analysis", "plots", "sweeps"},
+    {"scenes", "cli", "__main__"},
+]
+
+
+#: what ``from gransuspension import X`` gives that is not a module: its layer's name
+ROOT_NAMES = {"Grains": "grains", "Boundaries": "grains", "GrainSolver": "grains", "StepReport": "grains",
+              "__version__": None}  # the package's own attribute: any layer may read it
+
+
+def _imports(path: Path) -> set[str]:
+    """The gransuspension submodules (first component) a file imports, lazily or not."""
+    import ast
+
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        names = []
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        for n in names:
+            parts = n.split(".")
+            if parts[0] == "gransuspension" and len(parts) > 1:
+                name = ROOT_NAMES.get(parts[1], parts[1])
+                if name is not None:
+                    out.add(name)
+    return out
+
+
+def test_no_import_runs_back_up_the_layers():
+    """grains -> coupling <- fluid: the grains and the fluid import neither each
+    other nor anything above them, and no module imports a layer above its own."""
+    level = {name: k for k, layer in enumerate(LAYERS) for name in layer}
+    problems = []
+    for path in sorted((ROOT / "gransuspension").rglob("*.py")) + sorted((ROOT / "forms").rglob("*.py")):
+        rel = path.relative_to(ROOT)
+        own = "forms" if rel.parts[0] == "forms" else (rel.parts[1].removesuffix(".py") if len(rel.parts) > 1 else "")
+        if own not in level:
+            if own != "__init__":
+                problems.append(f"{rel}: module {own!r} is in no layer of LAYERS")
+            continue
+        for name in _imports(path) - {own}:
+            if name not in level:
+                problems.append(f"{rel} imports gransuspension.{name}, in no layer")
+            elif level[name] > level[own] or (level[name] == level[own] == 1):
+                problems.append(f"{rel} ({own}) imports gransuspension.{name}, a layer above or beside it")
+    assert not problems, "\n".join(problems)
