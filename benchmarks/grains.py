@@ -46,18 +46,18 @@ import json
 import os
 import platform
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
 from overlap import max_overlap  # benchmarks/, the script's directory, is on the path
 from packing import lattice_packing, read_case, write_case
 
 from gransuspension import Boundaries, GrainSolver, Grains
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
 
 R = 1e-3
 DT = 1e-3
@@ -338,7 +338,9 @@ def main(argv=None):
             results["cases"] = [c for c in results["cases"] if (c["dim"], c["n_grains"], c["tolerance"]) != key]
             results["cases"].append(entry)
             ms = f"{mig['seconds_per_step']:.4f} s (overlap {mig['max_overlap']:.2e})" if mig else "n/a"
-            rt = (lambda x: "n/a" if x is None else f"{x:.3f}")
+            def rt(x):
+                return "n/a" if x is None else f"{x:.3f}"
+
             print(
                 f"{dim}D N={n:6d} zeta={rel:g} r: ours {ours['seconds_per_step']:.4f} s "
                 f"(overlap {ours['max_overlap']:.2e}, {np.median(ours['sweeps_all']):.0f} sweeps; migflow-like "

@@ -477,7 +477,7 @@ def test_anderson_meets_eq15_in_fewer_solves_on_a_flowing_state():
     assert ok_q and ok_a
     assert anderson < 0.5 * queue
     adj = nscd.contact_adjacency(ends, Ga, 2)
-    solves, ok, off = nscd._gauss_seidel(Ca, ends, Ga, zh, m, True, 2.0, 0.0, *adj)
+    solves, ok, off = nscd.gauss_seidel(Ca, ends, Ga, zh, m, True, 2.0, 0.0, *adj)
     assert ok and off == 0 and solves == m
 
 

@@ -25,7 +25,7 @@ adds the group's displacement, so moving boundaries cost no re-meshing.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from collections.abc import Callable
 
 import numba as nb
 import numpy as np
@@ -116,7 +116,8 @@ class Boundaries:
 
         v = real_array(f"velocity of boundary {name!r}", velocity, unit="m/s", finite=False)
         if v.shape != (self.dim,) or not np.all(np.isfinite(v)):
-            raise ValueError(f"velocity of boundary {name!r} must be a finite vector of length {self.dim}, got {velocity!r}")
+            raise ValueError(f"velocity of boundary {name!r} must be a finite vector of length {self.dim}, "
+                             f"got {velocity!r}")
         g.velocity = v
 
     def velocity(self, t: float) -> np.ndarray:
@@ -130,7 +131,8 @@ class Boundaries:
             v = real_array(f"velocity of boundary {g.name!r} at t={t:g} s",
                            g.velocity(t) if callable(g.velocity) else g.velocity, unit="m/s", finite=False)
             if v.shape != (self.dim,) or not np.all(np.isfinite(v)):
-                raise ValueError(f"velocity of boundary {g.name!r} at t={t} is {v!r}: need a finite vector of length {self.dim}")
+                raise ValueError(f"velocity of boundary {g.name!r} at t={t} is {v!r}: need a finite vector of "
+                                 f"length {self.dim}")
             out[i] = v
         return out
 
@@ -155,7 +157,8 @@ class Boundaries:
                 out[i] = g.friction[:n_materials]
             else:
                 raise ValueError(
-                    f"boundary {g.name!r} gives {g.friction.size} friction coefficients for {n_materials} grain materials"
+                    f"boundary {g.name!r} gives {g.friction.size} friction coefficients for {n_materials} "
+                    "grain materials"
                 )
         return out
 
@@ -212,7 +215,8 @@ class Boundaries:
         cells = real_array(f"cells of boundary {name!r}", cells, integer=True)
         nv = self.dim  # nodes per cell: segment (2D) or triangle (3D)
         if points.ndim != 2 or points.shape[1] != self.dim or not np.all(np.isfinite(points)):
-            raise ValueError(f"boundary {name!r}: points must be a finite ({'n'}, {self.dim}) array, got {points.shape}")
+            raise ValueError(f"boundary {name!r}: points must be a finite (n, {self.dim}) array, "
+                             f"got {points.shape}")
         if cells.ndim != 2 or cells.shape[1] != nv or (cells.size and (cells.min() < 0 or cells.max() >= len(points))):
             raise ValueError(f"boundary {name!r}: cells must be ({'m'}, {nv}) indices into points")
         gid = self._new_group(name, friction)
@@ -280,7 +284,8 @@ class Boundaries:
             except Exception as e:  # noqa: BLE001 - gmsh raises a bare Exception
                 if own:
                     gmsh.finalize()
-                raise ValueError(f"source={str(source)!r}: allowed a gmsh .msh file; gmsh cannot read it: {e}") from None
+                raise ValueError(f"source={str(source)!r}: allowed a gmsh .msh file; gmsh cannot read it: "
+                                 f"{e}") from None
         elif not gmsh.isInitialized():
             raise ValueError("source=None reads the current gmsh model, but gmsh is not initialized")
         try:

@@ -188,7 +188,7 @@ def unpack_contacts(C, pn, pt):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _apply(C, G, k, a, b, dpn, dt0, dt1, dt2, dim):
+def apply_one(C, G, k, a, b, dpn, dt0, dt1, dt2, dim):
     """Add the impulse change (normal dpn, tangential dt*) of contact k to
     the velocities of its grains a and b (b: a boundary row adds zero)."""
     if dim == 2:
@@ -247,9 +247,9 @@ def apply_impulses(C, ends, G, sign=1.0):
         a = ends[k, 0]
         b = ends[k, 1]
         if dim == 2:
-            _apply(C, G, k, a, b, sign * C[k, o + 4], sign * C[k, o + 5], 0.0, 0.0, 2)
+            apply_one(C, G, k, a, b, sign * C[k, o + 4], sign * C[k, o + 5], 0.0, 0.0, 2)
         else:
-            _apply(C, G, k, a, b, sign * C[k, o + 4], sign * C[k, o + 5], sign * C[k, o + 6], sign * C[k, o + 7], 3)
+            apply_one(C, G, k, a, b, sign * C[k, o + 4], sign * C[k, o + 5], sign * C[k, o + 6], sign * C[k, o + 7], 3)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -291,12 +291,12 @@ def solve_contacts(C, ends, G, zh, max_solves, verify=True, sweep_above=SWEEP_AB
         return 0, True
     dim = 2 if C.shape[1] == 8 else 3
     adj_start, adj = contact_adjacency(ends, G, dim)
-    solves, ok, _ = _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj)
+    solves, ok, _ = gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj)
     return solves, ok
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj):
+def gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj):
     """The kernel of :func:`solve_contacts`, given the contacts of each grain
     (``adj_start``, ``adj``: :func:`contact_adjacency`). With
     ``max_solves = len(C)`` and ``queue_below = 0`` it is one sweep over
@@ -394,7 +394,7 @@ def _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, 
             C[k, o + 5] = t_new
             C[k, o + 4] = p_new
             dtn = abs(dt0)
-            # the change, to both grains (a boundary row adds zero): _apply's
+            # the change, to both grains (a boundary row adds zero): apply_one's
             # 2D body, written out here (a call costs reference counting, above)
             ima = G[a, 3]
             imb = G[b, 3]
@@ -494,211 +494,5 @@ def _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, 
                             count += 1
 
 
-#: differences kept by the Anderson solver (its depth): on flowing 2D channel states 3 to 30 gave the same
-#: sweep counts within 10 %, and each one kept costs a pass over the impulses per combination
-ANDERSON_DEPTH = 3
-#: plain sweeps between two Anderson combinations: on flowing 3D channel states (30-34k contacts) 2 took
-#: 12-25 % more sweeps than 1 but 20-35 % less time (a combination costs about a sweep there)
-ANDERSON_EVERY = 2
-#: the Anderson history restarts when the fixed-point residual grows by more than this factor in one sweep
-ANDERSON_RESTART = 2.0
-#: combinations without a 1 % fall of the smallest residual after which the solve goes on as the queue
-#: Gauss-Seidel (near round-off, at zeta = 1e-8 m, the combinations stop helping)
-ANDERSON_STALL = 10
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _solve_small(A, b):
-    """Solve the small symmetric positive system ``A y = b`` by Gaussian
-    elimination with partial pivoting (overwrites both; no LAPACK needed)."""
-    n = b.shape[0]
-    for c in range(n):
-        p = c
-        for r in range(c + 1, n):
-            if abs(A[r, c]) > abs(A[p, c]):
-                p = r
-        if p != c:
-            for j in range(n):
-                A[c, j], A[p, j] = A[p, j], A[c, j]
-            b[c], b[p] = b[p], b[c]
-        piv = A[c, c]
-        if piv == 0.0:
-            piv = 1e-300
-        for r in range(c + 1, n):
-            f = A[r, c] / piv
-            for j in range(c, n):
-                A[r, j] -= f * A[c, j]
-            b[r] -= f * b[c]
-    y = np.zeros(n)
-    for c in range(n - 1, -1, -1):
-        r = b[c]
-        for j in range(c + 1, n):
-            r -= A[c, j] * y[j]
-        y[c] = r / (A[c, c] if A[c, c] != 0.0 else 1e-300)
-    return y
-
-
-@nb.njit(cache=True, error_model="numpy")
-def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, restart=ANDERSON_RESTART,
-                            every=ANDERSON_EVERY, stall=ANDERSON_STALL, queue_below=0.1):
-    """Gauss-Seidel sweeps over every contact with Anderson acceleration;
-    ``zh = zeta / h``. Same arguments, updates and return as
-    :func:`solve_contacts`.
-
-    ``every`` sweeps make the map ``P -> GS(P)`` of the impulses (each contact
-    solved as in :func:`solve_contacts`, in order). Its fixed point is the NSCD
-    solution, and plain sweeps reach it slowly in a dense packing: a
-    correction spreads like a diffusion through the hyperstatic network, and
-    measured on flowing channel states the largest change of a sweep falls
-    from 5 zeta to zeta over 150-700 sweeps. Anderson's method (type II, as
-    Walker & Ni, SIAM J. Numer. Anal. 49, 2011) takes as the next iterate the
-    combination of the last ``depth + 1`` sweep images whose residuals
-    ``GS(P) - P`` combine to the least norm (a small least-squares problem),
-    projected on the Coulomb cones, its change added to the velocities. The history restarts when the residual grows by more than
-    ``restart`` times in one sweep (a contact changed status); after
-    ``stall`` combinations without a fall of the smallest residual the solve
-    goes on as :func:`solve_contacts` (``queue_below``).
-
-    Convergence is the test of :func:`solve_contacts`: a whole plain sweep
-    that changes no contact by more than zeta (Eq. 15). The sweep that passes
-    it is a plain one, not a combination, so the meaning of zeta is kept.
-
-    Measured on captured flowing states of the 3D channel (6.6k spheres,
-    30-34k contacts, zeta = 1e-6 m): 3.2-3.7 times fewer sweeps than the
-    queue with ``every = 1``, 2.8-3.0 times with 2 (the default: a
-    combination costs about 1.3 sweeps); over the flowing window of
-    benchmarks/flow.py 0.61 (6.6k spheres) and 0.59 (26.6k) of the queue's
-    time per step. The history costs ``2 depth`` vectors of
-    ``(1 + 1 or 3) M`` single-precision floats (differences only: the
-    products are summed in double precision, and the answer is the plain
-    sweep's; on the 3D states single precision took the same sweeps and
-    cut the combination's cost by 15 %).
-    """
-    m = C.shape[0]
-    if m == 0:
-        return 0, True
-    dim = 2 if C.shape[1] == 8 else 3
-    adj_start, adj = contact_adjacency(ends, G, dim)
-    nr = 2 if dim == 2 else 4  # impulse columns of a row: P_N, P_T
-    L = m * nr
-    dX = np.empty((depth, L), dtype=np.float32)  # differences of consecutive images GS(P), ring buffer
-    dF = np.empty((depth, L), dtype=np.float32)  # differences of consecutive residuals GS(P) - P
-    A = np.zeros((depth, depth))  # Gram matrix of the dF, one row updated per combination
-    x = np.empty(L)  # the iterate P (as projected)
-    g = np.zeros(L)  # the newest image GS(P)
-    f = np.zeros(L)  # the newest residual
-    rhs = np.zeros(depth + 1)
-    for k in range(m):
-        for j in range(nr):
-            x[k * nr + j] = C[k, dim + 4 + j]
-    count = 0  # differences held
-    slot = 0  # where the next difference goes
-    have_prev = False
-    last_norm = np.inf
-    best_norm = np.inf
-    stalled = 0
-    solves = 0
-    while solves < max_solves:
-        s, ok, _ = _gauss_seidel(C, ends, G, zh, min(every * m, max_solves - solves), True, 2.0, 0.0, adj_start, adj)
-        solves += s
-        if ok:
-            return solves, True
-        # pass 1: the new residual and the new differences (g, f: the previous ones until overwritten)
-        q = min(count, depth - 1)  # older differences kept beside the new one
-        dXn = dX[slot]
-        dFn = dF[slot]
-        norm = 0.0
-        for k in range(m):
-            for j in range(nr):
-                i = k * nr + j
-                gi = C[k, dim + 4 + j]
-                fi = gi - x[i]
-                norm += fi * fi
-                dXn[i] = gi - g[i]
-                dFn[i] = fi - f[i]
-                g[i] = gi
-                f[i] = fi
-        # their products, one contiguous loop each
-        for b in range(q + 1):
-            jb = (slot - b) % depth
-            row = dF[jb]
-            r_a = 0.0
-            r_f = 0.0
-            for i in range(L):
-                r_a += dFn[i] * row[i]
-                r_f += row[i] * f[i]
-            A[slot, jb] = r_a
-            rhs[b] = r_f
-        if norm < 0.98 * best_norm:
-            best_norm = norm
-            stalled = 0
-        else:
-            stalled += 1
-        if stalled >= stall:  # the combinations stopped helping: queue Gauss-Seidel from here
-            s, ok, _ = _gauss_seidel(C, ends, G, zh, max_solves - solves, True, SWEEP_ABOVE, queue_below,
-                                     adj_start, adj)  # fmt: skip
-            return solves + s, ok
-        restarted = norm > restart * restart * last_norm  # a contact changed status: forget the history
-        last_norm = norm
-        if not have_prev or restarted:
-            have_prev = True
-            count = 0
-            for i in range(L):
-                x[i] = g[i]
-            continue
-        for b in range(1, q + 1):
-            jb = (slot - b) % depth
-            A[jb, slot] = A[slot, jb]
-        count = q + 1
-        n_c = count
-        Aq = np.empty((n_c, n_c))
-        tr = 0.0
-        for a in range(n_c):
-            ja = (slot - a) % depth
-            for b in range(n_c):
-                Aq[a, b] = A[ja, (slot - b) % depth]
-            tr += Aq[a, a]
-        for a in range(n_c):
-            Aq[a, a] += 1e-12 * tr + 1e-300  # regularised: nearly parallel residuals
-        gamma = _solve_small(Aq, rhs[:n_c].copy())
-        # pass 2: the combination, projected on the Coulomb cones, its change added to the velocities
-        for i in range(L):
-            x[i] = g[i]
-        for b in range(n_c):
-            row = dX[(slot - b) % depth]
-            gb = gamma[b]
-            for i in range(L):
-                x[i] -= gb * row[i]
-        for k in range(m):
-            i = k * nr
-            if C[k, dim + 2] == 0.0:
-                for j in range(nr):
-                    x[i + j] = g[i + j]
-                continue
-            pn = max(x[i], 0.0)
-            lim = C[k, dim + 1] * pn
-            x[i] = pn
-            dpn = pn - C[k, dim + 4]
-            C[k, dim + 4] = pn
-            if dim == 2:
-                t = min(max(x[i + 1], -lim), lim)
-                x[i + 1] = t
-                d0 = t - C[k, 7]
-                C[k, 7] = t
-                if dpn != 0.0 or d0 != 0.0:
-                    _apply(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, 0.0, 0.0, 2)
-            else:
-                t2 = x[i + 1] * x[i + 1] + x[i + 2] * x[i + 2] + x[i + 3] * x[i + 3]
-                sc = lim / np.sqrt(t2) if t2 > lim * lim else 1.0
-                for j in range(1, 4):
-                    x[i + j] *= sc
-                d0 = x[i + 1] - C[k, 8]
-                d1 = x[i + 2] - C[k, 9]
-                d2 = x[i + 3] - C[k, 10]
-                C[k, 8] = x[i + 1]
-                C[k, 9] = x[i + 2]
-                C[k, 10] = x[i + 3]
-                if dpn != 0.0 or d0 != 0.0 or d1 != 0.0 or d2 != 0.0:
-                    _apply(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, d1, d2, 3)
-        slot = (slot + 1) % depth
-    return solves, False
+# the default solver, in its own module; here too, where the solver kernels are looked for
+from gransuspension.grains.anderson import solve_contacts_anderson  # noqa: E402

@@ -134,7 +134,9 @@ def _speed_bound(u0: np.ndarray, u1: np.ndarray, relative: bool) -> float:
     without boundaries only relative motion makes contacts, so a cloud that
     moves as a whole (a drop, a sedimenting suspension) is not sub-stepped for
     its mean motion (Galilean invariance)."""
-    c = 0.5 * (np.minimum(u0.min(axis=0), u1.min(axis=0)) + np.maximum(u0.max(axis=0), u1.max(axis=0))) if relative else 0.0
+    c = 0.0
+    if relative:
+        c = 0.5 * (np.minimum(u0.min(axis=0), u1.min(axis=0)) + np.maximum(u0.max(axis=0), u1.max(axis=0)))
     return float(np.sqrt(max(np.max(np.sum((u0 - c) ** 2, axis=1)), np.max(np.sum((u1 - c) ** 2, axis=1)))))
 
 
@@ -245,7 +247,8 @@ class GrainSolver:
             raise ValueError(f"max_splits must be an integer >= 0, got {max_splits!r}")
         max_displacement = float(real_array("max_displacement", max_displacement, shape=()))
         if not (0 < max_displacement <= 1):
-            raise ValueError(f"max_displacement must lie in (0, 1] (a fraction of the radius), got {max_displacement!r}")
+            raise ValueError(f"max_displacement must lie in (0, 1] (a fraction of the radius), "
+                             f"got {max_displacement!r}")
         overlap_recovery = float(real_array("overlap_recovery", overlap_recovery, shape=()))
         if not (0.0 <= overlap_recovery <= 1.0):
             raise ValueError(f"overlap_recovery must lie in [0, 1], got {overlap_recovery!r}")
@@ -378,13 +381,15 @@ class GrainSolver:
         omega = gr.omega.reshape(gr.n, -1)  # (N, 1) view in 2D
         # one row per grain (velocity, r x spin, 1/m, r^2/I), then one per boundary group
         G = grain_rows(gr.u, omega, invm, gr.inverse_inertia, gr.r, bvel.reshape(-1, self.dim), rot)
-        C, ends = pack_contacts(c.a, c.code, c.kind, c.group, c.normal, self._effective_gap(c.gap, zeta), mu, pn, pt, G, gr.n, h)
+        gap = self._effective_gap(c.gap, zeta)
+        C, ends = pack_contacts(c.a, c.code, c.kind, c.group, c.normal, gap, mu, pn, pt, G, gr.n, h)
         apply_impulses(C, ends, G)
         max_solves = self.max_sweeps * max(m, 1)
         if self.solver == "anderson":
             solves, ok = solve_contacts_anderson(C, ends, G, zeta / h, max_solves, queue_below=QUEUE_BELOW[self.dim])
         else:
-            solves, ok = solve_contacts(C, ends, G, zeta / h, max_solves, self.verify, SWEEP_ABOVE, QUEUE_BELOW[self.dim])
+            solves, ok = solve_contacts(C, ends, G, zeta / h, max_solves, self.verify, SWEEP_ABOVE,
+                                        QUEUE_BELOW[self.dim])
         stats["solves"] += solves
         stats["last_solves"] = solves
         if not ok and depth < self.max_splits:
