@@ -135,6 +135,14 @@ class Simulation:
         rng: a ``numpy.random.Generator`` (checkpointed).
         interrupted: the name of the signal that stopped the last :meth:`run`, or None.
         warnings: validation warnings of the scene.
+
+    Why one class of ~590 lines: the time loop, the restart and the checkpoint
+    share the run's state (step count, time step, attached objects, signals),
+    so they stay together; the checks around a step are
+    :class:`~gransuspension.guards.RunGuards`', the files
+    :class:`~gransuspension.io.RunOutputs`', the scene checks
+    :mod:`~gransuspension.preflight`'s, the file format
+    :mod:`~gransuspension.checkpoint`'s.
     """
 
     def __init__(

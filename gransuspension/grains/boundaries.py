@@ -58,6 +58,10 @@ def _check_friction(name: str, friction) -> np.ndarray:
 class Boundaries:
     """Named groups of boundary entities of infinite mass (see module docstring).
 
+    Why one class of ~370 lines: the five ways to add entities (planes, boxes,
+    segments, triangles, a gmsh mesh) fill the same flat arrays that the
+    contact kernels read, and their checks belong with them.
+
     Parameters
     ----------
     dim: 2 or 3.

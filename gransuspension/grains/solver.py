@@ -154,6 +154,13 @@ def _friction_matrix(friction) -> np.ndarray:
 class GrainSolver:
     """NSCD time integrator for grains among boundaries.
 
+    Why one class of ~430 lines: one step (detection, warm start, packing,
+    the contact solve, splitting, the overlap limit, the integration) reads
+    and writes the same per-step state, which its checkpoints keep; the
+    kernels are functions of :mod:`~gransuspension.grains.neighbours`,
+    :mod:`~gransuspension.grains.contacts`, :mod:`~gransuspension.grains.nscd`
+    and :mod:`~gransuspension.grains.anderson`.
+
     Parameters
     ----------
     grains: the grain set (modified in place by :meth:`step`).
