@@ -89,15 +89,14 @@ def assert_identical(a, b, rtol=0.0):
         assert diff <= rtol * np.abs(a[k]).max(initial=0.0), f"{k}: largest difference {diff:.3g}"
 
 
-# The direct fluid solver factorises every step: a restart is bit for bit. The
-# reused-LU solver's restart factorises the fields its kept factorisation was
-# made of again (the same factors, checked bit for bit), yet PETSc's GMRES then
-# differs in the last bits (measured: 6e-33 in the first solution, 1.7e-18 m in
-# the grain positions after 12 steps, 1e-16 of their values); without the
-# stored fields the restart differs at the solver tolerance (1.9e-12 m).
+# The direct fluid solver factorises every step; the reused-LU solver's restart
+# factorises again the fields its kept factorisation was made of (the same
+# factors), and its GMRES orthogonalises by modified Gram-Schmidt (the classical
+# one's multi-vector dots rounded differently after a restart: 1 ulp a solve,
+# 1e-16 of the positions after 12 steps): both bit for bit.
 @pytest.mark.parametrize(
     "immersed, solver, rtol",
-    [(False, None, 0.0), (True, "direct", 0.0), (True, "lu", 1e-13)],
+    [(False, None, 0.0), (True, "direct", 0.0), (True, "lu", 0.0)],
     ids=["dry", "immersed-direct", "immersed-lu"],
 )
 def test_restart_continues_bit_for_bit(tmp_path, immersed, solver, rtol):

@@ -1,6 +1,6 @@
 """Exact restarts (issue 17): ``run(T)`` + checkpoint + restart + ``run(2 T)``
 takes exactly the steps of ``run(2 T)`` (whole steps of dt, none shortened),
-bit for bit dry and immersed with the direct fluid solver; the checkpoint
+bit for bit dry and immersed with the direct and the reused-LU fluid solvers; the checkpoint
 layout is versioned and owned by the classes (``state_dict``), a restart on
 another geometry is refused, and a scene restarted in each of its phases
 writes the summary of the uninterrupted run."""
@@ -20,23 +20,28 @@ from test_checkpoint import DT, assert_identical, dry_solver, immersed_parts, re
 T = 6.5 * DT
 
 
-def build(immersed, **kw):
+def build(immersed, solver="direct", **kw):
     if immersed:
-        gs, fluid = immersed_parts(solver="direct")
+        gs, fluid = immersed_parts(solver=solver)
+        assert fluid.solver_kind == solver
         return Simulation(gs, fluid, seed=3, **kw)
     return Simulation(dry_solver(), seed=3, **kw)
 
 
-@pytest.mark.parametrize("immersed", [False, True], ids=["dry", "immersed"])
-def test_run_then_restart_then_run_is_bit_for_bit_the_long_run(tmp_path, immersed):
-    full = build(immersed)
+@pytest.mark.parametrize("immersed, solver", [(False, None), (True, "direct"), (True, "lu")],
+                         ids=["dry", "immersed-direct", "immersed-lu"])
+def test_run_then_restart_then_run_is_bit_for_bit_the_long_run(tmp_path, immersed, solver):
+    """run(2 T) against run(T) + checkpoint + restart + run(2 T), the reused LU
+    factorisation kept across the restart: bit for bit."""
+    kw = {} if solver is None else {"solver": solver}
+    full = build(immersed, **kw)
     full.run(2 * T, DT, callback=record)
     assert full.step_count == 13 and full.time == pytest.approx(13 * DT)  # floor(2 T / dt): no shortened step
 
-    first = build(immersed, checkpoint_dir=tmp_path / "ck")
+    first = build(immersed, checkpoint_dir=tmp_path / "ck", **kw)
     first.run(T, DT, callback=record)
     assert first.step_count == 6  # stopped at the last whole step before T
-    again = build(immersed, checkpoint_dir=tmp_path / "ck")
+    again = build(immersed, checkpoint_dir=tmp_path / "ck", **kw)
     info = again.restart()
     assert (info.step, info.changed) == (6, [])
     again.run(2 * T, DT, callback=record)

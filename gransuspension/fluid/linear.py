@@ -93,6 +93,12 @@ def reused_lu_options(rtol: float = 1e-7, package: str = "petsc") -> dict:
         "ksp_divtol": 1e30,
         "ksp_max_it": 200,
         "ksp_gmres_restart": 50,
+        # modified Gram-Schmidt: the classical one's multi-vector dot products
+        # round differently with the work vectors' memory layout, so a restarted
+        # run (same operator, right-hand side, guess and factors, checked) drifted
+        # from the uninterrupted one by 1 ulp a solve; with it, bit for bit. At
+        # 3-5 iterations a solve the extra dots cost nothing measurable
+        "ksp_gmres_modifiedgramschmidt": "",
         "ksp_initial_guess_nonzero": True,
         "pc_type": "lu",
         "pc_factor_mat_solver_type": package,
