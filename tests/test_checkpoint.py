@@ -259,8 +259,12 @@ def test_restart_parallel_two_ranks(tmp_path):
     r = json.loads(out.read_text())
     assert r["ranks"] == 2
     assert r["moved"] > 1e-5
-    # to round-off: measured 3e-12 m on 1.4e-3 m of motion (one rank is bit for
-    # bit: the test above); the restarted parallel MUMPS solver factorizes anew
+    # to round-off (one rank is bit for bit: the tests above). On 2 ranks two
+    # identical uninterrupted runs already differ as much (measured: 3.5e-18 m in
+    # the positions, 1e-12 to 4e-12 in the fluid fields, run to run, MUMPS's
+    # parallel factorisation and the assembly of off-process entries adding in
+    # arrival order), so a restart cannot be closer than a rerun; measured: 0 to
+    # 1.4e-12 (the fields), on 1.4e-3 m of motion
     assert r["max_difference"] <= 1e-8 * r["moved"], {k: v for k, v in r.items() if k != "x"}
     assert r["stops"] == [[5, "SIGTERM"], [5, "SIGTERM"]]  # the signal reached rank 0 only
     assert r["signal_checkpoints"] == ["checkpoint_000000005.gsck"]
