@@ -348,10 +348,12 @@ def test_at_least_forty_cases():
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
 def test_bad_input_is_refused_clearly_before_anything_is_written(tmp_path, case):
     _, build, kind, message, *made = case
-    tic = time.perf_counter()
+    # the refusal's own cost: CPU seconds of this process (the wall clock also
+    # counts what other processes do on a shared machine)
+    tic = time.process_time()
     with pytest.raises(kind, match=message):
         build(tmp_path)
-    assert time.perf_counter() - tic < 2.0
+    assert time.process_time() - tic < 2.0
     written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*"))
     assert written == sorted(made[0] if made else []), written
 
