@@ -14,7 +14,7 @@ export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 export PYTHONUNBUFFERED := 1
 
-.PHONY: all demo test test-mpi bench venv migflow-venv clean
+.PHONY: all demo test test-mpi bench results venv migflow-venv clean
 
 all: test
 
@@ -55,6 +55,10 @@ bench: $(VENV)/.installed $(MIGFLOW_VENV)/.installed
 	$(PY) benchmarks/grains.py
 	$(PY) benchmarks/fluid.py
 	$(PY) benchmarks/coupled.py
+
+# The tables of docs/results.md rebuilt from the sweep rows in docs/data/.
+results: $(VENV)/.installed
+	$(PY) docs/make_results.py
 
 # The peer code (MigFlow, GPL) lives in its own venv, only to be run side by side.
 # mkl<2026: MigFlow's Pardiso solver needs MKL 2025's libmkl_rt.so.2; without it

@@ -1,0 +1,154 @@
+"""Rebuild the tables of docs/results.md from the sweep rows committed in docs/data/.
+
+Each generated table of ``docs/results.md`` sits between two markers::
+
+    <!-- table: velocity -->
+    | ... the table ... |
+    <!-- end table -->
+
+and :data:`TABLES` says how each one is made from its CSV (one row per case
+and seed, as :func:`gransuspension.sweeps.run_sweep` writes them): which rows,
+grouped by which parameters, and each column's statistic. A value "a +- b" is
+the mean over the seeds and its standard error (sample standard deviation
+over sqrt(seeds)).
+
+    python docs/make_results.py           # rewrite the tables in docs/results.md
+    python docs/make_results.py --check   # exit 1 when a table differs from its data
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import re
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+DOC = HERE / "results.md"
+G = 9.81  # m/s^2
+D = 0.0381  # m, the paper's cylinder
+
+
+def read_rows(name: str) -> list[dict]:
+    """The rows of ``docs/data/<name>``, numbers as floats (empty cells: None)."""
+    out = []
+    with open(HERE / "data" / name, newline="") as fh:
+        for r in csv.DictReader(fh):
+            row = {}
+            for k, v in r.items():
+                try:
+                    row[k] = float(v) if v != "" else None
+                except ValueError:
+                    row[k] = v
+            out.append(row)
+    return out
+
+
+def mean_sem(values) -> tuple[float, float]:
+    """Mean and standard error of the mean (ddof = 1; 0 for one value)."""
+    n = len(values)
+    m = sum(values) / n
+    if n < 2:
+        return m, 0.0
+    var = sum((v - m) ** 2 for v in values) / (n - 1)
+    return m, math.sqrt(var / n)
+
+
+def pm(key: str, digits: int):
+    """A column "mean +- standard error" of ``key`` over the seeds."""
+    def cell(rows):
+        m, s = mean_sem([r[key] for r in rows])
+        return f"{m:.{digits}f} +- {s:.{digits}f}"
+    return cell
+
+
+def mean(key: str, digits: int, scale: float = 1.0):
+    """A column: the mean of ``key`` over the seeds (times ``scale``)."""
+    return lambda rows: f"{scale * sum(r[key] for r in rows) / len(rows):.{digits}f}"
+
+
+def smallest(key: str, digits: int):
+    """A column: the smallest ``key`` over the seeds."""
+    return lambda rows: f"{min(r[key] for r in rows):.{digits}f}"
+
+
+def value(key: str, digits: int, fn=lambda v: v):
+    """A column: a parameter of the group (the same in every row)."""
+    return lambda rows: f"{fn(rows[0][key]):.{digits}f}"
+
+
+#: name -> (CSV, group-by keys, the groups in the table's order (None: sorted), columns (header, cell))
+TABLES = {
+    "velocity": ("velocity_zeta1e-6.csv", ("V",), None, [
+        ("V [mm/s]", value("V", 0, lambda v: 1e3 * v)),
+        ("Fr = V / sqrt(g D)", value("V", 3, lambda v: v / math.sqrt(G * D))),
+        ("drag [N/m]", pm("drag_mean", 0)),
+        ("std in time [N/m]", mean("drag_std", 0)),
+        ("static drag (end of rest) [N/m]", pm("drag_static", 0)),
+        ("F*", pm("Fstar", 2)),
+        ("grain speed beside the cylinder [m/s]", mean("V_measured", 3)),
+        ("converged", smallest("converged_fraction", 3)),
+    ]),
+    "friction": ("friction_zeta1e-6.csv", ("mu_p", "mu_w"),
+                 [(0.3, 0.0), (0.3, 0.1), (0.3, 0.3), (0.3, 0.5), (0.3, 0.6), (0.0, 0.3), (0.1, 0.3), (0.3, 0.3),
+                  (0.5, 0.3)], [  # fmt: skip
+        ("mu_p", value("mu_p", 1)),
+        ("mu_w", value("mu_w", 1)),
+        ("drag [N/m]", pm("drag_mean", 0)),
+        ("static drag [N/m]", pm("drag_static", 0)),
+        ("P [Pa]", pm("P", 0)),
+        ("F*", pm("Fstar", 2)),
+        ("converged", smallest("converged_fraction", 3)),
+    ]),
+}
+
+
+def table(name: str) -> str:
+    """The markdown of table ``name`` from its CSV."""
+    source, keys, order, columns = TABLES[name]
+    rows = [r for r in read_rows(source) if r.get("status", "done") == "done"]
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(tuple(r[k] for k in keys), []).append(r)
+    order = sorted(groups) if order is None else [tuple(float(v) for v in g) for g in order]
+    missing = [g for g in order if g not in groups]
+    if missing:
+        raise ValueError(f"table {name!r}: no rows of {source} for {dict(zip(keys, missing[0]))}")
+    lines = ["| " + " | ".join(h for h, _ in columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(cell(groups[g]) for _, cell in columns) + " |" for g in order]
+    return "\n".join(lines)
+
+
+MARKED = re.compile(r"(<!-- table: (\w+) -->\n)(.*?)(\n<!-- end table -->)", re.S)
+
+
+def rebuild(text: str) -> str:
+    """``text`` with every marked table rebuilt from its data."""
+    names = [m.group(2) for m in MARKED.finditer(text)]
+    unknown = sorted(set(names) - set(TABLES))
+    if unknown:
+        raise ValueError(f"docs/results.md marks tables {unknown} that TABLES does not define")
+    return MARKED.sub(lambda m: m.group(1) + table(m.group(2)) + m.group(4), text)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="exit 1 if a table differs from its data")
+    args = parser.parse_args(argv)
+    text = DOC.read_text()
+    new = rebuild(text)
+    if args.check:
+        if new != text:
+            print("docs/results.md: tables differ from docs/data (run python docs/make_results.py)", file=sys.stderr)
+            return 1
+        return 0
+    if new != text:
+        DOC.write_text(new)
+        print("rewrote the tables of docs/results.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,32 @@
+"""docs/results.md: its generated tables are those its committed data give
+(docs/make_results.py), so no number of them is typed by hand."""
+
+import importlib.util
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def make_results():
+    spec = importlib.util.spec_from_file_location("make_results", ROOT / "docs" / "make_results.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_tables_of_results_md_are_rebuilt_from_docs_data():
+    mr = make_results()
+    text = mr.DOC.read_text()
+    marked = [m.group(2) for m in mr.MARKED.finditer(text)]
+    assert set(marked) == set(mr.TABLES)  # every defined table is in the document
+    assert mr.rebuild(text) == text, "run python docs/make_results.py"
+    # a number changed by hand in a table is put back from the data
+    first = next(mr.MARKED.finditer(text))
+    edited = text[: first.start(3)] + first.group(3).replace("+-", "+/-", 1) + text[first.end(3):]
+    assert edited != text and mr.rebuild(edited) == text
+
+
+def test_a_mean_and_its_standard_error():
+    mr = make_results()
+    m, s = mr.mean_sem([350.2, 366.2, 330.6])
+    assert abs(m - 349.0) < 1e-9 and abs(s - 10.3) < 0.05  # sample std 17.8 / sqrt(3)
