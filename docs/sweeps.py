@@ -1,0 +1,84 @@
+"""The sweeps whose rows docs/results.md is built from (docs/data/*.csv).
+
+Each named sweep is one :func:`gransuspension.sweeps.run_sweep` of the 2D
+channel (:func:`gransuspension.scenes.channel_drag_case`): a parameter grid,
+the seeds and the settings common to every case. Running one writes its
+``results.csv`` under ``output/docs_sweeps/<name>/`` (restartable: a stopped
+sweep runs only what is missing) and copies it to ``docs/data/<file>``, with
+the commit it ran on in ``docs/data/<file>.json``; ``make results`` then
+rebuilds the tables.
+
+    python docs/sweeps.py water2d          # run one sweep (2 processes)
+    python docs/sweeps.py --list           # the sweeps, their cases and files
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+#: common to the 2D channel sweeps at the paper's tolerance
+CHANNEL_2D = {"dim": 2, "tolerance": 1e-6, "t_flow": 2.0, "transient": 0.5}
+
+#: name -> (CSV file in docs/data, grid, seeds, fixed parameters)
+SWEEPS = {
+    # section 2: the dry drag against V
+    "velocity": ("velocity_zeta1e-6.csv", {"V": [0.032, 0.064, 0.128]}, [0, 1, 2],
+                 {**CHANNEL_2D, "t_rest": 1.5}),
+    # section 5: the drag against the friction coefficients
+    "friction": ("friction_zeta1e-6.csv",
+                 {"mu_p": [0.3], "mu_w": [0.0, 0.1, 0.3, 0.5, 0.6]}, [0, 1], {**CHANNEL_2D, "t_rest": 1.5}),
+    "friction_mu_p": ("friction_zeta1e-6.csv", {"mu_p": [0.0, 0.1, 0.5], "mu_w": [0.3]}, [0, 1],
+                      {**CHANNEL_2D, "t_rest": 1.5}),
+    # sections 3-4: the 2D channel in water and dry, the same seeds, 4 s of rest
+    "water2d": ("water2d_zeta1e-6.csv", {"fluid_density": [1000.0], "fluid_viscosity": [1e-3]}, [0, 1, 2],
+                {**CHANNEL_2D, "t_rest": 4.0}),
+    "dry2d": ("dry2d_zeta1e-6.csv", {"V": [0.064]}, [0, 1, 2], {**CHANNEL_2D, "t_rest": 4.0}),
+}
+
+
+def run(name: str, processes: int = 2) -> Path:
+    """Run sweep ``name`` and copy its table to docs/data (the friction sweeps share one file)."""
+    from gransuspension import provenance
+    from gransuspension.sweeps import read_table, run_sweep, write_table
+
+    file, grid, seeds, fixed = SWEEPS[name]
+    rows = run_sweep("gransuspension.scenes:channel_drag_case", grid, seeds=seeds,
+                     directory=ROOT / "output" / "docs_sweeps" / name, fixed=fixed, processes=processes)  # fmt: skip
+    target = HERE / "data" / file
+    shared = [n for n, s in SWEEPS.items() if s[0] == file and n != name]
+    if shared and target.exists():  # keep the other sweep's rows of the same file
+        keep = [r for r in read_table(target) if r.get("case") not in {r2["case"] for r2 in rows}]
+        write_table(keep + list(rows), target)
+    else:
+        shutil.copy(rows.path, target)
+    stamp = {**provenance.stamp(ROOT), "sweep": name, "grid": grid, "seeds": seeds, "fixed": fixed}
+    (target.parent / (target.name + ".json")).write_text(json.dumps(stamp, indent=1) + "\n")
+    return target
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweep", nargs="?", choices=sorted(SWEEPS), help="the sweep to run")
+    parser.add_argument("--list", action="store_true", help="list the sweeps")
+    parser.add_argument("--processes", type=int, default=2, help="cases at a time (default: %(default)s)")
+    args = parser.parse_args(argv)
+    if args.list or args.sweep is None:
+        for name, (file, grid, seeds, _fixed) in SWEEPS.items():
+            n = len(seeds)
+            for v in grid.values():
+                n *= len(v)
+            print(f"{name:>14}: {n:2d} cases -> docs/data/{file}  grid {grid} seeds {seeds}")
+        return 0
+    print(f"wrote {run(args.sweep, args.processes)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
