@@ -170,7 +170,11 @@ class Simulation:
         self.grains = grains
         self.fluid = fluid
         self.coupling = None
-        self.comm = None if fluid is None else getattr(fluid, "comm", None)
+        if fluid is not None and getattr(grains, "partition", None) is not None:
+            raise ValueError("grains: a DistributedGrainSolver with a fluid; allowed: a GrainSolver (immersed "
+                             "scenes keep the grains replicated on every rank for now)")  # fmt: skip
+        # the ranks: the fluid's, or those a distributed grain solver spreads its grains over
+        self.comm = getattr(fluid, "comm", None) if fluid is not None else getattr(grains, "comm", None)
         self.rank = 0 if self.comm is None else self.comm.rank
         self.output = _val.check_path("output", output)
         self.output_every = int(output_every)
@@ -273,7 +277,7 @@ class Simulation:
         """Advance the scene by ``dt`` [s] > 0 (one fluid step)."""
         if isinstance(dt, bool) or not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt={dt!r}: allowed a finite number > 0 [s]")
-        if self.grains.grains.n == 0:
+        if self.grains.total_grains() == 0:
             raise ValueError(f"grains=Grains({self.grains.dim}) with 0 grains: allowed at least one grain (the grain "
                              "solver cannot step an empty scene)")  # fmt: skip
         if self.validate and self._checked_dt is None:  # the first step; later, the guards watch
@@ -648,11 +652,12 @@ class Simulation:
         fluid = self.fluid.state_dict() if self.fluid is not None else None
         coupling = self.coupling.state_dict() if self.coupling is not None else None
         attached = {name: obj.state_dict() for name, obj in self._attached.items()}
+        grain_solver = self.grains.state_dict()  # collective when the grains are distributed
         if self.rank != 0:
             return None
         driver = self._driver_state()
         driver["last"] = self._plain_info(driver["last"])
-        return {"grain_solver": self.grains.state_dict(), "fluid": fluid, "coupling": coupling,
+        return {"grain_solver": grain_solver, "fluid": fluid, "coupling": coupling,
                 "driver": driver, "attached": attached, "fingerprint": self._fingerprint}  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:

@@ -3,11 +3,14 @@
 Split as a particle code is (after JAX-MD): the state (:mod:`.state`), the
 space and its walls (:mod:`.boundaries`), neighbour lists (:mod:`.neighbours`),
 the interactions (:mod:`.contacts`, :mod:`.nscd`) and the integrator
-(:mod:`.solver`).
+(:mod:`.solver`); over MPI ranks, the space partition (:mod:`.partition`),
+the ghost exchange (:mod:`.halo`) and the distributed integrator
+(:mod:`.distributed`).
 """
 
 from gransuspension.grains.boundaries import Boundaries
+from gransuspension.grains.distributed import DistributedGrainSolver
 from gransuspension.grains.solver import ContactSet, GrainSolver, StepReport
 from gransuspension.grains.state import Grains
 
-__all__ = ["Boundaries", "ContactSet", "GrainSolver", "Grains", "StepReport"]
+__all__ = ["Boundaries", "ContactSet", "DistributedGrainSolver", "GrainSolver", "Grains", "StepReport"]

@@ -85,7 +85,7 @@ from gransuspension.grains.boundaries import KIND_GRAIN
 
 __all__ = [
     "grain_rows", "pack_contacts", "unpack_contacts", "apply_impulses", "solve_contacts", "solve_contacts_anderson",
-    "NCOL", "GCOL",
+    "sweep_contacts", "contact_adjacency", "NCOL", "GCOL",
 ]
 
 # contact row: normal (dim columns), then, from o = dim:
@@ -492,6 +492,19 @@ def _gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, 
                                 tail -= m
                             queue[tail] = j
                             count += 1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def sweep_contacts(C, ends, G, zh, adj_start, adj):
+    """One Gauss-Seidel sweep over every contact, in order (the solve of
+    :func:`solve_contacts`), given :func:`contact_adjacency`; ``zh = zeta / h``.
+    Returns True when no contact changed by more than zeta (Eq. 15). The
+    sub-domain sweep of the MPI solver (:mod:`gransuspension.grains.distributed`),
+    which exchanges the interface velocities between two sweeps."""
+    if C.shape[0] == 0:
+        return True
+    _, ok, _ = _gauss_seidel(C, ends, G, zh, C.shape[0], True, 2.0, 0.0, adj_start, adj)
+    return ok
 
 
 #: differences kept by the Anderson solver (its depth): on flowing 2D channel states 3 to 30 gave the same

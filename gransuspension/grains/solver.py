@@ -127,15 +127,23 @@ def _empty_contacts(dim: int, n_grains: int) -> ContactSet:
     return ContactSet(i, i, i, i, np.zeros((0, dim)), np.zeros(0), np.zeros(0), np.zeros((0, dim)), 1.0, n_grains)
 
 
-def _speed_bound(u0: np.ndarray, u1: np.ndarray, relative: bool) -> float:
+def _speed_bound(u0: np.ndarray, u1: np.ndarray, relative: bool, reduce=None) -> float:
     """Largest grain speed [m/s] over a step that starts at ``u0`` and would end
     at ``u1``. ``relative``: measured from the velocity c at the centre of the
     velocities' bounding box (two grains then approach at most at twice this):
     without boundaries only relative motion makes contacts, so a cloud that
     moves as a whole (a drop, a sedimenting suspension) is not sub-stepped for
-    its mean motion (Galilean invariance)."""
-    c = 0.5 * (np.minimum(u0.min(axis=0), u1.min(axis=0)) + np.maximum(u0.max(axis=0), u1.max(axis=0))) if relative else 0.0
-    return float(np.sqrt(max(np.max(np.sum((u0 - c) ** 2, axis=1)), np.max(np.sum((u1 - c) ** 2, axis=1)))))
+    its mean motion (Galilean invariance). ``reduce(value, op)`` (op "min" or
+    "max") combines a rank's bounds with the other ranks' (None: one rank)."""
+    reduce = reduce or (lambda v, op: v)
+    dim = u0.shape[1]
+    c = 0.0
+    if relative:
+        lo = np.minimum(u0.min(axis=0), u1.min(axis=0)) if len(u0) else np.full(dim, np.inf)
+        hi = np.maximum(u0.max(axis=0), u1.max(axis=0)) if len(u0) else np.full(dim, -np.inf)
+        c = 0.5 * (reduce(lo, "min") + reduce(hi, "max"))
+    s2 = max(np.max(np.sum((u0 - c) ** 2, axis=1)), np.max(np.sum((u1 - c) ** 2, axis=1))) if len(u0) else 0.0
+    return float(np.sqrt(reduce(float(s2), "max")))
 
 
 def _friction_matrix(friction) -> np.ndarray:
@@ -314,7 +322,7 @@ class GrainSolver:
         for grp in self.boundaries.groups:
             grp.impulse[:] = 0.0
             grp.dt = dt
-        if n == 0:  # nothing to solve: the clock and the moving boundaries go on
+        if self._reduce(n, "sum") == 0:  # nothing to solve: the clock and the moving boundaries go on
             self._move_boundaries(dt, self.boundaries.velocity(self.time))
             self.time += dt
             self.step_count += 1
@@ -324,12 +332,12 @@ class GrainSolver:
         invm = gr.inverse_mass
         accel = np.where(gr.fixed[:, None], 0.0, self.gravity[None, :] + f * invm[:, None])
         # sub-steps from the largest displacement the free velocities allow
-        vmax = _speed_bound(gr.u, gr.u + dt * accel, relative=not self.boundaries.groups) if n else 0.0
+        vmax = _speed_bound(gr.u, gr.u + dt * accel, not self.boundaries.groups, self._reduce)
         bv = self.boundaries.velocity(self.time)
         if len(bv):
             vmax += float(np.max(np.linalg.norm(bv, axis=1)))
-        rmin = float(gr.r.min()) if n else 1.0
-        substeps = max(1, int(math.ceil(vmax * dt / (self.max_displacement * rmin)))) if n else 1
+        rmin = float(self._reduce(float(gr.r.min()) if n else np.inf, "min"))
+        substeps = max(1, int(math.ceil(vmax * dt / (self.max_displacement * rmin))))
         h = dt / substeps
         # alert distance: twice the largest relative displacement of a part
         # with a safety factor of 2 (4 v h), at least 0.05 r_min, at most
@@ -340,19 +348,30 @@ class GrainSolver:
             self._advance(h, self.tolerance, 0, accel, invm, stats)
         self.step_count += 1
         c = self.contacts
+        contacts = int(self._reduce(len(c), "sum"))
         report = StepReport(
             time=self.time,
-            contacts=len(c),
-            active=int(np.count_nonzero(c.pn > 0)),
-            solves=stats["solves"],
-            sweeps=stats["last_solves"] / max(len(c), 1) if "last_solves" in stats else 0.0,
+            contacts=contacts,
+            active=int(self._reduce(int(np.count_nonzero(c.pn > 0)), "sum")),
+            solves=int(self._reduce(stats["solves"], "sum")),
+            sweeps=self._reduce(stats.get("last_solves", 0), "sum") / max(contacts, 1),
             converged=stats["converged"],
             splits=stats["splits"],
             substeps=substeps,
-            max_overlap=self._max_overlap(),
+            max_overlap=float(self._reduce(self._max_overlap(), "max")),
         )
         self.last_report = report
         return report
+
+    def total_grains(self) -> int:
+        """Number of grains over all the ranks that share them (collective when
+        they are distributed)."""
+        return int(self._reduce(self.grains.n, "sum"))
+
+    def _reduce(self, value, op: str):
+        """``value`` combined over the ranks that share the grains (op: "sum",
+        "min" or "max"); on one rank, the value itself."""
+        return value
 
     def _advance(self, h, zeta, depth, accel, invm, stats):
         gr = self.grains
@@ -444,8 +463,10 @@ class GrainSolver:
         excess = np.maximum(gap + limit, -zeta)  # < 0 only beyond the limit
         return np.where(gap < -limit, np.minimum(scaled, excess), scaled)
 
-    def _contact_friction(self, c: ContactSet) -> np.ndarray:
-        mat = self.grains.material
+    def _contact_friction(self, c: ContactSet, material: np.ndarray | None = None) -> np.ndarray:
+        """Friction coefficient of each contact of ``c`` (``material``: the
+        grains' that ``c`` indexes, default this solver's grains')."""
+        mat = self.grains.material if material is None else material
         nmat = max(int(mat.max()) + 1 if len(mat) else 1, self.friction.shape[0])
         table = self.friction
         if table.shape[0] == 1 and nmat > 1:
@@ -461,18 +482,22 @@ class GrainSolver:
             mu[~gg] = wall[c.group[~gg], ma[~gg]]
         return mu
 
-    def _detect(self) -> ContactSet:
+    def _detect(self, x=None, r=None, fixed=None) -> ContactSet:
+        """Contacts within the alert distance among grains at ``x`` of radii
+        ``r`` (default: this solver's grains) and the boundaries."""
         gr = self.grains
+        if x is None:
+            x, r, fixed = gr.x, gr.r, gr.fixed
         bd = self.boundaries
         alert = self._alert()
-        rmax = float(gr.r.max()) if gr.n else 0.0
+        rmax = float(self._reduce(float(r.max()) if len(r) else 0.0, "max"))
         grid = bd.grid(rmax + alert)
         disp = bd.displacement() if bd.groups else np.zeros((1, self.dim))
         pg = bd.plane_group if len(bd.plane_group) else np.zeros(0, dtype=np.int64)
-        cap = getattr(self, "_capacity", 8 * gr.n + 64)
+        cap = getattr(self, "_capacity", 8 * len(r) + 64)
         while True:
             out = detect_contacts(
-                gr.x, gr.r, gr.fixed, alert, cap,
+                x, r, fixed, alert, cap,
                 bd.points, bd.entity_kind, bd.entity_nodes, bd.entity_group,
                 *grid, disp, bd.plane_point, bd.plane_normal, pg,
             )  # fmt: skip
@@ -481,7 +506,7 @@ class GrainSolver:
             cap = int(1.5 * -out[-1]) + 64
         self._capacity = max(cap, int(1.25 * out[-1]) + 64)
         a, code, kind, group, normal, gap, _ = out
-        return ContactSet(a, code, kind, group, normal, gap, np.zeros(len(a)), np.zeros((len(a), self.dim)), 1.0, gr.n)
+        return ContactSet(a, code, kind, group, normal, gap, np.zeros(len(a)), np.zeros((len(a), self.dim)), 1.0, len(r))
 
     def _max_overlap(self) -> float:
         c = self.contacts

@@ -14,6 +14,8 @@ attribute                 shape        meaning [unit]
 ``inertia``               (N,)         moment of inertia ``a m r^2`` [kg m^2]
 ``fixed``                 (N,)         True for a grain of prescribed velocity
 ``material``              (N,)         material index (selects the friction)
+``ids``                   (N,)         global grain id (int64): identity kept when
+                                       grains move between MPI ranks
 ========================  ===========  ========================================
 
 Conventions. In 3D a grain is a sphere of mass ``rho 4/3 pi r^3``. In 2D a grain
@@ -74,6 +76,9 @@ class Grains:
         self.inertia = np.zeros(0)
         self.fixed = np.zeros(0, dtype=bool)
         self.material = np.zeros(0, dtype=np.int64)
+        self.ids = np.zeros(0, dtype=np.int64)
+        #: the id the next added grain gets (ids are never reused)
+        self.next_id = 0
         #: Incremented whenever grains are added or removed; the solver uses it
         #: to remap its warm-start contacts.
         self.revision = 0
@@ -183,6 +188,8 @@ class Grains:
         self.inertia = np.concatenate([self.inertia, a * m * r**2])
         self.fixed = np.concatenate([self.fixed, fx])
         self.material = np.concatenate([self.material, mat])
+        self.ids = np.concatenate([self.ids, np.arange(self.next_id, self.next_id + n, dtype=np.int64)])
+        self.next_id += n
         self.revision += 1
         return np.arange(start, start + n)
 
@@ -204,7 +211,7 @@ class Grains:
         keep = ~mask
         new_index = np.full(self.n, -1, dtype=np.int64)
         new_index[keep] = np.arange(int(keep.sum()))
-        for name in ("x", "u", "omega", "r", "m", "inertia", "fixed", "material"):
+        for name in self._ARRAYS:
             setattr(self, name, getattr(self, name)[keep])
         prev = self._map if self._map is not None else np.arange(self._n_taken)
         self._map = np.where(prev >= 0, new_index[np.maximum(prev, 0)], -1) if len(prev) else prev
@@ -219,8 +226,26 @@ class Grains:
         self._n_taken = self.n
         return m
 
+    # ---------------------------------------------------------- migration
+    _ARRAYS = ("x", "u", "omega", "r", "m", "inertia", "fixed", "material", "ids")
+
+    def rows(self, index) -> dict:
+        """Copies of every array at ``index`` (a mask or indices): the grains
+        whole, as :meth:`extend` takes them (MPI migration, gathering)."""
+        return {k: getattr(self, k)[index].copy() for k in self._ARRAYS}
+
+    def extend(self, rows: dict) -> np.ndarray:
+        """Append whole grains given as :meth:`rows` (their ids kept) and return
+        their indices."""
+        start = self.n
+        for k in self._ARRAYS:
+            setattr(self, k, np.concatenate([getattr(self, k), np.asarray(rows[k], dtype=getattr(self, k).dtype)]))
+        if len(rows["ids"]):
+            self.next_id = max(self.next_id, int(np.max(rows["ids"])) + 1)
+        self.revision += 1
+        return np.arange(start, self.n)
+
     # ---------------------------------------------------------- checkpoints
-    _ARRAYS = ("x", "u", "omega", "r", "m", "inertia", "fixed", "material")
 
     def state_dict(self) -> dict:
         """The whole state (copies): every array of the module docstring, the
@@ -230,11 +255,15 @@ class Grains:
         stay); plain NumPy arrays and numbers."""
         return {"dim": int(self.dim), "revision": int(self.revision),
                 "index_map": None if self._map is None else self._map.copy(), "n_taken": int(self._n_taken),
+                "next_id": int(self.next_id),
                 **{k: getattr(self, k).copy() for k in self._ARRAYS}}  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
         """Put back a :meth:`state_dict`; ValueError (nothing changed) when it
         is another dimension or misses an array."""
+        state = dict(state)
+        if "ids" not in state and "r" in state:  # a state written before grains had ids
+            state["ids"] = np.arange(len(state["r"]), dtype=np.int64)
         missing = [k for k in ("dim", "revision", *self._ARRAYS) if k not in state]
         if missing:
             raise ValueError(f"grain state: {missing} missing")
@@ -249,6 +278,7 @@ class Grains:
         self.revision = int(state["revision"])
         self._map = None if state.get("index_map") is None else np.array(state["index_map"], dtype=np.int64)
         self._n_taken = int(state.get("n_taken", self.n))
+        self.next_id = int(state.get("next_id", int(self.ids.max()) + 1 if self.n else 0))
 
     # ------------------------------------------------------------- summaries
     def kinetic_energy(self) -> float:

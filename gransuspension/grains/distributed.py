@@ -1,0 +1,406 @@
+"""Grains distributed over MPI ranks: each rank holds and solves its own part.
+
+:class:`DistributedGrainSolver` is a :class:`~gransuspension.grains.GrainSolver`
+whose :class:`~gransuspension.grains.Grains` are only the grains this rank
+owns; memory and contact work per rank fall with the number of ranks.
+
+**Ownership.** A :class:`~gransuspension.grains.partition.Partition` of space
+(recursive coordinate bisection of the grains, deterministic) gives each grain
+an owner. After each step the grains that left a rank's box migrate to their
+new owner with their identity (``Grains.ids``), velocity, rotation and the
+warm-start impulses of their contacts; the bisection is made again when the
+largest rank holds more than ``rebalance`` times the mean.
+
+**Ghosts.** In each part of a step every rank receives copies of the other
+ranks' grains within ``2 r_max + alert`` of its own
+(:class:`~gransuspension.grains.halo.Halo`), so that it sees every contact of
+its grains. A grain-grain contact is solved by the owner of the grain of the
+smaller id, a boundary contact by the grain's owner: each contact once.
+
+**The contact solve across ranks** is the non-overlapping domain
+decomposition of NSCD of Visseq, Martin, Iceta, Azema, Dureisseix and Alart
+(Comput. Mech. 49, 2012, "Dense granular dynamics analysis by a domain
+decomposition approach"; after Renouf, Dubois & Alart, J. Comput. Appl.
+Math. 168, 2004): each rank runs a Gauss-Seidel sweep over its own contacts
+(the kernel of :func:`~gransuspension.grains.nscd.solve_contacts`); a grain
+touched by contacts of ``n_b`` ranks is given the mass ``m / n_b`` on each of
+them, and after every sweep its copies are glued: its velocity becomes the
+mean of the copies' (the sum of every rank's impulses on it divided by its
+mass: momentum is conserved), sent back to every copy. The fixed point is the
+NSCD solution (the projections of the contact laws do not depend on the
+masses that scale them). Convergence is the serial test, Eq. 15, over all
+ranks: a whole sweep in which no contact of any rank changed by more than
+zeta (an allreduce after each sweep), so interface contacts converge to the
+same criterion as interior ones. Not converged within ``max_sweeps`` sweeps:
+the part is split as in the serial solver (the decision is global).
+The sweeps are plain (no Anderson acceleration across ranks yet): on one
+rank, :class:`~gransuspension.grains.GrainSolver` with ``solver="anderson"``
+needs fewer sweeps.
+
+**Boundaries** are replicated; their contact impulses (Eq. 24) are summed
+over the ranks after each part, so ``Boundaries.force`` is the same on every
+rank.
+
+**Checkpoints** (:meth:`state_dict`, collective) are gathered by grain id into
+the layout of :meth:`GrainSolver.state_dict`: a checkpoint of N ranks restarts
+on any number of ranks, or on one with :class:`GrainSolver`.
+
+Reductions and the ghost exchange are collective: every rank calls
+:meth:`step` with the same ``dt`` (a rank with no grains too).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gransuspension.grains.boundaries import KIND_GRAIN
+from gransuspension.grains.contacts import contact_gaps, warm_start
+from gransuspension.grains.halo import Halo, allreduce, exchange_rows
+from gransuspension.grains.nscd import (
+    apply_impulses,
+    contact_adjacency,
+    grain_rows,
+    pack_contacts,
+    sweep_contacts,
+    unpack_contacts,
+)
+from gransuspension.grains.partition import Partition
+from gransuspension.grains.solver import ContactSet, GrainSolver, _empty_contacts
+
+__all__ = ["DistributedGrainSolver"]
+
+#: a boundary partner's key: this offset plus its entity (or plane) index; grain ids stay below it
+_BOUNDARY = 1 << 31
+
+
+class _Glue:
+    """After a sweep, each grain's velocity row ``G[:, :gv]`` (u, r omega)
+    becomes its start value plus the mean of the changes its copies made
+    (``share`` copies touched it; ghosts' changes summed on the owner), and
+    the ghosts get the owner's row again."""
+
+    def __init__(self, G, gv, halo, own_l, ghost_l, share_own):
+        self.G, self.gv, self.halo, self.own_l, self.ghost_l = G, gv, halo, own_l, ghost_l
+        self.inv = (1.0 / share_own)[:, None]
+        self.own0 = G[own_l, :gv]
+        self.ghost0 = G[ghost_l, :gv]
+
+    def __call__(self) -> None:
+        G, gv = self.G, self.gv
+        change = G[self.own_l, :gv] - self.own0
+        self.halo.reverse_add(G[self.ghost_l, :gv] - self.ghost0, change)
+        new = self.own0 + change * self.inv
+        G[self.own_l, :gv] = new
+        ghost = self.halo.forward(new)
+        G[self.ghost_l, :gv] = ghost
+        self.own0, self.ghost0 = new, ghost
+
+
+class DistributedGrainSolver(GrainSolver):
+    """A :class:`GrainSolver` over the grains of this MPI rank (module docstring).
+
+    Parameters
+    ----------
+    grains: every grain of the scene, the same on every rank (as a scene
+        builds them); the solver keeps this rank's own (modified in place).
+    boundaries: as :class:`GrainSolver` (the same on every rank).
+    comm: the ranks (default ``MPI.COMM_WORLD``).
+    partition: a :class:`~gransuspension.grains.partition.Partition` of
+        ``comm.size`` boxes; default the bisection of the grains.
+    rebalance: bisect again when the largest rank holds more than this times
+        the mean number of grains (>= 1; ``inf``: never).
+    Other keywords: :class:`GrainSolver`'s (``solver`` is not used: the sweeps
+    of the module docstring solve the contacts).
+    """
+
+    def __init__(self, grains, boundaries=None, *, comm=None, partition=None, rebalance: float = 1.5, **kwargs):
+        from mpi4py import MPI
+
+        self.comm = MPI.COMM_WORLD if comm is None else comm
+        if not (float(rebalance) >= 1.0):
+            raise ValueError(f"rebalance must be >= 1 (a ratio of grains per rank to the mean), got {rebalance!r}")
+        self.rebalance = float(rebalance)
+        super().__init__(grains, boundaries, **kwargs)
+        n_all = allreduce(self.comm, grains.n, "max")
+        n_min = allreduce(self.comm, grains.n, "min")
+        if n_min != n_all:
+            raise ValueError("grains: every rank must hold the same grains when the solver is built "
+                             f"(from {n_min} to {n_all} grains)")  # fmt: skip
+        if partition is None:
+            partition = Partition.rcb(self.comm, grains.x[self.comm.rank :: self.comm.size])
+        if partition.size != self.comm.size or partition.dim != self.dim:
+            raise ValueError(f"partition: {partition.size} boxes in {partition.dim}D, the solver has "
+                             f"{self.comm.size} ranks in {self.dim}D")  # fmt: skip
+        self.partition = partition
+        self._warm = None  # (key, pn, pt, h): the last part's impulses by (smaller id, partner) key
+        self._overlap = 0.0
+        self._local_ids = np.zeros(0, dtype=np.int64)
+        self._keep_own()
+
+    # ------------------------------------------------------------ helpers
+    def _reduce(self, value, op: str):
+        return allreduce(self.comm, value, op)
+
+    def _keep_own(self) -> None:
+        """Drop the grains (and warm-start contacts) this rank does not own."""
+        gr = self.grains
+        gone = self.partition.owner(gr.x) != self.comm.rank
+        if self._warm is not None:
+            key, pn, pt, h = self._warm
+            mine = np.isin(key >> 32, gr.ids[~gone])
+            self._warm = (key[mine], pn[mine], pt[mine], h)
+        gr.remove(gone)
+        gr.take_index_map()
+        self._revision = gr.revision
+        self._prev = None
+
+    # ------------------------------------------------------------ stepping
+    def step(self, dt: float, forces=None):
+        """:meth:`GrainSolver.step` over this rank's grains (``forces``: theirs,
+        (n, dim) [N]), then the grains that left the rank's box migrate.
+        Collective; the report's counts are over all ranks."""
+        report = super().step(dt, forces)
+        self.migrate()
+        return report
+
+    def _advance(self, h, zeta, depth, accel, invm, stats):
+        gr = self.grains
+        bd = self.boundaries
+        dim = self.dim
+        nw = 1 if dim == 2 else 3
+        gv = dim + nw  # velocity columns of a grain row: u, r omega
+        gi = gv  # then 1/m, r^2/I
+        n = gr.n
+        u0 = gr.u.copy()
+        w0 = gr.omega.copy()
+        gr.u += h * accel
+        omega = gr.omega.reshape(n, nw)
+        # ghosts: copies of the other ranks' grains within reach of a contact
+        rmax = float(self._reduce(float(gr.r.max()) if n else 0.0, "max"))
+        halo = Halo(self.comm, gr.x, 2.0 * rmax + self._alert())
+        own = np.column_stack([gr.x, gr.u, omega, gr.r, invm, gr.inverse_inertia, gr.fixed, gr.material, gr.ids])
+        ghost = halo.forward(own)
+        rows = np.concatenate([own, ghost])
+        order = np.argsort(rows[:, -1], kind="stable")  # local rows by id: a < b in a contact means id_a < id_b
+        rows = rows[order]
+        nl = len(rows)
+        where = np.empty(nl, dtype=np.int64)
+        where[order] = np.arange(nl)
+        own_l, ghost_l = where[:n], where[n:]
+        is_own = np.zeros(nl, dtype=bool)
+        is_own[own_l] = True
+        X, U, OM = rows[:, :dim], rows[:, dim : 2 * dim], rows[:, 2 * dim : 2 * dim + nw]
+        R, IM, II = rows[:, gv + dim], rows[:, gv + dim + 1], rows[:, gv + dim + 2]
+        FIX, MAT = rows[:, gv + dim + 3] > 0, rows[:, gv + dim + 4].astype(np.int64)
+        ids = rows[:, -1].astype(np.int64)
+        # this rank's contacts: those whose first grain (the smaller id) it owns
+        c = self._detect(np.ascontiguousarray(X), np.ascontiguousarray(R), FIX)
+        keep = is_own[c.a]
+        c = ContactSet(c.a[keep], c.code[keep], c.kind[keep], c.group[keep], c.normal[keep], c.gap[keep],
+                       c.pn[keep], c.pt[keep], h, nl)  # fmt: skip
+        m = len(c)
+        key = self._keys(c, ids, nl)
+        if self._warm is not None and m:
+            wkey, wpn, wpt, wh = self._warm
+            pn, pt = warm_start(key, wkey, wpn, wpt, c.normal, h / wh)
+        else:
+            pn, pt = np.zeros(m), np.zeros((m, dim))
+        c.pn, c.pt = pn, pt
+        mu = self._contact_friction(c, MAT)
+        bvel = bd.velocity(self.time)
+        G = grain_rows(np.ascontiguousarray(U), np.ascontiguousarray(OM), IM, II, R, bvel.reshape(-1, dim),
+                       self.rotations)  # fmt: skip
+        # a grain touched by the contacts of n_b ranks has mass m / n_b on each (Visseq et al. 2012)
+        touched = np.zeros(nl)
+        ends_a = c.a
+        ends_b = c.code[c.kind == KIND_GRAIN]
+        touched[ends_a] = 1.0
+        touched[ends_b] = 1.0
+        share_own = touched[own_l].copy()
+        halo.reverse_add(touched[ghost_l], share_own)
+        share = np.ones(nl)
+        share[own_l] = np.maximum(share_own, 1.0)
+        share[ghost_l] = halo.forward(share[own_l])
+        G[:nl, gi] *= share
+        G[:nl, gi + 1] *= share
+        C, ends = pack_contacts(c.a, c.code, c.kind, c.group, c.normal, self._effective_gap(c.gap, zeta), mu, pn, pt,
+                                G, nl, h)  # fmt: skip
+        glue = _Glue(G, gv, halo, own_l, ghost_l, share[own_l])
+        apply_impulses(C, ends, G)
+        glue()
+        adj_start, adj = contact_adjacency(ends, G, dim)
+        ok = False
+        sweeps = 0
+        while sweeps < self.max_sweeps:
+            mine = sweep_contacts(C, ends, G, zeta / h, adj_start, adj)
+            glue()
+            sweeps += 1
+            if allreduce(self.comm, bool(mine), "and"):
+                ok = True
+                break
+        stats["solves"] += sweeps * m
+        stats["last_solves"] = sweeps * m
+        if not ok and depth < self.max_splits:
+            gr.u[:] = u0
+            gr.omega[:] = w0
+            stats["splits"] = max(stats["splits"], depth + 1)
+            for _ in range(2):
+                self._advance(0.5 * h, 0.5 * zeta, depth + 1, accel, invm, stats)
+            return
+        if not ok:
+            stats["converged"] = False
+        unpack_contacts(C, pn, pt)
+        gr.u[:] = G[own_l, :dim]
+        omega[:] = G[own_l, dim:gv] / gr.r[:, None]
+        gr.x += h * gr.u
+        if len(bvel):
+            self._move_boundaries(h, bvel)
+            acc = np.zeros((len(bd.groups), dim))
+            nb = c.kind != KIND_GRAIN
+            np.add.at(acc, c.group[nb], pn[nb, None] * c.normal[nb] + pt[nb])
+            acc = self._reduce(acc, "sum")
+            for i, grp in enumerate(bd.groups):
+                grp.impulse += acc[i]
+        # the largest overlap at the end of the part (ghosts moved with their glued velocities)
+        if m:
+            disp = bd.displacement() if bd.groups else np.zeros((1, dim))
+            gaps = contact_gaps(X + h * G[:nl, :dim], R, c.a, c.code, c.kind, bd.points, bd.entity_nodes, disp,
+                                bd.entity_group, bd.plane_point, bd.plane_normal, bd.plane_group)  # fmt: skip
+            self._overlap = float(max(0.0, -gaps.min()))
+        else:
+            self._overlap = 0.0
+        self.time += h
+        self.contacts = c
+        self._local_ids = ids
+        self._warm = (key, pn, pt, h)
+
+    @staticmethod
+    def _keys(c: ContactSet, ids: np.ndarray, nl: int) -> np.ndarray:
+        """Each contact's key ``id_a << 32 | partner`` (partner: the other
+        grain's id, or ``_BOUNDARY`` + its boundary entity): sorted as the
+        contacts are when the local rows are sorted by id."""
+        grain = c.kind == KIND_GRAIN
+        partner = np.where(grain, ids[np.minimum(c.code, nl - 1)] if nl else 0, _BOUNDARY + c.code - nl)
+        return (ids[c.a] << 32) | partner if len(c) else np.zeros(0, dtype=np.int64)
+
+    def _max_overlap(self) -> float:
+        return self._overlap
+
+    def migrate(self) -> None:
+        """Send the grains that left this rank's box to their owner, with their
+        warm-start impulses; bisect again first if the ranks are out of balance
+        (``rebalance``). Collective; called by :meth:`step`."""
+        gr = self.grains
+        size = self.comm.size
+        total = self._reduce(gr.n, "sum")
+        if size > 1 and total and self._reduce(gr.n, "max") > self.rebalance * total / size:
+            self.partition = Partition.rcb(self.comm, gr.x)
+        dest = self.partition.owner(gr.x)
+        leave = dest != self.comm.rank
+        if not self._reduce(int(leave.any()), "max"):
+            return
+        got = exchange_rows(self.comm, dest[leave], gr.rows(leave))
+        if self._warm is not None:
+            key, pn, pt, h = self._warm
+            lid = gr.ids[leave]
+            srt = np.argsort(lid)
+            first = key >> 32
+            pos = np.minimum(np.searchsorted(lid[srt], first), max(len(lid) - 1, 0))
+            goes = (lid[srt][pos] == first) if len(lid) else np.zeros(len(key), dtype=bool)
+            wdest = np.full(len(key), self.comm.rank, dtype=np.int64)
+            wdest[goes] = dest[leave][srt][pos[goes]]
+            w = exchange_rows(self.comm, wdest, {"key": key, "pn": pn, "pt": pt})
+            s = np.argsort(w["key"], kind="stable")
+            self._warm = (w["key"][s], w["pn"][s], w["pt"][s], h)
+        gr.remove(leave)
+        gr.extend(got)
+        gr.take_index_map()
+        self._revision = gr.revision
+
+    # ------------------------------------------------------------- outputs
+    def contact_forces(self):
+        """Grain-grain contacts of this rank's last part: (id_a, id_b, force
+        (M, dim) [N]) with only active contacts (the force on ``b``); ids, not
+        indices (the rank's grains are a part of the scene)."""
+        c = self.contacts
+        sel = (c.kind == KIND_GRAIN) & (c.pn > 0)
+        ids = self._local_ids
+        return ids[c.a[sel]], ids[c.code[sel]], c.force[sel]
+
+    def warm_start_impulses(self):
+        """The impulses this rank keeps for the next step's warm start: (id of
+        the contact's first grain, partner (the other grain's id, or
+        2^31 + its boundary entity), normal impulse (M,) [N s], tangential (M, dim) [N s])."""
+        if self._warm is None:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, self.dim))
+        key, pn, pt, _ = self._warm
+        return key >> 32, key & ((1 << 32) - 1), pn.copy(), pt.copy()
+
+    def gather_grains(self):
+        """Every grain, sorted by id, as the rows of :meth:`Grains.rows`, on
+        rank 0 (None on the others). Collective (for outputs, checkpoints)."""
+        parts = self.comm.gather(self.grains.rows(slice(None)), root=0)
+        if self.comm.rank != 0:
+            return None
+        rows = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        order = np.argsort(rows["ids"], kind="stable")
+        return {k: v[order] for k, v in rows.items()}
+
+    # ---------------------------------------------------------- checkpoints
+    def state_dict(self) -> dict | None:
+        """:meth:`GrainSolver.state_dict` of the whole scene, gathered by grain
+        id (the layout of one rank: independent of the partition), on rank 0;
+        None on the others. Collective."""
+        rows = self.gather_grains()
+        warm = self.comm.gather(self._warm, root=0)
+        if self.comm.rank != 0:
+            return None
+        gr = self.grains
+        grains = {"dim": int(self.dim), "revision": 0, "index_map": None, "n_taken": len(rows["ids"]),
+                  "next_id": int(self._reduce_max_id(rows)), **rows}  # fmt: skip
+        ids = rows["ids"]
+        n_all = len(ids)
+        prev = None
+        w = [x for x in warm if x is not None]
+        if w:
+            key = np.concatenate([x[0] for x in w])
+            pn = np.concatenate([x[1] for x in w])
+            pt = np.concatenate([x[2] for x in w])
+            s = np.argsort(key, kind="stable")
+            key, pn, pt = key[s], pn[s], pt[s]
+            a = np.searchsorted(ids, key >> 32)
+            partner = key & ((1 << 32) - 1)
+            grain = partner < _BOUNDARY
+            code = np.where(grain, np.searchsorted(ids, np.where(grain, partner, 0)), n_all + partner - _BOUNDARY)
+            prev = [a, code, pn, pt, float(w[0][3])]
+        state = super().state_dict()
+        state["grains"] = grains
+        state["prev"] = prev
+        state["revision"] = 0
+        state["contacts"] = {f: v for f, v in vars(_empty_contacts(self.dim, n_all)).items()}
+        del gr
+        return state
+
+    def _reduce_max_id(self, rows) -> int:
+        return max(int(self.grains.next_id), int(rows["ids"].max()) + 1 if len(rows["ids"]) else 0)
+
+    def load_state_dict(self, state: dict, partition: Partition | None = None) -> None:
+        """Put back a :meth:`state_dict` (of this solver on any number of ranks,
+        or of a :class:`GrainSolver`), given on every rank: the grains are
+        shared over this solver's ranks by ``partition`` (default: bisected
+        again). Collective."""
+        super().load_state_dict(state)
+        gr = self.grains
+        prev = self._prev
+        self._warm = None
+        if prev is not None:
+            a, code, pn, pt, h = prev
+            grain = code < gr.n
+            partner = np.where(grain, gr.ids[np.minimum(code, max(gr.n - 1, 0))], _BOUNDARY + code - gr.n)
+            key = (gr.ids[a] << 32) | partner
+            s = np.argsort(key, kind="stable")
+            self._warm = (key[s], np.asarray(pn)[s], np.asarray(pt)[s], float(h))
+        self.partition = partition or Partition.rcb(self.comm, gr.x[self.comm.rank :: self.comm.size])
+        self._keep_own()
+        self.contacts = _empty_contacts(self.dim, 0)
+        self._overlap = 0.0 if self.last_report is None else float(self.last_report.max_overlap)

@@ -1,0 +1,130 @@
+"""Grains distributed over MPI ranks (gransuspension.grains.distributed).
+
+Each test runs tests/mpi/grains_parallel.py under ``mpirun -n 1, 2, 3`` and
+compares what rank 0 writes:
+
+- a static pile (settled once, then at rest on each number of ranks): the
+  walls' vertical loads sum to the weight (static equilibrium; Eq. 24 summed
+  over the ranks), and each wall's load agrees between 1, 2 and 3 ranks to
+  the tolerance's consequence (each wall contact's impulse is converged to
+  ``m zeta / h``, so a wall's force to ``n_contacts m_max zeta / h^2``);
+- a short flowing run (the pile slumping under tilted gravity) agrees
+  between 1, 2 and 3 ranks to the contact tolerance accumulated over its steps;
+- a grain sliding across the cut between two ranks keeps its id, its
+  velocity and spin (the analytic sliding of a disk: u = u0 - mu g t,
+  omega = -mu g t / (a r)) and the warm-start impulse of its floor contact
+  (m g h of the last part) on its new rank;
+- a rank that owns no grain (a slab above the pile) neither deadlocks nor
+  changes the result (bit for bit the 2-slab run);
+- a checkpoint written on 2 ranks restarts on 1 and on 3.
+
+The 3-rank runs oversubscribe a 2-core machine (correctness only); the
+flowing one runs where there are 3 cores.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "tests" / "mpi" / "grains_parallel.py"
+MPIRUN = Path(sys.executable).parent / "mpirun"
+
+
+def run(n, *args, timeout=600):
+    cmd = [str(MPIRUN), "-n", str(n), sys.executable, str(SCRIPT), *map(str, args)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return json.loads(Path(args[1]).read_text())
+
+
+@pytest.fixture(scope="module")
+def piles(tmp_path_factory):
+    d = tmp_path_factory.mktemp("pile")
+    return {n: run(n, "pile", d / f"pile{n}.json") for n in (1, 2, 3)}
+
+
+def test_static_pile_wall_loads_agree_on_1_2_3_ranks(piles):
+    one = piles[1]
+    tol = one["wall_contacts"] * one["mass_max"] * one["zeta"] / one["dt"] ** 2
+    for n, p in piles.items():
+        assert p["converged"] and p["kinetic_energy"] < 1e-7, (n, p["kinetic_energy"])
+        assert p["grains_max_rank"] <= 1.1 * 200 / n, n  # the bisection shares the grains evenly
+        vertical = -sum(f[1] for f in p["loads"].values())
+        assert vertical == pytest.approx(p["weight"], abs=tol), n
+        for wall, f in p["loads"].items():
+            assert np.allclose(f, one["loads"][wall], atol=tol, rtol=0), (n, wall, f, one["loads"][wall], tol)
+
+
+def test_a_rank_with_no_grains_changes_nothing(tmp_path, piles):
+    two = run(2, "pile-slabs", tmp_path / "slabs.json")
+    three = run(3, "pile-empty", tmp_path / "empty.json")  # the third slab is above the box: empty
+    assert three["ids"] == two["ids"]
+    assert np.array_equal(three["x"], two["x"])
+    assert three["loads"] == two["loads"]
+    one = piles[1]
+    tol = one["wall_contacts"] * one["mass_max"] * one["zeta"] / one["dt"] ** 2
+    for wall, f in two["loads"].items():
+        assert np.allclose(f, one["loads"][wall], atol=tol, rtol=0), (wall, f, one["loads"][wall], tol)
+
+
+def test_short_flow_agrees_on_1_2_3_ranks(tmp_path):
+    # 3 ranks where the machine has 3 cores: oversubscribed, the per-sweep exchanges of a flowing
+    # pile wait on descheduled ranks (90 s here on 2 shared cores, against 15 s for 1 and 2 ranks)
+    counts = (1, 2, 3) if (os.cpu_count() or 1) >= 3 else (1, 2)
+    runs = {n: run(n, "flow", tmp_path / f"flow{n}.json") for n in counts}
+    x0 = np.array(runs[1]["x0"])
+    moved = np.linalg.norm(np.array(runs[1]["x"]) - x0, axis=1)
+    assert np.median(moved) > 20 * 1e-7  # it flows: 10 steps of more than the tolerance
+    for n in counts[1:]:
+        assert runs[n]["converged"]
+        assert np.array_equal(runs[n]["x0"], runs[1]["x0"])
+        diff = np.linalg.norm(np.array(runs[n]["x"]) - np.array(runs[1]["x"]), axis=1)
+        # each step converged to zeta = 1e-7 m: 10 steps, a few zeta each
+        assert np.median(diff) < 10 * 1e-7 and diff.max() < 100 * 1e-7, (n, np.median(diff), diff.max())
+
+
+def test_a_grain_crossing_ranks_keeps_id_velocity_spin_and_warm_start(tmp_path):
+    one = run(1, "cross", tmp_path / "c1.json")
+    two = run(2, "cross", tmp_path / "c2.json")
+    owners = [s[0][0] for s in two["steps"]]
+    assert owners[0] == 0 and owners[-1] == 1  # it crossed from rank 0 to rank 1
+    g, mu, a, r = 9.81, 0.3, 0.4, 1e-3
+    for k, (s1, s2) in enumerate(zip(one["steps"], two["steps"])):
+        (_, id1, u1, w1, pn1, p1), (_, id2, u2, w2, pn2, p2) = s1[0], s2[0]
+        assert id1 == id2 == 0
+        assert np.allclose(u2, u1, atol=1e-12) and w2 == pytest.approx(w1, abs=1e-9)
+        t = (k + 1) * 1e-3
+        if u1[0] > r * abs(w1) + 1e-3:  # sliding: Coulomb friction decelerates and spins it
+            assert u2[0] == pytest.approx(0.5 - mu * g * t, rel=1e-6)
+            assert w2 == pytest.approx(-mu * g * t / (a * r), rel=1e-6)
+        assert p2 == p1 == 2**31  # its floor contact is kept on its owner, whichever that is
+        assert pn2 == pytest.approx(pn1, rel=1e-9)  # the warm start went with it
+    h = 1e-3 / 2  # two parts per step while it slides at 0.5 m/s (a quarter radius per part)
+    assert two["steps"][-1][0][4] == pytest.approx(two["mass"] * g * h, rel=1e-6)
+
+
+def test_checkpoint_on_2_ranks_restarts_on_1_and_3(tmp_path):
+    ck = tmp_path / "ck"
+    full = run(2, "checkpoint", tmp_path / "full.json", ck)
+    ckfile = ck / "checkpoint_000000020.gsck"
+    assert ckfile.exists()
+    x = np.array(full["x"])
+    for n in (1, 2, 3):
+        r = run(n, "resume", tmp_path / f"r{n}.json", ckfile)
+        assert r["step"] == 40
+        # the state comes back exactly, by grain id, whatever the number of ranks
+        assert r["restored"] == full["at_checkpoint"], n
+        # then 20 steps at rest: each contact of a column of 20 grains converged to zeta = 1e-7 m
+        # per step (measured 2e-6 m on 3 ranks)
+        diff = np.abs(np.array(r["x"]) - x).max()
+        assert diff < 20 * 20 * 1e-7, (n, diff)
+        for wall, f in r["loads"].items():
+            assert np.allclose(f, full["loads"][wall], atol=0.05, rtol=0), (n, wall)
