@@ -22,6 +22,17 @@ solver, the paper's algorithm, so that every solver starts from it).
 
 MigFlow's flowing scene is not in this file yet (see the README): its
 numbers are ``null``.
+
+``--ranks 1,2`` adds the grains distributed over MPI ranks
+(:class:`gransuspension.grains.DistributedGrainSolver`, run as
+``mpirun -n k python benchmarks/flow.py --worker k ...``) from the same
+cached state: per case the wall seconds per step (the slowest rank's, median),
+``ours.grain_bytes_per_rank`` (the largest rank's grain arrays: its grains,
+ghosts, grain and contact rows, warm start) and the mean drag. The loop does
+the scene's bookkeeping (the bed's velocity, freezing grains entering the bed,
+removing those leaving it) but does not reload grains at the top (none is
+reloaded within the window on the 6.6k channel... the level drops by a few
+millimetres).
 """
 
 from __future__ import annotations
@@ -128,6 +139,94 @@ def run_case(size: str, config: str, steps: int, t_rest: float, tolerance: float
     }
 
 
+def run_distributed(size: str, steps: int, t_rest: float, tolerance: float, skip: int) -> dict | None:
+    """The flowing window with the grains distributed over MPI.COMM_WORLD (run
+    under mpirun); the case's numbers on rank 0, None on the others."""
+    from mpi4py import MPI
+
+    from gransuspension.grains import DistributedGrainSolver
+
+    comm = MPI.COMM_WORLD
+    sc = settled(size, t_rest, tolerance)
+    g, old = sc.grains, sc.solver
+    if not hasattr(g, "ids"):  # a state cached before grains had ids
+        g.ids, g.next_id = np.arange(g.n, dtype=np.int64), g.n
+    old.solver = "queue"  # as run_case (a state cached before these were attributes has neither)
+    old.set_overlap_limit(float("inf"))
+    state = old.state_dict()
+    gs = DistributedGrainSolver(g, sc.boundaries, comm=comm, gravity=old.gravity, friction=old.friction,
+                                tolerance=old.tolerance, max_sweeps=old.max_sweeps, max_splits=old.max_splits,
+                                max_displacement=old.max_displacement)  # fmt: skip
+    gs.load_state_dict(state)
+    gs.set_overlap_limit(None)  # the default, as "anderson+limit"
+    p, geo = sc.params, sc.geometry
+    dt = p["dt"]
+
+    def bed_speed(t):
+        ramp = 0.0 if t <= p["t_rest"] + 1e-12 else min(1.0, (t - p["t_rest"]) / p["ramp"]) if p["ramp"] > 0 else 1.0
+        return -p["V"] * ramp
+
+    rec = {"wall": [], "cpu": [], "sweeps": [], "converged": [], "splits": [], "overlap": [], "drag": [],
+           "grains": [], "bytes": []}  # fmt: skip
+    t0 = gs.time
+    for _ in range(steps):
+        g.u[g.fixed] = 0.0
+        g.u[g.fixed, 1] = bed_speed(gs.time + dt)
+        comm.Barrier()
+        tic, cpu = time.perf_counter(), time.process_time()
+        rep = gs.step(dt)
+        wall, cpu = time.perf_counter() - tic, time.process_time() - cpu
+        newly = (~g.fixed) & (g.x[:, 1] < geo["y_freeze"])
+        g.fixed[newly] = True
+        g.omega[newly] = 0.0
+        g.remove(g.fixed & (g.x[:, 1] < geo["remove_below"]))
+        rec["wall"].append(comm.allreduce(wall, op=MPI.MAX))
+        rec["cpu"].append(comm.allreduce(cpu, op=MPI.MAX))
+        rec["sweeps"].append(rep.sweeps)
+        rec["converged"].append(rep.converged)
+        rec["splits"].append(rep.splits)
+        rec["overlap"].append(rep.max_overlap)
+        rec["drag"].append(float(np.linalg.norm(sc.boundaries.force(sc.cylinder))))
+        rec["grains"].append(gs.total_grains())
+        rec["bytes"].append(comm.allreduce(gs.grain_bytes(), op=MPI.MAX))
+    if comm.rank != 0:
+        return None
+    w = slice(skip, None)
+    n = float(np.mean(rec["grains"][w]))
+    sec = float(np.median(rec["wall"][w]))
+    return {
+        "seconds_per_step": sec,
+        "cpu_seconds_per_step": float(np.median(rec["cpu"][w])),
+        "us_per_grain_step": sec / n * 1e6,
+        "sweeps": float(np.median(rec["sweeps"][w])),
+        "sweeps_mean": float(np.mean(rec["sweeps"][w])),
+        "converged_fraction": float(np.mean(rec["converged"][w])),
+        "splits": int(np.max(rec["splits"][w])),
+        "max_overlap": float(np.max(rec["overlap"][w])),
+        "drag_mean": float(np.mean(rec["drag"][w])),
+        "drag_std": float(np.std(rec["drag"][w])),
+        "grain_bytes_per_rank": int(np.max(rec["bytes"][w])),
+        "window_steps": len(rec["wall"][w]),
+        "window": [float(t0 + skip * dt), float(t0 + steps * dt)],
+    }
+
+
+def distributed_case(size: str, ranks: int, a) -> dict:
+    """Run :func:`run_distributed` under ``mpirun -n ranks``; its numbers."""
+    import sys
+    import tempfile
+
+    settled(size, a.t_rest, a.tolerance)  # cached before the ranks read it
+    mpirun = Path(sys.executable).parent / "mpirun"
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "case.json"
+        cmd = [str(mpirun), "-n", str(ranks), sys.executable, __file__, "--worker", str(out), "--sizes", size,
+               "--steps", str(a.steps), "--skip", str(a.skip), "--t-rest", str(a.t_rest),
+               "--tolerance", str(a.tolerance)]  # fmt: skip
+        subprocess.run(cmd, check=True)
+        return json.loads(out.read_text())
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", default="6.6k", help="comma-separated, from " + ", ".join(SIZES))
@@ -137,14 +236,21 @@ def main():
     ap.add_argument("--t-rest", type=float, default=1.0, help="rest before the flow [s]")
     ap.add_argument("--tolerance", type=float, default=1e-6, help="zeta [m]")
     ap.add_argument("--output", default=str(RESULTS))
+    ap.add_argument("--ranks", default="", help="comma-separated MPI rank counts of distributed-grain cases (e.g. 1,2)")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)  # one distributed case, under mpirun
     a = ap.parse_args()
+    if a.worker is not None:
+        o = run_distributed(a.sizes, a.steps, a.t_rest, a.tolerance, a.skip)
+        if o is not None:
+            Path(a.worker).write_text(json.dumps(o))
+        return
     st = stamp()  # the code that runs: taken before, not after, the long runs
     cases = []
     for size in a.sizes.split(","):
         if size not in SIZES:
             raise SystemExit(f"--sizes: {size!r} is not one of {list(SIZES)}")
         ours = {}
-        for solver in a.configs.split(","):
+        for solver in filter(None, a.configs.split(",")):
             print(f"{size} {solver}", flush=True)
             ours[solver] = run_case(size, solver, a.steps, a.t_rest, a.tolerance, a.skip)
             o = ours[solver]
@@ -153,6 +259,24 @@ def main():
                   f"max overlap {o['max_overlap']:.3g} m, drag {o['drag_mean']:.3g} +- {o['drag_std']:.3g} N",
                   flush=True)  # fmt: skip
         sc = settled(size, a.t_rest, a.tolerance)
+        for k in [int(r) for r in filter(None, a.ranks.split(","))]:
+            print(f"{size} distributed on {k} ranks", flush=True)
+            o = distributed_case(size, k, a)
+            print(f"  {o['seconds_per_step']:.3f} s/step (wall, slowest rank), {o['sweeps']:.0f} sweeps, converged "
+                  f"{o['converged_fraction']:.2f}, {o['grain_bytes_per_rank'] / 1e6:.2f} MB per rank, drag "
+                  f"{o['drag_mean']:.3g} +- {o['drag_std']:.3g} N", flush=True)  # fmt: skip
+            case = {"scene": "channel", "size": size, "dim": 3, "n_grains": int(sc.grains.n), "tolerance": a.tolerance,
+                    "steps": a.steps, "solver": "distributed sweeps", "config": "distributed", "overlap_limit": None,
+                    "ranks": k, "ours": o, "migflow": None, "ratio": None,
+                    "machine_note": "2 cores shared with other jobs: wall times include waiting for the other "
+                                    "rank"}  # fmt: skip
+            cases.append(case)
+        one = next((c for c in cases if c["size"] == size and c.get("config") == "distributed" and c["ranks"] == 1),
+                   None)  # fmt: skip
+        for c in cases:
+            if one is not None and c["size"] == size and c.get("config") == "distributed" and c["ranks"] > 1:
+                c["time_over_one_rank"] = c["ours"]["seconds_per_step"] / one["ours"]["seconds_per_step"]
+                c["bytes_over_one_rank"] = c["ours"]["grain_bytes_per_rank"] / one["ours"]["grain_bytes_per_rank"]
         for solver, o in ours.items():
             case = {"scene": "channel", "size": size, "dim": 3, "n_grains": int(sc.grains.n),
                     "tolerance": a.tolerance, "steps": a.steps, "solver": CONFIGS[solver][0], "config": solver,
@@ -164,12 +288,13 @@ def main():
             cases.append(case)
     for case in cases:
         case.update(st)
-    # sizes not rerun keep their cases (each stamped with its own commit and date)
+    # cases not rerun keep theirs (each stamped with its own commit and date)
     path = Path(a.output)
     kept = []
     if path.exists():
-        sizes = {c["size"] for c in cases}
-        kept = [c for c in json.loads(path.read_text()).get("cases", []) if c.get("size") not in sizes]
+        done = {(c["size"], c["config"], c["ranks"]) for c in cases}
+        kept = [c for c in json.loads(path.read_text()).get("cases", [])
+                if (c.get("size"), c.get("config"), c.get("ranks")) not in done]  # fmt: skip
     out = dict(st, cases=kept + cases)
     Path(a.output).parent.mkdir(parents=True, exist_ok=True)
     Path(a.output).write_text(json.dumps(out, indent=1))

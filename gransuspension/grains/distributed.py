@@ -85,15 +85,18 @@ class _Glue:
         self.own0 = G[own_l, :gv]
         self.ghost0 = G[ghost_l, :gv]
 
-    def __call__(self) -> None:
+    def __call__(self, converged: bool = True) -> bool:
+        """Glue; ``converged``: this rank's last sweep passed Eq. 15. Returns
+        whether every rank's did (voted in the same messages)."""
         G, gv = self.G, self.gv
         change = G[self.own_l, :gv] - self.own0
-        self.halo.reverse_add(G[self.ghost_l, :gv] - self.ghost0, change)
+        every = self.halo.reverse_add(G[self.ghost_l, :gv] - self.ghost0, change, converged)
         new = self.own0 + change * self.inv
         G[self.own_l, :gv] = new
         ghost = self.halo.forward(new)
         G[self.ghost_l, :gv] = ghost
         self.own0, self.ghost0 = new, ghost
+        return every
 
 
 class DistributedGrainSolver(GrainSolver):
@@ -233,9 +236,8 @@ class DistributedGrainSolver(GrainSolver):
         sweeps = 0
         while sweeps < self.max_sweeps:
             mine = sweep_contacts(C, ends, G, zeta / h, adj_start, adj)
-            glue()
             sweeps += 1
-            if allreduce(self.comm, bool(mine), "and"):
+            if glue(bool(mine)):  # every rank's sweep passed Eq. 15
                 ok = True
                 break
         stats["solves"] += sweeps * m
@@ -273,6 +275,8 @@ class DistributedGrainSolver(GrainSolver):
         self.contacts = c
         self._local_ids = ids
         self._warm = (key, pn, pt, h)
+        self._part_bytes = int(rows.nbytes + G.nbytes + C.nbytes + ends.nbytes + adj.nbytes + adj_start.nbytes
+                               + key.nbytes + pn.nbytes + pt.nbytes + c.normal.nbytes + c.gap.nbytes)  # fmt: skip
 
     @staticmethod
     def _keys(c: ContactSet, ids: np.ndarray, nl: int) -> np.ndarray:
@@ -326,6 +330,12 @@ class DistributedGrainSolver(GrainSolver):
         sel = (c.kind == KIND_GRAIN) & (c.pn > 0)
         ids = self._local_ids
         return ids[c.a[sel]], ids[c.code[sel]], c.force[sel]
+
+    def grain_bytes(self) -> int:
+        """Bytes of this rank's grain arrays: its grains, and in the last part its
+        ghosts and its grains' rows, its contacts' rows and warm-start impulses
+        (the arrays, not the process)."""
+        return self.grains.nbytes + getattr(self, "_part_bytes", 0)
 
     def warm_start_impulses(self):
         """The impulses this rank keeps for the next step's warm start: (id of

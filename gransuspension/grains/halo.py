@@ -80,13 +80,16 @@ class Halo:
         got = self.comm.alltoall([values[s] for s in self.send])
         return _concat(got, values)
 
-    def reverse_add(self, ghost_values: np.ndarray, out: np.ndarray) -> None:
-        """Add each ghost's row of ``ghost_values`` (n_ghosts, ...) to its owner's row of ``out``."""
+    def reverse_add(self, ghost_values: np.ndarray, out: np.ndarray, flag: bool = True) -> bool:
+        """Add each ghost's row of ``ghost_values`` (n_ghosts, ...) to its
+        owner's row of ``out``. ``flag``: this rank's vote, carried by the same
+        messages; returns whether every rank voted True (an allreduce saved)."""
         o = self._offsets
-        back = self.comm.alltoall([ghost_values[o[q] : o[q + 1]] for q in range(self.comm.size)])
-        for q, part in enumerate(back):
+        back = self.comm.alltoall([(bool(flag), ghost_values[o[q] : o[q + 1]]) for q in range(self.comm.size)])
+        for q, (_, part) in enumerate(back):
             if len(part):
                 np.add.at(out, self.send[q], part)
+        return all(f for f, _ in back)
 
 
 def exchange_rows(comm, dest: np.ndarray, rows: dict) -> dict:

@@ -95,6 +95,11 @@ class Grains:
         return len(self.r)
 
     @property
+    def nbytes(self) -> int:
+        """Bytes of the grain arrays (the module docstring's table)."""
+        return int(sum(getattr(self, k).nbytes for k in self._ARRAYS))
+
+    @property
     def volume(self) -> np.ndarray:
         """Grain volumes [m^3] (2D: disk areas [m^2], per metre of depth)."""
         if self.dim == 2:
