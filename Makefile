@@ -34,7 +34,7 @@ test: $(VENV)/.installed
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q tests
 
-# The MPI scripts of tests/mpi on 2 ranks (the tests also compare them with one rank).
+# The MPI scripts of tests/mpi on 2 ranks (the tests also compare them with one rank and 3).
 MPIRUN := $(VENV)/bin/mpirun
 MPI_OUT := output/test-mpi
 test-mpi: $(VENV)/.installed
@@ -42,8 +42,10 @@ test-mpi: $(VENV)/.installed
 	$(MPIRUN) -n 2 $(PY) tests/mpi/fluid_parallel.py $(MPI_OUT)/fluid.json iterative
 	$(MPIRUN) -n 2 $(PY) tests/mpi/coupled_parallel.py $(MPI_OUT)/coupled.json
 	$(MPIRUN) -n 2 $(PY) tests/mpi/restart_parallel.py $(MPI_OUT)/restart.json $(MPI_OUT)/checkpoints
+	$(MPIRUN) -n 2 $(PY) tests/mpi/grains_parallel.py pile $(MPI_OUT)/grains_pile.json
+	$(MPIRUN) -n 2 $(PY) tests/mpi/grains_parallel.py checkpoint $(MPI_OUT)/grains_checkpoint.json $(MPI_OUT)/grain_checkpoints
 	$(PY) -c 'import json, sys; [print(f, {k: f"{len(v)} values" if isinstance(v, list) else v for k, v in json.load(open(f)).items()}) for f in sys.argv[1:]]' \
-		$(MPI_OUT)/fluid.json $(MPI_OUT)/coupled.json $(MPI_OUT)/restart.json
+		$(MPI_OUT)/fluid.json $(MPI_OUT)/coupled.json $(MPI_OUT)/restart.json $(MPI_OUT)/grains_pile.json
 
 # Timings against MigFlow, written to benchmarks/results/*.json (a few hours here).
 # flow.py (the flowing 3D channel, each contact solver) and silo.py (a discharging

@@ -167,7 +167,7 @@ def run_distributed(size: str, steps: int, t_rest: float, tolerance: float, skip
         return -p["V"] * ramp
 
     rec = {"wall": [], "cpu": [], "sweeps": [], "converged": [], "splits": [], "overlap": [], "drag": [],
-           "grains": [], "bytes": []}  # fmt: skip
+           "grains": [], "bytes": [], "ghosts": [], "exchange_bytes": []}  # fmt: skip
     t0 = gs.time
     for _ in range(steps):
         g.u[g.fixed] = 0.0
@@ -189,6 +189,8 @@ def run_distributed(size: str, steps: int, t_rest: float, tolerance: float, skip
         rec["drag"].append(float(np.linalg.norm(sc.boundaries.force(sc.cylinder))))
         rec["grains"].append(gs.total_grains())
         rec["bytes"].append(comm.allreduce(gs.grain_bytes(), op=MPI.MAX))
+        rec["ghosts"].append(comm.allreduce(gs.exchange["ghosts"], op=MPI.MAX))
+        rec["exchange_bytes"].append(comm.allreduce(gs.exchange["bytes_per_sweep"], op=MPI.MAX))
     if comm.rank != 0:
         return None
     w = slice(skip, None)
@@ -206,6 +208,8 @@ def run_distributed(size: str, steps: int, t_rest: float, tolerance: float, skip
         "drag_mean": float(np.mean(rec["drag"][w])),
         "drag_std": float(np.std(rec["drag"][w])),
         "grain_bytes_per_rank": int(np.max(rec["bytes"][w])),
+        "ghosts_per_rank": int(np.max(rec["ghosts"][w])),
+        "exchange_bytes_per_sweep": int(np.max(rec["exchange_bytes"][w])),
         "window_steps": len(rec["wall"][w]),
         "window": [float(t0 + skip * dt), float(t0 + steps * dt)],
     }

@@ -38,7 +38,12 @@ temporary file (ignored, removed by the next write) and the previous
 checkpoints whole. The last ``keep`` checkpoints are kept. A truncated or
 corrupted file fails its checksum and the restart takes the one before.
 
-**MPI.** The grains are replicated, so rank 0 writes them. The fluid arrays
+**MPI.** Replicated grains (:class:`~gransuspension.grains.GrainSolver`)
+are written by rank 0; distributed ones
+(:class:`~gransuspension.grains.DistributedGrainSolver`) are gathered to
+rank 0 by grain id into the same layout (warm-start impulses keyed by grain
+index in id order), so a dry run checkpointed on N ranks restarts on any
+number of ranks, or on one with a ``GrainSolver``. The fluid arrays
 are gathered to rank 0 and stored by a key independent of the partition:
 P1 degrees of freedom by the mesh node's input index
 (``mesh.geometry.input_global_indices``), DG ones by the cell's input index

@@ -813,8 +813,9 @@ class Simulation:
                     fluid_writer = self.fluid.output(self.output)
             self._writers = (grain_writer, fluid_writer)
         grain_writer, fluid_writer = self._writers
+        view = self.grains.output_view()  # collective when the grains are distributed (gathered at output only)
         if grain_writer is not None:
-            grain_writer.write(self.grains)
+            grain_writer.write(view)
         if fluid_writer is not None:
             fluid_writer.write(self.time)
 

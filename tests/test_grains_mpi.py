@@ -116,6 +116,7 @@ def test_checkpoint_on_2_ranks_restarts_on_1_and_3(tmp_path):
     full = run(2, "checkpoint", tmp_path / "full.json", ck)
     ckfile = ck / "checkpoint_000000020.gsck"
     assert ckfile.exists()
+    assert full["output_points"] == [200, 200]  # the outputs gather every grain (steps 20 and 40)
     x = np.array(full["x"])
     for n in (1, 2, 3):
         r = run(n, "resume", tmp_path / f"r{n}.json", ckfile)
@@ -128,3 +129,47 @@ def test_checkpoint_on_2_ranks_restarts_on_1_and_3(tmp_path):
         assert diff < 20 * 20 * 1e-7, (n, diff)
         for wall, f in r["loads"].items():
             assert np.allclose(f, full["loads"][wall], atol=0.05, rtol=0), (n, wall)
+
+
+# ------------------------------------------------------ one rank, no mpirun
+
+
+def test_partition_owner_and_bad_slabs():
+    from gransuspension.grains.partition import Partition
+
+    p = Partition.slabs(2, 0, [0.01, 0.02])
+    assert p.size == 3
+    assert p.owner(np.array([[-5.0, 0.0], [0.015, 1.0], [0.02, 0.0], [7.0, 0.0]])).tolist() == [0, 1, 2, 2]
+    with pytest.raises(ValueError, match="cuts increasing"):
+        Partition.slabs(2, 0, [0.02, 0.01])
+    from mpi4py import MPI
+
+    one = Partition.rcb(MPI.COMM_SELF, np.random.default_rng(0).uniform(size=(50, 3)))
+    assert one.size == 1 and np.all(one.owner(np.zeros((4, 3))) == 0)
+
+
+def test_grain_ids_survive_removal_and_extension():
+    from gransuspension.grains import Grains
+
+    g = Grains(2)
+    g.add(np.arange(10.0)[:, None] * [1.0, 0.0], 0.1, density=1.0)
+    g.remove(np.arange(10) % 3 == 0)
+    assert g.ids.tolist() == [1, 2, 4, 5, 7, 8]
+    rows = g.rows(g.ids > 4)
+    g.remove(g.ids > 4)
+    g.extend(rows)
+    assert g.ids.tolist() == [1, 2, 4, 5, 7, 8] and np.array_equal(g.x[-3:], rows["x"])
+    assert g.add([[20.0, 0.0]], 0.1, density=1.0).tolist() == [6] and g.ids[-1] == 10  # ids are never reused
+
+
+def test_a_distributed_solver_refuses_a_fluid_and_a_partition_of_other_ranks():
+    from gransuspension.grains import Boundaries, DistributedGrainSolver, Grains
+    from gransuspension.grains.partition import Partition
+    from mpi4py import MPI
+
+    g = Grains(2)
+    g.add([[0.0, 0.0], [1.0, 0.0]], 0.1, density=1.0)
+    with pytest.raises(ValueError, match="partition: 2 boxes"):
+        DistributedGrainSolver(g, Boundaries(2), comm=MPI.COMM_SELF, partition=Partition.slabs(2, 0, [0.5]))
+    with pytest.raises(ValueError, match="rebalance must be >= 1"):
+        DistributedGrainSolver(g, Boundaries(2), comm=MPI.COMM_SELF, rebalance=0.5)

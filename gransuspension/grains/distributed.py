@@ -99,6 +99,17 @@ class _Glue:
         return every
 
 
+class _OutputView:
+    """The gathered grains of :meth:`DistributedGrainSolver.output_view`."""
+
+    def __init__(self, grains, time, network):
+        self.grains, self.time, self._network = grains, time, network
+
+    def contact_forces(self):
+        """(a, b, force (M, dim) [N]): the active grain-grain contacts, as indices of ``grains``."""
+        return self._network
+
+
 class DistributedGrainSolver(GrainSolver):
     """A :class:`GrainSolver` over the grains of this MPI rank (module docstring).
 
@@ -136,6 +147,9 @@ class DistributedGrainSolver(GrainSolver):
                              f"{self.comm.size} ranks in {self.dim}D")  # fmt: skip
         self.partition = partition
         self._warm = None  # (key, pn, pt, h): the last part's impulses by (smaller id, partner) key
+        #: the last part's exchange on this rank: ghosts received, own grains sent as ghosts, sweeps, and the
+        #: bytes this rank sends and receives per sweep (the interface velocities, both ways)
+        self.exchange = {"ghosts": 0, "sent": 0, "sweeps": 0, "bytes_per_sweep": 0}
         self._overlap = 0.0
         self._local_ids = np.zeros(0, dtype=np.int64)
         self._keep_own()
@@ -275,6 +289,8 @@ class DistributedGrainSolver(GrainSolver):
         self.contacts = c
         self._local_ids = ids
         self._warm = (key, pn, pt, h)
+        self.exchange = {"ghosts": int(halo.n_ghosts), "sent": int(sum(len(q) for q in halo.send)), "sweeps": sweeps,
+                         "bytes_per_sweep": int(2 * 8 * gv * (halo.n_ghosts + sum(len(q) for q in halo.send)))}
         self._part_bytes = int(rows.nbytes + G.nbytes + C.nbytes + ends.nbytes + adj.nbytes + adj_start.nbytes
                                + key.nbytes + pn.nbytes + pt.nbytes + c.normal.nbytes + c.gap.nbytes)  # fmt: skip
 
@@ -336,6 +352,25 @@ class DistributedGrainSolver(GrainSolver):
         ghosts and its grains' rows, its contacts' rows and warm-start impulses
         (the arrays, not the process)."""
         return self.grains.nbytes + getattr(self, "_part_bytes", 0)
+
+    def output_view(self):
+        """Every grain gathered by id on rank 0, for the outputs: an object with
+        ``grains`` (a :class:`Grains`), ``time`` and ``contact_forces()``
+        (indices of those grains); None on the other ranks. Collective."""
+        rows = self.gather_grains()
+        a, b, f = self.contact_forces()
+        net = self.comm.gather((a, b, f), root=0)
+        if self.comm.rank != 0:
+            return None
+        from gransuspension.grains.state import Grains
+
+        grains = Grains(self.dim)
+        grains.extend(rows)
+        ia = np.concatenate([p[0] for p in net])
+        ib = np.concatenate([p[1] for p in net])
+        force = np.concatenate([p[2] for p in net]).reshape(-1, self.dim)
+        index = (np.searchsorted(rows["ids"], ia), np.searchsorted(rows["ids"], ib), force)
+        return _OutputView(grains, self.time, index)
 
     def warm_start_impulses(self):
         """The impulses this rank keeps for the next step's warm start: (id of

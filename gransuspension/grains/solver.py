@@ -547,6 +547,12 @@ class GrainSolver:
         sel = (c.kind == KIND_GRAIN) & (c.pn > 0)
         return c.a[sel], c.code[sel], c.force[sel]
 
+    def output_view(self):
+        """What the grain output writes (``.grains``, ``.time``,
+        :meth:`contact_forces`): this solver; a distributed one gathers its
+        grains by id to rank 0 (collective)."""
+        return self
+
     # ---------------------------------------------------------- checkpoints
     def state_dict(self) -> dict:
         """The whole state of the solver between steps (copies, plain NumPy

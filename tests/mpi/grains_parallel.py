@@ -19,6 +19,7 @@ Modes (rank 0 writes ``out.json``; tests/test_grains_mpi.py compares ranks):
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -152,7 +153,7 @@ def restored(gs):
 def checkpoint(out, ckdir, n=20):
     """The settled pile through Simulation: a checkpoint at step n, n more steps."""
     gs, grains, walls = from_state(settled_state())
-    sim = Simulation(gs, checkpoint_dir=ckdir, checkpoint_every=n)
+    sim = Simulation(gs, checkpoint_dir=ckdir, checkpoint_every=n, output=Path(ckdir) / "vtk", output_every=n)
     seen = {}
 
     def at_checkpoint(sim, info):
@@ -162,8 +163,10 @@ def checkpoint(out, ckdir, n=20):
     sim.run(gs.time + 2 * n * DT, DT, callback=at_checkpoint)
     x = by_id(sim.grains, "x")
     if COMM.rank == 0:
+        vtu = sorted((Path(ckdir) / "vtk").glob("grains_*.vtu"))
+        points = [int(re.search(r'NumberOfPoints="(\d+)"', p.read_text()).group(1)) for p in vtu]
         Path(out).write_text(json.dumps({"ranks": COMM.size, "x": x.tolist(), "loads": loads(walls),
-                                         "at_checkpoint": seen}))  # fmt: skip
+                                         "at_checkpoint": seen, "output_points": points}))  # fmt: skip
 
 
 def resume(out, ckfile, n=20):
