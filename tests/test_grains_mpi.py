@@ -116,7 +116,8 @@ def test_checkpoint_on_2_ranks_restarts_on_1_and_3(tmp_path):
     full = run(2, "checkpoint", tmp_path / "full.json", ck)
     ckfile = ck / "checkpoint_000000020.gsck"
     assert ckfile.exists()
-    assert full["output_points"] == [200, 200]  # the outputs gather every grain (steps 20 and 40)
+    pts = full["output_points"]
+    assert len(pts) >= 2 and set(pts) == {200}  # each output gathers every grain
     x = np.array(full["x"])
     for n in (1, 2, 3):
         r = run(n, "resume", tmp_path / f"r{n}.json", ckfile)

@@ -164,7 +164,7 @@ def checkpoint(out, ckdir, n=20):
     x = by_id(sim.grains, "x")
     if COMM.rank == 0:
         vtu = sorted((Path(ckdir) / "vtk").glob("grains_*.vtu"))
-        points = [int(re.search(r'NumberOfPoints="(\d+)"', p.read_text()).group(1)) for p in vtu]
+        points = [int(re.search(rb'NumberOfPoints="(\d+)"', p.read_bytes()).group(1)) for p in vtu]
         Path(out).write_text(json.dumps({"ranks": COMM.size, "x": x.tolist(), "loads": loads(walls),
                                          "at_checkpoint": seen, "output_points": points}))  # fmt: skip
 
