@@ -74,26 +74,34 @@ _BOUNDARY = 1 << 31
 
 
 class _Glue:
-    """After a sweep, each grain's velocity row ``G[:, :gv]`` (u, r omega)
-    becomes its start value plus the mean of the changes its copies made
-    (``share`` copies touched it; ghosts' changes summed on the owner), and
-    the ghosts get the owner's row again."""
+    """After a sweep, the velocity row ``G[:, :gv]`` (u, r omega) of each grain
+    that has copies on other ranks becomes its start value plus the mean of
+    the changes its copies made (``share`` copies touched it; the ghosts'
+    changes summed on the owner), and the ghosts get the owner's row again.
+    Only the interface rows are touched (a grain without copies keeps what
+    its one rank made of it)."""
 
     def __init__(self, G, gv, halo, own_l, ghost_l, share_own):
-        self.G, self.gv, self.halo, self.own_l, self.ghost_l = G, gv, halo, own_l, ghost_l
-        self.inv = (1.0 / share_own)[:, None]
-        self.own0 = G[own_l, :gv]
+        self.G, self.gv, self.halo, self.ghost_l = G, gv, halo, ghost_l
+        self.n_own = len(own_l)
+        self.shared = np.unique(np.concatenate([np.zeros(0, dtype=np.int64), *halo.send]))  # own, with copies
+        self.rows = own_l[self.shared]
+        self.inv = (1.0 / share_own[self.shared])[:, None]
+        self.own0 = G[self.rows, :gv]
         self.ghost0 = G[ghost_l, :gv]
 
     def __call__(self, converged: bool = True) -> bool:
         """Glue; ``converged``: this rank's last sweep passed Eq. 15. Returns
         whether every rank's did (voted in the same messages)."""
         G, gv = self.G, self.gv
-        change = G[self.own_l, :gv] - self.own0
+        change = np.zeros((self.n_own, gv))
+        change[self.shared] = G[self.rows, :gv] - self.own0
         every = self.halo.reverse_add(G[self.ghost_l, :gv] - self.ghost0, change, converged)
-        new = self.own0 + change * self.inv
-        G[self.own_l, :gv] = new
-        ghost = self.halo.forward(new)
+        new = self.own0 + change[self.shared] * self.inv
+        G[self.rows, :gv] = new
+        full = np.empty((self.n_own, gv))
+        full[self.shared] = new
+        ghost = self.halo.forward(full)
         G[self.ghost_l, :gv] = ghost
         self.own0, self.ghost0 = new, ghost
         return every

@@ -12,8 +12,9 @@ One job: move rows of grain data between ranks.
 * :func:`exchange_rows`: send whole rows (grains that migrate, their
   warm-start impulses) to the ranks given per row.
 
-Messages are NumPy arrays through mpi4py's ``alltoall`` (one message per pair
-of ranks, empty between ranks that share nothing).
+The per-sweep messages go through ``Alltoallv`` on float buffers whose sizes
+both sides know (no pickling: measured 165 us per pickled ``alltoall`` of
+180 x 6 floats on 2 ranks here); migration pickles (``alltoall``).
 """
 
 from __future__ import annotations
@@ -75,21 +76,42 @@ class Halo:
         self.n_ghosts = int(self.recv_counts.sum())
         self._offsets = np.concatenate([[0], np.cumsum(self.recv_counts)])
 
+    def _alltoallv(self, parts: list[np.ndarray], recv_sizes: list[int]) -> list[np.ndarray]:
+        """Send the float64 vector ``parts[q]`` to each rank q; receive
+        ``recv_sizes[q]`` floats from each (known: no counts are exchanged)."""
+        from mpi4py import MPI
+
+        scounts = np.array([p.size for p in parts], dtype=np.int64)
+        rcounts = np.array(recv_sizes, dtype=np.int64)
+        sendbuf = np.concatenate(parts) if parts else np.zeros(0)
+        recvbuf = np.empty(int(rcounts.sum()))
+        sdispl = np.concatenate([[0], np.cumsum(scounts)[:-1]])
+        rdispl = np.concatenate([[0], np.cumsum(rcounts)[:-1]])
+        self.comm.Alltoallv([sendbuf, (scounts, sdispl), MPI.DOUBLE], [recvbuf, (rcounts, rdispl), MPI.DOUBLE])
+        return [recvbuf[d : d + c] for d, c in zip(rdispl, rcounts)]
+
     def forward(self, values: np.ndarray) -> np.ndarray:
-        """The ghosts' copies of ``values`` (one row per own grain): (n_ghosts, ...)."""
-        got = self.comm.alltoall([values[s] for s in self.send])
-        return _concat(got, values)
+        """The ghosts' copies of ``values`` (float rows, one per own grain): (n_ghosts, ...)."""
+        values = np.asarray(values, dtype=float)
+        width = int(np.prod(values.shape[1:], dtype=np.int64))
+        parts = [np.ascontiguousarray(values[s]).ravel() for s in self.send]
+        got = self._alltoallv(parts, [int(c) * width for c in self.recv_counts])
+        return np.concatenate(got).reshape(self.n_ghosts, *values.shape[1:])
 
     def reverse_add(self, ghost_values: np.ndarray, out: np.ndarray, flag: bool = True) -> bool:
         """Add each ghost's row of ``ghost_values`` (n_ghosts, ...) to its
         owner's row of ``out``. ``flag``: this rank's vote, carried by the same
         messages; returns whether every rank voted True (an allreduce saved)."""
         o = self._offsets
-        back = self.comm.alltoall([(bool(flag), ghost_values[o[q] : o[q + 1]]) for q in range(self.comm.size)])
-        for q, (_, part) in enumerate(back):
-            if len(part):
-                np.add.at(out, self.send[q], part)
-        return all(f for f, _ in back)
+        ghost_values = np.asarray(ghost_values, dtype=float)
+        width = int(np.prod(ghost_values.shape[1:], dtype=np.int64))
+        vote = np.array([1.0 if flag else 0.0])
+        parts = [np.concatenate([vote, ghost_values[o[q] : o[q + 1]].ravel()]) for q in range(self.comm.size)]
+        back = self._alltoallv(parts, [1 + len(s) * width for s in self.send])
+        for q, msg in enumerate(back):
+            if len(self.send[q]):
+                np.add.at(out, self.send[q], msg[1:].reshape(len(self.send[q]), *ghost_values.shape[1:]))
+        return all(msg[0] > 0 for msg in back)
 
 
 def exchange_rows(comm, dest: np.ndarray, rows: dict) -> dict:
