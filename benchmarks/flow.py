@@ -121,12 +121,18 @@ def run_case(size: str, config: str, steps: int, t_rest: float, tolerance: float
 
     t0 = sc.simulation.time
     sc.run(t_end=t0 + (steps + 0.5) * dt, callback=after)
-    w = slice(skip, None)  # the window: after the bed's ramp
-    cpu = np.array(rec["cpu"][w])
+    return window_summary(rec, rec["cpu"], skip, t0, steps, dt)
+
+
+def window_summary(rec: dict, seconds: list, skip: int, t0: float, steps: int, dt: float) -> dict:
+    """The numbers of a case over its window (after ``skip`` steps): ``seconds``
+    per step (median), per grain, sweeps, convergence, overlap and drag."""
+    w = slice(skip, None)
+    sec = float(np.median(seconds[w]))
     n = float(np.mean(rec["grains"][w]))
     return {
-        "seconds_per_step": float(np.median(cpu)),
-        "us_per_grain_step": float(np.median(cpu) / n * 1e6),
+        "seconds_per_step": sec,
+        "us_per_grain_step": sec / n * 1e6,
         "sweeps": float(np.median(rec["sweeps"][w])),
         "sweeps_mean": float(np.mean(rec["sweeps"][w])),
         "converged_fraction": float(np.mean(rec["converged"][w])),
@@ -134,7 +140,7 @@ def run_case(size: str, config: str, steps: int, t_rest: float, tolerance: float
         "max_overlap": float(np.max(rec["overlap"][w])),
         "drag_mean": float(np.mean(rec["drag"][w])),
         "drag_std": float(np.std(rec["drag"][w])),
-        "window_steps": int(len(cpu)),
+        "window_steps": int(len(seconds[w])),
         "window": [float(t0 + skip * dt), float(t0 + steps * dt)],
     }
 
@@ -193,26 +199,15 @@ def run_distributed(size: str, steps: int, t_rest: float, tolerance: float, skip
         rec["exchange_bytes"].append(comm.allreduce(gs.exchange["bytes_per_sweep"], op=MPI.MAX))
     if comm.rank != 0:
         return None
+    out = window_summary(rec, rec["wall"], skip, t0, steps, dt)
     w = slice(skip, None)
-    n = float(np.mean(rec["grains"][w]))
-    sec = float(np.median(rec["wall"][w]))
-    return {
-        "seconds_per_step": sec,
+    out.update({
         "cpu_seconds_per_step": float(np.median(rec["cpu"][w])),
-        "us_per_grain_step": sec / n * 1e6,
-        "sweeps": float(np.median(rec["sweeps"][w])),
-        "sweeps_mean": float(np.mean(rec["sweeps"][w])),
-        "converged_fraction": float(np.mean(rec["converged"][w])),
-        "splits": int(np.max(rec["splits"][w])),
-        "max_overlap": float(np.max(rec["overlap"][w])),
-        "drag_mean": float(np.mean(rec["drag"][w])),
-        "drag_std": float(np.std(rec["drag"][w])),
         "grain_bytes_per_rank": int(np.max(rec["bytes"][w])),
         "ghosts_per_rank": int(np.max(rec["ghosts"][w])),
         "exchange_bytes_per_sweep": int(np.max(rec["exchange_bytes"][w])),
-        "window_steps": len(rec["wall"][w]),
-        "window": [float(t0 + skip * dt), float(t0 + steps * dt)],
-    }
+    })  # fmt: skip
+    return out
 
 
 def distributed_case(size: str, ranks: int, a) -> dict:

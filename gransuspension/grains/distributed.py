@@ -262,17 +262,8 @@ class DistributedGrainSolver(GrainSolver):
             if glue(bool(mine)):  # every rank's sweep passed Eq. 15
                 ok = True
                 break
-        stats["solves"] += sweeps * m
-        stats["last_solves"] = sweeps * m
-        if not ok and depth < self.max_splits:
-            gr.u[:] = u0
-            gr.omega[:] = w0
-            stats["splits"] = max(stats["splits"], depth + 1)
-            for _ in range(2):
-                self._advance(0.5 * h, 0.5 * zeta, depth + 1, accel, invm, stats)
+        if self._split_unconverged(ok, sweeps * m, h, zeta, depth, accel, invm, stats, u0, w0):
             return
-        if not ok:
-            stats["converged"] = False
         unpack_contacts(C, pn, pt)
         gr.u[:] = G[own_l, :dim]
         omega[:] = G[own_l, dim:gv] / gr.r[:, None]
@@ -408,9 +399,9 @@ class DistributedGrainSolver(GrainSolver):
         warm = self.comm.gather(self._warm, root=0)
         if self.comm.rank != 0:
             return None
-        gr = self.grains
+        next_id = max(int(self.grains.next_id), int(rows["ids"].max()) + 1 if len(rows["ids"]) else 0)
         grains = {"dim": int(self.dim), "revision": 0, "index_map": None, "n_taken": len(rows["ids"]),
-                  "next_id": int(self._reduce_max_id(rows)), **rows}  # fmt: skip
+                  "next_id": next_id, **rows}  # fmt: skip
         ids = rows["ids"]
         n_all = len(ids)
         prev = None
@@ -421,21 +412,20 @@ class DistributedGrainSolver(GrainSolver):
             pt = np.concatenate([x[2] for x in w])
             s = np.argsort(key, kind="stable")
             key, pn, pt = key[s], pn[s], pt[s]
-            a = np.searchsorted(ids, key >> 32)
             partner = key & ((1 << 32) - 1)
             grain = partner < _BOUNDARY
-            code = np.where(grain, np.searchsorted(ids, np.where(grain, partner, 0)), n_all + partner - _BOUNDARY)
-            prev = [a, code, pn, pt, float(w[0][3])]
+            a = np.minimum(np.searchsorted(ids, key >> 32), max(n_all - 1, 0))
+            b = np.minimum(np.searchsorted(ids, np.where(grain, partner, 0)), max(n_all - 1, 0))
+            # contacts of grains removed since the step (user's bookkeeping) are dropped
+            alive = (ids[a] == key >> 32) & (~grain | (ids[b] == partner)) if n_all else np.zeros(len(key), bool)
+            code = np.where(grain, b, n_all + partner - _BOUNDARY)
+            prev = [a[alive], code[alive], pn[alive], pt[alive], float(w[0][3])]
         state = super().state_dict()
         state["grains"] = grains
         state["prev"] = prev
         state["revision"] = 0
         state["contacts"] = {f: v for f, v in vars(_empty_contacts(self.dim, n_all)).items()}
-        del gr
         return state
-
-    def _reduce_max_id(self, rows) -> int:
-        return max(int(self.grains.next_id), int(rows["ids"].max()) + 1 if len(rows["ids"]) else 0)
 
     def load_state_dict(self, state: dict, partition: Partition | None = None) -> None:
         """Put back a :meth:`state_dict` (of this solver on any number of ranks,

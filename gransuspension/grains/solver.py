@@ -404,17 +404,8 @@ class GrainSolver:
             solves, ok = solve_contacts_anderson(C, ends, G, zeta / h, max_solves, queue_below=QUEUE_BELOW[self.dim])
         else:
             solves, ok = solve_contacts(C, ends, G, zeta / h, max_solves, self.verify, SWEEP_ABOVE, QUEUE_BELOW[self.dim])
-        stats["solves"] += solves
-        stats["last_solves"] = solves
-        if not ok and depth < self.max_splits:
-            gr.u[:] = u0
-            gr.omega[:] = w0
-            stats["splits"] = max(stats["splits"], depth + 1)
-            for _ in range(2):
-                self._advance(0.5 * h, 0.5 * zeta, depth + 1, accel, invm, stats)
+        if self._split_unconverged(ok, solves, h, zeta, depth, accel, invm, stats, u0, w0):
             return
-        if not ok:
-            stats["converged"] = False
         unpack_contacts(C, pn, pt)
         gr.u[:] = G[: gr.n, : self.dim]
         omega[:] = G[: gr.n, self.dim : self.dim + omega.shape[1]] / gr.r[:, None]
@@ -431,6 +422,24 @@ class GrainSolver:
         self.time += h
         self.contacts = c
         self._prev = (c.a, c.code, pn, pt, h)
+
+    def _split_unconverged(self, ok, solves, h, zeta, depth, accel, invm, stats, u0, w0) -> bool:
+        """Count a part's solves; if it did not converge (``ok`` False) and may
+        still split, undo it (velocities back to ``u0``, ``w0``) and do it as
+        two halves with half the tolerance: True (the part is done). Past
+        ``max_splits`` the step goes on, reported not converged."""
+        stats["solves"] += solves
+        stats["last_solves"] = solves
+        if not ok and depth < self.max_splits:
+            self.grains.u[:] = u0
+            self.grains.omega[:] = w0
+            stats["splits"] = max(stats["splits"], depth + 1)
+            for _ in range(2):
+                self._advance(0.5 * h, 0.5 * zeta, depth + 1, accel, invm, stats)
+            return True
+        if not ok:
+            stats["converged"] = False
+        return False
 
     def _move_boundaries(self, h: float, bvel: np.ndarray) -> None:
         """Advance the moving boundary groups by ``h`` [s] at their velocities ``bvel`` (groups, dim) [m/s]."""
