@@ -204,8 +204,9 @@ class RunOutputs:
                 suffix = f"_from_{step:06d}" if restored.get("written") else ""
                 self._fluid = fluid.output(self.directory, suffix=suffix) if suffix else fluid.output(self.directory)
             self._open = True
+        view = grain_solver.output_view()  # collective when the grains are distributed (gathered at output only)
         if self._grains is not None:
-            self._grains.write(grain_solver)
+            self._grains.write(view)
         if self._fluid is not None:
             self._fluid.write(time)
 
