@@ -6,21 +6,24 @@ coefficient density G, force density F) and turn the new fluid fields back into
 one force per grain (Eq. 18), with the Patankar predictor of Eq. 22-23.
 
 **The kernel.** Everything a grain gives to the mesh is spread with one nodal
-kernel: grain k in cell K with barycentric coordinates :math:`\lambda_{ki}`
-gives node i the share :math:`\lambda_{ki}/m_i` of a quantity, with
-:math:`m_i=\int\psi_i` the lumped nodal volume [m^3] (2D: m^2). So
+kernel (:mod:`gransuspension.kernels`: ``"cell"``, ``"exact"`` or
+``"smooth"``): grain k gives node i the share :math:`w_{ki}/m_i` of a quantity,
+with :math:`\sum_i w_{ki} = 1` and :math:`m_i=\int\psi_i` the lumped nodal
+volume [m^3] (2D: m^2). The cell kernel's :math:`w_{ki}` are the barycentric
+coordinates of the grain's centre in its cell; the smooth kernel's a compact
+polynomial of its own support radius, spanning cells smaller than the grain. So
 
-- porosity: :math:`\phi_i = 1 - \sum_k V_k\lambda_{ki}/m_i` (P1, held in the
+- porosity: :math:`\phi_i = 1 - \sum_k V_k w_{ki}/m_i` (P1, held in the
   solver's DG1 field, whose cell values are the nodal ones). It is continuous
-  in space, and in time while a grain crosses a cell face (its weight on the
-  vertex it leaves goes to 0 continuously): no porosity jump, no pressure
-  jump. :math:`\int(1-\phi) = \sum_k V_k` exactly (partition of unity);
+  in space, and in time while a grain crosses a cell face (its weights move
+  continuously): no porosity jump, no pressure jump.
+  :math:`\int(1-\phi) = \sum_k V_k` exactly (partition of unity);
 - the grain samples the fluid with the same weights:
-  :math:`v_k = \sum_i\lambda_{ki}v_i` (the P1 value at its centre),
-  :math:`\phi_k = \sum_i\lambda_{ki}\phi_i`, and :math:`\nabla p` recovered on
+  :math:`v_k = \sum_i w_{ki}v_i` (cell kernel: the P1 value at its centre),
+  :math:`\phi_k = \sum_i w_{ki}\phi_i`, and :math:`\nabla p` recovered on
   the nodes (lumped L2 projection of the cell gradients) the same way;
-- drag: :math:`G_i = \sum_k \gamma'_k\lambda_{ki}/(\phi_k m_i)`,
-  :math:`F_i = \sum_k\gamma'_k\hat u_k\lambda_{ki}/m_i`, which the fluid
+- drag: :math:`G_i = \sum_k \gamma'_k w_{ki}/(\phi_k m_i)`,
+  :math:`F_i = \sum_k\gamma'_k\hat u_k w_{ki}/m_i`, which the fluid
   integrates with the vertex rule (``lumped_interaction``), so the drag the
   fluid receives, :math:`\sum_i m_i(F_i - G_iv_i)`, is exactly minus the sum of
   the grains' drag forces: momentum is exchanged to round-off.
@@ -53,7 +56,8 @@ change between steps feeding back through the porosity.
 **MPI.** The fluid is distributed; the grains are replicated: every rank holds
 all grains and runs the same grain solver on the same forces. A grain is
 handled by the lowest rank owning a cell that contains it; that rank computes
-its fluid force and the others give exactly 0, so one sum-allreduce of the
+its fluid force and the others give exactly 0 (the samples at the grains are
+summed over the ranks first: a kernel's support may span several ranks), so one sum-allreduce of the
 (N, dim) forces (and of an (N,) ownership array) per step makes every rank's
 grains identical, whatever the number of ranks (the trajectories then differ
 only by the fluid solution's round-off). Cost per step: O(N) memory, grain
@@ -73,6 +77,8 @@ from mpi4py import MPI
 import dolfinx
 import dolfinx.geometry
 import ufl
+
+from gransuspension.kernels import KERNELS, SpreadingKernel
 
 __all__ = ["Coupling", "CouplingInfo", "drag_coefficient", "grain_contact_forces"]
 
@@ -149,9 +155,11 @@ class Coupling:
         fluid: a :class:`~gransuspension.fluid.FluidSolver` built with
             ``varying_porosity=True, interaction=True, field_degree=1`` on a
             simplex mesh.
-        min_porosity: the nodal porosity is kept above this (-), in (0, 1): a
-            cell smaller than its grains would otherwise give phi <= 0. Clamped
-            nodes are counted in :class:`CouplingInfo` and warned about once.
+        min_porosity: the nodal porosity is kept above this (-), in (0, 1):
+            with the cell kernel a cell smaller than its grains would otherwise
+            give phi <= 0 (the smooth and exact kernels do not, unless grains
+            overlap). Clamped nodes are counted in :class:`CouplingInfo` and
+            warned about once.
         volume_factor: the fraction f of each grain's volume V the fluid sees,
             in (0, 1]: the porosity, the buoyancy and the pressure force take
             f V and the drag (Eq. 19) the diameter of f V (a grain of the same
@@ -159,6 +167,13 @@ class Coupling:
             packing (solid fraction ~0.83) is nearly impermeable, which no 3D
             packing is; MigFlow's 2D drag testcase gives the fluid 0.7 of each
             disk's area (its ``ratio_2d_3d``), the porosity of a sphere packing.
+        kernel: how grains are spread over the nodes and sample the fluid:
+            ``"smooth"`` (default: right on any mesh, cells larger or smaller
+            than the grains), ``"cell"`` (cheapest; cells several grain
+            diameters wide) or ``"exact"`` (2D disk-triangle overlap);
+            :mod:`gransuspension.kernels` gives their costs.
+        kernel_length: the smooth kernel's support radius [m]; None: twice the
+            grain diameter or twice the local cell diameter, the larger.
 
     Usage each fluid step ``dt`` (what :class:`~gransuspension.simulation.Simulation` does)::
 
@@ -168,7 +183,8 @@ class Coupling:
         grains.step(dt, forces=f + extra_forces)
     """
 
-    def __init__(self, grains, fluid, *, min_porosity: float = 0.05, volume_factor: float = 1.0):
+    def __init__(self, grains, fluid, *, min_porosity: float = 0.05, volume_factor: float = 1.0,
+                 kernel: str = "smooth", kernel_length: float | None = None):  # fmt: skip
         from gransuspension.validation import real_array
 
         real_array("min_porosity", min_porosity, shape=())
@@ -177,6 +193,10 @@ class Coupling:
             raise ValueError(f"min_porosity={min_porosity!r}: allowed a number in (0, 1)")
         if not (0.0 < float(volume_factor) <= 1.0):
             raise ValueError(f"volume_factor={volume_factor!r}: allowed a number in (0, 1]")
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel={kernel!r}: allowed one of {KERNELS}")
+        if kernel_length is not None:
+            real_array("kernel_length", kernel_length, shape=(), unit="m")
         if fluid.porosity_old is None or fluid.drag_coefficient is None:
             raise ValueError(
                 "fluid: the coupling needs a FluidSolver built with varying_porosity=True and interaction=True"
@@ -227,10 +247,24 @@ class Coupling:
         self.nodal_volume = m.x.array.copy()
         self._scratch = dolfinx.fem.Function(fluid.Q)
         self._tree = dolfinx.geometry.bb_tree(mesh, tdim, entities=np.arange(n_cells, dtype=np.int32))
+        # the local cell size at the nodes: lumped L2 projection of the cell diameters
+        diam = mesh.h(tdim, np.arange(n_cells, dtype=np.int32)) if n_cells else np.zeros(0)
+        share = np.repeat(diam * self._cell_volume / (dim + 1), dim + 1)
+        m.x.array[:] = np.bincount(self._nodes.ravel(), weights=share, minlength=m.x.array.size)
+        m.x.scatter_reverse(dolfinx.la.InsertMode.add)
+        m.x.scatter_forward()
+        self.kernel = SpreadingKernel(
+            kernel, comm=self.comm, dim=dim, node_x=fluid.Q.tabulate_dof_coordinates(),
+            n_owned=fluid.Q.dofmap.index_map.size_local, nodal_volume=self.nodal_volume,
+            node_cell_size=m.x.array / self.nodal_volume,
+            cell_nodes=self._nodes, x0=self._x0, Jinv=self._Jinv,
+            length=None if kernel_length is None else float(kernel_length),
+        )  # fmt: skip
 
         n = grains.grains.n
         self.cell = np.full(n, -1, dtype=np.int64)  # local cell of each owned grain, else -1
         self.bary = np.zeros((n, dim + 1))
+        self.active = np.zeros(n, dtype=bool)  # grains some rank owns (the same on every rank)
         self._gamma = np.zeros(n)
         self._uhat = np.zeros((n, dim))
         self._phi_k = np.ones(n)
@@ -316,13 +350,15 @@ class Coupling:
     def locate(self) -> int:
         """Find each grain's cell: keep last step's cell when it still holds the
         grain, else search the bounding-box tree (:meth:`find_cells`); settle
-        shared faces and rank boundaries by the lowest rank. Returns the number
-        of relocated grains."""
+        shared faces and rank boundaries by the lowest rank; and weigh the
+        nodes with the kernel (collective). Returns the number of relocated
+        grains."""
         gr = self.grains.grains
         n, x = gr.n, gr.x
         if self._revision != gr.revision or self.cell.shape[0] != n:
             self.cell = np.full(n, -1, dtype=np.int64)
             self.bary = np.zeros((n, self.dim + 1))
+            self.active = np.zeros(n, dtype=bool)
             self._revision = gr.revision
         cell, lam, searched = self.find_cells(x, self.cell)
         found = cell >= 0
@@ -335,17 +371,18 @@ class Coupling:
             low = np.empty_like(mine)
             self.comm.Allreduce(mine, low, op=MPI.MIN)
             cell[low != self.comm.rank] = -1
+            self.active = low < size
+        else:
+            self.active = found
+        self.node_weights = self.kernel.weights(gr.x, 2.0 * gr.r, self.cell, self.bary, np.flatnonzero(self.cell >= 0))
         return int(self.comm.allreduce(searched, op=MPI.SUM)) if size > 1 else searched
 
     # ------------------------------------------------------------ spreading
-    def _spread(self, owned: np.ndarray, values: np.ndarray) -> np.ndarray:
-        """Nodal sums sum_k values_k lambda_ki / m_i over owned grains (with the
-        MPI reverse scatter); values (n_owned,) -> local nodal array."""
+    def _spread(self, values: np.ndarray) -> np.ndarray:
+        """Nodal densities sum_k values_k w_ki / m_i (with the MPI reverse
+        scatter, collective); values (N,) over all grains -> local nodal array."""
         f = self._scratch
-        f.x.array[:] = 0.0
-        nodes = self._nodes[self.cell[owned]]  # (n, d+1)
-        w = self.bary[owned] * values[:, None]
-        f.x.array[:] += np.bincount(nodes.ravel(), weights=w.ravel(), minlength=f.x.array.size)
+        f.x.array[:] = self.node_weights.spread(values, f.x.array.size)[:, 0]
         f.x.scatter_reverse(dolfinx.la.InsertMode.add)
         f.x.scatter_forward()
         return f.x.array / self.nodal_volume
@@ -361,27 +398,32 @@ class Coupling:
             arr[self._dg.ravel()] = vals[self._nodes.ravel()]
         target.x.scatter_forward()
 
-    def _sample(self, owned: np.ndarray, nodal: np.ndarray) -> np.ndarray:
-        """P1 values at the owned grains' centres."""
-        nodes = self._nodes[self.cell[owned]]
-        vals = nodal.reshape(nodal.shape[0], -1)[nodes]  # (n, d+1, bs)
-        return np.einsum("ki,kib->kb", self.bary[owned], vals)
+    def _sample(self, nodal: np.ndarray) -> np.ndarray:
+        """(N, bs) the kernel's samples sum_i w_ki f_i of a local nodal field
+        (n_nodes,) or (n_nodes, bs) at every grain, the same on every rank
+        (collective; 0 for the grains no rank holds)."""
+        out = self.node_weights.sample(nodal, self.grains.grains.n)
+        if self.comm.size > 1:
+            total = np.empty_like(out)
+            self.comm.Allreduce(out, total, op=MPI.SUM)
+            out = total
+        return out
 
     # ------------------------------------------------------------------ step
     def porosity(self) -> tuple[np.ndarray, float, int]:
         """Nodal porosity of the grains' present positions (local array, with
         ghosts), its unclamped minimum and the number of clamped nodes."""
-        owned = np.flatnonzero(self.cell >= 0)
-        solid = self._spread(owned, self.fluid_volume(owned))
+        solid = self._spread(self.fluid_volume())
         phi = 1.0 - solid
         low = float(self.comm.allreduce(float(phi.min()) if phi.size else 1.0, op=MPI.MIN))
         n_own = self.fluid.Q.dofmap.index_map.size_local
         clamped = int(self.comm.allreduce(int(np.count_nonzero(phi[:n_own] < self.min_porosity)), op=MPI.SUM))
         if clamped and not self._warned:
             self._warned = True
+            why = ("the cells there are too small for the grains (use kernel='smooth' or cells several grain "
+                   "diameters wide)" if self.kernel.kind == "cell" else "grains overlap there")  # fmt: skip
             warnings.warn(
-                f"porosity {low:.3g} below min_porosity={self.min_porosity:g} at {clamped} nodes, clamped: "
-                "the cells there are too small for the grains (use cells several grain diameters wide)",
+                f"porosity {low:.3g} below min_porosity={self.min_porosity:g} at {clamped} nodes, clamped: {why}",
                 stacklevel=3,
             )
         return np.clip(phi, self.min_porosity, 1.0), low, clamped
@@ -394,26 +436,27 @@ class Coupling:
         fl, gs = self.fluid, self.grains
         gr = gs.grains
         relocated = self.locate()
-        owned = np.flatnonzero(self.cell >= 0)
+        act = np.flatnonzero(self.active)  # every rank: the grains' weights may reach its nodes
         phi_nodal, low, clamped = self.porosity()
         fl.advance_porosity()
         self._to_dg(fl.porosity, phi_nodal)
 
         rho, eta = float(fl.density.value), float(fl.viscosity.value)
         v = fl.v.x.array.reshape(-1, self.dim)
-        phi_k = self._sample(owned, phi_nodal)[:, 0]
-        slip = gr.u[owned] - self._sample(owned, v) / phi_k[:, None]
-        d = 2.0 * gr.r[owned] * self.volume_factor ** (1.0 / self.dim)
+        sampled = self._sample(np.column_stack([phi_nodal, v]))[act]
+        phi_k = sampled[:, 0]
+        slip = gr.u[act] - sampled[:, 1:] / phi_k[:, None]
+        d = 2.0 * gr.r[act] * self.volume_factor ** (1.0 / self.dim)
         gamma = drag_coefficient(d, np.linalg.norm(slip, axis=1), phi_k, rho, eta, self.dim)
-        invm = gr.inverse_mass[owned]
+        invm = gr.inverse_mass[act]
         # the known forces: contacts, extra forces and the hydrostatic buoyancy;
         # the dynamic pressure's force is implicit (the fluid's C term)
-        vol = self.fluid_volume(owned)
-        force = self.contact_forces()[owned] - vol[:, None] * (rho * fl.gravity)
+        vol = self.fluid_volume(act)
+        force = self.contact_forces()[act] - vol[:, None] * (rho * fl.gravity)
         if extra_forces is not None:
-            force += np.asarray(extra_forces, dtype=float)[owned]
-        free = ~gr.fixed[owned]
-        uhat = gr.u[owned] + dt * np.where(free[:, None], gs.gravity + force * invm[:, None], 0.0)
+            force += np.asarray(extra_forces, dtype=float)[act]
+        free = ~gr.fixed[act]
+        uhat = gr.u[act] + dt * np.where(free[:, None], gs.gravity + force * invm[:, None], 0.0)
         patankar = dt * gamma * invm
         gamma_p = gamma / (1.0 + patankar)
         dt_v_m = dt * vol * invm  # [m^3 s/kg]; 0 for fixed grains
@@ -422,18 +465,20 @@ class Coupling:
         self._gamma = np.zeros(n)
         self._uhat = np.zeros((n, self.dim))
         self._phi_k = np.ones(n)
-        self._gamma[owned], self._uhat[owned], self._phi_k[owned] = gamma_p, uhat, phi_k
+        self._gamma[act], self._uhat[act], self._phi_k[act] = gamma_p, uhat, phi_k
         self._dt_v_m = np.zeros(n)
-        self._dt_v_m[owned] = dt_v_m
-        self._to_dg(fl.pressure_drag, self._spread(owned, gamma_p * dt_v_m))
-        G = self._spread(owned, gamma_p / phi_k)
+        self._dt_v_m[act] = dt_v_m
+        self._to_dg(fl.pressure_drag, self._spread(self._gamma * self._dt_v_m))
+        G = self._spread(self._gamma / self._phi_k)
         self._to_dg(fl.drag_coefficient, G)
-        F = np.column_stack([self._spread(owned, gamma_p * uhat[:, k]) for k in range(self.dim)])
+        F = np.column_stack([self._spread(self._gamma * self._uhat[:, k]) for k in range(self.dim)])
         self._to_dg(fl.force_density, F)
         if fl.solid_flux is not None:
-            self._solid_flux(owned, dt * gamma_p * invm, uhat, phi_k, dt_v_m)
+            b = np.zeros(n)
+            b[act] = dt * gamma_p * invm
+            self._solid_flux(b)
 
-        located = int(self.comm.allreduce(int(owned.size), op=MPI.SUM))
+        located = int(act.size)
         info = CouplingInfo(
             located=located,
             outside=n - located,
@@ -445,18 +490,18 @@ class Coupling:
         self.last_info = info
         return info
 
-    def _solid_flux(self, owned, b, uhat, phi_k, dt_v_m) -> None:
+    def _solid_flux(self, b) -> None:
         """The grains' volume flux of the new step, ``q0 + B v - K grad p`` (the
         fluid's ``mass_source="solid_flux"``), from each grain's end-of-step
         velocity without new contacts: ``u = (1 - b)(uhat - dt V grad p_d / m)
         + b v/phi`` with ``b = dt gamma'/m`` (the drag's share, in [0, 1))."""
         fl = self.fluid
-        vol = self.fluid_volume(owned)
+        vol = self.fluid_volume()
         keep = vol * (1.0 - b)
-        q0 = np.column_stack([self._spread(owned, keep * uhat[:, k]) for k in range(self.dim)])
+        q0 = np.column_stack([self._spread(keep * self._uhat[:, k]) for k in range(self.dim)])
         self._to_dg(fl.solid_flux, q0)
-        self._to_dg(fl.solid_flux_drag, self._spread(owned, vol * b / phi_k))
-        self._to_dg(fl.solid_flux_pressure, self._spread(owned, keep * dt_v_m))
+        self._to_dg(fl.solid_flux_drag, self._spread(vol * b / self._phi_k))
+        self._to_dg(fl.solid_flux_pressure, self._spread(keep * self._dt_v_m))
 
     def record_step(self, dt: float, u_before: np.ndarray, forces: np.ndarray | None) -> None:
         """After the grain step: keep the mean contact force of the whole step
@@ -480,9 +525,9 @@ class Coupling:
             return rec[1]
         return grain_contact_forces(self.grains)
 
-    def _pressure_gradient(self, owned: np.ndarray) -> np.ndarray:
-        """(n, dim) pressure gradient [Pa/m] at the owned grains' centres.
-        Collective under MPI (the nodal recovery scatters): every rank calls it.
+    def _samples_after_step(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N, dim) fluid velocity and (N, dim) pressure gradient [Pa/m] sampled
+        at the grains by the kernel. Collective under MPI: every rank calls it.
 
         The gradient of the P1 pressure is constant per cell and jumps across
         faces; a grain force that jumps there pushes grains together at the
@@ -494,7 +539,8 @@ class Coupling:
         if self._grad_p_step != self.fluid.steps:
             self._grad_p_step = self.fluid.steps
             self._grad_p = self._nodal_pressure_gradient()
-        return self._sample(owned, self._grad_p)
+        both = self._sample(np.column_stack([self.fluid.v.x.array.reshape(-1, self.dim), self._grad_p]))
+        return both[:, : self.dim], both[:, self.dim :]
 
     def _nodal_pressure_gradient(self) -> np.ndarray:
         """(nodes, dim) lumped L2 projection of grad p onto P1 (local, with ghosts)."""
@@ -518,20 +564,20 @@ class Coupling:
         gr = self.grains.grains
         owned = np.flatnonzero(self.cell >= 0)
         out = np.zeros((gr.n, self.dim))
-        grad_p = self._pressure_gradient(owned)  # collective: every rank, grains or not
+        v, grad_p = self._samples_after_step()  # collective: every rank, grains or not
         if owned.size:
-            out[owned] = self._drag(owned, grad_p) - self.fluid_volume(owned)[:, None] * grad_p
+            out[owned] = self._drag(owned, v[owned], grad_p[owned]) - self.fluid_volume(owned)[:, None] * grad_p[owned]
         if self.comm.size > 1:
             total = np.empty_like(out)
             self.comm.Allreduce(out, total, op=MPI.SUM)
             out = total
         return out
 
-    def _drag(self, owned: np.ndarray, grad_p: np.ndarray) -> np.ndarray:
-        """Drag on the owned grains [N]: gamma' times the slip of their Patankar
-        velocity, which holds the force of the new dynamic pressure."""
+    def _drag(self, owned: np.ndarray, v: np.ndarray, grad_p: np.ndarray) -> np.ndarray:
+        """Drag on the grains ``owned`` [N] from the fluid velocity ``v`` and
+        pressure gradient ``grad_p`` at them: gamma' times the slip of their
+        Patankar velocity, which holds the force of the new dynamic pressure."""
         fl = self.fluid
-        v = self._sample(owned, fl.v.x.array.reshape(-1, self.dim))
         grad_pd = grad_p - float(fl.density.value) * fl.gravity
         ustar = self._uhat[owned] - self._dt_v_m[owned, None] * grad_pd
         return -self._gamma[owned, None] * (ustar - v / self._phi_k[owned, None])
@@ -542,7 +588,8 @@ class Coupling:
         gr = self.grains.grains
         owned = np.flatnonzero(self.cell >= 0)
         out = np.zeros((gr.n, self.dim))
-        out[owned] = self._drag(owned, self._pressure_gradient(owned))
+        v, grad_p = self._samples_after_step()
+        out[owned] = self._drag(owned, v[owned], grad_p[owned])
         return out
 
     def fluid_drag(self) -> np.ndarray:
@@ -555,7 +602,7 @@ class Coupling:
         nodal = lambda f, bs: self._from_dg(f, bs)[:n_own]  # noqa: E731
         G, F = nodal(fl.drag_coefficient, 1)[:, 0], nodal(fl.force_density, self.dim)
         C = nodal(fl.pressure_drag, 1)
-        self._pressure_gradient(np.zeros(0, dtype=np.int64))
+        self._samples_after_step()
         grad_pd = self._grad_p[:n_own] - float(fl.density.value) * fl.gravity
         v = fl.v.x.array.reshape(-1, self.dim)[:n_own]
         return (self.nodal_volume[:n_own, None] * (F - G[:, None] * v - C * grad_pd)).sum(axis=0)

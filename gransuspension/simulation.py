@@ -112,6 +112,11 @@ class Simulation:
         min_porosity: passed to the :class:`~gransuspension.coupling.Coupling`.
         fluid_volume_factor: the fraction of each grain's volume the fluid sees
             (the coupling's ``volume_factor``, in (0, 1]; 1: the grains' own).
+        kernel: the coupling's spreading kernel, ``"smooth"`` (default, any
+            mesh), ``"cell"`` (cheapest, cells several grain diameters wide) or
+            ``"exact"`` (2D); :mod:`gransuspension.kernels`.
+        kernel_length: the smooth kernel's support radius [m] (None: from the
+            grain and cell sizes).
         log: where progress lines go (default: standard output); a
             ``logging.Logger`` gets them at level INFO.
         checkpoint_every: write a checkpoint every this many steps of
@@ -147,6 +152,8 @@ class Simulation:
         extra_forces: Callable | None = None,
         min_porosity: float = 0.05,
         fluid_volume_factor: float = 1.0,
+        kernel: str = "smooth",
+        kernel_length: float | None = None,
         log: typing.TextIO | logging.Logger | None = None,
         checkpoint_every: int = 0,
         checkpoint_dir=None,
@@ -191,6 +198,18 @@ class Simulation:
         _val.real_array("fluid_volume_factor", fluid_volume_factor, shape=())
         if not 0.0 < float(fluid_volume_factor) <= 1.0:
             raise _val.ValidationError([_val.Problem("fluid_volume_factor", fluid_volume_factor, "a number in (0, 1]")])
+        from gransuspension.kernels import KERNELS
+
+        if kernel not in KERNELS:
+            raise _val.ValidationError([_val.Problem("kernel", kernel, f"one of {KERNELS}")])
+        if kernel == "exact" and getattr(grains.grains, "dim", 2) != 2:
+            raise _val.ValidationError([_val.Problem("kernel", kernel, "'smooth' or 'cell' in 3D (the exact "
+                                                     "overlap is 2D only)")])  # fmt: skip
+        if kernel_length is not None:
+            _val.real_array("kernel_length", kernel_length, shape=(), unit="m")
+            if not float(kernel_length) > 0:
+                raise _val.ValidationError([_val.Problem("kernel_length", kernel_length, "None or a length > 0 [m]")])
+        self.kernel, self.kernel_length = kernel, kernel_length
         if validate not in (True, False, "strict"):
             raise _val.ValidationError([_val.Problem("validate", validate, "True, False or 'strict'")])
         self.validate = validate
@@ -221,7 +240,8 @@ class Simulation:
         if fluid is not None:
             from gransuspension.coupling import Coupling
 
-            self.coupling = Coupling(grains, fluid, min_porosity=min_porosity, volume_factor=fluid_volume_factor)
+            self.coupling = Coupling(grains, fluid, min_porosity=min_porosity, volume_factor=fluid_volume_factor,
+                                     kernel=kernel, kernel_length=kernel_length)  # fmt: skip
             if abs(fluid.t - grains.time) > 1e-12 * max(1.0, abs(grains.time)):
                 raise ValueError(f"fluid time {fluid.t!r} s and grain time {grains.time!r} s differ")
             if self.validate:
