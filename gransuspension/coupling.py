@@ -172,8 +172,8 @@ class Coupling:
             than the grains), ``"cell"`` (cheapest; cells several grain
             diameters wide) or ``"exact"`` (2D disk-triangle overlap);
             :mod:`gransuspension.kernels` gives their costs.
-        kernel_length: the smooth kernel's support radius [m]; None: twice the
-            grain diameter or twice the local cell diameter, the larger.
+        kernel_length: the smooth kernel's support radius [m]; None: three
+            grain diameters or two local cell diameters, the larger.
 
     Usage each fluid step ``dt`` (what :class:`~gransuspension.simulation.Simulation` does)::
 

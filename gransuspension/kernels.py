@@ -130,7 +130,7 @@ class SpreadingKernel:
     """
 
     def __init__(self, kind: str, *, comm, dim, node_x, n_owned, nodal_volume, node_cell_size, cell_nodes, x0, Jinv,
-                 length: float | None = None, grain_factor: float = 2.0, cell_factor: float = 2.0):  # fmt: skip
+                 length: float | None = None, grain_factor: float = 3.0, cell_factor: float = 2.0):  # fmt: skip
         if kind not in KERNELS:
             raise ValueError(f"kernel={kind!r}: allowed one of {KERNELS}")
         if kind == "exact" and dim != 2:

@@ -59,6 +59,7 @@ def fluid_box(
     gravity: Sequence[float] | None = None,
     comm: MPI.Comm = MPI.COMM_WORLD,
     structured: bool = False,
+    size=None,
     **fluid_options,
 ):
     """A closed box [0, Lx] x [0, Ly] (x [0, Lz]) of fluid with no-slip walls,
@@ -72,6 +73,7 @@ def fluid_box(
         gravity: g [m/s^2] or None.
         comm: MPI communicator of the fluid.
         structured: a transfinite (structured simplex) mesh.
+        size: optional ``f(x, y, z)`` [m], the local size of a graded mesh (at most ``cell_size``).
         fluid_options: other :class:`~gransuspension.fluid.FluidSolver` arguments.
 
     Returns:
@@ -93,7 +95,7 @@ def fluid_box(
     if not (np.isfinite(cell_size) and 0 < cell_size <= max(lengths)):
         raise ValueError(f"cell_size={cell_size!r}: allowed a size in (0, {max(lengths)}] [m]")
     if comm.rank == 0:
-        _meshes.box(cell_size, dim, tuple(lengths) + (1.0,) * (3 - dim), structured=structured)
+        _meshes.box(cell_size, dim, tuple(lengths) + (1.0,) * (3 - dim), structured=structured, size=size)
     md = read_mesh(gmsh, comm, gdim=dim)
     if comm.rank == 0:
         gmsh.finalize()
@@ -423,6 +425,8 @@ class DragScene:
         if p["fluid_volume_factor"] is None:  # MigFlow's ratio_2d_3d: a disk packing with a sphere packing's porosity
             p["fluid_volume_factor"] = 0.7 if p["dim"] == 2 else 1.0
         _number("fluid_volume_factor", p["fluid_volume_factor"], 0, 1, lo_open=True, unit="")
+        if p["kernel"] not in ("cell", "exact", "smooth") or (p["kernel"] == "exact" and p["dim"] != 2):
+            raise _bad("kernel", p["kernel"], "'smooth', 'cell' or (2D) 'exact'")
         if p["fluid_solver"] not in ("auto", "lu", "direct", "iterative"):
             raise _bad("fluid_solver", p["fluid_solver"], "'auto', 'lu', 'direct' or 'iterative'")
         if p["fluid_walls"] not in ("slip", "slip_walls", "no_slip"):
@@ -561,7 +565,7 @@ class DragScene:
         self.solver = GrainSolver(self.grains, walls, gravity=gravity, friction=p["mu_p"], tolerance=p["tolerance"])
         self.simulation = Simulation(self.solver, self.fluid, output=p["output"], output_every=p["output_every"],
                                      progress_every=p["progress_every"], guards=guards,
-                                     fluid_volume_factor=p["fluid_volume_factor"],
+                                     fluid_volume_factor=p["fluid_volume_factor"], kernel=p["kernel"],
                                      validate=not (immersed and getattr(self, "grains_outside_fluid",
                                                                         False)),
                                      checkpoint_every=p["checkpoint_every"],
@@ -1389,7 +1393,7 @@ _COMMON_DEFAULTS = dict(
     cylinder=True, mu_p=0.15, mu_w=0.3, mu_c=None, t_rest=5.0, t_flow=5.0, transient=0.0, reload_until=None,
     dt=1e-3, tolerance=1e-6, gravity=G_DEFAULT, cell_size=0.0125, seed=0, n_grains=None, headroom=0.03,
     output=None, output_every=0, progress_every=0, mesh_path=None, mass_source=None, fluid_volume_factor=None,
-    fluid_walls="slip", checkpoint_every=0, checkpoint_dir=None, fluid_solver="auto",
+    fluid_walls="slip", checkpoint_every=0, checkpoint_dir=None, fluid_solver="auto", kernel="smooth",
 )
 
 
@@ -1467,7 +1471,8 @@ def channel_scene(
     Without them the scene is dry and builds no fluid.
 
     ``fluid_solver``: the :class:`~gransuspension.fluid.FluidSolver`'s
-    ``solver`` ("auto").
+    ``solver`` ("auto"). ``kernel``: the coupling's spreading kernel
+    (:class:`~gransuspension.simulation.Simulation`; "smooth").
 
     Output: ``output`` directory of the ParaView series (every
     ``output_every`` steps), ``progress_every`` progress lines, ``mesh_path``

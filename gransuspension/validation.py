@@ -354,10 +354,12 @@ def validate_parameters(
     positions=None,
     velocity=None,
     n_grains=None,
+    kernel=None,
 ) -> list[str]:
     """Check a scene's raw parameters (SI units) before building anything.
-    Any subset may be given. Returns warnings; raises :class:`ValidationError`
-    listing every problem."""
+    Any subset may be given (``kernel``: the coupling's, None for the default
+    smooth one). Returns warnings; raises :class:`ValidationError` listing
+    every problem."""
     ck = _Checks()
     if dim is not None and dim not in (2, 3):
         ck.error("dim", dim, "2 or 3")
@@ -403,9 +405,10 @@ def validate_parameters(
     if cell_size is not None and ck.number("cell_size", cell_size, low=0, low_open=True, unit="m"):
         if L is not None and cell_size > L.max():
             ck.error("cell_size", cell_size, f"a mesh size up to the domain's largest side, {L.max():g} m")
-        if r_min is not None and radius is not None and cell_size < 4 * float(np.max(radius)):
-            ck.warn(f"cell_size={cell_size:g} m is less than two grain diameters: the porosity will be clamped "
-                    "(the unresolved model needs cells several grain diameters wide)")  # fmt: skip
+        if kernel == "cell" and r_min is not None and radius is not None and cell_size < 4 * float(np.max(radius)):
+            ck.warn(f"cell_size={cell_size:g} m is less than two grain diameters: with kernel='cell' the porosity "
+                    "will be clamped (the cell kernel needs cells several grain diameters wide; the smooth kernel "
+                    "does not)")  # fmt: skip
     if positions is not None:
         x = ck.array("positions", positions, unit="m", finite=False)
         if x is None:
@@ -723,11 +726,12 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
             elif not np.allclose(fl.gravity, gs.gravity, rtol=1e-12, atol=0):
                 ck.error("fluid gravity", np.asarray(fl.gravity), f"the grains' gravity {gs.gravity.tolist()} m/s^2",
                          "the buoyancy comes from the fluid's hydrostatic pressure: both need the same g")  # fmt: skip
-            if n:
+            if n and getattr(sim, "kernel", "smooth") == "cell":
                 h_min, _ = fluid_cell_size(fl)
                 if h_min < 4.0 * float(gr.r.max()):
                     ck.warn(f"the smallest fluid cell ({h_min:.3g} m) is less than two grain diameters "
-                            f"({4 * float(gr.r.max()):.3g} m): the porosity may be clamped there")  # fmt: skip
+                            f"({4 * float(gr.r.max()):.3g} m): with kernel='cell' the porosity may be clamped there "
+                            "(the cell kernel needs cells several grain diameters wide; kernel='smooth' does not)")
             if abs(fl.t - gs.time) > 1e-12 * max(1.0, abs(gs.time)):
                 ck.error("fluid time", fl.t, f"the grains' time {gs.time!r} s")
     if not ck.number("min_porosity", sim.min_porosity):

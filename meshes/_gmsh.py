@@ -21,15 +21,20 @@ def in_box(dim: int, lo, hi, eps: float = 1e-7) -> list[int]:
     return [tag for _, tag in ents]
 
 
-def finish(dim: int, groups: dict[str, list[int]], h: float, path=None) -> None:
+def finish(dim: int, groups: dict[str, list[int]], h: float, path=None, size=None) -> None:
     """Add the physical groups (facets of dimension dim-1, domain of dim), mesh with
-    size ``h`` [m] and write ``path`` (a .msh file, format 4.1) when given."""
+    size ``h`` [m] and write ``path`` (a .msh file, format 4.1) when given.
+    ``size``: optional ``f(x, y, z) -> local size`` [m] of a graded mesh (at most h)."""
     gmsh.model.occ.synchronize()
     for name, tags in groups.items():
         d = dim if name == "fluid" else dim - 1
         gmsh.model.addPhysicalGroup(d, tags, name=name)
-    gmsh.option.setNumber("Mesh.MeshSizeMin", h)
+    gmsh.option.setNumber("Mesh.MeshSizeMin", h if size is None else 0.0)
     gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+    if size is not None:
+        gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
+        gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
+        gmsh.model.mesh.setSizeCallback(lambda e_dim, tag, x, y, z, lc: min(lc, float(size(x, y, z))))
     gmsh.model.mesh.generate(dim)
     if path is not None:
         gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)

@@ -5,8 +5,10 @@ from __future__ import annotations
 from gransuspension.meshes import _gmsh
 
 
-def box(h: float, dim: int = 2, lengths=(1.0, 1.0, 1.0), path=None, structured: bool = False) -> dict[str, int]:
-    """Mesh [0, Lx] x [0, Ly] (x [0, Lz]) with size ``h`` [m].
+def box(h: float, dim: int = 2, lengths=(1.0, 1.0, 1.0), path=None, structured: bool = False,
+        size=None) -> dict[str, int]:  # fmt: skip
+    """Mesh [0, Lx] x [0, Ly] (x [0, Lz]) with size ``h`` [m] (``size``: optional
+    ``f(x, y, z)`` [m], a graded mesh's local size, at most h; not with ``structured``).
 
     ``structured=True`` gives a transfinite simplex mesh with round(L/h) cells per
     side (so halving h halves every cell: clean convergence studies).
@@ -44,5 +46,5 @@ def box(h: float, dim: int = 2, lengths=(1.0, 1.0, 1.0), path=None, structured: 
             mesh.setTransfiniteSurface(f)
         if dim == 3:
             mesh.setTransfiniteVolume(tag)
-    _gmsh.finish(dim, groups, h, path)
+    _gmsh.finish(dim, groups, h, path, size=size)
     return {"vertices": _gmsh.num_nodes()}

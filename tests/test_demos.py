@@ -60,7 +60,9 @@ def test_sedimentation_bed_carries_the_buoyant_weight(tmp_path):
     """Grains settled in a closed box of fluid: at rest, the walls carry their
     weight less the buoyancy, (rho_p - rho_f) V g, to 2 %."""
     demo = runpy.run_path(str(DEMOS / "sedimentation.py"))
-    sim, t, y = demo["main"](t_end=2.0, n_grains=100, output=tmp_path, verbose=False)
+    # the last grains reach the bed at ~2.0 s with the cell kernel, ~2.3 s with
+    # the smooth one (default: porosity averaged over ~2 cells, not 1)
+    sim, t, y = demo["main"](t_end=2.5, n_grains=100, output=tmp_path, verbose=False)
     g = sim.grains.grains
     assert np.linalg.norm(g.u, axis=1).max() < 1e-3  # at rest
     bd = sim.grains.boundaries

@@ -141,14 +141,16 @@ def test_overlap_guard_opt_in():
 
 
 def test_warnings_for_suspicious_steps(caplog):
-    # a fast grain: many sub-steps; cells smaller than the grains: porosity clamped
+    # a fast grain: many sub-steps; cells smaller than the grains: with the
+    # cell kernel the porosity is clamped (the smooth kernel's is not)
     fluid = fluid_box([0.01, 0.01], 0.001, density=1000.0, viscosity=1e-3, gravity=G)
     grains = Grains(2)
     grains.add([[0.005, 0.005]], [1.2e-3], density=2500.0, velocities=[[3.0, 0.0]])
     walls = Boundaries(2)
     walls.add_box((0.0, 0.0), (0.01, 0.01))
     with caplog.at_level(logging.WARNING, logger="gransuspension"):
-        sim = Simulation(GrainSolver(grains, walls, gravity=G), fluid, guards=Guards(substeps_warning=2))
+        sim = Simulation(GrainSolver(grains, walls, gravity=G), fluid, guards=Guards(substeps_warning=2),
+                         kernel="cell")  # fmt: skip
         sim.step(DT)
         sim.step(DT)
     text = caplog.text

@@ -163,8 +163,10 @@ def test_raw_parameters_and_mesh_names():
         validate_parameters(friction=-0.1)
     warnings = validate_parameters(dim=2, radius=1e-3, grain_density=2500.0, fluid_density=1.2, viscosity=1.8e-5,
                                    gravity=[0, -9.81], dt=1e-3, t_end=1.0, tolerance=1e-6, friction=0.3,
-                                   cell_size=3e-3, lengths=[0.05, 0.1])  # fmt: skip
-    assert len(warnings) == 1 and "cell_size" in warnings[0]  # a good scene, cells small for the grains
+                                   cell_size=3e-3, lengths=[0.05, 0.1], kernel="cell")  # fmt: skip
+    assert len(warnings) == 1 and "cell_size" in warnings[0]  # a good scene, cells small for the cell kernel
+    good = dict(dim=2, radius=1e-3, grain_density=2500.0, cell_size=3e-3, lengths=[0.05, 0.1])
+    assert validate_parameters(**good) == []  # the smooth kernel (default) takes any cell size
     from gransuspension.scenes import box_walls
 
     class MeshData:  # what read_mesh returns: physical_groups by name

@@ -1,0 +1,196 @@
+"""One grain settling on meshes from 4 d to d/4, per coupling kernel (issue 14).
+
+A grain (d = 1 mm, 2500 kg/m^3) settles from rest in fluid at rest (1000
+kg/m^3, the viscosity that gives the grain Reynolds number Re = 0.1, 10, 100
+by Eq. 18-19), in a closed box graded around its path: cells of size
+``cell_over_diameter`` d within the kernel's reach of the path, growing away
+from it to 8 d (so that the finest 3D meshes stay small). Per case:
+
+- ``terminal_velocity_rel_error``: the grain's velocity after 40 steps of tau/4
+  (10 relaxation times, the protocol of ``tests/test_coupling.py``) against the
+  terminal velocity of the force balance of Eq. 18-19 (phi = 1, fluid at rest);
+- ``oscillation``: then 24 steps of dt2 = max(tau/4, h/(8 u_t)) (the grain
+  crosses ~3 cells): the largest deviation of its velocity from a quadratic fit
+  in time over them (max - min of the residual), over u_t: the jitter of the
+  cell crossings;
+- ``long_time_rel_error``: the velocity at the end of those steps against the
+  balance: the fluid the grain drags along has developed further (its
+  self-induced velocity, which the balance of an isolated grain leaves out);
+- ``clamped_nodes`` (largest over the steps), ``min_porosity``, ``seconds_per_step``
+  (the whole coupled step, median) and ``coupling_seconds_per_step`` (prepare +
+  grain forces, median), the mesh's cells.
+
+    python benchmarks/coupling_mesh.py                   # all: 2D and 3D
+    python benchmarks/coupling_mesh.py --dims 2 --quick  # a smoke run
+
+Timings on a machine shared with other jobs: compare kernels within one run.
+Written to ``benchmarks/results/coupling_mesh.json`` with commit and date.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import brentq
+
+from gransuspension import Grains, GrainSolver
+from gransuspension.coupling import drag_coefficient
+from gransuspension.scenes import fluid_box
+from gransuspension.simulation import Simulation
+
+from flow import stamp  # noqa: E402  (benchmarks/ is the script's directory)
+
+ROOT = Path(__file__).resolve().parent
+RESULTS = ROOT / "results" / "coupling_mesh.json"
+G, D, RHO_P, RHO_F = 9.81, 1e-3, 2500.0, 1000.0
+CELLS = (4.0, 2.0, 1.0, 0.5, 0.25)
+KERNELS = {2: ("cell", "exact", "smooth"), 3: ("cell", "smooth")}
+
+
+def volume(dim):
+    return np.pi * D**3 / 6 if dim == 3 else np.pi * D**2 / 4
+
+
+def balance_velocity(eta, dim):
+    """Terminal velocity of Eq. 18-19: gamma(U) U = (rho_p - rho_f) V g, phi = 1."""
+    weight = (RHO_P - RHO_F) * volume(dim) * G
+    f = lambda u: drag_coefficient(np.array([D]), np.array([u]), np.ones(1), RHO_F, eta, dim)[0] * u - weight  # noqa: E731
+    return brentq(f, 1e-14, 1e3, xtol=1e-16, rtol=1e-14)
+
+
+def viscosity_for(re, dim):
+    return brentq(lambda eta: RHO_F * balance_velocity(eta, dim) * D / eta - re, 1e-8, 1e3)
+
+
+def graded_fluid(dim, lengths, x_path, y_lo, y_hi, h, reach, eta):
+    """A closed box of fluid with cells h within ``reach`` of the segment
+    x = x_path, y in [y_lo, y_hi], growing (slope 0.5) to 8 d away from it
+    (3D: the direct solver; the iterative one diverged on the finest graded meshes)."""
+    h_far = max(8 * D, h)
+
+    def size(x, y, z):
+        dy = max(y_lo - y, 0.0, y - y_hi)
+        dx = [x - x_path[0]] + ([z - x_path[1]] if dim == 3 else [])
+        dist = float(np.sqrt(dy**2 + sum(v * v for v in dx)))
+        return min(h_far, h + 0.5 * max(dist - reach, 0.0))
+
+    gv = [0.0] * dim
+    gv[1] = -G
+    return fluid_box(lengths, h_far, density=RHO_F, viscosity=eta, gravity=gv, size=size,
+                     solver="direct" if dim == 3 else "auto")  # fmt: skip
+
+
+def run_case(dim, re, cell_over_d, kernel):
+    eta = viscosity_for(re, dim)
+    ut = balance_velocity(eta, dim)
+    gamma = drag_coefficient(np.array([D]), np.array([ut]), np.ones(1), RHO_F, eta, dim)[0]
+    tau = RHO_P * volume(dim) / gamma
+    h = cell_over_d * D
+    dt2 = max(tau / 4, h / (8 * ut))
+    travel = ut * (10 * tau + 24 * dt2)
+    reach = max(3 * D, 2 * 1.8 * h) + h  # the smooth kernel's default support (cell diameter <= 1.8 h), and a cell
+    width = (120 if dim == 2 else 40) * D
+    lengths = [width, travel + width] + ([width] if dim == 3 else [])
+    x0 = np.full(dim, 0.5 * width + 0.123 * h)
+    x0[1] = lengths[1] - 0.5 * width
+    fluid = graded_fluid(dim, lengths, np.delete(x0, 1), x0[1] - travel - reach, x0[1] + reach, h, reach, eta)
+    grains = Grains(dim)
+    grains.add(x0[None], np.array([D / 2]), density=RHO_P)
+    gv = np.zeros(dim)
+    gv[1] = -G
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim = Simulation(GrainSolver(grains, gravity=gv), fluid, kernel=kernel, validate=False)
+        cp = sim.coupling
+        t_prep, t_force = [], []
+        prep, forces = cp.prepare, cp.grain_forces
+
+        def timed(fn, out):
+            def wrapper(*a, **k):
+                tic = time.perf_counter()
+                r = fn(*a, **k)
+                out.append(time.perf_counter() - tic)
+                return r
+
+            return wrapper
+
+        cp.prepare, cp.grain_forces = timed(prep, t_prep), timed(forces, t_force)
+        steps, clamped, phi_min = [], 0, 1.0
+        u1 = []
+        for i in range(64):
+            tic = time.perf_counter()
+            info = sim.step(tau / 4 if i < 40 else dt2)
+            steps.append(time.perf_counter() - tic)
+            clamped = max(clamped, info.coupling.clamped)
+            phi_min = min(phi_min, info.coupling.min_porosity)
+            if i == 39:
+                u_10tau = -grains.u[0, 1]
+            if i >= 40:
+                u1.append(-grains.u[0, 1])
+    u1 = np.array(u1)
+    t = np.arange(u1.size, dtype=float)
+    resid = u1 - np.polyval(np.polyfit(t, u1, 2), t)
+    n_cells = fluid.mesh.topology.index_map(dim).size_global
+    return {
+        "case": "terminal", "kernel": kernel, "dim": dim, "reynolds": re, "cell_over_diameter": cell_over_d,
+        "terminal_velocity": ut, "velocity_10tau": float(u_10tau),
+        "terminal_velocity_rel_error": float(u_10tau / ut - 1.0),
+        "oscillation": float((resid.max() - resid.min()) / ut),
+        "long_time_rel_error": float(u1[-1] / ut - 1.0),
+        "cells_crossed": float(ut * 24 * dt2 / h),
+        "clamped_nodes": int(clamped), "min_porosity": float(phi_min),
+        "seconds_per_step": float(np.median(steps)),
+        "coupling_seconds_per_step": float(np.median(np.add(t_prep, t_force))),
+        "cells": int(n_cells),
+    }  # fmt: skip
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dims", default="2,3")
+    ap.add_argument("--reynolds", default="0.1,10,100")
+    ap.add_argument("--cells", default=",".join(str(c) for c in CELLS), help="cell sizes over d")
+    ap.add_argument("--kernels", default=None, help="comma list (default: all for the dimension)")
+    ap.add_argument("--quick", action="store_true", help="Re 10, cells 2 d and d/2 only")
+    ap.add_argument("--out", default=str(RESULTS))
+    args = ap.parse_args()
+    st = stamp()
+    res = [float(r) for r in args.reynolds.split(",")]
+    cells = [float(c) for c in args.cells.split(",")]
+    if args.quick:
+        res, cells = [10.0], [2.0, 0.5]
+    out = Path(args.out)
+    old = json.loads(out.read_text()) if out.exists() else {"cases": []}
+    cases = []
+    for dim in (int(v) for v in args.dims.split(",")):
+        kernels = KERNELS[dim] if args.kernels is None else [k for k in args.kernels.split(",") if k in KERNELS[dim]]
+        for re in res:
+            for c in cells:
+                for kernel in kernels:
+                    tic = time.perf_counter()
+                    row = run_case(dim, re, c, kernel)
+                    row["wall_seconds"] = round(time.perf_counter() - tic, 1)
+                    cases.append(row)
+                    print(f"{dim}D Re {re:5g} h/d {c:5g} {kernel:6s} err {row['terminal_velocity_rel_error']:+.4f} "
+                          f"osc {row['oscillation']:.4f} long {row['long_time_rel_error']:+.4f} "
+                          f"clamped {row['clamped_nodes']} s/step {row['seconds_per_step']:.3f} "
+                          f"coupling {row['coupling_seconds_per_step']:.4f} cells {row['cells']} "
+                          f"({row['wall_seconds']} s)", flush=True)  # fmt: skip
+    key = lambda r: (r["case"], r["kernel"], r["dim"], r["reynolds"], r["cell_over_diameter"])  # noqa: E731
+    merged = {key(r): r for r in old.get("cases", [])}
+    merged.update({key(r): dict(r, **st) for r in cases})
+    doc = {"default_kernel": "smooth", **st,
+           "note": "machine shared with other jobs: timings are medians, compare kernels within a run",
+           "cases": sorted(merged.values(), key=key)}  # fmt: skip
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=1) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
