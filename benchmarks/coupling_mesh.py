@@ -9,10 +9,12 @@ from it to 8 d (so that the finest 3D meshes stay small). Per case:
 - ``terminal_velocity_rel_error``: the grain's velocity after 40 steps of tau/4
   (10 relaxation times, the protocol of ``tests/test_coupling.py``) against the
   terminal velocity of the force balance of Eq. 18-19 (phi = 1, fluid at rest);
-- ``oscillation``: then 24 steps of dt2 = max(tau/4, h/(8 u_t)) (the grain
-  crosses ~3 cells): the largest deviation of its velocity from a quadratic fit
-  in time over them (max - min of the residual), over u_t: the jitter of the
-  cell crossings;
+- ``oscillation``: then 32 steps of dt2 = max(tau/4, h/(8 u_t)); over the last
+  24 (the grain crosses ~3 cells) the spread (max - min) of its velocity's
+  residual from a cubic fit in time, over u_t: the jitter of the cell
+  crossings (the first 8 steps, where the fluid catches up with the longer
+  step, are left out; the cubic takes the slow drift of the self-induced
+  velocity);
 - ``long_time_rel_error``: the velocity at the end of those steps against the
   balance: the fluid the grain drags along has developed further (its
   self-induced velocity, which the balance of an isolated grain leaves out);
@@ -92,7 +94,7 @@ def run_case(dim, re, cell_over_d, kernel):
     tau = RHO_P * volume(dim) / gamma
     h = cell_over_d * D
     dt2 = max(tau / 4, h / (8 * ut))
-    travel = ut * (10 * tau + 24 * dt2)
+    travel = ut * (10 * tau + 32 * dt2)
     reach = max(3 * D, 2 * 1.8 * h) + h  # the smooth kernel's default support (cell diameter <= 1.8 h), and a cell
     width = (120 if dim == 2 else 40) * D
     lengths = [width, travel + width] + ([width] if dim == 3 else [])
@@ -122,7 +124,7 @@ def run_case(dim, re, cell_over_d, kernel):
         cp.prepare, cp.grain_forces = timed(prep, t_prep), timed(forces, t_force)
         steps, clamped, phi_min = [], 0, 1.0
         u1 = []
-        for i in range(64):
+        for i in range(72):
             tic = time.perf_counter()
             info = sim.step(tau / 4 if i < 40 else dt2)
             steps.append(time.perf_counter() - tic)
@@ -130,11 +132,11 @@ def run_case(dim, re, cell_over_d, kernel):
             phi_min = min(phi_min, info.coupling.min_porosity)
             if i == 39:
                 u_10tau = -grains.u[0, 1]
-            if i >= 40:
+            if i >= 48:
                 u1.append(-grains.u[0, 1])
     u1 = np.array(u1)
     t = np.arange(u1.size, dtype=float)
-    resid = u1 - np.polyval(np.polyfit(t, u1, 2), t)
+    resid = u1 - np.polyval(np.polyfit(t, u1, 3), t)
     n_cells = fluid.mesh.topology.index_map(dim).size_global
     return {
         "case": "terminal", "kernel": kernel, "dim": dim, "reynolds": re, "cell_over_diameter": cell_over_d,

@@ -420,8 +420,11 @@ class Coupling:
         clamped = int(self.comm.allreduce(int(np.count_nonzero(phi[:n_own] < self.min_porosity)), op=MPI.SUM))
         if clamped and not self._warned:
             self._warned = True
-            why = ("the cells there are too small for the grains (use kernel='smooth' or cells several grain "
-                   "diameters wide)" if self.kernel.kind == "cell" else "grains overlap there")  # fmt: skip
+            why = {"cell": "the cells there are too small for the grains (use kernel='smooth' or cells several "
+                          "grain diameters wide)",
+                   "exact": "the exact overlap resolves grains larger than cells (phi ~ 0 inside them), which the "
+                            "drag law does not model (use kernel='smooth')",
+                   "smooth": "grains overlap or pack densely against a wall there"}[self.kernel.kind]  # fmt: skip
             warnings.warn(
                 f"porosity {low:.3g} below min_porosity={self.min_porosity:g} at {clamped} nodes, clamped: {why}",
                 stacklevel=3,

@@ -19,8 +19,8 @@ Kernels (``kind``), with their cost per grain and step:
   coordinates of the overlap's centroid: :math:`w_{ki} = \int_{D_k\cap K}\lambda_i/|D_k|`
   (summed over the cells of node i). So the nodal solid fraction is the lumped
   L2 projection of the grains' indicator, in [0, 1] for non-overlapping
-  grains (no clamping, any mesh); a grain inside one cell gets the cell
-  kernel's weights. Cost: the cells the disk touches, each an exact
+  grains (never negative); a grain inside one cell gets the cell kernel's
+  weights. Cost: the cells the disk touches, each an exact
   overlap (a few dozen flops per edge). Not smooth on the grain scale: on
   cells smaller than the grain the porosity at the grain is its own (~0), which
   the drag correlation of Eq. 19 does not model. 3D (sphere-tetrahedron) is
