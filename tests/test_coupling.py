@@ -339,3 +339,111 @@ def test_viscous_cloud_is_stable_at_a_millisecond():
     assert np.all(np.isfinite(speed))
     assert speed.max() < 10 * single
     assert -grains.u[:, 1].mean() > 0.5 * single  # and it does settle
+
+
+def settling_on_graded_mesh(dim, re, h, kernel_length):
+    """One grain (d = 1 mm, 2500 kg/m^3) settling from rest for 10 relaxation
+    times (40 steps of tau/4) in a box graded around its path: cells h within
+    the kernel's reach of it, up to 8 d away. Returns (velocity, Eq. 18-19's)."""
+    d, rho_p, rho_f = 1e-3, 2500.0, 1000.0
+    eta = viscosity_for(re, d, rho_p, rho_f, dim)
+    ut = terminal_velocity(d, rho_p, rho_f, eta, dim)
+    gamma = drag_coefficient(np.array([d]), np.array([ut]), np.array([1.0]), rho_f, eta, dim)[0]
+    tau = rho_p * grain_volume(d, dim) / gamma
+    width = (6 if dim == 2 else 4) * kernel_length
+    travel = 10 * tau * ut
+    lengths = [width, width + travel] + ([width] if dim == 3 else [])
+    x0 = np.full(dim, 0.5 * width + 0.123 * h)
+    x0[1] = lengths[1] - 0.5 * width
+    reach, far = kernel_length + h, max(8 * d, h)
+
+    def size(x, y, z):
+        across = np.hypot(x - x0[0], z - x0[-1]) if dim == 3 else abs(x - x0[0])
+        along = max(0.0, y - x0[1], x0[1] - travel - y)
+        return min(far, h + 0.5 * max(np.hypot(across, along) - reach, 0.0))
+
+    gv = np.zeros(dim)
+    gv[1] = -G
+    fluid = fluid_box(lengths, far, density=rho_f, viscosity=eta, gravity=gv, size=size)
+    grains = Grains(dim)
+    grains.add(x0[None], np.array([d / 2]), density=rho_p)
+    sim = Simulation(GrainSolver(grains, gravity=gv), fluid, kernel="smooth", kernel_length=kernel_length)
+    for _ in range(40):
+        sim.step(tau / 4)
+        assert sim.last.coupling.clamped == 0
+    return -grains.u[0, 1], ut
+
+
+# The smooth kernel at a fixed length: the same terminal velocity on a coarse
+# and a fine mesh (the kernel spans 4 and 8 cells). The fluid the grain drags
+# along to its own centre is what sets the kernel length for 1 %: it decays
+# with the kernel's size, like ln in 2D (measured at Re 10, 2D: +16 % at a
+# support radius of 2 d, +9 % at 4 d, +1.6 % at 16 d, +0.3 % at 32 d; 3D:
+# +6 % at 2 d, +0.6 % at 8 d; benchmarks/coupling_mesh.py has the default's).
+@pytest.mark.parametrize("dim,radius_over_d,cells_over_d", [(2, 32, 8), (2, 32, 4), (3, 8, 4), (3, 8, 2)])
+def test_terminal_velocity_is_mesh_independent_with_the_smooth_kernel(dim, radius_over_d, cells_over_d):
+    d = 1e-3
+    u, ut = settling_on_graded_mesh(dim, 10.0, cells_over_d * d, radius_over_d * d)
+    assert u == pytest.approx(ut, rel=0.01)
+
+
+@pytest.mark.parametrize("kernel", ["cell", "exact", "smooth"])
+def test_porosity_is_continuous_as_a_grain_crosses_faces(kernel):
+    """A grain moved at constant velocity across cell faces (2D, structured
+    1 mm cells; the grain 2 mm wide, 1.5 mm exact, 0.5 mm cell): the nodal
+    porosity changes by O(dt) per step (halving the step halves the largest
+    change: no jump), and with the smooth and exact kernels by O(dt^2) in its
+    rate (differentiable in time: the second differences quarter; the cell
+    kernel's rate jumps at the faces: they halve)."""
+    fluid = fluid_box([0.012, 0.012], 0.001, density=1000.0, viscosity=1e-3, structured=True)
+    d = {"cell": 5e-4, "exact": 1.5e-3, "smooth": 2e-3}[kernel]
+    grains = Grains(2)
+    grains.add([[0.0043, 0.00537]], [d / 2], density=2500.0)
+    cp = Coupling(GrainSolver(grains), fluid, kernel=kernel)
+
+    def history(n):  # the grain crosses 2 cells (x) and 0.7 cell (y) in n steps
+        out = []
+        for t in np.linspace(0.0, 1.0, n + 1):
+            grains.x[0] = (0.0043 + 0.002 * t, 0.00537 + 0.0007 * t)
+            cp.locate()
+            out.append(cp.porosity()[0].copy())
+        return np.array(out)
+
+    coarse, fine = history(100), history(200)
+    assert np.allclose(coarse, fine[::2], rtol=0, atol=1e-14)  # the same positions, the same porosity
+    step = lambda h: np.abs(np.diff(h, axis=0)).max()  # noqa: E731
+    assert step(coarse) > 0
+    assert step(fine) < 0.6 * step(coarse)
+    second = lambda h: np.abs(np.diff(h, 2, axis=0)).max()  # noqa: E731
+    if kernel == "cell":
+        assert second(fine) > 0.4 * second(coarse)
+    else:
+        assert second(fine) < 0.3 * second(coarse)
+
+
+def test_kernel_identities_on_one_and_two_ranks(tmp_path):
+    """Each kernel with grains 2 cells wide (tests/mpi/kernel_identities.py):
+    the spread volume equals the grains' volume and the fluid receives minus
+    the grains' drag, to round-off, on 1 and 2 ranks; the grains' forces do
+    not depend on the partition. The cell kernel's porosity goes below 0 there
+    (clamped); the smooth kernel's is never clamped."""
+    mpirun = Path(sys.executable).parent / "mpirun"
+    script = ROOT / "tests" / "mpi" / "kernel_identities.py"
+    results = []
+    for n in (1, 2):
+        out = tmp_path / f"k{n}.json"
+        proc = subprocess.run([str(mpirun), "-n", str(n), sys.executable, str(script), str(out)],
+                              capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        results.append(json.loads(out.read_text()))
+    for kernel in ("cell", "exact", "smooth"):
+        for res in results:
+            r = res[kernel]
+            on_grains, on_fluid = np.array(r["on_grains"]), np.array(r["on_fluid"])
+            assert r["spread"] == pytest.approx(r["volume"], rel=1e-12)
+            assert np.linalg.norm(on_grains) > 0
+            assert np.allclose(on_fluid, -on_grains, rtol=0, atol=1e-12 * np.abs(on_grains).max())
+        f1, f2 = (np.array(res[kernel]["forces"]) for res in results)
+        assert np.abs(f1 - f2).max() < 1e-9 * np.abs(f1).max()
+    assert results[0]["cell"]["clamped"] > 0
+    assert results[0]["smooth"]["clamped"] == 0 and results[1]["smooth"]["clamped"] == 0
