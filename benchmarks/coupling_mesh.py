@@ -167,8 +167,18 @@ def main():
     if args.quick:
         res, cells = [10.0], [2.0, 0.5]
     out = Path(args.out)
-    old = json.loads(out.read_text()) if out.exists() else {"cases": []}
-    cases = []
+    key = lambda r: (r["case"], r["kernel"], r["dim"], r["reynolds"], r["cell_over_diameter"])  # noqa: E731
+
+    def write(rows):  # after every case: a long run stopped keeps what it measured
+        old = json.loads(out.read_text()) if out.exists() else {"cases": []}
+        merged = {key(r): r for r in old.get("cases", [])}
+        merged.update({key(r): dict(r, **st) for r in rows})
+        doc = {"default_kernel": "smooth", **st,
+               "note": "machine shared with other jobs: timings are medians, compare kernels within a run",
+               "cases": sorted(merged.values(), key=key)}  # fmt: skip
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(doc, indent=1) + "\n")
+
     for dim in (int(v) for v in args.dims.split(",")):
         kernels = KERNELS[dim] if args.kernels is None else [k for k in args.kernels.split(",") if k in KERNELS[dim]]
         for re in res:
@@ -177,20 +187,12 @@ def main():
                     tic = time.perf_counter()
                     row = run_case(dim, re, c, kernel)
                     row["wall_seconds"] = round(time.perf_counter() - tic, 1)
-                    cases.append(row)
+                    write([row])
                     print(f"{dim}D Re {re:5g} h/d {c:5g} {kernel:6s} err {row['terminal_velocity_rel_error']:+.4f} "
                           f"osc {row['oscillation']:.4f} long {row['long_time_rel_error']:+.4f} "
                           f"clamped {row['clamped_nodes']} s/step {row['seconds_per_step']:.3f} "
                           f"coupling {row['coupling_seconds_per_step']:.4f} cells {row['cells']} "
                           f"({row['wall_seconds']} s)", flush=True)  # fmt: skip
-    key = lambda r: (r["case"], r["kernel"], r["dim"], r["reynolds"], r["cell_over_diameter"])  # noqa: E731
-    merged = {key(r): r for r in old.get("cases", [])}
-    merged.update({key(r): dict(r, **st) for r in cases})
-    doc = {"default_kernel": "smooth", **st,
-           "note": "machine shared with other jobs: timings are medians, compare kernels within a run",
-           "cases": sorted(merged.values(), key=key)}  # fmt: skip
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(doc, indent=1) + "\n")
     print(f"wrote {out}")
 
 

@@ -6,7 +6,8 @@
 # the fluid they push up (the return flow), and pile into a bed on the floor;
 # the fluid comes to rest. Contacts are frictional (0.3) and solved by NSCD
 # with walls of the box as boundaries; the fluid's cells (4 mm) hold several
-# grains each, as the unresolved model needs.
+# grains each (the coupling's smooth kernel spreads each grain over about two
+# cells around it; it would take cells smaller than the grains as well).
 #
 # What to look at: the mean grain height against time (settling, then rest),
 # the bed's porosity, and in ParaView `grains.pvd` with `fluid.bp`.

@@ -354,6 +354,8 @@ def fingerprint(sim) -> dict:
             "fluid mass source": str(getattr(fl, "mass_source", "porosity")),
             "min_porosity": float(sim.coupling.min_porosity),
             "fluid volume factor": float(sim.coupling.volume_factor),
+            "coupling kernel": str(sim.coupling.kernel.kind),
+            "kernel length [m]": sim.coupling.kernel.length,
         })  # fmt: skip
     return fp
 

@@ -83,20 +83,28 @@ class NodeWeights(typing.NamedTuple):
     def spread(self, values: np.ndarray, n_nodes: int) -> np.ndarray:
         """(n_nodes, bs) local nodal sums :math:`\\sum_k w_{ki} q_k` of the grain
         values ``values`` (N,) or (N, bs) (no ghost exchange, no division)."""
-        vals = values.reshape(values.shape[0], -1)
-        out = np.empty((n_nodes, vals.shape[1]))
-        for b in range(vals.shape[1]):
-            out[:, b] = np.bincount(self.node, weights=self.weight * vals[self.grain, b], minlength=n_nodes)
+        vals = np.ascontiguousarray(values, dtype=np.float64).reshape(values.shape[0], -1)
+        out = np.zeros((n_nodes, vals.shape[1]))
+        _scatter_add(self.node, self.grain, self.weight, vals, out)
         return out
 
     def sample(self, nodal: np.ndarray, n_grains: int) -> np.ndarray:
         """(N, bs) this rank's part of :math:`\\sum_i w_{ki} f_i` of the nodal
         field ``nodal`` (n_nodes,) or (n_nodes, bs) (sum it over the ranks)."""
-        vals = nodal.reshape(nodal.shape[0], -1)
-        out = np.empty((n_grains, vals.shape[1]))
-        for b in range(vals.shape[1]):
-            out[:, b] = np.bincount(self.grain, weights=self.weight * vals[self.node, b], minlength=n_grains)
+        vals = np.ascontiguousarray(nodal, dtype=np.float64).reshape(nodal.shape[0], -1)
+        out = np.zeros((n_grains, vals.shape[1]))
+        _scatter_add(self.grain, self.node, self.weight, vals, out)
         return out
+
+
+@nb.njit(cache=True)
+def _scatter_add(to, frm, w, vals, out):
+    """out[to[e]] += w[e] vals[frm[e]] over the entries e (one pass, all columns)."""
+    nc = vals.shape[1]
+    for e in range(to.shape[0]):
+        i, j, we = to[e], frm[e], w[e]
+        for b in range(nc):
+            out[i, b] += we * vals[j, b]
 
 
 def smooth_peak_solid_fraction(dim: int, d: float, radius: float) -> float:

@@ -67,8 +67,8 @@ def fluid_box(
 
     Args:
         lengths: box sides [m], 2 (2D) or 3 (3D) values.
-        cell_size: mesh size [m]; for the unresolved coupling use cells several
-            grain diameters wide.
+        cell_size: mesh size [m] (the smooth kernel, the coupling's default,
+            takes any; the cell kernel needs cells several grain diameters wide).
         density: fluid density [kg/m^3]; viscosity: dynamic viscosity [Pa s].
         gravity: g [m/s^2] or None.
         comm: MPI communicator of the fluid.

@@ -447,3 +447,23 @@ def test_kernel_identities_on_one_and_two_ranks(tmp_path):
         assert np.abs(f1 - f2).max() < 1e-9 * np.abs(f1).max()
     assert results[0]["cell"]["clamped"] > 0
     assert results[0]["smooth"]["clamped"] == 0 and results[1]["smooth"]["clamped"] == 0
+
+
+def test_disk_triangle_overlap_is_exact():
+    """The exact kernel's overlap: over the cells of a mesh, the disk's pieces
+    add up to pi r^2 and their moments to the disk's centre (round-off); a disk
+    inside one triangle is whole, a triangle inside the disk is whole."""
+    from gransuspension.kernels import disk_triangle
+
+    fluid = fluid_box([0.01, 0.01], 0.0013, density=1000.0, viscosity=1e-3)
+    mesh = fluid.mesh
+    cells = mesh.geometry.dofmaps[0]
+    X = mesh.geometry.x[:, :2][cells]
+    centre, r = np.array([0.0047, 0.0052]), 0.0021
+    pieces = np.array([disk_triangle(centre[0], centre[1], r, tri) for tri in X])
+    area = pieces[:, 0].sum()
+    assert area == pytest.approx(np.pi * r**2, rel=1e-12)
+    assert np.allclose((pieces[:, :1] * pieces[:, 1:]).sum(axis=0) / area, centre, rtol=0, atol=1e-15)
+    tri = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    assert disk_triangle(0.25, 0.25, 0.1, tri)[0] == pytest.approx(np.pi * 0.01, rel=1e-14)
+    assert disk_triangle(0.3, 0.3, 5.0, tri)[0] == pytest.approx(0.5, rel=1e-14)
