@@ -24,6 +24,15 @@ from it to 8 d (so that the finest 3D meshes stay small). Per case:
 
     python benchmarks/coupling_mesh.py                   # all: 2D and 3D
     python benchmarks/coupling_mesh.py --dims 2 --quick  # a smoke run
+    python benchmarks/coupling_mesh.py --drop            # the drop scene instead
+
+``--drop``: the drop scene of ``benchmarks/coupled.py`` (demos/drop.py, 3485
+grains of 50 um, cells along the path ``fine`` = 1.5 and 0.75 mm, 100 steps of
+0.01 s): the cloud's mean vertical velocity at 1 s (``cloud_velocity``) and
+the coupling's CPU seconds per step, for the cell kernel, the smooth kernel
+(default length: two cell diameters here) and the smooth kernel at a fixed
+length of 3 mm. MigFlow's velocity on the 1.5 mm mesh is in
+``results/coupled.json`` (not rerun here).
 
 Timings on a machine shared with other jobs: compare kernels within one run.
 Written to ``benchmarks/results/coupling_mesh.json`` with commit and date.
@@ -87,6 +96,23 @@ def graded_fluid(dim, lengths, x_path, y_lo, y_hi, h, reach, eta):
                      solver="direct" if dim == 3 else "auto")  # fmt: skip
 
 
+def time_coupling(cp) -> dict:
+    """Wrap the coupling's prepare and grain_forces to record their CPU seconds
+    (lists, one entry per call, in the returned dict)."""
+    out = {"prepare": [], "grain_forces": []}
+    for name, times in out.items():
+        fn = getattr(cp, name)
+
+        def wrapper(*a, _fn=fn, _times=times, **k):
+            tic = time.process_time()
+            r = _fn(*a, **k)
+            _times.append(time.process_time() - tic)
+            return r
+
+        setattr(cp, name, wrapper)
+    return out
+
+
 def run_case(dim, re, cell_over_d, kernel):
     eta = viscosity_for(re, dim)
     ut = balance_velocity(eta, dim)
@@ -108,20 +134,7 @@ def run_case(dim, re, cell_over_d, kernel):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sim = Simulation(GrainSolver(grains, gravity=gv), fluid, kernel=kernel, validate=False)
-        cp = sim.coupling
-        t_prep, t_force = [], []
-        prep, forces = cp.prepare, cp.grain_forces
-
-        def timed(fn, out):
-            def wrapper(*a, **k):
-                tic = time.perf_counter()
-                r = fn(*a, **k)
-                out.append(time.perf_counter() - tic)
-                return r
-
-            return wrapper
-
-        cp.prepare, cp.grain_forces = timed(prep, t_prep), timed(forces, t_force)
+        t_coupling = time_coupling(sim.coupling)
         steps, clamped, phi_min = [], 0, 1.0
         u1 = []
         for i in range(72):
@@ -147,8 +160,38 @@ def run_case(dim, re, cell_over_d, kernel):
         "cells_crossed": float(ut * 24 * dt2 / h),
         "clamped_nodes": int(clamped), "min_porosity": float(phi_min),
         "seconds_per_step": float(np.median(steps)),
-        "coupling_seconds_per_step": float(np.median(np.add(t_prep, t_force))),
+        "coupling_seconds_per_step": float(np.median(np.add(t_coupling["prepare"], t_coupling["grain_forces"]))),
         "cells": int(n_cells),
+    }  # fmt: skip
+
+
+def drop_case(kernel, fine, kernel_length=None, steps=100):
+    """The drop scene (benchmarks/coupled.py) with one kernel on the mesh ``fine`` [m]."""
+    import runpy
+    from types import SimpleNamespace
+
+    drop = SimpleNamespace(**runpy.run_path(str(ROOT.parent / "demos" / "drop.py")))
+    work = ROOT / "work" / "coupling_mesh"
+    work.mkdir(parents=True, exist_ok=True)
+    fluid, solver = drop.build(work / f"drop_{fine:g}.msh", seed=0, fine=fine)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim = Simulation(solver, fluid, kernel=kernel, kernel_length=kernel_length)
+    cp = sim.coupling
+    t_coupling = time_coupling(cp)
+    step_cpu = []
+    for _ in range(steps):
+        tic = time.process_time()
+        sim.step(0.01)
+        step_cpu.append(time.process_time() - tic)
+    return {
+        "case": "drop", "kernel": kernel if kernel_length is None else f"{kernel} R={kernel_length:g} m", "dim": 2,
+        "reynolds": None, "cell_over_diameter": fine / (2 * drop.RADIUS), "fine_cell_size": fine,
+        "kernel_length": kernel_length, "cloud_velocity": float(-solver.grains.u[:, 1].mean()), "time": sim.time,
+        "clamped_nodes": int(cp.last_info.clamped), "min_porosity": float(cp.last_info.min_porosity),
+        "seconds_per_step": float(np.median(step_cpu[5:])),
+        "coupling_seconds_per_step": float(np.median(np.add(t_coupling["prepare"], t_coupling["grain_forces"])[5:])),
+        "vertices": int(fluid.mesh.geometry.index_map().size_global),
     }  # fmt: skip
 
 
@@ -159,6 +202,7 @@ def main():
     ap.add_argument("--cells", default=",".join(str(c) for c in CELLS), help="cell sizes over d")
     ap.add_argument("--kernels", default=None, help="comma list (default: all for the dimension)")
     ap.add_argument("--quick", action="store_true", help="Re 10, cells 2 d and d/2 only")
+    ap.add_argument("--drop", action="store_true", help="the drop scene on two meshes (module docstring)")
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
     st = stamp()
@@ -179,6 +223,15 @@ def main():
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(doc, indent=1) + "\n")
 
+    if args.drop:
+        for fine in (0.0015, 0.00075):
+            for kernel, length in (("cell", None), ("smooth", None), ("smooth", 0.003)):
+                row = drop_case(kernel, fine, length)
+                write([row])
+                print(f"drop fine {fine:g} {row['kernel']:16s} v {row['cloud_velocity'] * 1e3:.3f} mm/s "
+                      f"s/step {row['seconds_per_step']:.3f} coupling {row['coupling_seconds_per_step']:.4f}",
+                      flush=True)  # fmt: skip
+        return
     for dim in (int(v) for v in args.dims.split(",")):
         kernels = KERNELS[dim] if args.kernels is None else [k for k in args.kernels.split(",") if k in KERNELS[dim]]
         for re in res:
