@@ -35,6 +35,15 @@ Kernels (``kind``), with their cost per grain and step:
   (:func:`smooth_peak_solid_fraction`), not the grain's own 1. Cost: the
   nodes in the ball of radius R_k, ~(2R/h)^d of them.
 
+Measured (``benchmarks/coupling_mesh.py`` -> ``results/coupling_mesh.json``,
+machine shared): on the drop scene (3485 grains, 6.7k vertices) the coupling
+takes 6.4 ms per step with the cell kernel, 12.6 ms with the smooth one
+(default length) and the whole step 47 against 50 ms; for one grain the
+kernels cost the same. On one grain settling (2D, Re 10, cells 4 d to d/4)
+the smooth kernel is never clamped and jitters by < 0.15 % at cell crossings;
+the cell kernel jitters by 10-120 % and its porosity goes below 0 on cells of
+d/2 and d/4; the exact one jitters by 2-13 % and is clamped from d/2 down.
+
 **Support radius** (smooth kernel): :math:`R_k = \max(a d_k, b h(x_k))` with d_k
 the grain diameter and h(x) the local cell diameter (the P1 field of the
 cells' diameters, lumped L2 projection, taken at the grain: continuous as it
