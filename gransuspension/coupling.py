@@ -380,12 +380,16 @@ class Coupling:
     # ------------------------------------------------------------ spreading
     def _spread(self, values: np.ndarray) -> np.ndarray:
         """Nodal densities sum_k values_k w_ki / m_i (with the MPI reverse
-        scatter, collective); values (N,) over all grains -> local nodal array."""
+        scatter, collective); values (N,) or (N, k) over all grains -> local
+        nodal array (n_nodes,) or (n_nodes, k), in one pass over the weights."""
         f = self._scratch
-        f.x.array[:] = self.node_weights.spread(values, f.x.array.size)[:, 0]
-        f.x.scatter_reverse(dolfinx.la.InsertMode.add)
-        f.x.scatter_forward()
-        return f.x.array / self.nodal_volume
+        sums = self.node_weights.spread(values, f.x.array.size)
+        for c in range(sums.shape[1]):
+            f.x.array[:] = sums[:, c]
+            f.x.scatter_reverse(dolfinx.la.InsertMode.add)
+            f.x.scatter_forward()
+            sums[:, c] = f.x.array / self.nodal_volume
+        return sums[:, 0] if values.ndim == 1 else sums
 
     def _to_dg(self, target, nodal: np.ndarray) -> None:
         """Write nodal (P1) values into a DG1 Function (scalar or vector)."""
@@ -471,11 +475,11 @@ class Coupling:
         self._gamma[act], self._uhat[act], self._phi_k[act] = gamma_p, uhat, phi_k
         self._dt_v_m = np.zeros(n)
         self._dt_v_m[act] = dt_v_m
-        self._to_dg(fl.pressure_drag, self._spread(self._gamma * self._dt_v_m))
-        G = self._spread(self._gamma / self._phi_k)
-        self._to_dg(fl.drag_coefficient, G)
-        F = np.column_stack([self._spread(self._gamma * self._uhat[:, k]) for k in range(self.dim)])
-        self._to_dg(fl.force_density, F)
+        nodal = self._spread(np.column_stack([self._gamma * self._dt_v_m, self._gamma / self._phi_k,
+                                              self._gamma[:, None] * self._uhat]))  # fmt: skip
+        self._to_dg(fl.pressure_drag, nodal[:, 0])
+        self._to_dg(fl.drag_coefficient, nodal[:, 1])
+        self._to_dg(fl.force_density, np.ascontiguousarray(nodal[:, 2:]))
         if fl.solid_flux is not None:
             b = np.zeros(n)
             b[act] = dt * gamma_p * invm
@@ -501,10 +505,10 @@ class Coupling:
         fl = self.fluid
         vol = self.fluid_volume()
         keep = vol * (1.0 - b)
-        q0 = np.column_stack([self._spread(keep * self._uhat[:, k]) for k in range(self.dim)])
-        self._to_dg(fl.solid_flux, q0)
-        self._to_dg(fl.solid_flux_drag, self._spread(vol * b / self._phi_k))
-        self._to_dg(fl.solid_flux_pressure, self._spread(keep * self._dt_v_m))
+        nodal = self._spread(np.column_stack([vol * b / self._phi_k, keep * self._dt_v_m, keep[:, None] * self._uhat]))
+        self._to_dg(fl.solid_flux, np.ascontiguousarray(nodal[:, 2:]))
+        self._to_dg(fl.solid_flux_drag, nodal[:, 0])
+        self._to_dg(fl.solid_flux_pressure, nodal[:, 1])
 
     def record_step(self, dt: float, u_before: np.ndarray, forces: np.ndarray | None) -> None:
         """After the grain step: keep the mean contact force of the whole step

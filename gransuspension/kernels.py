@@ -171,7 +171,8 @@ class SpreadingKernel:
         X = np.ascontiguousarray(node_x[:, :dim])[self._cell_nodes]  # (C, d+1, d)
         # point grids of the owned nodes (smooth) and of the owned cells' centroids (exact)
         if kind == "smooth":
-            self._grid = _Grid(np.ascontiguousarray(node_x[:n_owned, :dim]))
+            h = self.node_cell_size[:n_owned]
+            self._grid = _Grid(np.ascontiguousarray(node_x[:n_owned, :dim]), float(np.median(h)) if h.size else None)
         elif kind == "exact":
             centroid = X.mean(axis=1)
             self._cell_reach = float(np.sqrt(((X - centroid[:, None]) ** 2).sum(-1)).max()) if X.shape[0] else 0.0
@@ -210,11 +211,8 @@ class SpreadingKernel:
         if self.kind == "smooth":
             R = self.support_radius(d, cell, bary, owned)
             live = np.flatnonzero(R > 0)
-            g, i, r2 = self._grid.ball(np.ascontiguousarray(x[live]), R[live])
-            g = live[g]
-            s2 = r2 / R[g] ** 2
-            raw = self._mass[i] * (1.0 - s2) ** 3
-            grain, node = g, i
+            g, node, r2 = self._grid.ball(np.ascontiguousarray(x[live]), R[live])
+            grain, raw = _smooth_raw(g, node, r2, live, R, self._mass)
         else:  # exact
             live = np.zeros(n, dtype=bool)
             live[owned] = True
@@ -227,9 +225,10 @@ class SpreadingKernel:
             node = self._cell_nodes[c].ravel()
             raw = w.ravel()
         total = _sum(self.comm, np.bincount(grain, weights=raw, minlength=n))
-        keep = raw > 0
-        grain, node, raw = grain[keep], node[keep], raw[keep]
-        return NodeWeights(grain, node, raw / total[grain])
+        if self.kind == "exact":
+            keep = raw > 0
+            grain, node, raw = grain[keep], node[keep], raw[keep]
+        return NodeWeights(grain, node, _normalised(grain, raw, total))
 
 
 def _sum(comm, a: np.ndarray) -> np.ndarray:
@@ -241,9 +240,11 @@ def _sum(comm, a: np.ndarray) -> np.ndarray:
 
 
 class _Grid:
-    """A uniform grid (cell list) of fixed points for ball queries."""
+    """A uniform grid (cell list) of fixed points for ball queries, of bins
+    ``size`` [m] wide (None: about 2 points per bin on average), at most 8
+    bins per point (graded meshes: the fine part's size, not too many bins)."""
 
-    def __init__(self, pts: np.ndarray):
+    def __init__(self, pts: np.ndarray, size: float | None = None):
         self.pts = pts
         n, dim = pts.shape
         self.dim = dim
@@ -255,9 +256,10 @@ class _Grid:
             self.lo = pts.min(axis=0)
             ext = pts.max(axis=0) - self.lo
             vol = float(np.prod(np.maximum(ext, 1e-300)))
-            # about 2 points per bin
-            self.size = max((2.0 * vol / n) ** (1.0 / dim), 1e-12 * float(ext.max()) + 1e-300)
+            self.size = (2.0 * vol / n) ** (1.0 / dim) if size is None else max(size, (vol / (8 * n)) ** (1 / dim))
+            self.size = max(self.size, 1e-12 * float(ext.max()) + 1e-300)
             self.dims = np.maximum(np.ceil(ext / self.size).astype(np.int64), 1)
+        self._last = 0
         b = self._bins(pts)
         self.order = np.argsort(b, kind="stable").astype(np.int64)
         self.starts = np.searchsorted(b[self.order], np.arange(int(np.prod(self.dims)) + 1)).astype(np.int64)
@@ -271,22 +273,29 @@ class _Grid:
 
     def ball(self, x: np.ndarray, R: np.ndarray):
         """Pairs (query, point, squared distance) with distance < R[query]."""
-        return _ball_pairs(x, np.ascontiguousarray(R, dtype=np.float64), self.pts, self.order, self.starts,
-                           self.lo, self.size, self.dims)  # fmt: skip
+        out = _ball_pairs(x, np.ascontiguousarray(R, dtype=np.float64), self.pts, self.order, self.starts,
+                          self.lo, self.size, self.dims, capacity=1.25 * self._last)  # fmt: skip
+        self._last = out[0].shape[0]
+        return out
 
 
-def _ball_pairs(x, R, pts, order, starts, lo, size, dims):
-    """Pairs (query, point, squared distance) with distance < R[query] (two passes: count, fill)."""
-    e = np.zeros(0, dtype=np.int64)
-    total = _ball_impl(x, R, pts, order, starts, lo, size, dims, e, e, np.zeros(0), False)
-    qi, pi, d2 = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64), np.empty(total)
-    _ball_impl(x, R, pts, order, starts, lo, size, dims, qi, pi, d2, True)
-    return qi, pi, d2
+def _ball_pairs(x, R, pts, order, starts, lo, size, dims, capacity=0):
+    """Pairs (query, point, squared distance) with distance < R[query]: one
+    pass into arrays of ``capacity`` entries, a second only if they overflow."""
+    cap = max(int(capacity), 1024)
+    qi, pi, d2 = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), np.empty(cap)
+    total = _ball_impl(x, R, pts, order, starts, lo, size, dims, qi, pi, d2)
+    if total > cap:
+        qi, pi, d2 = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64), np.empty(total)
+        _ball_impl(x, R, pts, order, starts, lo, size, dims, qi, pi, d2)
+    return qi[:total], pi[:total], d2[:total]
 
 
 @nb.njit(cache=True)
-def _ball_impl(x, R, pts, order, starts, lo, size, dims, qi, pi, d2, fill):
+def _ball_impl(x, R, pts, order, starts, lo, size, dims, qi, pi, d2):
+    """Fill (qi, pi, d2) while they have room; return the number of pairs."""
     n, dim = x.shape
+    cap = qi.shape[0]
     cur = np.empty(dim, dtype=np.int64)
     lo_i = np.empty(dim, dtype=np.int64)
     hi_i = np.empty(dim, dtype=np.int64)
@@ -313,7 +322,7 @@ def _ball_impl(x, R, pts, order, starts, lo, size, dims, qi, pi, d2, fill):
                     dx = pts[p, k] - x[q, k]
                     r2 += dx * dx
                 if r2 < R2:
-                    if fill:
+                    if count < cap:
                         qi[count] = q
                         pi[count] = p
                         d2[count] = r2
@@ -328,6 +337,27 @@ def _ball_impl(x, R, pts, order, starts, lo, size, dims, qi, pi, d2, fill):
             if k < 0:
                 break
     return count
+
+
+@nb.njit(cache=True)
+def _smooth_raw(g, node, r2, live, R, mass):
+    """Grain indices and raw weights m_i (1 - s^2)^3 of the ball pairs."""
+    grain = np.empty(g.shape[0], dtype=np.int64)
+    raw = np.empty(g.shape[0])
+    for e in range(g.shape[0]):
+        k = live[g[e]]
+        grain[e] = k
+        s = 1.0 - r2[e] / (R[k] * R[k])
+        raw[e] = mass[node[e]] * s * s * s
+    return grain, raw
+
+
+@nb.njit(cache=True)
+def _normalised(grain, raw, total):
+    out = np.empty(raw.shape[0])
+    for e in range(raw.shape[0]):
+        out[e] = raw[e] / total[grain[e]]
+    return out
 
 
 @nb.njit(cache=True, inline="always")
