@@ -218,7 +218,9 @@ def main():
         merged = {key(r): r for r in old.get("cases", [])}
         merged.update({key(r): dict(r, **st) for r in rows})
         doc = {"default_kernel": "smooth", **st,
-               "note": "machine shared with other jobs: timings are medians, compare kernels within a run",
+               "note": "machine shared with other jobs (2 cores, 4 agents): timings are medians, compare kernels "
+                       "within a run; coupling_seconds_per_step is CPU time (process_time) except in the 2D "
+                       "terminal rows (commit b0f8aa9), measured as wall time",
                "cases": sorted(merged.values(), key=key)}  # fmt: skip
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(doc, indent=1) + "\n")
