@@ -44,6 +44,12 @@ the smooth kernel is never clamped and jitters by < 0.15 % at cell crossings;
 the cell kernel jitters by 10-120 % and its porosity goes below 0 on cells of
 d/2 and d/4; the exact one jitters by 2-13 % and is clamped from d/2 down.
 
+Near a wall the smooth kernel's truncated support is normalised over what is
+left of it (the volume stays in the domain), so a packing against a wall is
+denser there than inside it over a support radius: a 2D bed of solid
+fraction 0.9 on the floor (tests/test_coupling.py) reaches 1 at 4 nodes, which
+are clamped. Mirror images of the kernel at the walls would remove this; not done.
+
 **Support radius** (smooth kernel): :math:`R_k = \max(a d_k, b h(x_k))` with d_k
 the grain diameter and h(x) the local cell diameter (the P1 field of the
 cells' diameters, lumped L2 projection, taken at the grain: continuous as it
