@@ -259,11 +259,12 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
             elif not np.allclose(fl.gravity, gs.gravity, rtol=1e-12, atol=0):
                 ck.error("fluid gravity", np.asarray(fl.gravity), f"the grains' gravity {gs.gravity.tolist()} m/s^2",
                          "the buoyancy comes from the fluid's hydrostatic pressure: both need the same g")  # fmt: skip
-            if n:
+            if n and getattr(sim, "kernel", "smooth") == "cell":
                 h_min, _ = fluid_cell_size(fl)
                 if h_min < 4.0 * float(gr.r.max()):
                     ck.warn(f"the smallest fluid cell ({h_min:.3g} m) is less than two grain diameters "
-                            f"({4 * float(gr.r.max()):.3g} m): the porosity may be clamped there")  # fmt: skip
+                            f"({4 * float(gr.r.max()):.3g} m): with kernel='cell' the porosity may be clamped there "
+                            "(the cell kernel needs cells several grain diameters wide; kernel='smooth' does not)")
             if abs(fl.t - gs.time) > 1e-12 * max(1.0, abs(gs.time)):
                 ck.error("fluid time", fl.t, f"the grains' time {gs.time!r} s")
     if not ck.number("min_porosity", sim.min_porosity):
@@ -382,5 +383,7 @@ def fingerprint(sim) -> dict:
             "fluid mass source": str(getattr(fl, "mass_source", "porosity")),
             "min_porosity": float(sim.coupling.min_porosity),
             "fluid volume factor": float(sim.coupling.volume_factor),
+            "coupling kernel": str(sim.coupling.kernel.kind),
+            "kernel length [m]": sim.coupling.kernel.length,
         })  # fmt: skip
     return fp

@@ -397,10 +397,12 @@ def validate_parameters(
     positions=None,
     velocity=None,
     n_grains=None,
+    kernel=None,
 ) -> list[str]:
     """Check a scene's raw parameters (SI units) before building anything.
-    Any subset may be given. Returns warnings; raises :class:`ValidationError`
-    listing every problem."""
+    Any subset may be given (``kernel``: the coupling's, None for the default
+    smooth one). Returns warnings; raises :class:`ValidationError` listing
+    every problem."""
     ck = Checks()
     if dim is not None and dim not in (2, 3):
         ck.error("dim", dim, "2 or 3")
@@ -446,9 +448,10 @@ def validate_parameters(
     if cell_size is not None and ck.number("cell_size", cell_size, low=0, low_open=True, unit="m"):
         if L is not None and cell_size > L.max():
             ck.error("cell_size", cell_size, f"a mesh size up to the domain's largest side, {L.max():g} m")
-        if r_min is not None and radius is not None and cell_size < 4 * float(np.max(radius)):
-            ck.warn(f"cell_size={cell_size:g} m is less than two grain diameters: the porosity will be clamped "
-                    "(the unresolved model needs cells several grain diameters wide)")  # fmt: skip
+        if kernel == "cell" and r_min is not None and radius is not None and cell_size < 4 * float(np.max(radius)):
+            ck.warn(f"cell_size={cell_size:g} m is less than two grain diameters: with kernel='cell' the porosity "
+                    "will be clamped (the cell kernel needs cells several grain diameters wide; the smooth kernel "
+                    "does not)")  # fmt: skip
     if positions is not None:
         x = ck.array("positions", positions, unit="m", finite=False)
         if x is None:

@@ -26,6 +26,7 @@ def fluid_box(
     gravity: Sequence[float] | None = None,
     comm: MPI.Comm = MPI.COMM_WORLD,
     structured: bool = False,
+    size=None,
     **fluid_options,
 ):
     """A closed box [0, Lx] x [0, Ly] (x [0, Lz]) of fluid with no-slip walls,
@@ -33,12 +34,13 @@ def fluid_box(
 
     Args:
         lengths: box sides [m], 2 (2D) or 3 (3D) values.
-        cell_size: mesh size [m]; for the unresolved coupling use cells several
-            grain diameters wide.
+        cell_size: mesh size [m] (the smooth kernel, the coupling's default,
+            takes any; the cell kernel needs cells several grain diameters wide).
         density: fluid density [kg/m^3]; viscosity: dynamic viscosity [Pa s].
         gravity: g [m/s^2] or None.
         comm: MPI communicator of the fluid.
         structured: a transfinite (structured simplex) mesh.
+        size: optional ``f(x, y, z)`` [m], the local size of a graded mesh (at most ``cell_size``).
         fluid_options: other :class:`~gransuspension.fluid.FluidSolver` arguments.
 
     Returns:
@@ -60,7 +62,7 @@ def fluid_box(
     if not (np.isfinite(cell_size) and 0 < cell_size <= max(lengths)):
         raise ValueError(f"cell_size={cell_size!r}: allowed a size in (0, {max(lengths)}] [m]")
     if comm.rank == 0:
-        _meshes.box(cell_size, dim, tuple(lengths) + (1.0,) * (3 - dim), structured=structured)
+        _meshes.box(cell_size, dim, tuple(lengths) + (1.0,) * (3 - dim), structured=structured, size=size)
     md = read_mesh(gmsh, comm, gdim=dim)
     if comm.rank == 0:
         gmsh.finalize()

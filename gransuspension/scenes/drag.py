@@ -155,7 +155,7 @@ class DragScene:
         self.solver = GrainSolver(self.grains, walls, gravity=gravity, friction=p["mu_p"], tolerance=p["tolerance"])
         self.simulation = Simulation(self.solver, self.fluid, output=p["output"], output_every=p["output_every"],
                                      progress_every=p["progress_every"], guards=guards,
-                                     fluid_volume_factor=p["fluid_volume_factor"],
+                                     fluid_volume_factor=p["fluid_volume_factor"], kernel=p["kernel"],
                                      validate=not (immersed and getattr(self, "grains_outside_fluid",
                                                                         False)),
                                      checkpoint_every=p["checkpoint_every"],

@@ -76,7 +76,9 @@ class SceneParams:
     ``fluid_volume_factor`` (the fraction of a grain's volume the fluid sees;
     None: 0.7 in 2D as MigFlow's ``ratio_2d_3d``, 1 in 3D), ``fluid_walls``
     (``"slip"``, ``"slip_walls"``, ``"no_slip"``), ``fluid_solver``
-    (``"auto"``, ``"lu"``, ``"direct"``, ``"iterative"``).
+    (``"auto"``, ``"lu"``, ``"direct"``, ``"iterative"``), ``kernel`` (the
+    coupling's, :mod:`gransuspension.kernels`: ``"smooth"``, ``"cell"``,
+    ``"exact"``).
 
     Output: ``output`` (a folder for the ParaView series, every
     ``output_every`` steps; None: none), ``progress_every`` steps between
@@ -120,6 +122,7 @@ class SceneParams:
     checkpoint_every: int = _p(0, '', 'steps between checkpoints (0: none)')
     checkpoint_dir: str | None = _p(None, '', 'folder of the checkpoints')
     fluid_solver: str = _p("auto", '', '"auto", "lu", "direct" or "iterative"')
+    kernel: str = _p("smooth", '', 'the coupling\'s spreading kernel: "smooth", "cell" or (2D) "exact"')
 
     #: the scene's name in a parameter file and in ``summary.json``
     scene = "scene"
@@ -242,6 +245,8 @@ class SceneParams:
             raise invalid("mass_source", self.mass_source, "None, 'porosity' or 'solid_flux'")
         if self.fluid_solver not in _FLUID_SOLVERS:
             raise invalid("fluid_solver", self.fluid_solver, _choices(_FLUID_SOLVERS))
+        if self.kernel not in ("cell", "exact", "smooth") or (self.kernel == "exact" and self.dim != 2):
+            raise invalid("kernel", self.kernel, "'smooth', 'cell' or (2D) 'exact'")
         if self.fluid_walls not in _FLUID_WALLS:
             raise invalid("fluid_walls", self.fluid_walls, _choices(_FLUID_WALLS))
         r, R = self.radius, 0.5 * self.diameter
