@@ -21,14 +21,16 @@ def in_box(dim: int, lo, hi, eps: float = 1e-7) -> list[int]:
     return [tag for _, tag in ents]
 
 
-def finish(dim: int, groups: dict[str, list[int]], h: float, path=None) -> None:
+def finish(dim: int, groups: dict[str, list[int]], h: float, path=None, uniform: bool = True) -> None:
     """Add the physical groups (facets of dimension dim-1, domain of dim), mesh with
-    size ``h`` [m] and write ``path`` (a .msh file, format 4.1) when given."""
+    size ``h`` [m] (with ``uniform=False``: the largest size, a size field set
+    before giving the rest) and write ``path`` (a .msh file, format 4.1) when given."""
     gmsh.model.occ.synchronize()
     for name, tags in groups.items():
         d = dim if name == "fluid" else dim - 1
         gmsh.model.addPhysicalGroup(d, tags, name=name)
-    gmsh.option.setNumber("Mesh.MeshSizeMin", h)
+    if uniform:
+        gmsh.option.setNumber("Mesh.MeshSizeMin", h)
     gmsh.option.setNumber("Mesh.MeshSizeMax", h)
     gmsh.model.mesh.generate(dim)
     if path is not None:

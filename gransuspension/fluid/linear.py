@@ -57,6 +57,10 @@ AUTO_LU_VERTICES = {2: 12_000, 3: 4_000}
 
 _instances = itertools.count()
 
+#: the floor of the Krylov stopping test, relative to the right-hand side |b|
+#: (round-off: the step's change can be smaller than what the residual can reach)
+ROUNDOFF_RTOL = 1e-12
+
 
 # ------------------------------------------------------------ PETSc options
 
@@ -169,6 +173,7 @@ class LinearSolver:
         self.w_prev = self.w_prev_dt = self.factor_fields = None
         self._keys: list[str] = []
         self._schur_state = None
+        self.change_rtol = None
 
     def default_options(self) -> dict:
         """The PETSc options of this strategy (without prefix)."""
@@ -212,6 +217,8 @@ class LinearSolver:
         self.ksp = ksp
         self.prefix = prefix
         self._keys = [prefix + k for k in merged]
+        # the tolerance on the step's change (set_tolerance); none for a direct solve
+        self.change_rtol = None if ksp.getType() == "preonly" else ksp.getTolerances()[0]
 
     def update_operator(self, A_block: PETSc.Mat) -> None:
         """After each assembly of the blocked matrix: refresh a copy of it."""
@@ -241,8 +248,30 @@ class LinearSolver:
     def solve(self, b: PETSc.Vec, x: PETSc.Vec, dt: float) -> tuple[int, int, float]:
         """Solve A x = b (``x`` holds the initial guess); (KSP reason,
         iterations, residual norm)."""
+        self.set_tolerance(b)
         self.ksp.solve(b, x)
         return self.ksp.getConvergedReason(), self.ksp.getIterationNumber(), self.ksp.getResidualNorm()
+
+    def set_tolerance(self, b: PETSc.Vec) -> None:
+        """The step's stopping test, relative to the change it solves for: the
+        residual norm must fall below ``ksp_rtol`` times that of the previous
+        step's solution in this step's system, :math:`|b - A w^n|` (the size
+        of the step's change), or below :data:`ROUNDOFF_RTOL` |b|.
+
+        PETSc's own test (relative to |b| with a nonzero initial guess) lets a
+        good initial guess pass with no iteration at all: the extrapolated guess
+        of the reused LU met rtol 1e-7 with zero iterations and a steady state
+        was never reached (the velocity change per step stalled at 1e-5 of the
+        velocity, DFG 2D-1)."""
+        if self.change_rtol is None:
+            return
+        A = self.A
+        r = b.duplicate()
+        A.mult(self.fluid.w_old.x.petsc_vec, r)
+        r.aypx(-1.0, b)
+        change = r.norm()
+        r.destroy()
+        self.ksp.setTolerances(rtol=ROUNDOFF_RTOL, atol=self.change_rtol * change)
 
     def refactor(self, dt: float) -> None:
         """Rebuild a kept factorisation from :attr:`factor_fields` and ``dt``
@@ -346,6 +375,7 @@ class ReusedLUSolver(LinearSolver):
         fresh = not self.keep_factor or self.factor_dt != dt
         x0 = None if fresh else x.copy()
         ksp.getPC().setReusePreconditioner(not fresh)
+        self.set_tolerance(b)
         ksp.solve(b, x)
         reason, its = ksp.getConvergedReason(), ksp.getIterationNumber()
         if reason <= 0 and not fresh:  # the kept factorisation failed: a fresh one

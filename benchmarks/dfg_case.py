@@ -1,0 +1,80 @@
+"""The DFG cylinder benchmarks: definitions, reference values and the quantities
+measured from a run, shared by both codes' runners (numpy only).
+
+Schaefer & Turek, "Benchmark computations of laminar flow around a cylinder",
+Notes Numer. Fluid Mech. 52 (1996) 547-566: rho = 1 kg/m^3, nu = 1e-3 m^2/s,
+cylinder D = 0.1 m, parabolic inflow of maximum U_m, do-nothing outflow;
+C_D = 2 F_x / (rho U^2 D [H in 3D]), C_L the same with F_y, U the mean inflow
+velocity (2 U_m / 3 in 2D, 4 U_m / 9 in 3D), Delta p = p(x_a) - p(x_e).
+
+- "DFG 2D-1" (steady, U_m = 0.3, Re = 20): reference values of John & Matthies
+  (Int. J. Numer. Meth. Fluids 37, 2001, the finest Q2/P1disc results):
+  C_D = 5.57953523384, C_L = 0.010618937712, Delta p = 0.11752016697.
+- "DFG 2D-2" (periodic, U_m = 1.5, Re = 100): the ranges of Schaefer & Turek,
+  C_D,max in [3.22, 3.24], C_L,max in [0.99, 1.01], St = f D / U in [0.295, 0.305];
+  the reference is the middle of each range.
+- "DFG 3D-1Z" (steady, U_m = 0.45, Re = 20): the ranges of Schaefer & Turek,
+  C_D in [6.05, 6.25], C_L in [0.008, 0.010], Delta p in [0.165, 0.175]; the
+  reference is the middle of each range.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+RHO, NU, D, H = 1.0, 1e-3, 0.1, 0.41
+
+CASES = {
+    "DFG 2D-1": dict(dim=2, u_max=0.3, steady=True, points=((0.15, 0.2), (0.25, 0.2)),
+                     reference={"C_D": 5.57953523384, "C_L": 0.010618937712, "Delta p": 0.11752016697}),
+    "DFG 2D-2": dict(dim=2, u_max=1.5, steady=False, points=((0.15, 0.2), (0.25, 0.2)),
+                     reference={"C_D,max": 3.23, "C_L,max": 1.00, "St": 0.300},
+                     ranges={"C_D,max": (3.22, 3.24), "C_L,max": (0.99, 1.01), "St": (0.295, 0.305)}),
+    "DFG 3D-1Z": dict(dim=3, u_max=0.45, steady=True, points=((0.45, 0.2, 0.205), (0.55, 0.2, 0.205)),
+                      reference={"C_D": 6.15, "C_L": 0.009, "Delta p": 0.170},
+                      ranges={"C_D": (6.05, 6.25), "C_L": (0.008, 0.010), "Delta p": (0.165, 0.175)}),
+}  # fmt: skip
+
+
+def inflow(case: str):
+    """The inflow's x velocity [m/s] as a function of points x (3, N) or (N, 3) given as rows."""
+    c = CASES[case]
+    um, dim = c["u_max"], c["dim"]
+
+    def u(x):
+        y = x[1]
+        if dim == 2:
+            return 4.0 * um * y * (H - y) / H**2
+        z = x[2]
+        return 16.0 * um * y * z * (H - y) * (H - z) / H**4
+
+    return u
+
+
+def mean_velocity(case: str) -> float:
+    c = CASES[case]
+    return c["u_max"] * (2.0 / 3.0 if c["dim"] == 2 else 4.0 / 9.0)
+
+
+def coefficients(case: str, force: np.ndarray) -> tuple[float, float]:
+    """(C_D, C_L) of a force [N] (2D: N/m)."""
+    u = mean_velocity(case)
+    scale = 2.0 / (RHO * u**2 * D * (H if CASES[case]["dim"] == 3 else 1.0))
+    return float(scale * force[0]), float(scale * force[1])
+
+
+def periodic_values(case: str, t: np.ndarray, cd: np.ndarray, cl: np.ndarray, periods: int = 2) -> dict:
+    """C_D,max, C_L,max over the last ``periods`` lift periods and the Strouhal
+    number f D / U from the mean period between the lift's upward zero crossings
+    (linear interpolation); None values when fewer than periods + 1 crossings."""
+    t, cd, cl = map(np.asarray, (t, cd, cl))
+    s = cl - 0.5 * (cl.max() + cl.min()) if len(cl) else cl
+    up = np.nonzero((s[:-1] < 0) & (s[1:] >= 0))[0]
+    if len(up) < periods + 1:
+        return {"C_D,max": None, "C_L,max": None, "St": None}
+    tc = t[up] - s[up] * (t[up + 1] - t[up]) / (s[up + 1] - s[up])
+    last = tc[-(periods + 1):]
+    window = (t >= last[0]) & (t <= last[-1])
+    period = float(np.mean(np.diff(last)))
+    return {"C_D,max": float(cd[window].max()), "C_L,max": float(cl[window].max()),
+            "St": D / (period * mean_velocity(case))}  # fmt: skip
