@@ -133,12 +133,15 @@ class VANSForms(typing.NamedTuple):
             pressure Schur complement (for a FieldSplit preconditioner).
         mass_source: the term :math:`(\\phi^n-\\phi^{n-1})/\\Delta t` [1/s] (UFL), 0
             when the porosity is constant or when the solid flux replaces it.
+        subscale: the expression of the new velocity subscale :math:`v'^{n+1}`
+            [m/s] at the new solution (UFL), ``None`` with quasi-static subscales.
     """
 
     a: ufl.Form
     L: ufl.Form
     a_schur: ufl.Form | None
     mass_source: typing.Any
+    subscale: typing.Any = None
 
 
 def split_velocity_pressure(u, gdim: int):
@@ -146,24 +149,27 @@ def split_velocity_pressure(u, gdim: int):
     return ufl.as_vector([u[i] for i in range(gdim)]), u[gdim]
 
 
-def stabilisation(h, a, rho, eta, dt, drag=None):
-    """The stabilisation parameters (tau [s], tau_lsic [m^2/s]) of the module docstring.
+def stabilisation(h, a, rho, eta, dt, drag=None, lsic_floor: bool = False):
+    """The stabilisation parameters (tau [s], tau_s [s], tau_lsic [m^2/s]) of the
+    module docstring: the step's tau, the steady (quasi-static) tau_s it tends to
+    when dt grows, and the LSIC parameter.
 
     Args:
         h: element size [m] (UFL, e.g. ``ufl.CellDiameter(mesh)``).
         a: advecting velocity [m/s] (UFL vector).
         rho: fluid density [kg/m^3]; eta: dynamic viscosity [Pa s]; dt: time step [s].
         drag: implicit drag-coefficient density G [kg/(m^3 s)] or None.
+        lsic_floor: keep the viscous part :math:`\\nu/3` of tau_lsic (measured on
+            DFG 2D-1: it held the drag 0.06 % below the reference under refinement).
     """
     nu = eta / rho
     a2 = ufl.dot(a, a)
     steady = 4.0 * a2 / h**2 + (4.0 * nu / h**2) ** 2
-    unsteady = steady + (2.0 / dt) ** 2
-    if drag is not None:
-        unsteady = unsteady + (drag / rho) ** 2
-    tau = 1.0 / ufl.sqrt(unsteady)
-    tau_lsic = h**2 / 12.0 * ufl.sqrt(steady)
-    return tau, tau_lsic
+    with_drag = steady if drag is None else steady + (drag / rho) ** 2
+    tau_s = 1.0 / ufl.sqrt(with_drag)
+    tau = 1.0 / (2.0 / dt + ufl.sqrt(with_drag))
+    tau_lsic = h**2 / 12.0 * ufl.sqrt(steady) if lsic_floor else ufl.sqrt(a2) * h / 6.0
+    return tau, tau_s, tau_lsic
 
 
 def vans_step(
@@ -187,6 +193,9 @@ def vans_step(
     continuity_scale=1.0,
     lumped_interaction: bool = True,
     solid_flux: SolidFlux | None = None,
+    subscale=None,
+    solution=None,
+    lsic_floor: bool = False,
 ) -> VANSForms:
     """Forms of the VANS step (Eq. 20-21) on the blocked P1 space ``W``.
 
@@ -239,6 +248,14 @@ def vans_step(
         solid_flux: a :class:`SolidFlux`: the continuity equation as the
             mixture's incompressibility, :math:`\\nabla\\cdot(v + q_s) = 0`, instead
             of Eq. 20 (``phi_old`` is then not used).
+        subscale: the velocity subscale :math:`v'^n` [m/s] of the last step (a
+            vector coefficient on the quadrature points of ``quadrature_degree``):
+            the dynamic subscales of the module docstring, whose steady states do
+            not depend on dt; ``None``: quasi-static subscales (:math:`v'^n = 0`).
+            ``VANSForms.subscale`` is then the expression of :math:`v'^{n+1}`.
+        solution: the Function on ``W`` that holds the new step's solution (for
+            the expression of :math:`v'^{n+1}`), with ``subscale``.
+        lsic_floor: see :func:`stabilisation`.
     """
     mesh = W.mesh
     gdim = mesh.geometry.dim
@@ -253,25 +270,42 @@ def vans_step(
 
     h = ufl.CellDiameter(mesh)
     adv = v_old / phi
-    tau, tau_lsic = stabilisation(h, adv, rho, eta, dt, drag)
+    tau, _, tau_lsic = stabilisation(h, adv, rho, eta, dt, drag, lsic_floor)
     mass_source = 0 if phi_old is None or solid_flux is not None else (phi - phi_old) / dt
 
     def convection(z):
         # rho div(z (x) a) = rho (grad z) a + rho z div(a), cellwise
         return rho * (ufl.dot(ufl.grad(z), adv) + z * ufl.div(adv))
 
+    def residual_lhs(z, y, interaction=True):
+        """The momentum terms of the new velocity z and pressure y [N/m^3]
+        (consistent rule; with the interaction: the stabilisation residual's)."""
+        out = rho * z / dt + convection(z) + phi * ufl.grad(y)
+        if interaction and drag is not None:
+            out = out + drag * z
+        if interaction and pressure_drag is not None:
+            out = out + pressure_drag * ufl.grad(y)
+        return out
+
     # momentum: the terms integrated with the consistent rule [N/m^3] ...
-    lhs = rho * u / dt + convection(u) + phi * ufl.grad(p)
+    lhs = residual_lhs(u, p, interaction=False)
     rhs = rho * v_old / dt
     if gravity is not None:
         rhs = rhs + phi * rho * gravity
     if source is not None:
         rhs = rhs + source
-    # ... and the strong residual of the stabilisation, with the interaction
-    r_lhs = lhs if drag is None else lhs + drag * u
-    if pressure_drag is not None:
-        r_lhs = r_lhs + pressure_drag * ufl.grad(p)
+    # ... and the strong residual of the stabilisation, with the interaction and
+    # the last subscale's memory, R + 2 rho v'^n / dt = r_lhs - r_rhs
+    r_lhs = residual_lhs(u, p)
     r_rhs = rhs if force is None else rhs + force
+    if subscale is not None:
+        r_rhs = r_rhs - 2.0 * rho * subscale / dt
+    subscale_new = None
+    if subscale is not None:
+        if solution is None:
+            raise ValueError("vans_step: subscale needs the solution Function (solution=...)")
+        v_new, p_new = split_velocity_pressure(solution, gdim)
+        subscale_new = tau / rho * (residual_lhs(v_new, p_new) - r_rhs)
 
     viscous = 2.0 * eta * phi * ufl.sym(ufl.grad(u / phi))
     supg = tau * ufl.dot(ufl.grad(w), adv)
@@ -317,7 +351,7 @@ def vans_step(
     a_schur = None
     if pressure_space is not None:
         a_schur = continuity_scale * schur_approximation(pressure_space, phi, rho, eta, dt, tau, h, dx, outlets, drag)
-    return VANSForms(a, L, a_schur, mass_source)
+    return VANSForms(a, L, a_schur, mass_source, subscale_new)
 
 
 def schur_approximation(Q, phi, rho, eta, dt, tau, h, dx, outlets=(), drag=None):

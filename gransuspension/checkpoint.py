@@ -217,7 +217,7 @@ def latest_checkpoint(directory) -> tuple[Path, dict] | None:
 
 def _dof_keys(V) -> tuple[np.ndarray, int]:
     """A partition-independent integer key for each local block dof of the
-    function space ``V`` (P1 or DG0/DG1 on a simplex mesh), and the block size."""
+    function space ``V`` (P1, DG0/DG1 or quadrature points on a simplex mesh), and the block size."""
     mesh = V.mesh
     tdim = mesh.topology.dim
     el = V.ufl_element()
@@ -228,7 +228,18 @@ def _dof_keys(V) -> tuple[np.ndarray, int]:
     keys = np.full(n_local, -1, dtype=np.int64)
     geo = mesh.geometry.dofmaps[0][:ncell]
     inp = np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)
-    if not el.discontinuous:
+    if getattr(el, "is_quadrature", False):
+        # quadrature points: the cell's input index, then the point's rank in the
+        # cell by its coordinates (independent of the cell's vertex order)
+        orig = np.asarray(mesh.topology.original_cell_index, dtype=np.int64)[:ncell]
+        npts = dofs.shape[1]
+        x = V.tabulate_dof_coordinates()[dofs.ravel()]
+        cell = np.repeat(np.arange(ncell), npts)
+        order = np.lexsort((x[:, 2], x[:, 1], x[:, 0], cell))  # by cell, then by coordinates
+        rank = np.empty(ncell * npts, np.int64)
+        rank[order] = np.tile(np.arange(npts), ncell)
+        keys[dofs.ravel()] = orig[cell] * npts + rank
+    elif not el.discontinuous:
         if degree != 1:
             raise CheckpointError(f"checkpoint: continuous fields of degree {degree} are not supported (P1 only)")
         keys[dofs.ravel()] = inp[geo[:, : dofs.shape[1]]].ravel()

@@ -296,15 +296,24 @@ class FluidSolver:
             dolfinx.fem.assemble_scalar(dolfinx.fem.form(dolfinx.fem.Constant(mesh, 1.0) * ufl.dx)), op=MPI.SUM
         )
         cell_size = const((volume / ncells) ** (1.0 / gdim))
+        # the velocity subscale v' at the quadrature points of the forms (dynamic
+        # subscales: steady states independent of dt), updated after each solve
+        import basix.ufl
+
+        qe = basix.ufl.quadrature_element(mesh.basix_cell(), value_shape=(gdim,), degree=quadrature_degree)
+        self.subscale = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, qe), name="subscale")
         self.forms = vans.vans_step(
             W, self.w_old, self.porosity, self.density, self.viscosity, self.dt,
             phi_old=self.porosity_old, drag=self.drag_coefficient, force=self.force_density, source=source,
             pressure_drag=self.pressure_drag, solid_flux=solid_flux,
             outlets=outlets, weak_slip=weak_slip, quadrature_degree=quadrature_degree, pressure_space=self.Q,
-            continuity_scale=self.density * cell_size / self.dt,
+            continuity_scale=self.density * cell_size / self.dt, subscale=self.subscale, solution=self.w,
         )  # fmt: skip
         self.matrix_form = self.compile(self.forms.a)
         self.rhs_form = self.compile(self.forms.L)
+        self._subscale_expr = dolfinx.fem.Expression(
+            self.forms.subscale, self.subscale.function_space.element.interpolation_points, jit_options=JIT_OPTIONS
+        )
 
         # Dirichlet rows, pressure pin
         self.bcs.setup_rows(self.Q, xq)
@@ -413,6 +422,7 @@ class FluidSolver:
                 f"or change the PETSc options (prefix {self.linear.prefix!r})."
             )
         self.t = t_new
+        self._update_subscale()
         if self._steps == 0:
             self.clear_options()
         self._steps += 1
@@ -456,6 +466,14 @@ class FluidSolver:
         barr, xarr = b.array_w, self.x.array_w
         barr[rows] = vals
         xarr[rows] = vals
+
+    def _update_subscale(self) -> None:
+        """v'^{n+1} at the quadrature points from the new solution (evaluated
+        before it is written: the expression reads v'^n)."""
+        V = self.subscale.function_space
+        cells = np.arange(V.dofmap.list.shape[0], dtype=np.int32)
+        values = self._subscale_expr.eval(self.mesh, cells)
+        self.subscale.x.array.reshape(-1, self.gdim)[V.dofmap.list.ravel()] = values.reshape(-1, self.gdim)
 
     def _update_views(self) -> None:
         """v and total p from the blocked solution (pressure shifted when closed)."""
@@ -520,7 +538,7 @@ class FluidSolver:
     # ---------------------------------------------------------- checkpoints
     #: the fields of a checkpoint (those the solver has), and those a restart
     #: may drop (the "lu" solver's initial guess: another solver kind ignores it)
-    STATE_FIELDS = ("w", "w_old", "w_prev", "v", "p", "porosity", "porosity_old", "drag_coefficient",
+    STATE_FIELDS = ("w", "w_old", "w_prev", "v", "p", "subscale", "porosity", "porosity_old", "drag_coefficient",
                     "pressure_drag", "force_density", "solid_flux", "solid_flux_drag", "solid_flux_pressure")
     OPTIONAL_FIELDS = ("w_prev",)
 
