@@ -68,7 +68,8 @@ def periodic_values(case: str, t: np.ndarray, cd: np.ndarray, cl: np.ndarray, pe
     number f D / U from the mean period between the lift's upward zero crossings
     (linear interpolation); None values when fewer than periods + 1 crossings."""
     t, cd, cl = map(np.asarray, (t, cd, cl))
-    s = cl - 0.5 * (cl.max() + cl.min()) if len(cl) else cl
+    late = cl[int(0.6 * len(cl)):]  # the lift's middle line from the last 40 % (after the start)
+    s = cl - 0.5 * (late.max() + late.min()) if len(late) else cl
     up = np.nonzero((s[:-1] < 0) & (s[1:] >= 0))[0]
     if len(up) < periods + 1:
         return {"C_D,max": None, "C_L,max": None, "St": None}

@@ -85,7 +85,7 @@ import typing
 import ufl
 
 __all__ = ["VANSForms", "Outlet", "SolidFlux", "schur_approximation", "split_velocity_pressure", "stabilisation",
-           "vans_step"]
+           "vans_step", "viscous_stress_form"]
 
 
 #: the factor of the weak free-slip penalty (see :func:`vans_step`)
@@ -195,6 +195,7 @@ def vans_step(
     solid_flux: SolidFlux | None = None,
     subscale=None,
     solution=None,
+    viscous_stress=None,
     lsic_floor: bool = False,
 ) -> VANSForms:
     """Forms of the VANS step (Eq. 20-21) on the blocked P1 space ``W``.
@@ -255,6 +256,11 @@ def vans_step(
             ``VANSForms.subscale`` is then the expression of :math:`v'^{n+1}`.
         solution: the Function on ``W`` that holds the new step's solution (for
             the expression of :math:`v'^{n+1}`), with ``subscale``.
+        viscous_stress: the recovered viscous stress :math:`T_h` [Pa] (a P1 tensor
+            coefficient, :func:`viscous_stress_form` projected on the nodes) of the
+            last step's velocity: the residual gets its viscous term
+            :math:`-\\nabla\\cdot T_h` (zero in each cell for the P1 velocity itself),
+            lagged by one step (exact in a steady state); ``None``: left out.
         lsic_floor: see :func:`stabilisation`.
     """
     mesh = W.mesh
@@ -300,6 +306,8 @@ def vans_step(
     r_rhs = rhs if force is None else rhs + force
     if subscale is not None:
         r_rhs = r_rhs - 2.0 * rho * subscale / dt
+    if viscous_stress is not None:
+        r_rhs = r_rhs + ufl.div(viscous_stress)
     subscale_new = None
     if subscale is not None:
         if solution is None:
@@ -352,6 +360,15 @@ def vans_step(
     if pressure_space is not None:
         a_schur = continuity_scale * schur_approximation(pressure_space, phi, rho, eta, dt, tau, h, dx, outlets, drag)
     return VANSForms(a, L, a_schur, mass_source, subscale_new)
+
+
+def viscous_stress_form(T, v, phi, eta, quadrature_degree: int = 2) -> ufl.Form:
+    """The linear form :math:`\\int 2\\eta\\phi\\,d(v/\\phi) : S` on the P1 tensor
+    space ``T`` (test S): divided by the lumped mass :math:`\\int\\psi_i` it gives
+    the nodal (recovered) viscous stress [Pa] of the velocity ``v`` [m/s]."""
+    S = ufl.TestFunction(T)
+    dx = ufl.dx(metadata={"quadrature_degree": quadrature_degree})
+    return ufl.inner(2.0 * eta * phi * ufl.sym(ufl.grad(v / phi)), S) * dx
 
 
 def schur_approximation(Q, phi, rho, eta, dt, tau, h, dx, outlets=(), drag=None):

@@ -174,6 +174,11 @@ class FluidSolver:
         blows up at t = 0.7 s with the first and runs with the second).
         :attr:`solid_flux`, :attr:`solid_flux_drag` and
         :attr:`solid_flux_pressure` hold its coefficients.
+    viscous_residual
+        Give the stabilisation residual its viscous term from the recovered
+        (nodal, lumped-projected) viscous stress of the last step
+        (:func:`gransuspension.forms.vans.viscous_stress_form`; consistent in
+        a steady state); ``False`` leaves it out (zero for P1 in each cell).
     refactor_iterations
         The ``"lu"`` solver factorises again at the next step
         when a solve needed more than this many iterations, and whenever dt
@@ -203,6 +208,7 @@ class FluidSolver:
         schur_every: int = 10,
         refactor_iterations: int = 8,
         mass_source: str = "porosity",
+        viscous_residual: bool = True,
     ):
         self.mesh = mesh = mesh_data.mesh
         self.facet_tags = mesh_data.facet_tags
@@ -302,13 +308,30 @@ class FluidSolver:
 
         qe = basix.ufl.quadrature_element(mesh.basix_cell(), value_shape=(gdim,), degree=quadrature_degree)
         self.subscale = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, qe), name="subscale")
+        # the recovered viscous stress of the last step (the residual's viscous term)
+        self.viscous_stress = None
+        if viscous_residual:
+            T = dolfinx.fem.functionspace(mesh, ("Lagrange", 1, (gdim, gdim)))
+            self.viscous_stress = dolfinx.fem.Function(T, name="viscous_stress")
         self.forms = vans.vans_step(
             W, self.w_old, self.porosity, self.density, self.viscosity, self.dt,
             phi_old=self.porosity_old, drag=self.drag_coefficient, force=self.force_density, source=source,
             pressure_drag=self.pressure_drag, solid_flux=solid_flux,
             outlets=outlets, weak_slip=weak_slip, quadrature_degree=quadrature_degree, pressure_space=self.Q,
             continuity_scale=self.density * cell_size / self.dt, subscale=self.subscale, solution=self.w,
+            viscous_stress=self.viscous_stress,
         )  # fmt: skip
+        if viscous_residual:
+            v_old, _ = vans.split_velocity_pressure(self.w_old, gdim)
+            self._stress_form = self.compile(vans.viscous_stress_form(
+                self.viscous_stress.function_space, v_old, self.porosity, self.viscosity, quadrature_degree))
+            lumped = dolfinx.fem.petsc.assemble_vector(dolfinx.fem.form(ufl.TestFunction(self.Q) * ufl.dx))
+            lumped.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+            lumped.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+            with lumped.localForm() as loc:
+                self._lumped = loc.array.copy()
+            lumped.destroy()
+            self._stress_vec = dolfinx.fem.petsc.create_vector(self.viscous_stress.function_space)
         self.matrix_form = self.compile(self.forms.a)
         self.rhs_form = self.compile(self.forms.L)
         self._subscale_expr = dolfinx.fem.Expression(
@@ -405,6 +428,7 @@ class FluidSolver:
         t_new = self.t + dt
         self.time.value = t_new
         self.w_old.x.array[:] = self.w.x.array
+        self._recover_viscous_stress()
         self.linear.initial_guess(dt)
 
         tic = time.perf_counter()
@@ -466,6 +490,20 @@ class FluidSolver:
         barr, xarr = b.array_w, self.x.array_w
         barr[rows] = vals
         xarr[rows] = vals
+
+    def _recover_viscous_stress(self) -> None:
+        """The nodal viscous stress of v^n: lumped L2 projection (one vector assembly)."""
+        if self.viscous_stress is None:
+            return
+        b = self._stress_vec
+        with b.localForm() as loc:
+            loc.set(0.0)
+        dolfinx.fem.petsc.assemble_vector(b, self._stress_form)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        n2 = self.gdim * self.gdim
+        with b.localForm() as loc:
+            self.viscous_stress.x.array.reshape(-1, n2)[:] = loc.array.reshape(-1, n2) / self._lumped[:, None]
 
     def _update_subscale(self) -> None:
         """v'^{n+1} at the quadrature points from the new solution (evaluated
@@ -532,8 +570,9 @@ class FluidSolver:
     def destroy(self) -> None:
         """Free the PETSc objects."""
         self.linear.destroy()
-        for obj in (self._A_block, self.b):
-            obj.destroy()
+        for obj in (self._A_block, self.b, getattr(self, "_stress_vec", None)):
+            if obj is not None:
+                obj.destroy()
 
     # ---------------------------------------------------------- checkpoints
     #: the fields of a checkpoint (those the solver has), and those a restart

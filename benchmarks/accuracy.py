@@ -1,0 +1,184 @@
+"""Run time against error on the DFG cylinder benchmarks, both codes in the same run.
+
+Each case (benchmarks/dfg_case.py: definitions, reference values and their
+sources) on a ladder of graded gmsh meshes (meshes/dfg.py), the same .msh for
+both codes; ours (benchmarks/dfg_ours.py, .venv) and MigFlow 1.4
+(benchmarks/dfg_migflow.py, .venv-migflow, inlet by set_open_boundary as in its
+own examples) each in a subprocess with one thread, interleaved; the forces of
+both by the same volume integral from their nodal fields (benchmarks/p1_forces.py).
+CPU seconds: the process time of the time steps (the set-up excluded), steady
+cases run with dt = 1 s until the velocity change of a step is below 1e-10 of
+the velocity.
+
+``time_ratio_at_equal_error``: our CPU time over MigFlow's at the error of
+MigFlow's finest run, our time interpolated on the log-log curve of our error
+against our CPU time (extrapolated along the last segment, and marked so, when
+our runs do not bracket that error); ``order``: the slope of log(error) against
+log(h), h = vertices^(-1/dim), between the two finest runs.
+
+Writes benchmarks/results/accuracy.json and accuracy.png.
+Usage: .venv/bin/python benchmarks/accuracy.py [--quick]
+Timings: 2 CPU cores shared with other jobs: the ratios, measured in the same
+run, are what to read.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+import dfg_case  # noqa: E402
+from flow import stamp  # noqa: E402
+
+WORK = HERE / "work"
+RESULTS = HERE / "results"
+PY = Path(sys.executable)
+MIGFLOW_PY = ROOT / ".venv-migflow" / "bin" / "python"
+if not MIGFLOW_PY.exists():
+    MIGFLOW_PY = Path("/work/main/.venv-migflow/bin/python")
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+#: case -> (mesh sizes far from the cylinder [m], dt [s], end time [s], our solver)
+PLAN = {
+    "DFG 2D-1": ([0.04, 0.02, 0.01], 1.0, 200.0, "lu"),
+    "DFG 3D-1Z": ([0.1, 0.07], 1.0, 200.0, "lu"),
+    "DFG 2D-2": ([0.02, 0.01], 0.01, 8.0, "lu"),
+}
+QUICK = {"DFG 2D-1": ([0.04, 0.02], 1.0, 200.0, "lu")}
+
+
+def mesh_file(case: str, h: float) -> Path:
+    import gmsh
+
+    from gransuspension import meshes
+
+    WORK.mkdir(parents=True, exist_ok=True)
+    dim = dfg_case.CASES[case]["dim"]
+    path = WORK / f"dfg_{dim}d_h{h:g}.msh"
+    if not path.exists():
+        (meshes.dfg_2d if dim == 2 else meshes.dfg_3d)(h, path=path)
+        gmsh.model.remove()
+    return path
+
+
+def run_json(cmd: list[str], timeout: float = 1800) -> dict | None:
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=ENV, cwd=ROOT)
+    except subprocess.TimeoutExpired:
+        print(f"  timed out: {' '.join(cmd[:3])}", flush=True)
+        return None
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith('{"')]
+    if proc.returncode != 0 or not lines:
+        print(f"  failed ({proc.returncode}): {proc.stderr[-800:]}", flush=True)
+        return None
+    return json.loads(lines[-1])
+
+
+def interpolate_time(runs: list[dict], error: float) -> tuple[float | None, bool]:
+    """Our CPU time at ``error`` on the log-log curve (error, CPU seconds), and
+    whether it was extrapolated."""
+    pts = sorted((r["cpu_seconds"], r["rel_error"]) for r in runs if r["rel_error"] and r["rel_error"] > 0)
+    if len(pts) < 2 or not error or error <= 0:
+        return None, False
+    lt, le = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+    target = np.log(error)
+    for i in range(len(pts) - 1):
+        lo, hi = sorted((le[i], le[i + 1]))
+        if lo <= target <= hi and le[i] != le[i + 1]:
+            s = (target - le[i]) / (le[i + 1] - le[i])
+            return float(np.exp(lt[i] + s * (lt[i + 1] - lt[i]))), False
+    if le[-1] == le[-2]:
+        return None, True
+    s = (target - le[-2]) / (le[-1] - le[-2])  # along the last segment
+    return float(np.exp(lt[-2] + s * (lt[-1] - lt[-2]))), True
+
+
+def order(runs: list[dict], dim: int) -> float | None:
+    ok = [r for r in runs if r["rel_error"]]
+    if len(ok) < 2:
+        return None
+    a, b = sorted(ok, key=lambda r: r["vertices"])[-2:]
+    if a["rel_error"] <= 0 or b["rel_error"] <= 0:
+        return None
+    return float(np.log(a["rel_error"] / b["rel_error"]) / np.log((b["vertices"] / a["vertices"]) ** (1 / dim)))
+
+
+def main(quick: bool = False) -> dict:
+    tic = time.perf_counter()
+    plan = QUICK if quick else PLAN
+    cases = []
+    for case, (sizes, dt, end, solver) in plan.items():
+        c = dfg_case.CASES[case]
+        runs = {"ours": [], "migflow": []}
+        for h in sizes:
+            path = mesh_file(case, h)
+            print(f"{case} h={h}", flush=True)
+            o = run_json([str(PY), str(HERE / "dfg_ours.py"), case, str(path), str(dt), str(end), solver])
+            m = run_json([str(MIGFLOW_PY), str(HERE / "dfg_migflow.py"), case, str(path), str(dt), str(end)])
+            print(f"  ours: {o}\n  migflow: {m}", flush=True)
+            for name, r in (("ours", o), ("migflow", m)):
+                if r is not None:
+                    r["h"] = h
+                    runs[name].append(r)
+        for q, ref in c["reference"].items():
+            entry = {"benchmark": case, "quantity": q, "reference": ref, "reference_range": c.get("ranges", {}).get(q)}
+            for name in ("ours", "migflow"):
+                entry[name] = [
+                    {"vertices": r["vertices"], "h": r["h"], "dt": r["dt"], "steps": r["steps"],
+                     "cpu_seconds": r["cpu_seconds"], "value": r["values"][q],
+                     "rel_error": None if r["values"][q] is None else abs(r["values"][q] - ref) / abs(ref)}
+                    for r in runs[name]
+                ]  # fmt: skip
+                entry[f"order_{name}"] = order(entry[name], c["dim"])
+            finest = max(entry["migflow"], key=lambda r: r["vertices"], default=None)
+            ratio = extrapolated = None
+            if finest and finest["rel_error"]:
+                t_ours, extrapolated = interpolate_time(entry["ours"], finest["rel_error"])
+                ratio = None if t_ours is None else t_ours / finest["cpu_seconds"]
+            entry["time_ratio_at_equal_error"] = ratio
+            entry["time_ratio_extrapolated"] = extrapolated
+            cases.append(entry)
+            print(f"  {q}: ratio {ratio} (extrapolated {extrapolated}), orders ours {entry['order_ours']}, "
+                  f"migflow {entry['order_migflow']}", flush=True)  # fmt: skip
+    result = {**stamp(), "machine_note": "2 CPU cores shared with other jobs: timings noisy, ratios from the same run",
+              "cases": cases, "total_seconds": time.perf_counter() - tic}  # fmt: skip
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "accuracy.json").write_text(json.dumps(result, indent=1))
+    plot(cases, RESULTS / "accuracy.png")
+    print(f"wrote {RESULTS / 'accuracy.json'} in {result['total_seconds']:.0f} s", flush=True)
+    return result
+
+
+def plot(cases: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(dict.fromkeys(c["benchmark"] for c in cases))
+    fig, axes = plt.subplots(1, len(names), figsize=(5 * len(names), 4), squeeze=False)
+    for ax, name in zip(axes[0], names):
+        for i, c in enumerate(x for x in cases if x["benchmark"] == name):
+            for code, style in (("ours", "-o"), ("migflow", "--s")):
+                pts = [(r["cpu_seconds"], r["rel_error"]) for r in c[code] if r["rel_error"]]
+                if pts:
+                    ax.loglog(*zip(*pts), style, color=f"C{i}", label=f"{c['quantity']} {code}")
+        ax.set_title(name)
+        ax.set_xlabel("CPU seconds")
+        ax.set_ylabel("relative error")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+if __name__ == "__main__":
+    main(quick="--quick" in sys.argv)
