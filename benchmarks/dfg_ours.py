@@ -25,6 +25,7 @@ import gransuspension.fluid as fluid  # noqa: E402  (loads dolfinx_solver's MPI 
 import dolfinx  # noqa: E402
 
 STEADY_TOL = 1e-10
+DEBUG = False
 
 
 def run(case: str, mesh_path: str, dt: float, end: float, solver: str = "auto", options=None) -> dict:
@@ -66,6 +67,8 @@ def run(case: str, mesh_path: str, dt: float, end: float, solver: str = "auto", 
         dp = mesh.evaluate(p, located)
         series.append((s.t, cd, cl, float(dp[0] - dp[1])))
         v_old = v.copy()
+        if DEBUG:
+            print(n, change, cd, cl, file=sys.stderr)
         if c["steady"] and change < STEADY_TOL:
             break
     t, cd, cl, dp = map(np.array, zip(*series))

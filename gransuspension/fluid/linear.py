@@ -174,6 +174,7 @@ class LinearSolver:
         self._keys: list[str] = []
         self._schur_state = None
         self.change_rtol = None
+        self._tolerance = 0.0
 
     def default_options(self) -> dict:
         """The PETSc options of this strategy (without prefix)."""
@@ -219,6 +220,8 @@ class LinearSolver:
         self._keys = [prefix + k for k in merged]
         # the tolerance on the step's change (set_tolerance); none for a direct solve
         self.change_rtol = None if ksp.getType() == "preonly" else ksp.getTolerances()[0]
+        if self.change_rtol is not None:
+            ksp.setConvergenceTest(self._converged)
 
     def update_operator(self, A_block: PETSc.Mat) -> None:
         """After each assembly of the blocked matrix: refresh a copy of it."""
@@ -271,7 +274,21 @@ class LinearSolver:
         r.aypx(-1.0, b)
         change = r.norm()
         r.destroy()
-        self.ksp.setTolerances(rtol=ROUNDOFF_RTOL, atol=self.change_rtol * change)
+        self._tolerance = max(self.change_rtol * change, ROUNDOFF_RTOL * b.norm())
+
+    def _converged(self, ksp, its, rnorm):
+        """The KSP's stopping test (:meth:`set_tolerance`), with at least one
+        iteration: an initial guess that meets the tolerance is still improved
+        (accepted as it is, the reused LU's extrapolated guess made a steady
+        state drift by a constant 3e-10 of the velocity per step, DFG 2D-1)."""
+        reason = PETSc.KSP.ConvergedReason
+        if not np.isfinite(rnorm):
+            return reason.DIVERGED_NANORINF
+        if rnorm <= self._tolerance and (its >= 1 or rnorm == 0.0):
+            return reason.CONVERGED_ATOL
+        if its >= ksp.getTolerances()[3]:
+            return reason.DIVERGED_ITS
+        return reason.ITERATING
 
     def refactor(self, dt: float) -> None:
         """Rebuild a kept factorisation from :attr:`factor_fields` and ``dt``
