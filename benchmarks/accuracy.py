@@ -47,13 +47,14 @@ if not MIGFLOW_PY.exists():
     MIGFLOW_PY = Path("/work/main/.venv-migflow/bin/python")
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
-#: case -> (mesh sizes far from the cylinder [m], dt [s], end time [s], our solver)
+#: case -> ([(mesh size far from the cylinder [m], dt [s]), ...], end time [s], our solver);
+#: sized for 2 shared cores (the finest 2D mesh 18k vertices, the finest 3D one 7k)
 PLAN = {
-    "DFG 2D-1": ([0.04, 0.02, 0.01], 1.0, 200.0, "lu"),
-    "DFG 3D-1Z": ([0.1, 0.07], 1.0, 200.0, "lu"),
-    "DFG 2D-2": ([0.02, 0.01], 0.01, 8.0, "lu"),
+    "DFG 2D-1": ([(0.04, 1.0), (0.02, 1.0), (0.01, 1.0)], 200.0, "lu"),
+    "DFG 3D-1Z": ([(0.07, 1.0), (0.05, 1.0)], 120.0, "lu"),
+    "DFG 2D-2": ([(0.02, 0.01), (0.02, 0.005), (0.01, 0.005)], 8.0, "lu"),
 }
-QUICK = {"DFG 2D-1": ([0.04, 0.02], 1.0, 200.0, "lu")}
+QUICK = {"DFG 2D-1": ([(0.04, 1.0), (0.02, 1.0)], 200.0, "lu")}
 
 
 def mesh_file(case: str, h: float) -> Path:
@@ -107,7 +108,7 @@ def order(runs: list[dict], dim: int) -> float | None:
     if len(ok) < 2:
         return None
     a, b = sorted(ok, key=lambda r: r["vertices"])[-2:]
-    if a["rel_error"] <= 0 or b["rel_error"] <= 0:
+    if a["rel_error"] <= 0 or b["rel_error"] <= 0 or a["vertices"] == b["vertices"]:
         return None
     return float(np.log(a["rel_error"] / b["rel_error"]) / np.log((b["vertices"] / a["vertices"]) ** (1 / dim)))
 
@@ -116,12 +117,12 @@ def main(quick: bool = False) -> dict:
     tic = time.perf_counter()
     plan = QUICK if quick else PLAN
     cases = []
-    for case, (sizes, dt, end, solver) in plan.items():
+    for case, (ladder, end, solver) in plan.items():
         c = dfg_case.CASES[case]
         runs = {"ours": [], "migflow": []}
-        for h in sizes:
+        for h, dt in ladder:
             path = mesh_file(case, h)
-            print(f"{case} h={h}", flush=True)
+            print(f"{case} h={h} dt={dt}", flush=True)
             o = run_json([str(PY), str(HERE / "dfg_ours.py"), case, str(path), str(dt), str(end), solver])
             m = run_json([str(MIGFLOW_PY), str(HERE / "dfg_migflow.py"), case, str(path), str(dt), str(end)])
             print(f"  ours: {o}\n  migflow: {m}", flush=True)
