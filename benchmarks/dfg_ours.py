@@ -67,7 +67,7 @@ def run(case: str, mesh_path: str, dt: float, end: float, solver: str = "auto", 
         dp = mesh.evaluate(p, located)
         series.append((s.t, cd, cl, float(dp[0] - dp[1])))
         v_old = v.copy()
-        if DEBUG:
+        if DEBUG:  # the convergence history, on stderr
             print(n, change, cd, cl, file=sys.stderr)
         if c["steady"] and change < STEADY_TOL:
             break

@@ -2,7 +2,8 @@
 .venv-migflow/bin/python; the peer code is GPL and only run side by side).
 
 Usage: migflow_fluid.py MESH.msh DIM STEPS DT RHO ETA U_IN
-The same problem as ours: strong velocity inlet U_IN on "inlet" (x component),
+The same problem as ours: velocity inlet U_IN on "inlet" (x component; open
+boundary with that velocity and strong condition, as in MigFlow's examples),
 strong no-slip on "wall" and "cylinder", open outlet p = 0 on "outlet", no grains
 (porosity 1). Prints one JSON line: wall seconds per implicit_euler step (after
 one warm-up step) and MigFlow's own assemble/solve timings.
@@ -21,6 +22,9 @@ path, dim, steps, dt, rho, eta, u_in = sys.argv[1], int(sys.argv[2]), int(sys.ar
 f = fluid.FluidProblem(dim, np.zeros(dim), [eta], [rho])
 f.load_msh(path)
 zero = [0.0] * dim
+# the inlet as MigFlow's own examples set it: an open boundary with the inflow
+# velocity (with only the strong condition no fluid enters: mean velocity ~1e-7 m/s)
+f.set_open_boundary("inlet", velocity=[u_in] + [0.0] * (dim - 1))
 f.set_strong_boundary("inlet", velocity=[u_in] + [0.0] * (dim - 1))
 f.set_strong_boundary("wall", velocity=zero)
 f.set_strong_boundary("cylinder", velocity=zero)

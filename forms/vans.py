@@ -26,32 +26,46 @@ per cell of volume V. F leaves out the :math:`-V_p\nabla p` part of the grain fo
 Space: equal-order P1-P1 in one blocked space ``("Lagrange", 1, (gdim + 1,))``,
 components ``0..gdim-1`` the velocity and component ``gdim`` the pressure.
 
-Stabilisation (residual based: every term vanishes for the exact solution except
-the viscous term of the residual, which is zero in each P1 cell and dropped, as
-usual). That leaves an O(tau nu |lap v|) inconsistency: negligible in the
-time-dominated regime of granular flows (2 nu dt / h^2 << 1), it lowers the
-observed L2 rates when viscous and time terms of tau are comparable (measured in
-tests/fluid_mms.py: 3D, 2 nu dt / h^2 ~ 1, velocity 1.1 and pressure 0.5). With
-:math:`h` the cell diameter [m], :math:`a = v^n/\phi^n` the advecting (interstitial)
-velocity [m/s], :math:`\nu = \eta/\rho` [m^2/s] and :math:`\sigma = G/\rho` [1/s]:
+Stabilisation (residual based, with dynamic subscales). With :math:`h` the cell
+diameter [m], :math:`a = v^n/\phi^n` the advecting (interstitial) velocity [m/s],
+:math:`\nu = \eta/\rho` [m^2/s] and :math:`\sigma = G/\rho` [1/s]:
 
 .. math::
 
-    \tau = \Big[\Big(\frac{2}{\Delta t}\Big)^2 + \Big(\frac{2|a|}{h}\Big)^2
-                + \Big(\frac{4\nu}{h^2}\Big)^2 + \sigma^2\Big]^{-1/2}\quad[s]
+    \tau_s = \Big[\Big(\frac{2|a|}{h}\Big)^2 + \Big(\frac{4\nu}{h^2}\Big)^2
+                + \sigma^2\Big]^{-1/2},\qquad
+    \tau = \Big[\frac{2}{\Delta t} + \frac{1}{\tau_s}\Big]^{-1}\quad[s]
 
-    \tau_{LSIC} = \frac{h^2}{12}\Big[\Big(\frac{2|a|}{h}\Big)^2
-                + \Big(\frac{4\nu}{h^2}\Big)^2\Big]^{1/2}
-                = \Big[\Big(\frac{|a|h}{6}\Big)^2 + \Big(\frac{\nu}{3}\Big)^2\Big]^{1/2}
-                \quad[m^2/s]
+    \tau_{LSIC} = \frac{|a|\,h}{6}\quad[m^2/s]
 
-and with :math:`R` the strong momentum residual [N/m^3] (left minus right side of
-the momentum equation without the viscous term) and :math:`w, q` the test
-functions:
+:math:`R` is the strong momentum residual [N/m^3] (left minus right side of the
+momentum equation) and the velocity subscale :math:`v'` [m/s] follows
+:math:`\rho\,(v'^{n+1} - v'^n)(2/\Delta t) + \rho\,v'^{n+1}/\tau_s = R`, i.e.
 
-- SUPG: :math:`\int \tau\,((a\cdot\nabla) w)\cdot R`
-- PSPG: :math:`\int (\tau/\rho)\,R\cdot\nabla q`
+.. math::
+
+    \rho\,v'^{n+1} = \tau\,\big(R^{n+1} + 2\rho\,v'^n/\Delta t\big)
+
+(Codina et al., CMAME 196, 2007: time-dependent subscales). In a steady state
+:math:`\rho v' = \tau_s R`, whatever dt reached it (quasi-static subscales,
+:math:`\rho v' = \tau R`, made the steady DFG 2D-1 drag move by 0.17 % between
+dt = 0.05 and 5 s; with these the two agree to 1e-12). :math:`v'` lives at the
+quadrature points (the solver holds it and updates it after each solve).
+With :math:`w, q` the test functions:
+
+- SUPG: :math:`\int \rho\,((a\cdot\nabla) w)\cdot v'^{n+1}`
+- PSPG: :math:`\int v'^{n+1}\cdot\nabla q`
 - LSIC: :math:`\int \rho\,\tau_{LSIC}\,(\nabla\cdot v + (\phi^n-\phi^{n-1})/\Delta t)\,\nabla\cdot w`
+
+The viscous term of :math:`R`, zero in each P1 cell, is the divergence of the
+nodal (lumped-projected) viscous stress of the last step, :math:`T_h`
+(``viscous_stress``, :func:`viscous_stress_form`): lagged by one step, exact in a
+steady state. Without it the O(tau nu |lap v|) inconsistency lowered the 3D
+manufactured solution's rates at eta = 0.05 Pa s to velocity 1.5/1.15 and
+pressure 0.6/0.9 (with it: 1.98/1.91 and 1.64/1.64, tests/test_fluid_benchmarks.py)
+and held the DFG 2D-1 lift 4 % low on an 18k-vertex mesh (with it: -0.24 %).
+The LSIC parameter has no viscous floor :math:`\nu/3` any more: the floor held
+the DFG 2D-1 drag 0.07 % below the reference under refinement.
 
 The pressure term is kept as :math:`\int\phi\nabla p\cdot w` (not integrated by
 parts, as in Eq. 21). An outlet gets the do-nothing term

@@ -15,12 +15,9 @@ Used by tests/test_fluid.py and benchmarks/fluid.py.
 Measured here (unstructured gmsh meshes, h = 1/16, 1/32, 1/64 in 2D and 1/4, 1/8,
 1/16 in 3D): the L2 rates are close to 2 (velocity) and >= 1.6 (pressure) when the
 discretisation error dominates (2D: eta = 0.05, dt = 0.1; 3D: eta = 0.005, dt = 0.1).
-The P1 viscous term missing from the SUPG/PSPG residual (it vanishes in each cell)
-is an O(tau nu |lap v|) inconsistency that lowers the rates when it is not small
-against the spatial error: 3D with eta = 0.05 gave velocity 1.6/1.1 and pressure
-0.6/0.5 (with the exact viscous term added to the residual: 2.1/2.0 and 2.5/2.05);
-2D with eta = 0.005, dt = 0.02 gave velocity 1.7/1.5. The paper's scenes are far in
-the time-dominated regime (2 nu dt / h^2 < 0.02).
+In 3D at eta = 0.05 (2 nu dt / h^2 ~ 1), where the residual's viscous term matters,
+velocity 1.98/1.91 and pressure 1.64/1.64 with the recovered viscous stress
+(forms/vans.py), 1.54/1.15 and 0.64/0.86 without it.
 """
 
 from __future__ import annotations

@@ -1,0 +1,84 @@
+"""The fluid on published benchmarks (numbers the physics fixes).
+
+- DFG 2D-1 (Schaefer & Turek 1996, Re = 20; reference values of John & Matthies
+  2001, benchmarks/dfg_case.py): the steady state does not depend on the time
+  step that reached it, and C_D, C_L, Delta p converge to the reference;
+- the 3D manufactured solution at viscosity 0.05 Pa s, where the stabilisation
+  residual's viscous term matters: velocity and pressure L2 rates.
+
+The forces come from the nodal fields by the volume integral of
+benchmarks/p1_forces.py (the post-processing benchmarks/accuracy.py uses for
+both codes).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import fluid_mms  # tests/ is on the path of pytest's test modules
+import gmsh
+import pytest
+from gransuspension import meshes
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import dfg_case  # noqa: E402
+import dfg_ours  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def dfg_meshes(tmp_path_factory):
+    """The DFG 2D meshes of benchmarks/accuracy.py's ladder (1.2k, 4.5k, 18k vertices)."""
+    d = tmp_path_factory.mktemp("dfg")
+    out = {}
+    for h in (0.04, 0.02, 0.01):
+        out[h] = d / f"dfg_2d_h{h:g}.msh"
+        meshes.dfg_2d(h, path=out[h])
+        gmsh.model.remove()
+    return out
+
+
+def _errors(run):
+    ref = dfg_case.CASES["DFG 2D-1"]["reference"]
+    return {k: abs(run["values"][k] - ref[k]) / ref[k] for k in ref}
+
+
+def test_steady_state_does_not_depend_on_dt(dfg_meshes):
+    """DFG 2D-1 reached with dt = 0.05 s (650 steps) and dt = 5 s: the same
+    C_D, C_L and Delta p to 1e-6 (dynamic subscales; the Krylov test relative to
+    the step's change, so that the reused LU reaches the steady state).
+    Measured: 2e-13 (C_D), 7e-8 (C_L) on the 4.5k mesh; before, with tau
+    depending on dt: C_D 0.17 % and C_L 2.7 % apart, and the reused LU stalled
+    at a velocity change of 1e-5 per step."""
+    runs = [dfg_ours.run("DFG 2D-1", str(dfg_meshes[0.04]), dt, 1000 * dt, "lu") for dt in (0.05, 5.0)]
+    for r in runs:
+        assert r["last_change"] < dfg_ours.STEADY_TOL, r
+    for k in ("C_D", "C_L", "Delta p"):
+        a, b = runs[0]["values"][k], runs[1]["values"][k]
+        assert abs(a - b) <= 1e-6 * abs(b), (k, a, b)
+
+
+def test_dfg_2d1_forces_converge_to_the_reference(dfg_meshes):
+    """C_D, C_L and Delta p on the 4.5k and 18k meshes: each error falls with
+    the mesh, and on the 18k mesh C_D is within 0.2 %, C_L within 2 % and
+    Delta p within 3 % of the reference (measured: +0.04 %, -0.24 %, -1.5 %;
+    the orders between the two, h = vertices^-1/2: C_D 2.7, C_L 4.3, Delta p 1.3)."""
+    coarse, fine = (_errors(dfg_ours.run("DFG 2D-1", str(dfg_meshes[h]), 1.0, 200.0, "lu")) for h in (0.02, 0.01))
+    print("DFG 2D-1 relative errors", coarse, fine)
+    for k in coarse:
+        assert fine[k] < coarse[k], (k, coarse, fine)
+    assert fine["C_D"] < 2e-3 and fine["C_L"] < 2e-2 and fine["Delta p"] < 3e-2, fine
+
+
+def test_mms_3d_viscous_rates():
+    """3D manufactured solution at eta = 0.05 Pa s (2 nu dt / h^2 ~ 1 on the
+    finest mesh): velocity L2 rate >= 1.9 and pressure >= 1.5 with the
+    residual's viscous term (recovered nodal stress). Measured: velocity 1.98,
+    1.91 and pressure 1.64, 1.64; without it 1.54, 1.15 and 0.64, 0.86."""
+    res = [fluid_mms.run_mms(3, h, eta=0.05) for h in fluid_mms.MESH_SIZES[3]]
+    rv = fluid_mms.rates(res, "velocity_l2_error")
+    rp = fluid_mms.rates(res, "pressure_l2_error")
+    print(f"MMS 3D eta=0.05 velocity rates {rv}, pressure rates {rp}")
+    assert min(rv) >= 1.9, rv
+    assert min(rp) >= 1.5, rp
