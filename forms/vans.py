@@ -32,7 +32,7 @@ diameter [m], :math:`a = v^n/\phi^n` the advecting (interstitial) velocity [m/s]
 
 .. math::
 
-    \tau_s = \Big[\Big(\frac{2|a|}{h}\Big)^2 + \Big(\frac{4\nu}{h^2}\Big)^2
+    \tau_s = \Big[\Big(\frac{2|a|}{h}\Big)^2 + \Big(\frac{12\nu}{h^2}\Big)^2
                 + \sigma^2\Big]^{-1/2},\qquad
     \tau = \Big[\frac{2}{\Delta t} + \frac{1}{\tau_s}\Big]^{-1}\quad[s]
 
@@ -64,6 +64,12 @@ steady state. Without it the O(tau nu |lap v|) inconsistency lowered the 3D
 manufactured solution's rates at eta = 0.05 Pa s to velocity 1.5/1.15 and
 pressure 0.6/0.9 (with it: 1.98/1.91 and 1.64/1.64, tests/test_fluid_benchmarks.py)
 and held the DFG 2D-1 lift 4 % low on an 18k-vertex mesh (with it: -0.24 %).
+The viscous part of :math:`\tau_s`, :math:`12\nu/h^2`, is three times the usual
+:math:`4\nu/h^2`: the inverse-estimate constant :math:`m_k = 1/3` of linear
+elements (Franca & Frey, CMAME 99, 1992) with :math:`h` the cell diameter. The
+Delta p error of DFG 2D-1 is proportional to tau (halving it halves the error);
+with 4 nu/h^2 it was -1.5 % on an 18k-vertex mesh (MigFlow's -0.9 %), with 12
+nu/h^2 it is -0.56 %, C_D +0.02 % and C_L +0.8 % (MigFlow's +0.08 % and -3.2 %).
 The LSIC parameter has no viscous floor :math:`\nu/3` any more: the floor held
 the DFG 2D-1 drag 0.07 % below the reference under refinement.
 
@@ -178,11 +184,11 @@ def stabilisation(h, a, rho, eta, dt, drag=None, lsic_floor: bool = False):
     """
     nu = eta / rho
     a2 = ufl.dot(a, a)
-    steady = 4.0 * a2 / h**2 + (4.0 * nu / h**2) ** 2
+    steady = 4.0 * a2 / h**2 + (12.0 * nu / h**2) ** 2
     with_drag = steady if drag is None else steady + (drag / rho) ** 2
     tau_s = 1.0 / ufl.sqrt(with_drag)
     tau = 1.0 / (2.0 / dt + ufl.sqrt(with_drag))
-    tau_lsic = h**2 / 12.0 * ufl.sqrt(steady) if lsic_floor else ufl.sqrt(a2) * h / 6.0
+    tau_lsic = ufl.sqrt(a2 * h**2 / 36.0 + (nu / 3.0) ** 2) if lsic_floor else ufl.sqrt(a2) * h / 6.0
     return tau, tau_s, tau_lsic
 
 
