@@ -54,6 +54,7 @@ bench: $(VENV)/.installed $(MIGFLOW_VENV)/.installed
 	$(PY) benchmarks/rest.py
 	$(PY) benchmarks/grains.py
 	$(PY) benchmarks/fluid.py
+	$(PY) benchmarks/accuracy.py
 	$(PY) benchmarks/coupled.py
 
 # The peer code (MigFlow, GPL) lives in its own venv, only to be run side by side.

@@ -29,8 +29,7 @@ def finish(dim: int, groups: dict[str, list[int]], h: float, path=None, uniform:
     for name, tags in groups.items():
         d = dim if name == "fluid" else dim - 1
         gmsh.model.addPhysicalGroup(d, tags, name=name)
-    if uniform:
-        gmsh.option.setNumber("Mesh.MeshSizeMin", h)
+    gmsh.option.setNumber("Mesh.MeshSizeMin", h if uniform else 0.0)
     gmsh.option.setNumber("Mesh.MeshSizeMax", h)
     gmsh.model.mesh.generate(dim)
     if path is not None:

@@ -36,6 +36,7 @@ def dfg_2d(h: float, h_cylinder: float | None = None, path=None, *, grading: flo
     groups["fluid"] = [t for _, t in out]
     _graded(1, groups["cylinder"], h, h / 4 if h_cylinder is None else h_cylinder, grading)
     _gmsh.finish(2, groups, h, path, uniform=False)
+    _default_size_options()
     return {"vertices": _gmsh.num_nodes()}
 
 
@@ -53,6 +54,7 @@ def dfg_3d(h: float, h_cylinder: float | None = None, path=None, *, grading: flo
     groups["fluid"] = [t for _, t in out]
     _graded(2, groups["cylinder"], h, h / 3 if h_cylinder is None else h_cylinder, grading)
     _gmsh.finish(3, groups, h, path, uniform=False)
+    _default_size_options()
     return {"vertices": _gmsh.num_nodes()}
 
 
@@ -71,6 +73,12 @@ def _graded(fdim: int, cylinder: list[int], h: float, h_cyl: float, grading: flo
     _gmsh.gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
     _gmsh.gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
     _gmsh.gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+
+
+def _default_size_options() -> None:
+    """gmsh's defaults back (the options are global: later meshes must not inherit them)."""
+    for name, value in (("MeshSizeExtendFromBoundary", 1), ("MeshSizeFromPoints", 1), ("MeshSizeFromCurvature", 0)):
+        _gmsh.gmsh.option.setNumber(f"Mesh.{name}", value)
 
 
 def _groups(fdim: int, length: float, depth: float, center) -> dict[str, list[int]]:

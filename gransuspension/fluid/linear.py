@@ -287,7 +287,7 @@ class LinearSolver:
         if rnorm <= self._tolerance and (its >= 1 or rnorm == 0.0):
             return reason.CONVERGED_ATOL
         if its >= ksp.getTolerances()[3]:
-            return reason.DIVERGED_ITS
+            return reason.DIVERGED_MAX_IT
         return reason.ITERATING
 
     def refactor(self, dt: float) -> None:
