@@ -13,6 +13,7 @@ both codes).
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -60,15 +61,20 @@ def test_steady_state_does_not_depend_on_dt(dfg_meshes):
 
 
 def test_dfg_2d1_forces_converge_to_the_reference(dfg_meshes):
-    """C_D, C_L and Delta p on the 4.5k and 18k meshes: each error falls with
-    the mesh, and on the 18k mesh C_D is within 0.2 %, C_L within 2 % and
-    Delta p within 3 % of the reference (measured: +0.04 %, -0.24 %, -1.5 %;
-    the orders between the two, h = vertices^-1/2: C_D 2.7, C_L 4.3, Delta p 1.3)."""
-    coarse, fine = (_errors(dfg_ours.run("DFG 2D-1", str(dfg_meshes[h]), 1.0, 200.0, "lu")) for h in (0.02, 0.01))
-    print("DFG 2D-1 relative errors", coarse, fine)
-    for k in coarse:
-        assert fine[k] < coarse[k], (k, coarse, fine)
-    assert fine["C_D"] < 2e-3 and fine["C_L"] < 2e-2 and fine["Delta p"] < 3e-2, fine
+    """C_D, C_L and Delta p on the 4.5k and 18k meshes: each converges at an
+    observed order >= 1 (h = vertices^-1/2), and on the 18k mesh C_D is within
+    0.1 %, C_L within 2 % and Delta p within 1 % of the reference. Measured:
+    4.5k +0.12 %, +5.8 %, -1.6 %; 18k +0.022 %, +0.76 %, -0.56 % (orders 2.5,
+    3.0, 1.5); MigFlow on the same 18k mesh: +0.08 %, -3.2 %, -0.91 %
+    (benchmarks/results/accuracy.json)."""
+    runs = [dfg_ours.run("DFG 2D-1", str(dfg_meshes[h]), 1.0, 200.0, "lu") for h in (0.02, 0.01)]
+    coarse, fine = (_errors(r) for r in runs)
+    ratio_h = (runs[1]["vertices"] / runs[0]["vertices"]) ** 0.5
+    orders = {k: math.log(coarse[k] / fine[k]) / math.log(ratio_h) for k in coarse}
+    print("DFG 2D-1 relative errors", coarse, fine, "orders", orders)
+    for k, o in orders.items():
+        assert o >= 1.0, (k, orders)
+    assert fine["C_D"] < 1e-3 and fine["C_L"] < 2e-2 and fine["Delta p"] < 1e-2, fine
 
 
 def test_mms_3d_viscous_rates():
