@@ -12,12 +12,14 @@ the velocity.
 
 ``time_ratio_at_equal_error``: our CPU time over MigFlow's at the error of
 MigFlow's finest run, our time interpolated on the log-log curve of our error
-against our CPU time (extrapolated along the last segment, and marked so, when
-our runs do not bracket that error); ``order``: the slope of log(error) against
+against our CPU time (``time_ratio_found``: "interpolated"; "bound" when all our
+runs are more accurate: our cheapest time, an upper bound; "extrapolated" along
+the last segment when none is); ``order``: the slope of log(error) against
 log(h), h = vertices^(-1/dim), between the two finest runs.
 
 Writes benchmarks/results/accuracy.json and accuracy.png.
-Usage: .venv/bin/python benchmarks/accuracy.py [--quick]
+Usage: .venv/bin/python benchmarks/accuracy.py [--quick | --reanalyse]
+(``--reanalyse``: the orders and ratios again from the stored runs.)
 Timings: 2 CPU cores shared with other jobs: the ratios, measured in the same
 run, are what to read.
 """
@@ -25,8 +27,6 @@ run, are what to read.
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -38,6 +38,7 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 import dfg_case  # noqa: E402
 from flow import stamp  # noqa: E402
+from fluid import run_json  # noqa: E402  (benchmarks/fluid.py: a subprocess's last JSON line)
 
 WORK = HERE / "work"
 RESULTS = HERE / "results"
@@ -45,7 +46,6 @@ PY = Path(sys.executable)
 MIGFLOW_PY = ROOT / ".venv-migflow" / "bin" / "python"
 if not MIGFLOW_PY.exists():
     MIGFLOW_PY = Path("/work/main/.venv-migflow/bin/python")
-ENV = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 #: case -> ([(mesh size far from the cylinder [m], dt [s]), ...], end time [s], our solver);
 #: sized for 2 shared cores (the finest 2D mesh 18k vertices, the finest 3D one 7k)
@@ -71,36 +71,29 @@ def mesh_file(case: str, h: float) -> Path:
     return path
 
 
-def run_json(cmd: list[str], timeout: float = 1800) -> dict | None:
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=ENV, cwd=ROOT)
-    except subprocess.TimeoutExpired:
-        print(f"  timed out: {' '.join(cmd[:3])}", flush=True)
-        return None
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith('{"')]
-    if proc.returncode != 0 or not lines:
-        print(f"  failed ({proc.returncode}): {proc.stderr[-800:]}", flush=True)
-        return None
-    return json.loads(lines[-1])
-
-
-def interpolate_time(runs: list[dict], error: float) -> tuple[float | None, bool]:
-    """Our CPU time at ``error`` on the log-log curve (error, CPU seconds), and
-    whether it was extrapolated."""
+def interpolate_time(runs: list[dict], error: float) -> tuple[float | None, str]:
+    """Our CPU time at ``error`` on the log-log curve (error, CPU seconds) and how
+    it was found: "interpolated"; "bound" when every run of ours is at least as
+    accurate (our cheapest run's time: an upper bound); "extrapolated" along the
+    last segment when none is."""
     pts = sorted((r["cpu_seconds"], r["rel_error"]) for r in runs if r["rel_error"] and r["rel_error"] > 0)
-    if len(pts) < 2 or not error or error <= 0:
-        return None, False
+    if not pts or not error or error <= 0:
+        return None, "none"
+    if all(e <= error for _, e in pts):
+        return float(pts[0][0]), "bound"
+    if len(pts) < 2:
+        return None, "none"
     lt, le = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
     target = np.log(error)
     for i in range(len(pts) - 1):
         lo, hi = sorted((le[i], le[i + 1]))
         if lo <= target <= hi and le[i] != le[i + 1]:
             s = (target - le[i]) / (le[i + 1] - le[i])
-            return float(np.exp(lt[i] + s * (lt[i + 1] - lt[i]))), False
+            return float(np.exp(lt[i] + s * (lt[i + 1] - lt[i]))), "interpolated"
     if le[-1] == le[-2]:
-        return None, True
+        return None, "none"
     s = (target - le[-2]) / (le[-1] - le[-2])  # along the last segment
-    return float(np.exp(lt[-2] + s * (lt[-1] - lt[-2]))), True
+    return float(np.exp(lt[-2] + s * (lt[-1] - lt[-2]))), "extrapolated"
 
 
 def order(runs: list[dict], dim: int) -> float | None:
@@ -113,6 +106,36 @@ def order(runs: list[dict], dim: int) -> float | None:
     return float(np.log(a["rel_error"] / b["rel_error"]) / np.log((b["vertices"] / a["vertices"]) ** (1 / dim)))
 
 
+def analyse(cases: list[dict]) -> None:
+    """Orders and ``time_ratio_at_equal_error`` of each entry from its runs (in place)."""
+    for entry in cases:
+        dim = dfg_case.CASES[entry["benchmark"]]["dim"]
+        for name in ("ours", "migflow"):
+            entry[f"order_{name}"] = order(entry[name], dim)
+        # MigFlow's finest run: the most vertices, then the smallest dt
+        finest = min(entry["migflow"], key=lambda r: (-r["vertices"], r["dt"]), default=None)
+        ratio, how = None, "none"
+        if finest and finest["rel_error"]:
+            t_ours, how = interpolate_time(entry["ours"], finest["rel_error"])
+            ratio = None if t_ours is None else t_ours / finest["cpu_seconds"]
+        entry["time_ratio_at_equal_error"] = ratio
+        entry["time_ratio_found"] = how
+        entry.pop("time_ratio_extrapolated", None)
+        print(f"  {entry['benchmark']} {entry['quantity']}: ratio {ratio} ({how}), orders ours "
+              f"{entry['order_ours']}, migflow {entry['order_migflow']}", flush=True)  # fmt: skip
+
+
+def reanalyse() -> dict:
+    """Recompute the orders and ratios of benchmarks/results/accuracy.json from its
+    stored runs (no run), and the plot."""
+    path = RESULTS / "accuracy.json"
+    result = json.loads(path.read_text())
+    analyse(result["cases"])
+    path.write_text(json.dumps(result, indent=1))
+    plot(result["cases"], RESULTS / "accuracy.png")
+    return result
+
+
 def main(quick: bool = False) -> dict:
     tic = time.perf_counter()
     plan = QUICK if quick else PLAN
@@ -123,8 +146,8 @@ def main(quick: bool = False) -> dict:
         for h, dt in ladder:
             path = mesh_file(case, h)
             print(f"{case} h={h} dt={dt}", flush=True)
-            o = run_json([str(PY), str(HERE / "dfg_ours.py"), case, str(path), str(dt), str(end), solver])
-            m = run_json([str(MIGFLOW_PY), str(HERE / "dfg_migflow.py"), case, str(path), str(dt), str(end)])
+            o = run_json([str(PY), str(HERE / "dfg_ours.py"), case, str(path), str(dt), str(end), solver], timeout=3600)
+            m = run_json([str(MIGFLOW_PY), str(HERE / "dfg_migflow.py"), case, str(path), str(dt), str(end)], timeout=3600)
             print(f"  ours: {o}\n  migflow: {m}", flush=True)
             for name, r in (("ours", o), ("migflow", m)):
                 if r is not None:
@@ -139,17 +162,8 @@ def main(quick: bool = False) -> dict:
                      "rel_error": None if r["values"][q] is None else abs(r["values"][q] - ref) / abs(ref)}
                     for r in runs[name]
                 ]  # fmt: skip
-                entry[f"order_{name}"] = order(entry[name], c["dim"])
-            finest = max(entry["migflow"], key=lambda r: r["vertices"], default=None)
-            ratio = extrapolated = None
-            if finest and finest["rel_error"]:
-                t_ours, extrapolated = interpolate_time(entry["ours"], finest["rel_error"])
-                ratio = None if t_ours is None else t_ours / finest["cpu_seconds"]
-            entry["time_ratio_at_equal_error"] = ratio
-            entry["time_ratio_extrapolated"] = extrapolated
             cases.append(entry)
-            print(f"  {q}: ratio {ratio} (extrapolated {extrapolated}), orders ours {entry['order_ours']}, "
-                  f"migflow {entry['order_migflow']}", flush=True)  # fmt: skip
+    analyse(cases)
     result = {**stamp(), "machine_note": "2 CPU cores shared with other jobs: timings noisy, ratios from the same run",
               "cases": cases, "total_seconds": time.perf_counter() - tic}  # fmt: skip
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -182,4 +196,7 @@ def plot(cases: list[dict], path: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(quick="--quick" in sys.argv)
+    if "--reanalyse" in sys.argv:
+        reanalyse()
+    else:
+        main(quick="--quick" in sys.argv)

@@ -79,3 +79,14 @@ def periodic_values(case: str, t: np.ndarray, cd: np.ndarray, cl: np.ndarray, pe
     period = float(np.mean(np.diff(last)))
     return {"C_D,max": float(cd[window].max()), "C_L,max": float(cl[window].max()),
             "St": D / (period * mean_velocity(case))}  # fmt: skip
+
+
+def summarise(case: str, series: list[tuple]) -> dict:
+    """The benchmark's quantities from a run's (t, C_D, C_L, Delta p) per step:
+    the last step's values (steady) or :func:`periodic_values`; None when missing."""
+    t, cd, cl, dp = map(np.array, zip(*series))
+    if CASES[case]["steady"]:
+        values = {"C_D": cd[-1], "C_L": cl[-1], "Delta p": dp[-1]}
+    else:
+        values = periodic_values(case, t, cd, cl)
+    return {k: (None if v is None else float(v)) for k, v in values.items()}

@@ -67,14 +67,9 @@ def run(case: str, mesh_path: str, dt: float, end: float) -> dict:
         v_old = v
         if c["steady"] and change < STEADY_TOL:
             break
-    t, cd, cl, dp = map(np.array, zip(*series))
-    if c["steady"]:
-        values = {"C_D": cd[-1], "C_L": cl[-1], "Delta p": dp[-1]}
-    else:
-        values = dfg_case.periodic_values(case, t, cd, cl)
     return {"code": "migflow", "case": case, "vertices": int(f.n_nodes()), "dt": dt, "steps": steps,
             "cpu_seconds": cpu, "last_change": change,
-            "values": {k: (None if v is None else float(v)) for k, v in values.items()}}  # fmt: skip
+            "values": dfg_case.summarise(case, series)}  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -71,14 +71,9 @@ def run(case: str, mesh_path: str, dt: float, end: float, solver: str = "auto", 
             print(n, change, cd, cl, file=sys.stderr)
         if c["steady"] and change < STEADY_TOL:
             break
-    t, cd, cl, dp = map(np.array, zip(*series))
-    if c["steady"]:
-        values = {"C_D": cd[-1], "C_L": cl[-1], "Delta p": dp[-1]}
-    else:
-        values = dfg_case.periodic_values(case, t, cd, cl)
     out = {"code": "ours", "case": case, "vertices": int(s.mesh.geometry.index_map().size_global), "dt": dt,
            "steps": steps, "cpu_seconds": cpu, "last_change": change, "solver": s.solver_kind,
-           "values": {k: (None if v is None else float(v)) for k, v in values.items()}}  # fmt: skip
+           "values": dfg_case.summarise(case, series)}  # fmt: skip
     s.destroy()
     return out
 

@@ -31,7 +31,7 @@ def channel_cylinder_2d(
     disk = occ.addDisk(center[0], center[1], 0, diameter / 2, diameter / 2)
     out, _ = occ.cut([(2, rect)], [(2, disk)])
     occ.synchronize()
-    groups = _sides(1, length, width, 0.0, center, diameter)
+    groups = channel_groups(1, length, width, 0.0, center, diameter)
     groups["fluid"] = [t for _, t in out]
     _gmsh.finish(2, groups, h, path)
     return {"vertices": _gmsh.num_nodes()}
@@ -55,13 +55,16 @@ def channel_cylinder_3d(
     cyl = occ.addCylinder(center[0], center[1], 0, 0, 0, depth, diameter / 2)
     out, _ = occ.cut([(3, box)], [(3, cyl)])
     occ.synchronize()
-    groups = _sides(2, length, width, depth, center, diameter)
+    groups = channel_groups(2, length, width, depth, center, diameter)
     groups["fluid"] = [t for _, t in out]
     _gmsh.finish(3, groups, h, path)
     return {"vertices": _gmsh.num_nodes()}
 
 
-def _sides(fdim, length, width, depth, center, diameter):
+def channel_groups(fdim, length, width, depth, center, diameter) -> dict[str, list[int]]:
+    """The facet entities (dimension ``fdim``) of a channel [0, length] x [0, width]
+    (x [0, depth]) [m] with a cylinder of ``diameter`` [m] along z through
+    ``center``: {"inlet", "outlet", "wall", "cylinder": tags}."""
     r = diameter / 2
     inlet = _gmsh.in_box(fdim, (0, 0, 0), (0, width, depth))
     outlet = _gmsh.in_box(fdim, (length, 0, 0), (length, width, depth))

@@ -16,6 +16,7 @@ cylinder", Notes Numer. Fluid Mech. 52 (1996) 547-566.
 from __future__ import annotations
 
 from gransuspension.meshes import _gmsh
+from gransuspension.meshes.channel_cylinder import channel_groups
 
 #: the cylinder's diameter [m] and the channel's height [m]
 DIAMETER, HEIGHT = 0.1, 0.41
@@ -32,7 +33,7 @@ def dfg_2d(h: float, h_cylinder: float | None = None, path=None, *, grading: flo
     disk = occ.addDisk(center[0], center[1], 0, DIAMETER / 2, DIAMETER / 2)
     out, _ = occ.cut([(2, rect)], [(2, disk)])
     occ.synchronize()
-    groups = _groups(1, length, 0.0, center)
+    groups = channel_groups(1, length, HEIGHT, 0.0, center, DIAMETER)
     groups["fluid"] = [t for _, t in out]
     _graded(1, groups["cylinder"], h, h / 4 if h_cylinder is None else h_cylinder, grading)
     _gmsh.finish(2, groups, h, path, uniform=False)
@@ -50,7 +51,7 @@ def dfg_3d(h: float, h_cylinder: float | None = None, path=None, *, grading: flo
     cyl = occ.addCylinder(center[0], center[1], 0, 0, 0, HEIGHT, DIAMETER / 2)
     out, _ = occ.cut([(3, box)], [(3, cyl)])
     occ.synchronize()
-    groups = _groups(2, length, HEIGHT, center)
+    groups = channel_groups(2, length, HEIGHT, HEIGHT, center, DIAMETER)
     groups["fluid"] = [t for _, t in out]
     _graded(2, groups["cylinder"], h, h / 3 if h_cylinder is None else h_cylinder, grading)
     _gmsh.finish(3, groups, h, path, uniform=False)
@@ -79,13 +80,3 @@ def _default_size_options() -> None:
     """gmsh's defaults back (the options are global: later meshes must not inherit them)."""
     for name, value in (("MeshSizeExtendFromBoundary", 1), ("MeshSizeFromPoints", 1), ("MeshSizeFromCurvature", 0)):
         _gmsh.gmsh.option.setNumber(f"Mesh.{name}", value)
-
-
-def _groups(fdim: int, length: float, depth: float, center) -> dict[str, list[int]]:
-    r = DIAMETER / 2
-    inlet = _gmsh.in_box(fdim, (0, 0, 0), (0, HEIGHT, depth))
-    outlet = _gmsh.in_box(fdim, (length, 0, 0), (length, HEIGHT, depth))
-    cyl = _gmsh.in_box(fdim, (center[0] - r, center[1] - r, 0), (center[0] + r, center[1] + r, depth))
-    every = _gmsh.in_box(fdim, (0, 0, 0), (length, HEIGHT, depth))
-    wall = [t for t in every if t not in inlet + outlet + cyl]
-    return {"inlet": inlet, "outlet": outlet, "wall": wall, "cylinder": cyl}

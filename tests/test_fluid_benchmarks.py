@@ -88,3 +88,19 @@ def test_mms_3d_viscous_rates():
     print(f"MMS 3D eta=0.05 velocity rates {rv}, pressure rates {rp}")
     assert min(rv) >= 1.9, rv
     assert min(rp) >= 1.5, rp
+
+
+def test_dfg_2d2_shedding_forces(dfg_meshes):
+    """DFG 2D-2 (Re = 100) on the 4.5k mesh, dt = 5 ms, 6 s from rest: the flow
+    sheds vortices and the last two periods' C_D,max and C_L,max are within 3 %
+    of Schaefer & Turek's ranges ([3.22, 3.24], [0.99, 1.01]). Measured: 3.19 and
+    0.981. The Strouhal number, 0.279, is 5 % below its range [0.295, 0.305]:
+    implicit Euler's numerical viscosity U^2 dt / 2 = 2.5e-3 m^2/s exceeds nu
+    (1e-3 m^2/s) at this dt (at dt = 10 ms St was 0.260)."""
+    r = dfg_ours.run("DFG 2D-2", str(dfg_meshes[0.02]), 0.005, 6.0, "lu")
+    v = r["values"]
+    print("DFG 2D-2", v, f"{r['cpu_seconds']:.1f} CPU s")
+    ranges = dfg_case.CASES["DFG 2D-2"]["ranges"]
+    for k in ("C_D,max", "C_L,max"):
+        lo, hi = ranges[k]
+        assert v[k] is not None and 0.97 * lo <= v[k] <= 1.03 * hi, (k, v)
