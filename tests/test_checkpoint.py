@@ -89,15 +89,14 @@ def assert_identical(a, b, rtol=0.0):
         assert diff <= rtol * np.abs(a[k]).max(initial=0.0), f"{k}: largest difference {diff:.3g}"
 
 
-# The direct fluid solver factorises every step: a restart is bit for bit. The
-# reused-LU solver's restart factorises the fields its kept factorisation was
-# made of again (the same factors, checked bit for bit), yet PETSc's GMRES then
-# differs in the last bits (measured: 6e-33 in the first solution, 1.7e-18 m in
-# the grain positions after 12 steps, 1e-16 of their values); without the
-# stored fields the restart differs at the solver tolerance (1.9e-12 m).
+# The direct fluid solver factorises every step; the reused-LU solver's restart
+# factorises again the fields its kept factorisation was made of (the same
+# factors), and its GMRES orthogonalises by modified Gram-Schmidt (the classical
+# one's multi-vector dots rounded differently after a restart: 1 ulp a solve,
+# 1e-16 of the positions after 12 steps): both bit for bit.
 @pytest.mark.parametrize(
     "immersed, solver, rtol",
-    [(False, None, 0.0), (True, "direct", 0.0), (True, "lu", 1e-13)],
+    [(False, None, 0.0), (True, "direct", 0.0), (True, "lu", 0.0)],
     ids=["dry", "immersed-direct", "immersed-lu"],
 )
 def test_restart_continues_bit_for_bit(tmp_path, immersed, solver, rtol):
@@ -260,8 +259,12 @@ def test_restart_parallel_two_ranks(tmp_path):
     r = json.loads(out.read_text())
     assert r["ranks"] == 2
     assert r["moved"] > 1e-5
-    # to round-off: measured 3e-12 m on 1.4e-3 m of motion (one rank is bit for
-    # bit: the test above); the restarted parallel MUMPS solver factorizes anew
+    # to round-off (one rank is bit for bit: the tests above). On 2 ranks two
+    # identical uninterrupted runs already differ as much (measured: 3.5e-18 m in
+    # the positions, 1e-12 to 4e-12 in the fluid fields, run to run, MUMPS's
+    # parallel factorisation and the assembly of off-process entries adding in
+    # arrival order), so a restart cannot be closer than a rerun; measured: 0 to
+    # 1.4e-12 (the fields), on 1.4e-3 m of motion
     assert r["max_difference"] <= 1e-8 * r["moved"], {k: v for k, v in r.items() if k != "x"}
     assert r["stops"] == [[5, "SIGTERM"], [5, "SIGTERM"]]  # the signal reached rank 0 only
     assert r["signal_checkpoints"] == ["checkpoint_000000005.gsck"]
