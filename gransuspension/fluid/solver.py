@@ -31,6 +31,7 @@ import time
 import typing
 from collections.abc import Callable, Sequence
 
+import basix.ufl
 import numpy as np
 import ufl
 from mpi4py import MPI
@@ -304,8 +305,6 @@ class FluidSolver:
         cell_size = const((volume / ncells) ** (1.0 / gdim))
         # the velocity subscale v' at the quadrature points of the forms (dynamic
         # subscales: steady states independent of dt), updated after each solve
-        import basix.ufl
-
         qe = basix.ufl.quadrature_element(mesh.basix_cell(), value_shape=(gdim,), degree=quadrature_degree)
         self.subscale = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, qe), name="subscale")
         # the recovered viscous stress of the last step (the residual's viscous term)
@@ -337,6 +336,7 @@ class FluidSolver:
         self._subscale_expr = dolfinx.fem.Expression(
             self.forms.subscale, self.subscale.function_space.element.interpolation_points, jit_options=JIT_OPTIONS
         )
+        self._subscale_cells = np.arange(self.subscale.function_space.dofmap.list.shape[0], dtype=np.int32)
 
         # Dirichlet rows, pressure pin
         self.bcs.setup_rows(self.Q, xq)
@@ -509,8 +509,7 @@ class FluidSolver:
         """v'^{n+1} at the quadrature points from the new solution (evaluated
         before it is written: the expression reads v'^n)."""
         V = self.subscale.function_space
-        cells = np.arange(V.dofmap.list.shape[0], dtype=np.int32)
-        values = self._subscale_expr.eval(self.mesh, cells)
+        values = self._subscale_expr.eval(self.mesh, self._subscale_cells)
         self.subscale.x.array.reshape(-1, self.gdim)[V.dofmap.list.ravel()] = values.reshape(-1, self.gdim)
 
     def _update_views(self) -> None:
