@@ -56,6 +56,7 @@ bench: $(VENV)/.installed $(MIGFLOW_VENV)/.installed
 	$(PY) benchmarks/rest.py
 	$(PY) benchmarks/grains.py
 	$(PY) benchmarks/fluid.py
+	$(PY) benchmarks/accuracy.py
 	$(PY) benchmarks/coupled.py
 
 # The tables of docs/results.md rebuilt from the sweep rows in docs/data/.

@@ -26,32 +26,52 @@ per cell of volume V. F leaves out the :math:`-V_p\nabla p` part of the grain fo
 Space: equal-order P1-P1 in one blocked space ``("Lagrange", 1, (gdim + 1,))``,
 components ``0..gdim-1`` the velocity and component ``gdim`` the pressure.
 
-Stabilisation (residual based: every term vanishes for the exact solution except
-the viscous term of the residual, which is zero in each P1 cell and dropped, as
-usual). That leaves an O(tau nu |lap v|) inconsistency: negligible in the
-time-dominated regime of granular flows (2 nu dt / h^2 << 1), it lowers the
-observed L2 rates when viscous and time terms of tau are comparable (measured in
-tests/fluid_mms.py: 3D, 2 nu dt / h^2 ~ 1, velocity 1.1 and pressure 0.5). With
-:math:`h` the cell diameter [m], :math:`a = v^n/\phi^n` the advecting (interstitial)
-velocity [m/s], :math:`\nu = \eta/\rho` [m^2/s] and :math:`\sigma = G/\rho` [1/s]:
+Stabilisation (residual based, with dynamic subscales). With :math:`h` the cell
+diameter [m], :math:`a = v^n/\phi^n` the advecting (interstitial) velocity [m/s],
+:math:`\nu = \eta/\rho` [m^2/s] and :math:`\sigma = G/\rho` [1/s]:
 
 .. math::
 
-    \tau = \Big[\Big(\frac{2}{\Delta t}\Big)^2 + \Big(\frac{2|a|}{h}\Big)^2
-                + \Big(\frac{4\nu}{h^2}\Big)^2 + \sigma^2\Big]^{-1/2}\quad[s]
+    \tau_s = \Big[\Big(\frac{2|a|}{h}\Big)^2 + \Big(\frac{12\nu}{h^2}\Big)^2
+                + \sigma^2\Big]^{-1/2},\qquad
+    \tau = \Big[\frac{2}{\Delta t} + \frac{1}{\tau_s}\Big]^{-1}\quad[s]
 
-    \tau_{LSIC} = \frac{h^2}{12}\Big[\Big(\frac{2|a|}{h}\Big)^2
-                + \Big(\frac{4\nu}{h^2}\Big)^2\Big]^{1/2}
-                = \Big[\Big(\frac{|a|h}{6}\Big)^2 + \Big(\frac{\nu}{3}\Big)^2\Big]^{1/2}
-                \quad[m^2/s]
+    \tau_{LSIC} = \frac{|a|\,h}{6}\quad[m^2/s]
 
-and with :math:`R` the strong momentum residual [N/m^3] (left minus right side of
-the momentum equation without the viscous term) and :math:`w, q` the test
-functions:
+:math:`R` is the strong momentum residual [N/m^3] (left minus right side of the
+momentum equation) and the velocity subscale :math:`v'` [m/s] follows
+:math:`\rho\,(v'^{n+1} - v'^n)(2/\Delta t) + \rho\,v'^{n+1}/\tau_s = R`, i.e.
 
-- SUPG: :math:`\int \tau\,((a\cdot\nabla) w)\cdot R`
-- PSPG: :math:`\int (\tau/\rho)\,R\cdot\nabla q`
+.. math::
+
+    \rho\,v'^{n+1} = \tau\,\big(R^{n+1} + 2\rho\,v'^n/\Delta t\big)
+
+(Codina et al., CMAME 196, 2007: time-dependent subscales). In a steady state
+:math:`\rho v' = \tau_s R`, whatever dt reached it (quasi-static subscales,
+:math:`\rho v' = \tau R`, made the steady DFG 2D-1 drag move by 0.17 % between
+dt = 0.05 and 5 s; with these the two agree to 1e-12). :math:`v'` lives at the
+quadrature points (the solver holds it and updates it after each solve).
+With :math:`w, q` the test functions:
+
+- SUPG: :math:`\int \rho\,((a\cdot\nabla) w)\cdot v'^{n+1}`
+- PSPG: :math:`\int v'^{n+1}\cdot\nabla q`
 - LSIC: :math:`\int \rho\,\tau_{LSIC}\,(\nabla\cdot v + (\phi^n-\phi^{n-1})/\Delta t)\,\nabla\cdot w`
+
+The viscous term of :math:`R`, zero in each P1 cell, is the divergence of the
+nodal (lumped-projected) viscous stress of the last step, :math:`T_h`
+(``viscous_stress``, :func:`viscous_stress_form`): lagged by one step, exact in a
+steady state. Without it the O(tau nu |lap v|) inconsistency lowered the 3D
+manufactured solution's rates at eta = 0.05 Pa s to velocity 1.5/1.15 and
+pressure 0.6/0.9 (with it: 1.98/1.91 and 1.64/1.64, tests/test_fluid_benchmarks.py)
+and held the DFG 2D-1 lift 4 % low on an 18k-vertex mesh (with it: -0.24 %).
+The viscous part of :math:`\tau_s`, :math:`12\nu/h^2`, is three times the usual
+:math:`4\nu/h^2`: the inverse-estimate constant :math:`m_k = 1/3` of linear
+elements (Franca & Frey, CMAME 99, 1992) with :math:`h` the cell diameter. The
+Delta p error of DFG 2D-1 is proportional to tau (halving it halves the error);
+with 4 nu/h^2 it was -1.5 % on an 18k-vertex mesh (MigFlow's -0.9 %), with 12
+nu/h^2 it is -0.56 %, C_D +0.02 % and C_L +0.8 % (MigFlow's +0.08 % and -3.2 %).
+The LSIC parameter has no viscous floor :math:`\nu/3` any more: the floor held
+the DFG 2D-1 drag 0.07 % below the reference under refinement.
 
 The pressure term is kept as :math:`\int\phi\nabla p\cdot w` (not integrated by
 parts, as in Eq. 21). An outlet gets the do-nothing term
@@ -85,7 +105,7 @@ import typing
 import ufl
 
 __all__ = ["VANSForms", "Outlet", "SolidFlux", "schur_approximation", "split_velocity_pressure", "stabilisation",
-           "vans_step"]
+           "vans_step", "viscous_stress_form"]
 
 
 #: the factor of the weak free-slip penalty (see :func:`vans_step`)
@@ -133,12 +153,15 @@ class VANSForms(typing.NamedTuple):
             pressure Schur complement (for a FieldSplit preconditioner).
         mass_source: the term :math:`(\\phi^n-\\phi^{n-1})/\\Delta t` [1/s] (UFL), 0
             when the porosity is constant or when the solid flux replaces it.
+        subscale: the expression of the new velocity subscale :math:`v'^{n+1}`
+            [m/s] at the new solution (UFL), ``None`` with quasi-static subscales.
     """
 
     a: ufl.Form
     L: ufl.Form
     a_schur: ufl.Form | None
     mass_source: typing.Any
+    subscale: typing.Any = None
 
 
 def split_velocity_pressure(u, gdim: int):
@@ -146,24 +169,27 @@ def split_velocity_pressure(u, gdim: int):
     return ufl.as_vector([u[i] for i in range(gdim)]), u[gdim]
 
 
-def stabilisation(h, a, rho, eta, dt, drag=None):
-    """The stabilisation parameters (tau [s], tau_lsic [m^2/s]) of the module docstring.
+def stabilisation(h, a, rho, eta, dt, drag=None, lsic_floor: bool = False):
+    """The stabilisation parameters (tau [s], tau_s [s], tau_lsic [m^2/s]) of the
+    module docstring: the step's tau, the steady (quasi-static) tau_s it tends to
+    when dt grows, and the LSIC parameter.
 
     Args:
         h: element size [m] (UFL, e.g. ``ufl.CellDiameter(mesh)``).
         a: advecting velocity [m/s] (UFL vector).
         rho: fluid density [kg/m^3]; eta: dynamic viscosity [Pa s]; dt: time step [s].
         drag: implicit drag-coefficient density G [kg/(m^3 s)] or None.
+        lsic_floor: keep the viscous part :math:`\\nu/3` of tau_lsic (measured on
+            DFG 2D-1: it held the drag 0.06 % below the reference under refinement).
     """
     nu = eta / rho
     a2 = ufl.dot(a, a)
-    steady = 4.0 * a2 / h**2 + (4.0 * nu / h**2) ** 2
-    unsteady = steady + (2.0 / dt) ** 2
-    if drag is not None:
-        unsteady = unsteady + (drag / rho) ** 2
-    tau = 1.0 / ufl.sqrt(unsteady)
-    tau_lsic = h**2 / 12.0 * ufl.sqrt(steady)
-    return tau, tau_lsic
+    steady = 4.0 * a2 / h**2 + (12.0 * nu / h**2) ** 2
+    with_drag = steady if drag is None else steady + (drag / rho) ** 2
+    tau_s = 1.0 / ufl.sqrt(with_drag)
+    tau = 1.0 / (2.0 / dt + ufl.sqrt(with_drag))
+    tau_lsic = ufl.sqrt(a2 * h**2 / 36.0 + (nu / 3.0) ** 2) if lsic_floor else ufl.sqrt(a2) * h / 6.0
+    return tau, tau_s, tau_lsic
 
 
 def vans_step(
@@ -187,6 +213,10 @@ def vans_step(
     continuity_scale=1.0,
     lumped_interaction: bool = True,
     solid_flux: SolidFlux | None = None,
+    subscale=None,
+    solution=None,
+    viscous_stress=None,
+    lsic_floor: bool = False,
 ) -> VANSForms:
     """Forms of the VANS step (Eq. 20-21) on the blocked P1 space ``W``.
 
@@ -239,6 +269,19 @@ def vans_step(
         solid_flux: a :class:`SolidFlux`: the continuity equation as the
             mixture's incompressibility, :math:`\\nabla\\cdot(v + q_s) = 0`, instead
             of Eq. 20 (``phi_old`` is then not used).
+        subscale: the velocity subscale :math:`v'^n` [m/s] of the last step (a
+            vector coefficient on the quadrature points of ``quadrature_degree``):
+            the dynamic subscales of the module docstring, whose steady states do
+            not depend on dt; ``None``: quasi-static subscales (:math:`v'^n = 0`).
+            ``VANSForms.subscale`` is then the expression of :math:`v'^{n+1}`.
+        solution: the Function on ``W`` that holds the new step's solution (for
+            the expression of :math:`v'^{n+1}`), with ``subscale``.
+        viscous_stress: the recovered viscous stress :math:`T_h` [Pa] (a P1 tensor
+            coefficient, :func:`viscous_stress_form` projected on the nodes) of the
+            last step's velocity: the residual gets its viscous term
+            :math:`-\\nabla\\cdot T_h` (zero in each cell for the P1 velocity itself),
+            lagged by one step (exact in a steady state); ``None``: left out.
+        lsic_floor: see :func:`stabilisation`.
     """
     mesh = W.mesh
     gdim = mesh.geometry.dim
@@ -253,25 +296,44 @@ def vans_step(
 
     h = ufl.CellDiameter(mesh)
     adv = v_old / phi
-    tau, tau_lsic = stabilisation(h, adv, rho, eta, dt, drag)
+    tau, _, tau_lsic = stabilisation(h, adv, rho, eta, dt, drag, lsic_floor)
     mass_source = 0 if phi_old is None or solid_flux is not None else (phi - phi_old) / dt
 
     def convection(z):
         # rho div(z (x) a) = rho (grad z) a + rho z div(a), cellwise
         return rho * (ufl.dot(ufl.grad(z), adv) + z * ufl.div(adv))
 
+    def residual_lhs(z, y, interaction=True):
+        """The momentum terms of the new velocity z and pressure y [N/m^3]
+        (consistent rule; with the interaction: the stabilisation residual's)."""
+        out = rho * z / dt + convection(z) + phi * ufl.grad(y)
+        if interaction and drag is not None:
+            out = out + drag * z
+        if interaction and pressure_drag is not None:
+            out = out + pressure_drag * ufl.grad(y)
+        return out
+
     # momentum: the terms integrated with the consistent rule [N/m^3] ...
-    lhs = rho * u / dt + convection(u) + phi * ufl.grad(p)
+    lhs = residual_lhs(u, p, interaction=False)
     rhs = rho * v_old / dt
     if gravity is not None:
         rhs = rhs + phi * rho * gravity
     if source is not None:
         rhs = rhs + source
-    # ... and the strong residual of the stabilisation, with the interaction
-    r_lhs = lhs if drag is None else lhs + drag * u
-    if pressure_drag is not None:
-        r_lhs = r_lhs + pressure_drag * ufl.grad(p)
+    # ... and the strong residual of the stabilisation, with the interaction and
+    # the last subscale's memory, R + 2 rho v'^n / dt = r_lhs - r_rhs
+    r_lhs = residual_lhs(u, p)
     r_rhs = rhs if force is None else rhs + force
+    if subscale is not None:
+        r_rhs = r_rhs - 2.0 * rho * subscale / dt
+    if viscous_stress is not None:
+        r_rhs = r_rhs + ufl.div(viscous_stress)
+    subscale_new = None
+    if subscale is not None:
+        if solution is None:
+            raise ValueError("vans_step: subscale needs the solution Function (solution=...)")
+        v_new, p_new = split_velocity_pressure(solution, gdim)
+        subscale_new = tau / rho * (residual_lhs(v_new, p_new) - r_rhs)
 
     viscous = 2.0 * eta * phi * ufl.sym(ufl.grad(u / phi))
     supg = tau * ufl.dot(ufl.grad(w), adv)
@@ -317,7 +379,16 @@ def vans_step(
     a_schur = None
     if pressure_space is not None:
         a_schur = continuity_scale * schur_approximation(pressure_space, phi, rho, eta, dt, tau, h, dx, outlets, drag)
-    return VANSForms(a, L, a_schur, mass_source)
+    return VANSForms(a, L, a_schur, mass_source, subscale_new)
+
+
+def viscous_stress_form(T, v, phi, eta, quadrature_degree: int = 2) -> ufl.Form:
+    """The linear form :math:`\\int 2\\eta\\phi\\,d(v/\\phi) : S` on the P1 tensor
+    space ``T`` (test S): divided by the lumped mass :math:`\\int\\psi_i` it gives
+    the nodal (recovered) viscous stress [Pa] of the velocity ``v`` [m/s]."""
+    S = ufl.TestFunction(T)
+    dx = ufl.dx(metadata={"quadrature_degree": quadrature_degree})
+    return ufl.inner(2.0 * eta * phi * ufl.sym(ufl.grad(v / phi)), S) * dx
 
 
 def schur_approximation(Q, phi, rho, eta, dt, tau, h, dx, outlets=(), drag=None):

@@ -1,0 +1,106 @@
+"""The fluid on published benchmarks (numbers the physics fixes).
+
+- DFG 2D-1 (Schaefer & Turek 1996, Re = 20; reference values of John & Matthies
+  2001, benchmarks/dfg_case.py): the steady state does not depend on the time
+  step that reached it, and C_D, C_L, Delta p converge to the reference;
+- the 3D manufactured solution at viscosity 0.05 Pa s, where the stabilisation
+  residual's viscous term matters: velocity and pressure L2 rates.
+
+The forces come from the nodal fields by the volume integral of
+benchmarks/p1_forces.py (the post-processing benchmarks/accuracy.py uses for
+both codes).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import fluid_mms  # tests/ is on the path of pytest's test modules
+import gmsh
+import pytest
+from gransuspension import meshes
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import dfg_case  # noqa: E402
+import dfg_ours  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def dfg_meshes(tmp_path_factory):
+    """The DFG 2D meshes of benchmarks/accuracy.py's ladder (1.2k, 4.5k, 18k vertices)."""
+    d = tmp_path_factory.mktemp("dfg")
+    out = {}
+    for h in (0.04, 0.02, 0.01):
+        out[h] = d / f"dfg_2d_h{h:g}.msh"
+        meshes.dfg_2d(h, path=out[h])
+        gmsh.model.remove()
+    return out
+
+
+def _errors(run):
+    ref = dfg_case.CASES["DFG 2D-1"]["reference"]
+    return {k: abs(run["values"][k] - ref[k]) / ref[k] for k in ref}
+
+
+def test_steady_state_does_not_depend_on_dt(dfg_meshes):
+    """DFG 2D-1 reached with dt = 0.05 s (650 steps) and dt = 5 s: the same
+    C_D, C_L and Delta p to 1e-6 (dynamic subscales; the Krylov test relative to
+    the step's change, so that the reused LU reaches the steady state).
+    Measured: 2e-13 (C_D), 7e-8 (C_L) on the 4.5k mesh; before, with tau
+    depending on dt: C_D 0.17 % and C_L 2.7 % apart, and the reused LU stalled
+    at a velocity change of 1e-5 per step."""
+    runs = [dfg_ours.run("DFG 2D-1", str(dfg_meshes[0.04]), dt, 1000 * dt, "lu") for dt in (0.05, 5.0)]
+    for r in runs:
+        assert r["last_change"] < dfg_ours.STEADY_TOL, r
+    for k in ("C_D", "C_L", "Delta p"):
+        a, b = runs[0]["values"][k], runs[1]["values"][k]
+        assert abs(a - b) <= 1e-6 * abs(b), (k, a, b)
+
+
+def test_dfg_2d1_forces_converge_to_the_reference(dfg_meshes):
+    """C_D, C_L and Delta p on the 4.5k and 18k meshes: each converges at an
+    observed order >= 1 (h = vertices^-1/2), and on the 18k mesh C_D is within
+    0.1 %, C_L within 2 % and Delta p within 1 % of the reference. Measured:
+    4.5k +0.12 %, +5.8 %, -1.6 %; 18k +0.022 %, +0.76 %, -0.56 % (orders 2.5,
+    3.0, 1.5); MigFlow on the same 18k mesh: +0.08 %, -3.2 %, -0.91 %
+    (benchmarks/results/accuracy.json)."""
+    runs = [dfg_ours.run("DFG 2D-1", str(dfg_meshes[h]), 1.0, 200.0, "lu") for h in (0.02, 0.01)]
+    coarse, fine = (_errors(r) for r in runs)
+    ratio_h = (runs[1]["vertices"] / runs[0]["vertices"]) ** 0.5
+    orders = {k: math.log(coarse[k] / fine[k]) / math.log(ratio_h) for k in coarse}
+    print("DFG 2D-1 relative errors", coarse, fine, "orders", orders)
+    for k, o in orders.items():
+        assert o >= 1.0, (k, orders)
+    assert fine["C_D"] < 1e-3 and fine["C_L"] < 2e-2 and fine["Delta p"] < 1e-2, fine
+
+
+def test_mms_3d_viscous_rates():
+    """3D manufactured solution at eta = 0.05 Pa s (2 nu dt / h^2 ~ 1 on the
+    finest mesh): velocity L2 rate >= 1.9 and pressure >= 1.5 with the
+    residual's viscous term (recovered nodal stress). Measured: velocity 1.98,
+    1.91 and pressure 1.64, 1.64; without it 1.54, 1.15 and 0.64, 0.86."""
+    res = [fluid_mms.run_mms(3, h, eta=0.05) for h in fluid_mms.MESH_SIZES[3]]
+    rv = fluid_mms.rates(res, "velocity_l2_error")
+    rp = fluid_mms.rates(res, "pressure_l2_error")
+    print(f"MMS 3D eta=0.05 velocity rates {rv}, pressure rates {rp}")
+    assert min(rv) >= 1.9, rv
+    assert min(rp) >= 1.5, rp
+
+
+def test_dfg_2d2_shedding_forces(dfg_meshes):
+    """DFG 2D-2 (Re = 100) on the 4.5k mesh, dt = 5 ms, 6 s from rest: the flow
+    sheds vortices and the last two periods' C_D,max and C_L,max are within 3 %
+    of Schaefer & Turek's ranges ([3.22, 3.24], [0.99, 1.01]). Measured: 3.19 and
+    0.981. The Strouhal number, 0.279, is 5 % below its range [0.295, 0.305]:
+    implicit Euler's numerical viscosity U^2 dt / 2 = 2.5e-3 m^2/s exceeds nu
+    (1e-3 m^2/s) at this dt (at dt = 10 ms St was 0.260)."""
+    r = dfg_ours.run("DFG 2D-2", str(dfg_meshes[0.02]), 0.005, 6.0, "lu")
+    v = r["values"]
+    print("DFG 2D-2", v, f"{r['cpu_seconds']:.1f} CPU s")
+    ranges = dfg_case.CASES["DFG 2D-2"]["ranges"]
+    for k in ("C_D,max", "C_L,max"):
+        lo, hi = ranges[k]
+        assert v[k] is not None and 0.97 * lo <= v[k] <= 1.03 * hi, (k, v)
