@@ -105,8 +105,59 @@ TABLES = {
 }
 
 
+def by_seed(source: str) -> dict[int, dict]:
+    """The finished rows of ``source``, by seed."""
+    return {int(r["seed"]): r for r in read_rows(source) if r.get("status", "done") == "done"}
+
+
+def table_water_force() -> str:
+    """Section 3: the 2D channel in water with the defaults, per seed: the
+    drag, the static drag, the fluid's own force (mean over the window, its
+    standard deviation in time) and its share of the drag."""
+    wet = by_seed("water2d_zeta1e-6.csv")
+    lines = ["| seed | drag [N/m] | static drag [N/m] | fluid's own force [N/m] | its std [N/m] | of the drag |",
+             "|---|---|---|---|---|---|"]
+    for k in sorted(wet):
+        r = wet[k]
+        lines.append(f"| {k} | {r['drag_mean']:.0f} | {r['drag_static']:.0f} | {r['fluid_force_mean']:.2f} | "
+                     f"{r['fluid_force_std']:.1f} | {100 * r['fluid_force_mean'] / r['drag_mean']:.2f} % |")
+    return "\n".join(lines)
+
+
+def table_dry_water() -> str:
+    """Section 4: the same seeds dry and in water: the drags, the static drags,
+    P and their ratios, with the mean and standard error over the seeds."""
+    dry, wet = by_seed("dry2d_zeta1e-6.csv"), by_seed("water2d_zeta1e-6.csv")
+    seeds = sorted(set(dry) & set(wet))
+    if not seeds:
+        raise ValueError("table dry_water: no seed run both dry and in water")
+    lines = ["| seed | drag dry / water [N/m] | ratio | static drag dry / water [N/m] | P dry / water [Pa] "
+             "| ratio of P |", "|---|---|---|---|---|---|"]
+    for k in seeds:
+        d, w = dry[k], wet[k]
+        lines.append(f"| {k} | {d['drag_mean']:.0f} / {w['drag_mean']:.0f} | {w['drag_mean'] / d['drag_mean']:.2f} | "
+                     f"{d['drag_static']:.0f} / {w['drag_static']:.0f} | {d['P']:.0f} / {w['P']:.0f} | "
+                     f"{w['P'] / d['P']:.2f} |")
+    rd = mean_sem([wet[k]["drag_mean"] / dry[k]["drag_mean"] for k in seeds])
+    rp = mean_sem([wet[k]["P"] / dry[k]["P"] for k in seeds])
+
+    def avg(src, key):
+        return mean_sem([src[k][key] for k in seeds])[0]
+
+    lines.append(f"| mean | {avg(dry, 'drag_mean'):.0f} / {avg(wet, 'drag_mean'):.0f} | {rd[0]:.2f} +- {rd[1]:.2f} | "
+                 f"{avg(dry, 'drag_static'):.0f} / {avg(wet, 'drag_static'):.0f} | {avg(dry, 'P'):.0f} / "
+                 f"{avg(wet, 'P'):.0f} | {rp[0]:.2f} +- {rp[1]:.2f} |")
+    return "\n".join(lines)
+
+
+#: tables made by a function of their own (several files, per-seed rows)
+SPECIAL = {"water_force": table_water_force, "dry_water": table_dry_water}
+
+
 def table(name: str) -> str:
     """The markdown of table ``name`` from its CSV."""
+    if name in SPECIAL:
+        return SPECIAL[name]()
     source, keys, order, columns = TABLES[name]
     rows = [r for r in read_rows(source) if r.get("status", "done") == "done"]
     groups: dict[tuple, list[dict]] = {}
@@ -121,16 +172,17 @@ def table(name: str) -> str:
     return "\n".join(lines)
 
 
-MARKED = re.compile(r"(<!-- table: (\w+) -->\n)(.*?)(\n<!-- end table -->)", re.S)
+#: a marked table: its body holds no marker (an empty body is allowed)
+MARKED = re.compile(r"(<!-- table: (\w+) -->\n)((?:(?!<!--).)*?)(\n?<!-- end table -->)", re.S)
 
 
 def rebuild(text: str) -> str:
     """``text`` with every marked table rebuilt from its data."""
     names = [m.group(2) for m in MARKED.finditer(text)]
-    unknown = sorted(set(names) - set(TABLES))
+    unknown = sorted(set(names) - set(TABLES) - set(SPECIAL))
     if unknown:
         raise ValueError(f"docs/results.md marks tables {unknown} that TABLES does not define")
-    return MARKED.sub(lambda m: m.group(1) + table(m.group(2)) + m.group(4), text)
+    return MARKED.sub(lambda m: m.group(1) + table(m.group(2)) + "\n<!-- end table -->", text)
 
 
 def main(argv=None) -> int:

@@ -18,7 +18,7 @@ def test_the_tables_of_results_md_are_rebuilt_from_docs_data():
     mr = make_results()
     text = mr.DOC.read_text()
     marked = [m.group(2) for m in mr.MARKED.finditer(text)]
-    assert set(marked) == set(mr.TABLES)  # every defined table is in the document
+    assert set(marked) == set(mr.TABLES) | set(mr.SPECIAL)  # every defined table is in the document
     assert mr.rebuild(text) == text, "run python docs/make_results.py"
     # a number changed by hand in a table is put back from the data
     first = next(mr.MARKED.finditer(text))
