@@ -395,3 +395,17 @@ def test_linear_solvers_by_name(small):
     assert make(small).solver_kind == "lu"
     with pytest.raises(ValueError, match="solver='nope': allowed 'auto', 'lu', 'direct' or 'iterative'"):
         make(small, solver="nope")
+
+
+def test_a_with_block_frees_the_petsc_objects():
+    """``with FluidSolver(...)``: a step inside conserves the mass flux (what
+    enters leaves, to the solver's tolerance), and the PETSc objects are freed
+    on leaving (handles 0; a second destroy is harmless)."""
+    umax = 0.01
+    prof = lambda x, t: np.vstack([4 * umax * x[1] * (H - x[1]) / H**2, 0 * x[0]])  # noqa: E731
+    with channel_solver(channel(H / 8), prof, density=1000.0, viscosity=1.0) as s:
+        s.step(1.0)
+        assert abs(sum(s.mass_balance())) < 1e-8 * umax * H
+        b = s.b
+    assert b.handle == 0
+    s.destroy()

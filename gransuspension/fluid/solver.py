@@ -567,11 +567,22 @@ class FluidSolver:
         return FluidOutput(self, directory, suffix)
 
     def destroy(self) -> None:
-        """Free the PETSc objects."""
+        """Free the PETSc objects (matrices, vectors, the linear solver's KSP);
+        the solver cannot step afterwards. Called on leaving a ``with`` block."""
+        if getattr(self, "_destroyed", False):
+            return
         self.linear.destroy()
         for obj in (self._A_block, self.b, getattr(self, "_stress_vec", None)):
             if obj is not None:
                 obj.destroy()
+        self._destroyed = True
+
+    def __enter__(self) -> FluidSolver:
+        """``with FluidSolver(...) as fluid:`` frees its PETSc objects at the end."""
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.destroy()
 
     # ---------------------------------------------------------- checkpoints
     #: the fields of a checkpoint (those the solver has), and those a restart
