@@ -99,6 +99,9 @@ def main():
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    from gransuspension import provenance
+
+    st = provenance.stamp(Path(__file__).resolve().parent)  # the code that runs: taken before the runs
     t, v, cpu, n, nv, mesh = ours(args.steps, args.seed)
     ours_s = float(np.median(cpu[5:] if len(cpu) > 10 else cpu))
     print(f"ours: {n} grains, {nv} vertices, {ours_s:.4f} CPU s/step", flush=True)
@@ -120,7 +123,7 @@ def main():
         for k in range(9, len(t), 10):
             print(f"  t = {t[k]:.2f} s: ours {-v[k] * 1e3:7.3f} mm/s, MigFlow {-vm[k] * 1e3:7.3f} mm/s")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps({"cases": [case]}, indent=1))
+    RESULTS.write_text(json.dumps({**st, "cases": [case]}, indent=1))
     print(f"wrote {RESULTS}")
 
 
