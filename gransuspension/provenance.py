@@ -15,18 +15,23 @@ from pathlib import Path
 __all__ = ["commit", "stamp"]
 
 _ROOT = Path(__file__).resolve().parent.parent
+#: folders of results (not code): their changes do not make a checkout dirty
+_RESULTS = ("benchmarks/results/", "docs/data/")
 
 
 def commit(where: Path | str | None = None) -> str:
     """The git commit (40 hex digits) of the checkout holding ``where`` (default:
-    this package's source), with ``+dirty`` when tracked files differ from it;
+    this package's source), with ``+dirty`` when tracked files other than
+    results (``benchmarks/results/``, ``docs/data/``) differ from it;
     ``"unknown"`` outside a git checkout (an installed wheel)."""
     cwd = Path(where) if where is not None else _ROOT
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True,
                               check=True, timeout=10).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=cwd,
-                               capture_output=True, text=True, check=True, timeout=10).stdout.strip()  # fmt: skip
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=cwd,
+                                capture_output=True, text=True, check=True, timeout=10).stdout.splitlines()  # fmt: skip
+        # results being rewritten are not the code that made them
+        dirty = [ln for ln in status if not ln[3:].startswith(_RESULTS)]
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return head + ("+dirty" if dirty else "")
