@@ -72,24 +72,13 @@ class ChannelScene(DragScene):
             (lambda q: np.ones(len(q), bool))  # fmt: skip
         free = self._lattice(bed_top + 1.05 * rmax, n, clear)
         gr.add(free, self._radii(len(free)), p["density"])
-        self.grains = gr
-        self.n_initial = gr.n
-        top = float(free[:, 1].max()) + rmax if len(free) else bed_top
-        height = max(top, yc + R + 2 * rmax) + p["headroom"] + 2.2 * rmax
-        g["height"] = height
-        g["H"] = top
+        self._take_grains(gr, free, bed_top, yc)
+        height = g["height"]
         self.n_row = len(self._lattice(0.0, 10**9, lambda q: np.ones(len(q), bool), y_stop=1e-9))
-        self.flowing = False
-        self.static = None
-        self.measured_speed = float("nan")
-        self._speed = []
-        self.wall_seconds = 0.0
         self._deficit = 0
-        self._grid = None
         self._parked = np.zeros(gr.n, dtype=bool)
         self._n_parked = 0
-        self.removed = 0  # bed grains that left (removed, or parked when immersed)
-        self.reloaded = 0  # grains put back at the top
+        # removed: bed grains that left (removed, or parked when immersed); reloaded: put back at the top
         # the fluid mesh: from the middle of the bed (the bed grains leave it
         # through its open bottom and are removed below it) to the channel's
         # top (a layer of clear fluid above the column): no grain appears or

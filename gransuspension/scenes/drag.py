@@ -67,6 +67,27 @@ class DragScene:
         self.immersed = self.parameters.immersed
         self.rng = np.random.default_rng(self.parameters.seed)
 
+    def _take_grains(self, grains, free, bottom: float, y_c: float) -> None:
+        """Keep ``grains`` (``free``: the free grains' sites [m]) and set the
+        column's top ``H`` (``bottom`` [m] when there are none) and the domain's
+        ``height`` [m]: above the column and the cylinder (centre ``y_c``), with
+        the headroom; and the run's state before its first step."""
+        p = self.params
+        rmax = self.parameters.r_max
+        self.grains = grains
+        self.n_initial = grains.n
+        top = float(free[:, 1].max()) + rmax if len(free) else bottom
+        self.geometry["height"] = max(top, y_c + 0.5 * p["diameter"] + 2 * rmax) + p["headroom"] + 2.2 * rmax
+        self.geometry["H"] = top
+        self.flowing = False
+        self.static = None
+        self.measured_speed = float("nan")
+        self._speed = []
+        self.wall_seconds = 0.0
+        self._grid = None
+        self.removed = 0
+        self.reloaded = 0
+
     def _grain_count(self, fits: float) -> int:
         """The number of free grains: ``n_grains``, or the ``fits`` grains the
         column of ``fill_height`` holds at the scene's packing fraction; an

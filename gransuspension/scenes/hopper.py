@@ -89,23 +89,11 @@ class HopperScene(DragScene):
         free = self._lattice(1.05 * rmax, n, inside)
         gr = Grains(dim)
         gr.add(free, self._radii(len(free)), p["density"])
-        self.grains = gr
-        self.n_initial = gr.n
-        top = float(free[:, 1].max()) + rmax if len(free) else yf
-        height = max(top, yc + R + 2 * rmax) + p["headroom"] + 2.2 * rmax
-        g["height"] = height
-        g["H"] = top
+        self._take_grains(gr, free, yf, yc)
+        height = g["height"]
         self.reload_level = yf + (p["fill_height"] - 4 * r if p["reload_level"] is None else p["reload_level"])
         g["reload_level"] = self.reload_level
-        self.flowing = False
-        self.static = None
-        self.measured_speed = float("nan")
-        self._speed = []
-        self.wall_seconds = 0.0
-        self._grid = None
         self._last_reload = -np.inf
-        self.removed = 0
-        self.reloaded = 0
         a0, a1 = 0.5 * (W - p["aperture"]), 0.5 * (W + p["aperture"])
 
         def gate(walls):
