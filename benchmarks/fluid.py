@@ -107,6 +107,9 @@ def mms_series() -> list[dict]:
 
 
 def main(quick: bool = False) -> dict:
+    from gransuspension import provenance
+
+    st = provenance.stamp(Path(__file__).resolve().parent)  # the code that runs: taken before the runs
     tic = time.perf_counter()
     cases = []
     plan = QUICK if quick else CASES
@@ -138,9 +141,10 @@ def main(quick: bool = False) -> dict:
     if len(one) == 2 and one[0]["ours"] and one[1]["ours"]:
         speedup = one[0]["ours"]["seconds_per_step"] / one[1]["ours"]["seconds_per_step"]
     result = {
+        **st,
         "problem": {"density": RHO, "viscosity": ETA, "inlet_velocity": U_IN, "dt": DT,
                     "porosity": 1.0, "start": "rest"},  # fmt: skip
-        "machine": "2 shared CPU cores (other jobs running): timings are noisy",
+        "machine_note": "2 CPU cores: timings are noisy; ratios of the same run",
         "cases": cases,
         "speedup_2_ranks_largest_2d": speedup,
         "mms": [] if quick else mms_series(),
