@@ -260,6 +260,29 @@ class RunGuards:
             logger.error("run stopped by the %r guard: %s", guard, text)
         raise err
 
+    def agreed(self, comm, check: typing.Callable[[], None]) -> None:
+        """Run ``check()`` (checks that may raise :class:`SimulationError`) on
+        every rank of ``comm`` and agree: when any rank's check fails, every
+        rank raises (the first failing rank's guard and message), so that no
+        rank goes on to a collective call the others never make. Collective
+        (one allgather) when ``comm`` has more than one rank."""
+        err = None
+        try:
+            check()
+        except SimulationError as e:
+            err = e
+        if comm is not None and comm.size > 1:
+            found = comm.allgather(None if err is None else (err.guard, str(err), err.time, err.step))
+            first = next((k for k, f in enumerate(found) if f is not None), None)
+            if first is not None and err is None:
+                guard, text, t, step = found[first]
+                err = SimulationError(f"rank {first} stopped the run: {text}", guard=guard, time=t, step=step,
+                                      where={"rank": first})  # fmt: skip
+                if self.rank == 0:
+                    logger.error("run stopped by the %r guard on rank %d: %s", guard, first, text)
+        if err is not None:
+            raise err
+
     # --------------------------------------------------------------- checks
     def check_report(self, grain_solver, report, step: int, t0: float, dt: float) -> None:
         """After a grain step (its :class:`~gransuspension.grains.StepReport`):

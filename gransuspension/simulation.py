@@ -309,11 +309,17 @@ class Simulation:
         n, dim = gs.grains.n, gs.dim
         step_no = self.step_count + 1
         self._t0 = gs.time
-        bad = first_nonfinite(gs.grains.x, gs.grains.u, gs.grains.omega)
-        if bad is not None:
-            self._fail("nan", f"grain {bad} has a non-finite position or velocity (x={gs.grains.x[bad].tolist()}, "
-                       f"u={gs.grains.u[bad].tolist()}) at the start of the step", step_no, dt,
-                       grain=bad, position=gs.grains.x[bad].tolist())  # fmt: skip
+        # distributed grains: each rank checks its own, and they agree (no rank left waiting)
+        agree = self.comm if getattr(gs, "partition", None) is not None else None
+
+        def finite_at_start():
+            bad = first_nonfinite(gs.grains.x, gs.grains.u, gs.grains.omega)
+            if bad is not None:
+                self._fail("nan", f"grain {bad} has a non-finite position or velocity (x={gs.grains.x[bad].tolist()}, "
+                           f"u={gs.grains.u[bad].tolist()}) at the start of the step", step_no, dt,
+                           grain=bad, position=gs.grains.x[bad].tolist())  # fmt: skip
+
+        self.watch.agreed(agree, finite_at_start)
         x_before = gs.grains.x.copy()
         extra = None
         if self.extra_forces is not None:
@@ -381,14 +387,18 @@ class Simulation:
             # the grain solver's time is the reference: keep the fluid on it
             self.fluid.t = gs.time
         gr = gs.grains
-        bad = first_nonfinite(gr.x, gr.u, gr.omega)
-        if bad is not None:
-            self._fail("nan", f"grain positions or velocities became non-finite: grain {bad}, at "
-                       f"x={x_before[bad].tolist()} m at the start of the step", step_no, dt,
-                       grain=bad, position=x_before[bad].tolist())  # fmt: skip
-        self.watch.check_report(gs, report, step_no, self._t0, dt)
-        inlet = self.fluid.max_inlet_speed(self.time) if self.fluid is not None else 0.0
-        self.watch.check_speed(gr, step_no, self._t0, dt, inlet_speed=inlet)
+
+        def sound_after_step():
+            bad = first_nonfinite(gr.x, gr.u, gr.omega)
+            if bad is not None:
+                self._fail("nan", f"grain positions or velocities became non-finite: grain {bad}, at "
+                           f"x={x_before[bad].tolist()} m at the start of the step", step_no, dt,
+                           grain=bad, position=x_before[bad].tolist())  # fmt: skip
+            self.watch.check_report(gs, report, step_no, self._t0, dt)
+            inlet = self.fluid.max_inlet_speed(self.time) if self.fluid is not None else 0.0
+            self.watch.check_speed(gr, step_no, self._t0, dt, inlet_speed=inlet)
+
+        self.watch.agreed(agree, sound_after_step)
         self.step_count += 1
         self._last_dt = dt
         self._consistent = True
@@ -443,9 +453,13 @@ class Simulation:
                 write_now = self.output is not None and self.output_every and self.step_count % self.output_every == 0
                 ckpt_now = self.checkpoint_dir is not None and self.checkpoint_every and (
                     self.step_count % self.checkpoint_every == 0)  # fmt: skip
-                self.watch.check_escape(self.grains, self.step_count, self.time, coupling=self.coupling,
-                                        mesh_box=self._mesh_box,
-                                        exact=bool(write_now or ckpt_now))  # fmt: skip
+                exact = bool(write_now or ckpt_now)
+                self.watch.agreed(
+                    self.comm if getattr(self.grains, "partition", None) is not None else None,
+                    lambda exact=exact: self.watch.check_escape(self.grains, self.step_count, self.time,
+                                                                coupling=self.coupling, mesh_box=self._mesh_box,
+                                                                exact=exact),
+                )  # fmt: skip
                 if write_now:
                     self.write()
                 if ckpt_now:

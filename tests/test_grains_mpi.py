@@ -132,6 +132,15 @@ def test_checkpoint_on_2_ranks_restarts_on_1_and_3(tmp_path):
             assert np.allclose(f, full["loads"][wall], atol=0.05, rtol=0), (n, wall)
 
 
+def test_a_guard_failing_on_one_rank_stops_every_rank(tmp_path):
+    """NaN in one rank's grains: every rank raises the "nan" guard at the same
+    step (the guards agree), instead of the others waiting in the next exchange."""
+    r = run(2, "nan", tmp_path / "nan.json", timeout=300)
+    assert [s["guard"] for s in r["stopped"]] == ["nan", "nan"]
+    assert r["stopped"][0]["step"] == r["stopped"][1]["step"] == 4
+    assert "rank 1 stopped the run" in r["stopped"][0]["message"]
+
+
 # ------------------------------------------------------ one rank, no mpirun
 
 

@@ -14,6 +14,9 @@ Modes (rank 0 writes ``out.json``; tests/test_grains_mpi.py compares ranks):
   normal impulse of its floor contact on its owner.
 * ``checkpoint ckdir``: the pile through :class:`Simulation`, a checkpoint
   after N steps, N more; ``resume ckfile``: restart it on this number of ranks.
+* ``nan``: the pile through :class:`Simulation`; after step 3 the last rank
+  makes one of its grains' velocity NaN: every rank must stop with the
+  ``"nan"`` guard at the next step (none left waiting in a collective call).
 """
 
 from __future__ import annotations
@@ -181,6 +184,26 @@ def resume(out, ckfile, n=20):
                                          "step": sim.step_count, "restored": back}))  # fmt: skip
 
 
+def nan(out):
+    from gransuspension.guards import SimulationError
+
+    gs, grains, walls = from_state(settled_state())
+    sim = Simulation(gs)
+
+    def poison(sim, info):
+        if info.step == 3 and COMM.rank == COMM.size - 1 and sim.grains.grains.n:
+            sim.grains.grains.u[0, 0] = np.nan
+
+    stopped = None
+    try:
+        sim.run(gs.time + 10 * DT, DT, callback=poison)
+    except SimulationError as e:
+        stopped = {"guard": e.guard, "step": e.step, "message": str(e)}
+    every = COMM.gather(stopped, root=0)
+    if COMM.rank == 0:
+        Path(out).write_text(json.dumps({"ranks": COMM.size, "stopped": every, "steps": sim.step_count}))
+
+
 if __name__ == "__main__":
     mode, out = sys.argv[1], sys.argv[2]
     if mode == "pile":
@@ -197,5 +220,7 @@ if __name__ == "__main__":
         checkpoint(out, sys.argv[3])
     elif mode == "resume":
         resume(out, sys.argv[3])
+    elif mode == "nan":
+        nan(out)
     else:
-        raise SystemExit(f"mode {mode!r}: allowed pile, pile-slabs, pile-empty, flow, cross, checkpoint, resume")
+        raise SystemExit(f"mode {mode!r}: allowed pile, pile-slabs, pile-empty, flow, cross, checkpoint, resume, nan")
