@@ -150,6 +150,12 @@ class CouplingInfo(typing.NamedTuple):
 class Coupling:
     r"""Porosity, drag and force exchange between grains and a fluid (module docstring).
 
+    Why one class of ~500 lines: the location of the grains in the mesh, the
+    kernel weights, the Patankar prediction and the record of the last step
+    are one state shared by the spreading (before the fluid step) and the
+    sampling (after it), and its checkpoints keep it whole; the weights
+    themselves are :mod:`~gransuspension.kernels`', the forms the fluid's.
+
     Args:
         grains: the :class:`~gransuspension.grains.GrainSolver` of the grains.
         fluid: a :class:`~gransuspension.fluid.FluidSolver` built with

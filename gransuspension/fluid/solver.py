@@ -104,6 +104,13 @@ JIT_OPTIONS = {
 class FluidSolver:
     r"""Implicit VANS step (Eq. 20-21) on a gmsh mesh, P1-P1 PSPG/SUPG/LSIC.
 
+    Why one class of ~500 lines: the compiled forms, the fields they read, the
+    assembled operator and the subscales are one state that every step, the
+    diagnostics and the checkpoints use together; the boundary conditions
+    (:mod:`~gransuspension.fluid.boundaries`), the linear solvers
+    (:mod:`~gransuspension.fluid.linear`), the mesh reading and the output are
+    modules of their own, the forms pure UFL in :mod:`gransuspension.forms`.
+
     Changeable between steps without recompiling: ``viscosity.value`` [Pa s],
     ``outlet_pressure[name].value`` [Pa], the coefficient Functions, dt (an
     argument of :meth:`step`). Density and gravity are fixed at construction (the
