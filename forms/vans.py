@@ -115,10 +115,13 @@ WEAK_SLIP_PENALTY = 1e3
 class Outlet(typing.NamedTuple):
     """An outlet: its boundary measure and the pressure imposed there.
 
-    Args:
-        ds: boundary measure restricted to the outlet facets (``ds(tag)``).
-        pressure: UFL expression of the imposed (dynamic) pressure [Pa], or
-            ``None`` for the natural outlet (pressure 0).
+    Parameters
+    ----------
+    ds
+        boundary measure restricted to the outlet facets (``ds(tag)``).
+    pressure
+        UFL expression of the imposed (dynamic) pressure [Pa], or
+        ``None`` for the natural outlet (pressure 0).
     """
 
     ds: ufl.Measure
@@ -129,13 +132,17 @@ class SolidFlux(typing.NamedTuple):
     """The grains' volume flux :math:`q_s = q_0 + B v - K \nabla p` [m/s] of the
     new step (see the module docstring), as three coefficients.
 
-    Args:
-        base: :math:`q_0` [m/s] (UFL vector): the part that does not depend on
-            the new fluid velocity and pressure.
-        drag: :math:`B` (-): the solid fraction that follows the new superficial
-            fluid velocity :math:`v` through the drag.
-        pressure: :math:`K` [m^3 s/kg]: the grains' answer to the new pressure
-            gradient [Pa/m].
+    Parameters
+    ----------
+    base
+        :math:`q_0` [m/s] (UFL vector): the part that does not depend on
+        the new fluid velocity and pressure.
+    drag
+        :math:`B` (-): the solid fraction that follows the new superficial
+        fluid velocity :math:`v` through the drag.
+    pressure
+        :math:`K` [m^3 s/kg]: the grains' answer to the new pressure
+        gradient [Pa/m].
     """
 
     base: typing.Any
@@ -146,15 +153,21 @@ class SolidFlux(typing.NamedTuple):
 class VANSForms(typing.NamedTuple):
     """The UFL forms of one VANS step.
 
-    Attributes:
-        a: bilinear form (system matrix) on the blocked space.
-        L: linear form (right-hand side).
-        a_schur: bilinear form on a scalar P1 pressure space approximating the
-            pressure Schur complement (for a FieldSplit preconditioner).
-        mass_source: the term :math:`(\\phi^n-\\phi^{n-1})/\\Delta t` [1/s] (UFL), 0
-            when the porosity is constant or when the solid flux replaces it.
-        subscale: the expression of the new velocity subscale :math:`v'^{n+1}`
-            [m/s] at the new solution (UFL), ``None`` with quasi-static subscales.
+    Attributes
+    ----------
+    a
+        bilinear form (system matrix) on the blocked space.
+    L
+        linear form (right-hand side).
+    a_schur
+        bilinear form on a scalar P1 pressure space approximating the
+        pressure Schur complement (for a FieldSplit preconditioner).
+    mass_source
+        the term :math:`(\\phi^n-\\phi^{n-1})/\\Delta t` [1/s] (UFL), 0
+        when the porosity is constant or when the solid flux replaces it.
+    subscale
+        the expression of the new velocity subscale :math:`v'^{n+1}`
+        [m/s] at the new solution (UFL), ``None`` with quasi-static subscales.
     """
 
     a: ufl.Form
@@ -174,13 +187,19 @@ def stabilisation(h, a, rho, eta, dt, drag=None, lsic_floor: bool = False):
     module docstring: the step's tau, the steady (quasi-static) tau_s it tends to
     when dt grows, and the LSIC parameter.
 
-    Args:
-        h: element size [m] (UFL, e.g. ``ufl.CellDiameter(mesh)``).
-        a: advecting velocity [m/s] (UFL vector).
-        rho: fluid density [kg/m^3]; eta: dynamic viscosity [Pa s]; dt: time step [s].
-        drag: implicit drag-coefficient density G [kg/(m^3 s)] or None.
-        lsic_floor: keep the viscous part :math:`\\nu/3` of tau_lsic (measured on
-            DFG 2D-1: it held the drag 0.06 % below the reference under refinement).
+    Parameters
+    ----------
+    h
+        element size [m] (UFL, e.g. ``ufl.CellDiameter(mesh)``).
+    a
+        advecting velocity [m/s] (UFL vector).
+    rho
+        fluid density [kg/m^3]; eta: dynamic viscosity [Pa s]; dt: time step [s].
+    drag
+        implicit drag-coefficient density G [kg/(m^3 s)] or None.
+    lsic_floor
+        keep the viscous part :math:`\\nu/3` of tau_lsic (measured on
+        DFG 2D-1: it held the drag 0.06 % below the reference under refinement).
     """
     nu = eta / rho
     a2 = ufl.dot(a, a)
@@ -220,68 +239,91 @@ def vans_step(
 ) -> VANSForms:
     """Forms of the VANS step (Eq. 20-21) on the blocked P1 space ``W``.
 
-    Args:
-        W: blocked space ``("Lagrange", 1, (gdim+1,))`` (a dolfinx FunctionSpace or
-            anything ``ufl.TrialFunction`` accepts).
-        u_old: the previous solution on ``W`` (its velocity part is :math:`v^n`).
-        phi: porosity :math:`\\phi^n` (-), in (0, 1] (DG coefficient or Constant).
-        rho: fluid density [kg/m^3] (Constant); eta: dynamic viscosity [Pa s];
-        dt: time step [s] (Constant).
-        phi_old: porosity :math:`\\phi^{n-1}`; ``None`` when the porosity does not
-            change (the :math:`\\partial\\phi/\\partial t` terms are then left out).
-        gravity: gravity g [m/s^2] (Constant vector) or ``None`` when it is absorbed
-            in a dynamic pressure :math:`p - \\rho g\\cdot x` (exact here, since the
-            weight :math:`\\phi\\rho g` and the pressure term :math:`\\phi\\nabla p`
-            share the factor :math:`\\phi`).
-        drag: implicit drag-coefficient density G [kg/(m^3 s)] or ``None``.
-        force: explicit interaction force density F on the fluid [N/m^3] (UFL
-            vector) or ``None``.
-        source: any other force density [N/m^3] (UFL vector, e.g. a manufactured
-            source), integrated with the consistent rule, or ``None``.
-        pressure_drag: coefficient C (-) of an extra pressure force
-            :math:`-C\nabla p` on the fluid, or ``None``: the drag of grains whose
-            predicted velocity holds their own pressure force (Patankar with the
-            pressure of the new step, Eq. 22; see :mod:`gransuspension.coupling`).
-            Integrated with the interaction rule.
-        outlets: :class:`Outlet` boundaries (do-nothing term with imposed pressure).
-        weak_slip: boundary measure of free-slip facets whose normal is not a
-            coordinate axis (those are set strongly, by rows): no normal flow is
-            imposed there by the penalty :math:`\\int \\beta\\,(v\\cdot n)(w\\cdot n)`,
-            :math:`\\beta = 10^3(\\rho h/\\Delta t + \\eta/h)` [kg/(m^2 s)] (the
-            tangential traction stays the natural 0). The normal velocity left is
-            the wall's pressure over beta: ~1e-5 m/s for 300 Pa in water at
-            h = 12.5 mm, dt = 1 ms.
-        quadrature_degree: quadrature degree of every integral (2 integrates the
-            P1 mass matrix exactly; without a fixed degree assembly is ~6x slower).
-        pressure_space: scalar P1 space; when given, ``a_schur`` is built on it.
-        continuity_scale: factor [kg/(m^2 s)] multiplying the continuity equation
-            (Eq. 20 with its PSPG term) and ``a_schur``. It does not change the
-            solution; ``rho l / dt`` (l a cell size) balances the momentum and
-            continuity rows, so that a Krylov tolerance on the whole residual also
-            bounds the mass balance (with 1: 4e-5 relative mass error at rtol 1e-8).
-        lumped_interaction: integrate the Galerkin terms :math:`\\int G v\\cdot w` and
-            :math:`\\int F\\cdot w` with the vertex rule (a lumped, diagonal drag
-            block). With G and F built from grains by the nodal kernel of
-            :mod:`gransuspension.coupling`, the drag the fluid receives is then
-            exactly the opposite of the sum of the grains' drag forces (momentum
-            conserved to round-off). The stabilisation residuals keep the
-            consistent quadrature.
-        solid_flux: a :class:`SolidFlux`: the continuity equation as the
-            mixture's incompressibility, :math:`\\nabla\\cdot(v + q_s) = 0`, instead
-            of Eq. 20 (``phi_old`` is then not used).
-        subscale: the velocity subscale :math:`v'^n` [m/s] of the last step (a
-            vector coefficient on the quadrature points of ``quadrature_degree``):
-            the dynamic subscales of the module docstring, whose steady states do
-            not depend on dt; ``None``: quasi-static subscales (:math:`v'^n = 0`).
-            ``VANSForms.subscale`` is then the expression of :math:`v'^{n+1}`.
-        solution: the Function on ``W`` that holds the new step's solution (for
-            the expression of :math:`v'^{n+1}`), with ``subscale``.
-        viscous_stress: the recovered viscous stress :math:`T_h` [Pa] (a P1 tensor
-            coefficient, :func:`viscous_stress_form` projected on the nodes) of the
-            last step's velocity: the residual gets its viscous term
-            :math:`-\\nabla\\cdot T_h` (zero in each cell for the P1 velocity itself),
-            lagged by one step (exact in a steady state); ``None``: left out.
-        lsic_floor: see :func:`stabilisation`.
+    Parameters
+    ----------
+    W
+        blocked space ``("Lagrange", 1, (gdim+1,))`` (a dolfinx FunctionSpace or
+        anything ``ufl.TrialFunction`` accepts).
+    u_old
+        the previous solution on ``W`` (its velocity part is :math:`v^n`).
+    phi
+        porosity :math:`\\phi^n` (-), in (0, 1] (DG coefficient or Constant).
+    rho
+        fluid density [kg/m^3] (Constant); eta: dynamic viscosity [Pa s];
+    dt
+        time step [s] (Constant).
+    phi_old
+        porosity :math:`\\phi^{n-1}`; ``None`` when the porosity does not
+        change (the :math:`\\partial\\phi/\\partial t` terms are then left out).
+    gravity
+        gravity g [m/s^2] (Constant vector) or ``None`` when it is absorbed
+        in a dynamic pressure :math:`p - \\rho g\\cdot x` (exact here, since the
+        weight :math:`\\phi\\rho g` and the pressure term :math:`\\phi\\nabla p`
+        share the factor :math:`\\phi`).
+    drag
+        implicit drag-coefficient density G [kg/(m^3 s)] or ``None``.
+    force
+        explicit interaction force density F on the fluid [N/m^3] (UFL
+        vector) or ``None``.
+    source
+        any other force density [N/m^3] (UFL vector, e.g. a manufactured
+        source), integrated with the consistent rule, or ``None``.
+    pressure_drag
+        coefficient C (-) of an extra pressure force
+        :math:`-C\nabla p` on the fluid, or ``None``: the drag of grains whose
+        predicted velocity holds their own pressure force (Patankar with the
+        pressure of the new step, Eq. 22; see :mod:`gransuspension.coupling`).
+        Integrated with the interaction rule.
+    outlets
+        :class:`Outlet` boundaries (do-nothing term with imposed pressure).
+    weak_slip
+        boundary measure of free-slip facets whose normal is not a
+        coordinate axis (those are set strongly, by rows): no normal flow is
+        imposed there by the penalty :math:`\\int \\beta\\,(v\\cdot n)(w\\cdot n)`,
+        :math:`\\beta = 10^3(\\rho h/\\Delta t + \\eta/h)` [kg/(m^2 s)] (the
+        tangential traction stays the natural 0). The normal velocity left is
+        the wall's pressure over beta: ~1e-5 m/s for 300 Pa in water at
+        h = 12.5 mm, dt = 1 ms.
+    quadrature_degree
+        quadrature degree of every integral (2 integrates the
+        P1 mass matrix exactly; without a fixed degree assembly is ~6x slower).
+    pressure_space
+        scalar P1 space; when given, ``a_schur`` is built on it.
+    continuity_scale
+        factor [kg/(m^2 s)] multiplying the continuity equation
+        (Eq. 20 with its PSPG term) and ``a_schur``. It does not change the
+        solution; ``rho l / dt`` (l a cell size) balances the momentum and
+        continuity rows, so that a Krylov tolerance on the whole residual also
+        bounds the mass balance (with 1: 4e-5 relative mass error at rtol 1e-8).
+    lumped_interaction
+        integrate the Galerkin terms :math:`\\int G v\\cdot w` and
+        :math:`\\int F\\cdot w` with the vertex rule (a lumped, diagonal drag
+        block). With G and F built from grains by the nodal kernel of
+        :mod:`gransuspension.coupling`, the drag the fluid receives is then
+        exactly the opposite of the sum of the grains' drag forces (momentum
+        conserved to round-off). The stabilisation residuals keep the
+        consistent quadrature.
+    solid_flux
+        a :class:`SolidFlux`: the continuity equation as the
+        mixture's incompressibility, :math:`\\nabla\\cdot(v + q_s) = 0`, instead
+        of Eq. 20 (``phi_old`` is then not used).
+    subscale
+        the velocity subscale :math:`v'^n` [m/s] of the last step (a
+        vector coefficient on the quadrature points of ``quadrature_degree``):
+        the dynamic subscales of the module docstring, whose steady states do
+        not depend on dt; ``None``: quasi-static subscales (:math:`v'^n = 0`).
+        ``VANSForms.subscale`` is then the expression of :math:`v'^{n+1}`.
+    solution
+        the Function on ``W`` that holds the new step's solution (for
+        the expression of :math:`v'^{n+1}`), with ``subscale``.
+    viscous_stress
+        the recovered viscous stress :math:`T_h` [Pa] (a P1 tensor
+        coefficient, :func:`viscous_stress_form` projected on the nodes) of the
+        last step's velocity: the residual gets its viscous term
+        :math:`-\\nabla\\cdot T_h` (zero in each cell for the P1 velocity itself),
+        lagged by one step (exact in a steady state); ``None``: left out.
+    lsic_floor
+        see :func:`stabilisation`.
     """
     mesh = W.mesh
     gdim = mesh.geometry.dim

@@ -86,14 +86,21 @@ __all__ = ["Coupling", "CouplingInfo", "drag_coefficient", "grain_contact_forces
 def drag_coefficient(d, slip, phi, rho, eta, dim: int) -> np.ndarray:
     r"""Drag coefficient gamma of Eq. 19 (Dallavalle with the porosity correction).
 
-    Args:
-        d: grain diameters [m] (N,).
-        slip: norms of the slip velocity :math:`|u - v/\phi|` [m/s] (N,).
-        phi: porosity at the grains (-) (N,).
-        rho: fluid density [kg/m^3]; eta: dynamic viscosity [Pa s].
-        dim: 2 (disks: frontal area d per metre of depth) or 3 (spheres: pi d^2/4).
+    Parameters
+    ----------
+    d
+        grain diameters [m] (N,).
+    slip
+        norms of the slip velocity :math:`|u - v/\phi|` [m/s] (N,).
+    phi
+        porosity at the grains (-) (N,).
+    rho
+        fluid density [kg/m^3]; eta: dynamic viscosity [Pa s].
+    dim
+        2 (disks: frontal area d per metre of depth) or 3 (spheres: pi d^2/4).
 
-    Returns:
+    Returns
+    -------
         gamma (N,) [kg/s] (2D: kg/(s m)): the drag force is gamma times the slip.
     """
     d = np.asarray(d, dtype=float)
@@ -129,14 +136,21 @@ def _weights(lam: np.ndarray) -> np.ndarray:
 class CouplingInfo(typing.NamedTuple):
     """What :meth:`Coupling.prepare` measured.
 
-    Attributes:
-        located: grains found in the mesh (on some rank).
-        outside: grains outside the fluid domain (no fluid force on them).
-        relocated: grains that left the cell of the last step.
-        min_porosity: smallest nodal porosity before clamping (-).
-        clamped: nodes whose porosity was raised to ``min_porosity``.
-        max_patankar: largest dt gamma / m over the grains (-): above ~1 the
-            explicit force would be unstable and Patankar is what keeps the step.
+    Attributes
+    ----------
+    located
+        grains found in the mesh (on some rank).
+    outside
+        grains outside the fluid domain (no fluid force on them).
+    relocated
+        grains that left the cell of the last step.
+    min_porosity
+        smallest nodal porosity before clamping (-).
+    clamped
+        nodes whose porosity was raised to ``min_porosity``.
+    max_patankar
+        largest dt gamma / m over the grains (-): above ~1 the
+        explicit force would be unstable and Patankar is what keeps the step.
     """
 
     located: int
@@ -156,30 +170,37 @@ class Coupling:
     sampling (after it), and its checkpoints keep it whole; the weights
     themselves are :mod:`~gransuspension.kernels`', the forms the fluid's.
 
-    Args:
-        grains: the :class:`~gransuspension.grains.GrainSolver` of the grains.
-        fluid: a :class:`~gransuspension.fluid.FluidSolver` built with
-            ``varying_porosity=True, interaction=True, field_degree=1`` on a
-            simplex mesh.
-        min_porosity: the nodal porosity is kept above this (-), in (0, 1):
-            with the cell kernel a cell smaller than its grains would otherwise
-            give phi <= 0 (the smooth and exact kernels do not, unless grains
-            overlap). Clamped nodes are counted in :class:`CouplingInfo` and
-            warned about once.
-        volume_factor: the fraction f of each grain's volume V the fluid sees,
-            in (0, 1]: the porosity, the buoyancy and the pressure force take
-            f V and the drag (Eq. 19) the diameter of f V (a grain of the same
-            mass, smaller and denser). 1: the grains as they are. In 2D a disk
-            packing (solid fraction ~0.83) is nearly impermeable, which no 3D
-            packing is; MigFlow's 2D drag testcase gives the fluid 0.7 of each
-            disk's area (its ``ratio_2d_3d``), the porosity of a sphere packing.
-        kernel: how grains are spread over the nodes and sample the fluid:
-            ``"smooth"`` (default: right on any mesh, cells larger or smaller
-            than the grains), ``"cell"`` (cheapest; cells several grain
-            diameters wide) or ``"exact"`` (2D disk-triangle overlap);
-            :mod:`gransuspension.kernels` gives their costs.
-        kernel_length: the smooth kernel's support radius [m]; None: three
-            grain diameters or two local cell diameters, the larger.
+    Parameters
+    ----------
+    grains
+        the :class:`~gransuspension.grains.GrainSolver` of the grains.
+    fluid
+        a :class:`~gransuspension.fluid.FluidSolver` built with
+        ``varying_porosity=True, interaction=True, field_degree=1`` on a
+        simplex mesh.
+    min_porosity
+        the nodal porosity is kept above this (-), in (0, 1):
+        with the cell kernel a cell smaller than its grains would otherwise
+        give phi <= 0 (the smooth and exact kernels do not, unless grains
+        overlap). Clamped nodes are counted in :class:`CouplingInfo` and
+        warned about once.
+    volume_factor
+        the fraction f of each grain's volume V the fluid sees,
+        in (0, 1]: the porosity, the buoyancy and the pressure force take
+        f V and the drag (Eq. 19) the diameter of f V (a grain of the same
+        mass, smaller and denser). 1: the grains as they are. In 2D a disk
+        packing (solid fraction ~0.83) is nearly impermeable, which no 3D
+        packing is; MigFlow's 2D drag testcase gives the fluid 0.7 of each
+        disk's area (its ``ratio_2d_3d``), the porosity of a sphere packing.
+    kernel
+        how grains are spread over the nodes and sample the fluid:
+        ``"smooth"`` (default: right on any mesh, cells larger or smaller
+        than the grains), ``"cell"`` (cheapest; cells several grain
+        diameters wide) or ``"exact"`` (2D disk-triangle overlap);
+        :mod:`gransuspension.kernels` gives their costs.
+    kernel_length
+        the smooth kernel's support radius [m]; None: three
+        grain diameters or two local cell diameters, the larger.
 
     Usage each fluid step ``dt`` (what :class:`~gransuspension.simulation.Simulation` does)::
 

@@ -54,10 +54,14 @@ class SimulationError(RuntimeError):
     """A run stopped because its numbers went wrong (the message says what,
     when and where); the outputs and checkpoints written so far are kept.
 
-    Attributes:
-        guard: which guard stopped it (one of :data:`GUARDS`, or None).
-        time: simulated time [s] of the failure; step: the step number that failed.
-        where: a dict locating it (``grain``, ``position``, ``reason``...), or None.
+    Attributes
+    ----------
+    guard
+        which guard stopped it (one of :data:`GUARDS`, or None).
+    time
+        simulated time [s] of the failure; step: the step number that failed.
+    where
+        a dict locating it (``grain``, ``position``, ``reason``...), or None.
     """
 
     def __init__(self, message: str, *, guard: str | None = None, time: float | None = None,
@@ -73,24 +77,32 @@ class SimulationError(RuntimeError):
 class Guards:
     """Thresholds of the runtime guards (module docstring).
 
-    Attributes:
-        max_unconverged: stop after this many consecutive steps whose contact
-            solve did not converge even after the maximum splits (0: never stop,
-            only warn).
-        max_overlap: stop when an interpenetration exceeds this fraction of the
-            smallest grain radius (0 or None: never, the default: a scene may
-            start with overlaps that the solver keeps, see ``overlap_recovery``).
-        overlap_warning: warn above this fraction of the smallest radius.
-        substeps_warning: warn when the grain solver cuts a step into at least
-            this many sub-steps (the time step is large for the grains' speed).
-        max_speed_factor: stop when a free grain moves faster than this times
-            the scene's speed scale (None or 0: never).
-        escape: ``"stop"``, ``"warn"`` or ``"off"``: what to do when grains leave
-            the domain.
-        escape_margin: dry scenes: how far [m] a grain centre may go beyond the
-            bounding box of the mesh boundaries before it counts as escaped
-            (default: a quarter of the box's largest side plus two radii, so
-            grains poured from above a hopper are not flagged).
+    Attributes
+    ----------
+    max_unconverged
+        stop after this many consecutive steps whose contact
+        solve did not converge even after the maximum splits (0: never stop,
+        only warn).
+    max_overlap
+        stop when an interpenetration exceeds this fraction of the
+        smallest grain radius (0 or None: never, the default: a scene may
+        start with overlaps that the solver keeps, see ``overlap_recovery``).
+    overlap_warning
+        warn above this fraction of the smallest radius.
+    substeps_warning
+        warn when the grain solver cuts a step into at least
+        this many sub-steps (the time step is large for the grains' speed).
+    max_speed_factor
+        stop when a free grain moves faster than this times
+        the scene's speed scale (None or 0: never).
+    escape
+        ``"stop"``, ``"warn"`` or ``"off"``: what to do when grains leave
+        the domain.
+    escape_margin
+        dry scenes: how far [m] a grain centre may go beyond the
+        bounding box of the mesh boundaries before it counts as escaped
+        (default: a quarter of the box's largest side plus two radii, so
+        grains poured from above a hopper are not flagged).
     """
 
     max_unconverged: int = 10
@@ -221,9 +233,12 @@ class RunGuards:
     memory (unconverged steps in a row, the scene's speed scale, how often each
     warning was given), which its checkpoints keep (:meth:`state_dict`).
 
-    Args:
-        guards: the thresholds.
-        rank: the MPI rank (only rank 0 logs).
+    Parameters
+    ----------
+    guards
+        the thresholds.
+    rank
+        the MPI rank (only rank 0 logs).
     """
 
     def __init__(self, guards: Guards, rank: int = 0):

@@ -85,10 +85,14 @@ KERNELS = ("cell", "exact", "smooth")
 class NodeWeights(typing.NamedTuple):
     """Each grain's share of each node, as flat triplets (this rank's part).
 
-    Attributes:
-        grain: (nnz,) int64 grain indices.
-        node: (nnz,) int64 local P1 node (dof) indices, owned or ghost.
-        weight: (nnz,) weights; for each grain they sum to 1 over all ranks.
+    Attributes
+    ----------
+    grain
+        (nnz,) int64 grain indices.
+    node
+        (nnz,) int64 local P1 node (dof) indices, owned or ghost.
+    weight
+        (nnz,) weights; for each grain they sum to 1 over all ranks.
     """
 
     grain: np.ndarray
@@ -134,22 +138,34 @@ def smooth_peak_solid_fraction(dim: int, d: float, radius: float) -> float:
 class SpreadingKernel:
     """The node weights of the grains on this rank's part of a simplex mesh.
 
-    Args:
-        kind: ``"cell"``, ``"exact"`` (2D) or ``"smooth"`` (module docstring).
-        comm: the mesh's communicator.
-        dim: 2 or 3.
-        node_x: (n_nodes, dim) coordinates [m] of the local P1 nodes (owned first, then ghosts).
-        n_owned: number of owned nodes.
-        nodal_volume: (n_nodes,) lumped nodal volumes [m^3] (2D: m^2), ghosts' included.
-        node_cell_size: (n_nodes,) the local cell size h [m] at each node, a
-            continuous field the same on every partition (the coupling's lumped
-            L2 projection of the cell diameters).
-        cell_nodes: (C, dim + 1) local nodes of the owned cells, in the cells' vertex order.
-        x0, Jinv: (C, dim) first vertex and (C, dim, dim) inverse Jacobian of
-            each owned cell (barycentric coordinates ``Jinv (x - x0)``).
-        length: the smooth kernel's support radius [m] (None: from the grain
-            and cell sizes).
-        grain_factor, cell_factor: a and b of the default support radius.
+    Parameters
+    ----------
+    kind
+        ``"cell"``, ``"exact"`` (2D) or ``"smooth"`` (module docstring).
+    comm
+        the mesh's communicator.
+    dim
+        2 or 3.
+    node_x
+        (n_nodes, dim) coordinates [m] of the local P1 nodes (owned first, then ghosts).
+    n_owned
+        number of owned nodes.
+    nodal_volume
+        (n_nodes,) lumped nodal volumes [m^3] (2D: m^2), ghosts' included.
+    node_cell_size
+        (n_nodes,) the local cell size h [m] at each node, a
+        continuous field the same on every partition (the coupling's lumped
+        L2 projection of the cell diameters).
+    cell_nodes
+        (C, dim + 1) local nodes of the owned cells, in the cells' vertex order.
+    x0, Jinv
+        (C, dim) first vertex and (C, dim, dim) inverse Jacobian of
+        each owned cell (barycentric coordinates ``Jinv (x - x0)``).
+    length
+        the smooth kernel's support radius [m] (None: from the grain
+        and cell sizes).
+    grain_factor, cell_factor
+        a and b of the default support radius.
     """
 
     def __init__(self, kind: str, *, comm, dim, node_x, n_owned, nodal_volume, node_cell_size, cell_nodes, x0, Jinv,
@@ -202,13 +218,18 @@ class SpreadingKernel:
                 owned: np.ndarray) -> NodeWeights:  # fmt: skip
         """The node weights of the grains (collective).
 
-        Args:
-            x: (N, dim) grain centres [m], the same on every rank.
-            d: (N,) grain diameters [m] (as the fluid sees them).
-            cell, bary: the local cell (-1: none) and barycentric coordinates of
-                each grain's centre (:meth:`Coupling.locate`).
-            owned: the grains this rank owns (their centre is in its cells), each
-                grain owned by one rank at most; the others get no weights.
+        Parameters
+        ----------
+        x
+            (N, dim) grain centres [m], the same on every rank.
+        d
+            (N,) grain diameters [m] (as the fluid sees them).
+        cell, bary
+            the local cell (-1: none) and barycentric coordinates of
+            each grain's centre (:meth:`Coupling.locate`).
+        owned
+            the grains this rank owns (their centre is in its cells), each
+            grain owned by one rank at most; the others get no weights.
         """
         n = x.shape[0]
         if self.kind == "cell":

@@ -69,12 +69,17 @@ logger = logging.getLogger("gransuspension")
 class StepInfo(typing.NamedTuple):
     """One step of :class:`Simulation`.
 
-    Attributes:
-        step: step number (1 for the first); time: time at its end [s].
-        grains: the grain solver's report of its last part.
-        fluid: the fluid step's info (None when dry); coupling: the coupling's
-            info (None when dry).
-        seconds: wall time of the step [s].
+    Attributes
+    ----------
+    step
+        step number (1 for the first); time: time at its end [s].
+    grains
+        the grain solver's report of its last part.
+    fluid
+        the fluid step's info (None when dry); coupling: the coupling's
+        info (None when dry).
+    seconds
+        wall time of the step [s].
     """
 
     step: int
@@ -99,47 +104,72 @@ class RestartInfo(typing.NamedTuple):
 class Simulation:
     """Run grains (and a fluid) through time.
 
-    Args:
-        grains: the :class:`~gransuspension.grains.GrainSolver`.
-        fluid: a :class:`~gransuspension.fluid.FluidSolver` (built with
-            ``varying_porosity=True, interaction=True``) or ``None`` for a dry scene.
-        output: directory of the outputs, or ``None`` for none.
-        output_every: write outputs every this many steps (0: only at the end of
-            :meth:`run`).
-        progress_every: print a progress line every this many steps (0: never);
-            under MPI only rank 0 prints.
-        grain_substeps: grain parts per fluid step (>= 1).
-        extra_forces: optional ``f(simulation) -> (N, dim)`` [N] (2D: N/m)
-            forces on the grains besides gravity and the fluid, called each step.
-        min_porosity: passed to the :class:`~gransuspension.coupling.Coupling`.
-        fluid_volume_factor: the fraction of each grain's volume the fluid sees
-            (the coupling's ``volume_factor``, in (0, 1]; 1: the grains' own).
-        kernel: the coupling's spreading kernel, ``"smooth"`` (default, any
-            mesh), ``"cell"`` (cheapest, cells several grain diameters wide) or
-            ``"exact"`` (2D); :mod:`gransuspension.kernels`.
-        kernel_length: the smooth kernel's support radius [m] (None: from the
-            grain and cell sizes).
-        log: where progress lines go (default: standard output); a
-            ``logging.Logger`` gets them at level INFO.
-        checkpoint_every: write a checkpoint every this many steps of
-            :meth:`run` (0: only at the end of a run and on a stop signal, when
-            ``checkpoint_dir`` is given).
-        checkpoint_dir: directory of the checkpoints (None: no checkpoints).
-        checkpoint_keep: how many checkpoints to keep (0: all).
-        guards: the :class:`~gransuspension.guards.Guards` thresholds (default ones if None).
-        validate: check the scene and time steps before any work (module
-            docstring); ``"strict"`` also refuses overlapping grains and grains
-            outside a dry scene's boundaries (else warnings).
-        handle_signals: with checkpoints, catch SIGTERM and SIGINT during
-            :meth:`run`, checkpoint and stop cleanly (main thread only).
-        seed: seed of :attr:`rng`, the generator the scene should draw from (it
-            is checkpointed).
+    Parameters
+    ----------
+    grains
+        the :class:`~gransuspension.grains.GrainSolver`.
+    fluid
+        a :class:`~gransuspension.fluid.FluidSolver` (built with
+        ``varying_porosity=True, interaction=True``) or ``None`` for a dry scene.
+    output
+        directory of the outputs, or ``None`` for none.
+    output_every
+        write outputs every this many steps (0: only at the end of
+        :meth:`run`).
+    progress_every
+        print a progress line every this many steps (0: never);
+        under MPI only rank 0 prints.
+    grain_substeps
+        grain parts per fluid step (>= 1).
+    extra_forces
+        optional ``f(simulation) -> (N, dim)`` [N] (2D: N/m)
+        forces on the grains besides gravity and the fluid, called each step.
+    min_porosity
+        passed to the :class:`~gransuspension.coupling.Coupling`.
+    fluid_volume_factor
+        the fraction of each grain's volume the fluid sees
+        (the coupling's ``volume_factor``, in (0, 1]; 1: the grains' own).
+    kernel
+        the coupling's spreading kernel, ``"smooth"`` (default, any
+        mesh), ``"cell"`` (cheapest, cells several grain diameters wide) or
+        ``"exact"`` (2D); :mod:`gransuspension.kernels`.
+    kernel_length
+        the smooth kernel's support radius [m] (None: from the
+        grain and cell sizes).
+    log
+        where progress lines go (default: standard output); a
+        ``logging.Logger`` gets them at level INFO.
+    checkpoint_every
+        write a checkpoint every this many steps of
+        :meth:`run` (0: only at the end of a run and on a stop signal, when
+        ``checkpoint_dir`` is given).
+    checkpoint_dir
+        directory of the checkpoints (None: no checkpoints).
+    checkpoint_keep
+        how many checkpoints to keep (0: all).
+    guards
+        the :class:`~gransuspension.guards.Guards` thresholds (default ones if None).
+    validate
+        check the scene and time steps before any work (module
+        docstring); ``"strict"`` also refuses overlapping grains and grains
+        outside a dry scene's boundaries (else warnings).
+    handle_signals
+        with checkpoints, catch SIGTERM and SIGINT during
+        :meth:`run`, checkpoint and stop cleanly (main thread only).
+    seed
+        seed of :attr:`rng`, the generator the scene should draw from (it
+        is checkpointed).
 
-    Attributes:
-        data: a dict for the user's accumulators (checkpointed: anything that pickles).
-        rng: a ``numpy.random.Generator`` (checkpointed).
-        interrupted: the name of the signal that stopped the last :meth:`run`, or None.
-        warnings: validation warnings of the scene.
+    Attributes
+    ----------
+    data
+        a dict for the user's accumulators (checkpointed: anything that pickles).
+    rng
+        a ``numpy.random.Generator`` (checkpointed).
+    interrupted
+        the name of the signal that stopped the last :meth:`run`, or None.
+    warnings
+        validation warnings of the scene.
 
     Why one class of ~590 lines: the time loop, the restart and the checkpoint
     share the run's state (step count, time step, attached objects, signals),

@@ -257,18 +257,29 @@ def run_sweep(
     done in ``directory``, ``processes`` at a time (default: the CPU count),
     each in a fresh ``python`` process; then write ``results.csv``.
 
-    Args:
-        target: the case function (module docstring).
-        grid: name -> list of values; seeds: the packing seeds.
-        directory: where the case files and the table go (created).
-        fixed: parameters common to every case (in the table too).
-        processes: parallel cases (>= 1).
-        output_dirs: pass each case ``output=<directory>/runs/<id>``.
-        timeout: seconds after which a case is killed and counted failed.
-        threads_per_case: OMP/NUMBA/OPENBLAS threads of each case.
-        verbose: a line per finished case.
+    Parameters
+    ----------
+    target
+        the case function (module docstring).
+    grid
+        name -> list of values; seeds: the packing seeds.
+    directory
+        where the case files and the table go (created).
+    fixed
+        parameters common to every case (in the table too).
+    processes
+        parallel cases (>= 1).
+    output_dirs
+        pass each case ``output=<directory>/runs/<id>``.
+    timeout
+        seconds after which a case is killed and counted failed.
+    threads_per_case
+        OMP/NUMBA/OPENBLAS threads of each case.
+    verbose
+        a line per finished case.
 
-    Returns:
+    Returns
+    -------
         a :class:`SweepResult` (the table's rows).
     """
     spec = _target_string(target)

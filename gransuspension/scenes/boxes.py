@@ -32,18 +32,28 @@ def fluid_box(
     """A closed box [0, Lx] x [0, Ly] (x [0, Lz]) of fluid with no-slip walls,
     ready for coupling (varying porosity, interaction terms, DG1 fields).
 
-    Args:
-        lengths: box sides [m], 2 (2D) or 3 (3D) values.
-        cell_size: mesh size [m] (the smooth kernel, the coupling's default,
-            takes any; the cell kernel needs cells several grain diameters wide).
-        density: fluid density [kg/m^3]; viscosity: dynamic viscosity [Pa s].
-        gravity: g [m/s^2] or None.
-        comm: MPI communicator of the fluid.
-        structured: a transfinite (structured simplex) mesh.
-        size: optional ``f(x, y, z)`` [m], the local size of a graded mesh (at most ``cell_size``).
-        fluid_options: other :class:`~gransuspension.fluid.FluidSolver` arguments.
+    Parameters
+    ----------
+    lengths
+        box sides [m], 2 (2D) or 3 (3D) values.
+    cell_size
+        mesh size [m] (the smooth kernel, the coupling's default,
+        takes any; the cell kernel needs cells several grain diameters wide).
+    density
+        fluid density [kg/m^3]; viscosity: dynamic viscosity [Pa s].
+    gravity
+        g [m/s^2] or None.
+    comm
+        MPI communicator of the fluid.
+    structured
+        a transfinite (structured simplex) mesh.
+    size
+        optional ``f(x, y, z)`` [m], the local size of a graded mesh (at most ``cell_size``).
+    fluid_options
+        other :class:`~gransuspension.fluid.FluidSolver` arguments.
 
-    Returns:
+    Returns
+    -------
         the :class:`~gransuspension.fluid.FluidSolver`.
     """
     import gmsh
