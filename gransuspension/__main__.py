@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"scene = {sf.scene} (from {sf.path}), t_end = {sf.t_end:g} s, results in {sf.results}")
         print(sf.parameters.describe())
         return 0
-    files.run_scene_file(args.file, results=args.results, echo=None if args.quiet else print)
+    files.run_scene_file(sf, echo=None if args.quiet else print)  # read and checked above
     return 0
 
 

@@ -223,6 +223,8 @@ class Simulation:
         # the ranks: the fluid's, or those a distributed grain solver spreads its grains over
         self.comm = getattr(fluid, "comm", None) if fluid is not None else getattr(grains, "comm", None)
         self.rank = 0 if self.comm is None else self.comm.rank
+        # distributed grains: the ranks' guards must agree (RunGuards.agreed); replicated ones agree already
+        self._guard_comm = self.comm if getattr(grains, "partition", None) is not None else None
         self.output = _val.check_path("output", output)
         self.output_every = int(output_every)
         self.progress_every = int(progress_every)
@@ -339,8 +341,6 @@ class Simulation:
         n, dim = gs.grains.n, gs.dim
         step_no = self.step_count + 1
         self._t0 = gs.time
-        # distributed grains: each rank checks its own, and they agree (no rank left waiting)
-        agree = self.comm if getattr(gs, "partition", None) is not None else None
 
         def finite_at_start():
             bad = first_nonfinite(gs.grains.x, gs.grains.u, gs.grains.omega)
@@ -349,7 +349,7 @@ class Simulation:
                            f"u={gs.grains.u[bad].tolist()}) at the start of the step", step_no, dt,
                            grain=bad, position=gs.grains.x[bad].tolist())  # fmt: skip
 
-        self.watch.agreed(agree, finite_at_start)
+        self.watch.agreed(self._guard_comm, finite_at_start)
         x_before = gs.grains.x.copy()
         extra = None
         if self.extra_forces is not None:
@@ -428,7 +428,7 @@ class Simulation:
             inlet = self.fluid.max_inlet_speed(self.time) if self.fluid is not None else 0.0
             self.watch.check_speed(gr, step_no, self._t0, dt, inlet_speed=inlet)
 
-        self.watch.agreed(agree, sound_after_step)
+        self.watch.agreed(self._guard_comm, sound_after_step)
         self.step_count += 1
         self._last_dt = dt
         self._consistent = True
@@ -485,7 +485,7 @@ class Simulation:
                     self.step_count % self.checkpoint_every == 0)  # fmt: skip
                 exact = bool(write_now or ckpt_now)
                 self.watch.agreed(
-                    self.comm if getattr(self.grains, "partition", None) is not None else None,
+                    self._guard_comm,
                     lambda exact=exact: self.watch.check_escape(self.grains, self.step_count, self.time,
                                                                 coupling=self.coupling, mesh_box=self._mesh_box,
                                                                 exact=exact),

@@ -108,7 +108,7 @@ def run_scene_file(path, *, results=None, echo=print) -> dict:
     Parameters
     ----------
     path
-        The TOML parameter file.
+        The TOML parameter file, or a :class:`SceneFile` already read from it.
     results
         The results folder (overrides the file's ``[run] results``).
     echo
@@ -119,7 +119,7 @@ def run_scene_file(path, *, results=None, echo=print) -> dict:
     dict
         The run's summary (:meth:`~gransuspension.scenes.DragScene.summary`).
     """
-    sf = read_scene_file(path)
+    sf = path if isinstance(path, SceneFile) else read_scene_file(path)
     if results is not None:
         sf.results = check_path("results", results)
     say = echo or (lambda *a, **k: None)
