@@ -50,12 +50,23 @@ def sim(g=None, **kw):
     return case
 
 
-def run(t_end=0.01, dt=1e-3):
-    def case(out):
-        s = Simulation(boxed(grains()), output=out / "out", checkpoint_dir=out / "ck")
-        s.run(t_end, dt)
+def refused_after(setup, act):
+    """A case whose refusal comes from a call on something built first.
 
+    ``setup(out)`` builds it (a scene, a simulation: its own cost, JIT compilation
+    included, is not the refusal's); ``act(built)`` is the refused call, the only
+    part the test times.
+    """
+    def case(out, built):
+        act(built)
+
+    case.setup = setup
     return case
+
+
+def run(t_end=0.01, dt=1e-3):
+    return refused_after(lambda out: Simulation(boxed(grains()), output=out / "out", checkpoint_dir=out / "ck"),
+                         lambda s: s.run(t_end, dt))
 
 
 def coincident():
@@ -348,11 +359,15 @@ def test_at_least_forty_cases():
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
 def test_bad_input_is_refused_clearly_before_anything_is_written(tmp_path, case):
     _, build, kind, message, *made = case
+    # what the refused call needs built beforehand (refused_after) is built
+    # outside the timing: only the refusal itself is bounded
+    setup = getattr(build, "setup", None)
+    built = (setup(tmp_path),) if setup else ()
     # the refusal's own cost: CPU seconds of this process (the wall clock also
     # counts what other processes do on a shared machine)
     tic = time.process_time()
     with pytest.raises(kind, match=message):
-        build(tmp_path)
+        build(tmp_path, *built)
     assert time.process_time() - tic < 2.0
     written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*"))
     assert written == sorted(made[0] if made else []), written
