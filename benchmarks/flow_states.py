@@ -41,18 +41,23 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     sc = scene_for(a.dim, t_rest=a.t_rest, t_flow=a.t_flow, tolerance=a.tolerance)
     print(f"{sc.grains.n} grains")
-    orig = gsolver.solve_contacts
     state = {"calls": 0, "step": 0}
 
-    def spy(C, ends, G, zh, max_solves, *args):
-        k = state["step"]
-        if sc.flowing and k % a.capture_every == 0 and not state.get(k):
-            state[k] = True
-            np.savez_compressed(out / f"state_{k:05d}.npz", C=C, ends=ends, G=G, zh=zh, max_solves=max_solves, x=sc.grains.x.copy(),
-                                args=np.array(args, dtype=float))
-        return orig(C, ends, G, zh, max_solves, *args)
+    def spy_on(orig):
+        """``orig`` (a contact solver of grains.solver), saving its inputs at every ``capture_every``-th step."""
+        def spy(C, ends, G, zh, max_solves, *args, **kw):
+            k = state["step"]
+            if sc.flowing and k % a.capture_every == 0 and not state.get(k):
+                state[k] = True
+                np.savez_compressed(out / f"state_{k:05d}.npz", C=C, ends=ends, G=G, zh=zh, max_solves=max_solves,
+                                    x=sc.grains.x.copy(), args=np.array(args, dtype=float))
+            return orig(C, ends, G, zh, max_solves, *args, **kw)
 
-    gsolver.solve_contacts = spy
+        return spy
+
+    # whichever solver the scene uses (the default is Anderson's)
+    gsolver.solve_contacts = spy_on(gsolver.solve_contacts)
+    gsolver.solve_contacts_anderson = spy_on(gsolver.solve_contacts_anderson)
     tic = time.perf_counter()
 
     def cb(scene, info):

@@ -477,7 +477,8 @@ def test_anderson_meets_eq15_in_fewer_solves_on_a_flowing_state():
     assert ok_q and ok_a
     assert anderson < 0.5 * queue
     adj = nscd.contact_adjacency(ends, Ga, 2)
-    solves, ok, off = nscd.gauss_seidel(Ca, ends, Ga, zh, m, True, 2.0, 0.0, *adj)
+    solves, ok, off = nscd.gauss_seidel(Ca, ends, Ga, zh, m, True, 2.0, 0.0, *adj, np.arange(m, dtype=np.int32),
+                                        np.empty(m, dtype=np.int32))
     assert ok and off == 0 and solves == m
 
 

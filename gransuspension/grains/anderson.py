@@ -22,7 +22,8 @@ import numpy as np
 
 from gransuspension.grains.nscd import SWEEP_ABOVE, apply_one, gauss_seidel, contact_adjacency
 
-__all__ = ["ANDERSON_DEPTH", "ANDERSON_EVERY", "ANDERSON_RESTART", "ANDERSON_STALL", "solve_contacts_anderson"]
+__all__ = ["ANDERSON_DEPTH", "ANDERSON_EVERY", "ANDERSON_RESTART", "ANDERSON_STALL", "REGION_ABOVE", "REGION_BELOW",
+           "REGION_HOPS", "solve_contacts_anderson"]
 
 
 #: differences kept by the Anderson solver (its depth): on flowing 2D channel states 3 to 30 gave the same
@@ -69,60 +70,84 @@ def _solve_small(A, b):
     return y
 
 
+#: the solve goes over to the region of the contacts off the tolerance once a whole sweep finds at most this
+#: fraction of them off (on flowing 3D channel states, 6.6k spheres: 0.02 took 15-45 % fewer solves than
+#: sweeping every contact to the end; 0.05 and 0.005 a few % more than 0.02)
+REGION_BELOW = 0.02
+#: grain hops around the contacts off the tolerance that make up the region (1: too small, the verifying
+#: sweep finds the neighbours off; 3: larger for no fewer verifying sweeps)
+REGION_HOPS = 2
+#: a region holding more than this fraction of the contacts is not worth its bookkeeping: every contact
+REGION_ABOVE = 0.6
+
+# how an Anderson pass ended
+_CONVERGED, _FEW_OFF, _STALLED, _SPENT = 0, 1, 2, 3
+
+
 @nb.njit(cache=True, error_model="numpy")
-def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, restart=ANDERSON_RESTART,
-                            every=ANDERSON_EVERY, stall=ANDERSON_STALL, queue_below=0.1):
-    """Gauss-Seidel sweeps over every contact with Anderson acceleration;
-    ``zh = zeta / h``. Same arguments, updates and return as
-    :func:`solve_contacts`.
+def _region(off, n_off, ends, adj_start, adj, hops, mark):
+    """The contacts within ``hops`` grain hops of the contacts ``off[:n_off]``
+    (sorted: the sweep keeps the contacts' own order), as int32 indices;
+    ``mark`` is a scratch flag per contact (left cleared)."""
+    front = off[:n_off].copy()
+    n_in = 0
+    for k in front:
+        if not mark[k]:
+            mark[k] = True
+            n_in += 1
+    for _ in range(hops):
+        grown = np.empty(0, dtype=np.int32)
+        cap = 0
+        count = 0
+        for k in front:
+            for side in range(2):
+                g = ends[k, side]
+                for t in range(adj_start[g], adj_start[g + 1]):
+                    j = adj[t]
+                    if not mark[j]:
+                        mark[j] = True
+                        if count == cap:
+                            cap = max(16, 2 * cap)
+                            bigger = np.empty(cap, dtype=np.int32)
+                            bigger[:count] = grown[:count]
+                            grown = bigger
+                        grown[count] = j
+                        count += 1
+        n_in += count
+        front = grown[:count]
+    region = np.empty(n_in, dtype=np.int32)
+    r = 0
+    for k in range(mark.shape[0]):
+        if mark[k]:
+            region[r] = k
+            r += 1
+            mark[k] = False
+    return region
 
-    ``every`` sweeps make the map ``P -> GS(P)`` of the impulses (each contact
-    solved as in :func:`solve_contacts`, in order). Its fixed point is the NSCD
-    solution, and plain sweeps reach it slowly in a dense packing: a
-    correction spreads like a diffusion through the hyperstatic network, and
-    measured on flowing channel states the largest change of a sweep falls
-    from 5 zeta to zeta over 150-700 sweeps. Anderson's method (type II, as
-    Walker & Ni, SIAM J. Numer. Anal. 49, 2011) takes as the next iterate the
-    combination of the last ``depth + 1`` sweep images whose residuals
-    ``GS(P) - P`` combine to the least norm (a small least-squares problem),
-    projected on the Coulomb cones, its change added to the velocities. The
-    history restarts when the residual grows by more than
-    ``restart`` times in one sweep (a contact changed status); after
-    ``stall`` combinations without a fall of the smallest residual the solve
-    goes on as :func:`solve_contacts` (``queue_below``).
 
-    Convergence is the test of :func:`solve_contacts`: a whole plain sweep
-    that changes no contact by more than zeta (Eq. 15). The sweep that passes
-    it is a plain one, not a combination, so the meaning of zeta is kept.
-
-    Measured on captured flowing states of the 3D channel (6.6k spheres,
-    30-34k contacts, zeta = 1e-6 m): 3.2-3.7 times fewer sweeps than the
-    queue with ``every = 1``, 2.8-3.0 times with 2 (the default: a
-    combination costs about 1.3 sweeps); over the flowing window of
-    benchmarks/flow.py 0.61 (6.6k spheres) and 0.59 (26.6k) of the queue's
-    time per step. The history costs ``2 depth`` vectors of
-    ``(1 + 1 or 3) M`` single-precision floats (differences only: the
-    products are summed in double precision, and the answer is the plain
-    sweep's; on the 3D states single precision took the same sweeps and
-    cut the combination's cost by 15 %).
-    """
-    m = C.shape[0]
-    if m == 0:
-        return 0, True
+@nb.njit(cache=True, error_model="numpy")
+def _anderson_pass(C, ends, G, zh, max_solves, order, off, adj_start, adj, few, depth, restart, every, stall,
+                   dX, dF, x, g, f):
+    """Sweeps over the contacts ``order`` combined by Anderson's method (see
+    :func:`solve_contacts_anderson`), the history started afresh. Ends when a
+    sweep over them finds none off the tolerance (``_CONVERGED``), when one
+    finds at most ``few`` off (``_FEW_OFF``, their indices in ``off``), when
+    ``stall`` combinations brought no 1 % fall of the residual (``_STALLED``)
+    or after ``max_solves`` solves (``_SPENT``). ``dX``, ``dF``, ``x``, ``g``,
+    ``f``: work arrays of at least ``len(order)`` impulse rows. Returns
+    (solves, how it ended, contacts off in its last sweep)."""
+    ms = order.shape[0]
     dim = 2 if C.shape[1] == 8 else 3
-    adj_start, adj = contact_adjacency(ends, G, dim)
     nr = 2 if dim == 2 else 4  # impulse columns of a row: P_N, P_T
-    L = m * nr
-    dX = np.empty((depth, L), dtype=np.float32)  # differences of consecutive images GS(P), ring buffer
-    dF = np.empty((depth, L), dtype=np.float32)  # differences of consecutive residuals GS(P) - P
+    L = ms * nr
     A = np.zeros((depth, depth))  # Gram matrix of the dF, one row updated per combination
-    x = np.empty(L)  # the iterate P (as projected)
-    g = np.zeros(L)  # the newest image GS(P)
-    f = np.zeros(L)  # the newest residual
     rhs = np.zeros(depth + 1)
-    for k in range(m):
+    for q in range(ms):
+        k = order[q]
         for j in range(nr):
-            x[k * nr + j] = C[k, dim + 4 + j]
+            x[q * nr + j] = C[k, dim + 4 + j]
+            g[q * nr + j] = 0.0
+            f[q * nr + j] = 0.0
     count = 0  # differences held
     slot = 0  # where the next difference goes
     have_prev = False
@@ -131,18 +156,22 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
     stalled = 0
     solves = 0
     while solves < max_solves:
-        s, ok, _ = gauss_seidel(C, ends, G, zh, min(every * m, max_solves - solves), True, 2.0, 0.0, adj_start, adj)
+        s, ok, n_off = gauss_seidel(C, ends, G, zh, min(every * ms, max_solves - solves), True, 2.0, 0.0,
+                                    adj_start, adj, order, off)  # fmt: skip
         solves += s
         if ok:
-            return solves, True
+            return solves, _CONVERGED, 0
+        if n_off <= few and s == every * ms:
+            return solves, _FEW_OFF, n_off
         # pass 1: the new residual and the new differences (g, f: the previous ones until overwritten)
         q = min(count, depth - 1)  # older differences kept beside the new one
         dXn = dX[slot]
         dFn = dF[slot]
         norm = 0.0
-        for k in range(m):
+        for p in range(ms):
+            k = order[p]
             for j in range(nr):
-                i = k * nr + j
+                i = p * nr + j
                 gi = C[k, dim + 4 + j]
                 fi = gi - x[i]
                 norm += fi * fi
@@ -166,10 +195,8 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
             stalled = 0
         else:
             stalled += 1
-        if stalled >= stall:  # the combinations stopped helping: queue Gauss-Seidel from here
-            s, ok, _ = gauss_seidel(C, ends, G, zh, max_solves - solves, True, SWEEP_ABOVE, queue_below,
-                                     adj_start, adj)  # fmt: skip
-            return solves + s, ok
+        if stalled >= stall:
+            return solves, _STALLED, n_off
         restarted = norm > restart * restart * last_norm  # a contact changed status: forget the history
         last_norm = norm
         if not have_prev or restarted:
@@ -201,8 +228,9 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
             gb = gamma[b]
             for i in range(L):
                 x[i] -= gb * row[i]
-        for k in range(m):
-            i = k * nr
+        for p in range(ms):
+            k = order[p]
+            i = p * nr
             if C[k, dim + 2] == 0.0:
                 for j in range(nr):
                     x[i + j] = g[i + j]
@@ -233,4 +261,95 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
                 if dpn != 0.0 or d0 != 0.0 or d1 != 0.0 or d2 != 0.0:
                     apply_one(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, d1, d2, 3)
         slot = (slot + 1) % depth
-    return solves, False
+    return solves, _SPENT, n_off
+
+
+@nb.njit(cache=True, error_model="numpy")
+def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, restart=ANDERSON_RESTART,
+                            every=ANDERSON_EVERY, stall=ANDERSON_STALL, queue_below=0.1,
+                            region_below=REGION_BELOW, hops=REGION_HOPS):
+    """Gauss-Seidel sweeps with Anderson acceleration, over every contact and
+    then over the region still off the tolerance; ``zh = zeta / h``. Same
+    arguments, updates and return as :func:`solve_contacts`.
+
+    ``every`` sweeps make the map ``P -> GS(P)`` of the impulses (each contact
+    solved as in :func:`solve_contacts`, in order). Its fixed point is the NSCD
+    solution, and plain sweeps reach it slowly in a dense packing: a
+    correction spreads like a diffusion through the hyperstatic network, and
+    measured on flowing channel states the largest change of a sweep falls
+    from 5 zeta to zeta over 150-700 sweeps. Anderson's method (type II, as
+    Walker & Ni, SIAM J. Numer. Anal. 49, 2011) takes as the next iterate the
+    combination of the last ``depth + 1`` sweep images whose residuals
+    ``GS(P) - P`` combine to the least norm (a small least-squares problem),
+    projected on the Coulomb cones, its change added to the velocities. The
+    history restarts when the residual grows by more than
+    ``restart`` times in one sweep (a contact changed status); after
+    ``stall`` combinations without a fall of the smallest residual the solve
+    goes on as :func:`solve_contacts` (``queue_below``).
+
+    The region: once a whole sweep finds at most ``region_below`` of the
+    contacts off the tolerance, the sweeps and their combinations go over the
+    contacts within ``hops`` grain hops of those off only (measured on the
+    flowing 3D channel: after 15-20 sweeps 1.5k of 33k contacts are off, and
+    the rest changes by less than zeta per sweep; the late sweeps over every
+    contact are mostly spent on contacts already within the tolerance). When
+    a sweep over the region finds none off, a sweep over every contact
+    verifies it; the contacts that one finds off make the next region.
+
+    Convergence is the test of :func:`solve_contacts`: a whole plain sweep
+    over every contact that changes none by more than zeta (Eq. 15). The
+    sweep that passes it is a plain one, not a combination, and it goes over
+    every contact, so the meaning of zeta is kept.
+
+    Measured on captured flowing states of the 3D channel (6.6k spheres,
+    30-34k contacts, zeta = 1e-6 m), before the region: 3.2-3.7 times fewer
+    sweeps than the queue with ``every = 1``, 2.8-3.0 times with 2 (the
+    default: a combination costs about 1.3 sweeps). The history costs
+    ``2 depth`` vectors of ``(1 + 1 or 3) M`` single-precision floats
+    (differences only: the products are summed in double precision, and the
+    answer is the plain sweep's; on the 3D states single precision took the
+    same sweeps and cut the combination's cost by 15 %).
+    """
+    m = C.shape[0]
+    if m == 0:
+        return 0, True
+    dim = 2 if C.shape[1] == 8 else 3
+    adj_start, adj = contact_adjacency(ends, G, dim)
+    nr = 2 if dim == 2 else 4
+    L = m * nr
+    dX = np.empty((depth, L), dtype=np.float32)  # differences of consecutive images GS(P), ring buffer
+    dF = np.empty((depth, L), dtype=np.float32)  # differences of consecutive residuals GS(P) - P
+    x = np.empty(L)  # the iterate P (as projected)
+    g = np.empty(L)  # the newest image GS(P)
+    f = np.empty(L)  # the newest residual
+    every_contact = np.arange(m, dtype=np.int32)
+    off = np.empty(m, dtype=np.int32)
+    mark = np.zeros(m, dtype=np.bool_)
+    few = int(region_below * m)
+    s, how, n_off = _anderson_pass(C, ends, G, zh, max_solves, every_contact, off, adj_start, adj, few, depth,
+                                   restart, every, stall, dX, dF, x, g, f)  # fmt: skip
+    solves = s
+    while how != _CONVERGED and how != _SPENT:
+        if how == _STALLED:  # the combinations stopped helping: queue Gauss-Seidel from here
+            s, ok, _ = gauss_seidel(C, ends, G, zh, max_solves - solves, True, SWEEP_ABOVE, queue_below,
+                                    adj_start, adj, every_contact, off)  # fmt: skip
+            return solves + s, ok
+        # few off the tolerance: the region around them, until a sweep over it finds none off
+        region = _region(off, n_off, ends, adj_start, adj, hops, mark)
+        if region.shape[0] > REGION_ABOVE * m:
+            region = every_contact
+        s, how, _ = _anderson_pass(C, ends, G, zh, max_solves - solves, region, off, adj_start, adj, -1, depth,
+                                   restart, every, stall, dX, dF, x, g, f)  # fmt: skip
+        solves += s
+        if how != _CONVERGED or solves >= max_solves:
+            continue
+        if region.shape[0] == m:
+            return solves, True  # that sweep went over every contact
+        # the verifying sweep, over every contact
+        s, ok, n_off = gauss_seidel(C, ends, G, zh, min(m, max_solves - solves), True, 2.0, 0.0, adj_start, adj,
+                                    every_contact, off)  # fmt: skip
+        solves += s
+        if ok:
+            return solves, True
+        how = _FEW_OFF if s == m else _SPENT
+    return solves, how == _CONVERGED

@@ -291,23 +291,29 @@ def solve_contacts(C, ends, G, zh, max_solves, verify=True, sweep_above=SWEEP_AB
         return 0, True
     dim = 2 if C.shape[1] == 8 else 3
     adj_start, adj = contact_adjacency(ends, G, dim)
-    solves, ok, _ = gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj)
+    solves, ok, _ = gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj,
+                                 np.arange(m, dtype=np.int32), np.empty(m, dtype=np.int32))
     return solves, ok
 
 
 @nb.njit(cache=True, error_model="numpy")
-def gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj):
+def gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj, order, off):
     """The kernel of :func:`solve_contacts`, given the contacts of each grain
-    (``adj_start``, ``adj``: :func:`contact_adjacency`). With
-    ``max_solves = len(C)`` and ``queue_below = 0`` it is one sweep over
-    every contact. Returns (solves, converged, how many contacts the last
-    whole sweep found off the tolerance)."""
+    (``adj_start``, ``adj``: :func:`contact_adjacency`). A sweep solves the
+    contacts ``order`` (int32 indices into ``C``: all of them, ``arange(m)``,
+    or the part of them an accelerated solve works on), in that order; the
+    contacts a sweep finds off the tolerance go into ``off`` (int32, length
+    ``len(C)``: after the return its first ``last_off`` entries are those of
+    the last whole sweep, while that sweep was followed by no queue pass).
+    With ``max_solves = len(order)`` and ``queue_below = 0`` it is one sweep.
+    Returns (solves, converged: a whole sweep found none off, how many
+    contacts the last whole sweep found off the tolerance)."""
     m = C.shape[0]
+    ms = order.shape[0]
     dim = 2 if C.shape[1] == 8 else 3
     o = dim
     queue = np.empty(m, dtype=np.int32)
     inq = np.zeros(m, dtype=np.bool_)
-    off = np.empty(m, dtype=np.int32)  # contacts the current sweep found off the tolerance
     limit = sweep_above * m
     sweeping = True  # the first pass is a sweep over every contact
     pos = 0  # next contact of the sweep
@@ -320,8 +326,8 @@ def gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, a
     # cost reference counting per call)
     while True:
         if sweeping:
-            if pos == m:
-                # end of a sweep over every contact
+            if pos == ms:
+                # end of a sweep
                 last_off = n_off
                 if n_off == 0:
                     return solves, True, 0  # none changed by more than zeta: converged
@@ -344,7 +350,7 @@ def gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, a
                                 count += 1
                 sweeping = False
                 continue
-            k = pos
+            k = order[pos]
             pos += 1
         else:
             if count == 0 or count > limit:
@@ -503,7 +509,9 @@ def sweep_contacts(C, ends, G, zh, adj_start, adj):
     which exchanges the interface velocities between two sweeps."""
     if C.shape[0] == 0:
         return True
-    _, ok, _ = gauss_seidel(C, ends, G, zh, C.shape[0], True, 2.0, 0.0, adj_start, adj)
+    m = C.shape[0]
+    _, ok, _ = gauss_seidel(C, ends, G, zh, m, True, 2.0, 0.0, adj_start, adj, np.arange(m, dtype=np.int32),
+                            np.empty(m, dtype=np.int32))
     return ok
 
 
