@@ -62,8 +62,28 @@ SIZES = {
 
 
 #: name: (solver, overlap_limit [m]; None: the default 5 zeta). "queue" is the behaviour before the
-#: Anderson solver and the overlap limit; "anderson+limit" is the default now
-CONFIGS = {"queue": ("queue", float("inf")), "anderson": ("anderson", float("inf")), "anderson+limit": ("anderson", None)}
+#: Anderson solver and the overlap limit; "anderson+limit" is the default now; "anderson-everywhere+limit"
+#: is the Anderson solver before its region (sweeps over every contact to the end)
+CONFIGS = {"queue": ("queue", float("inf")), "anderson": ("anderson", float("inf")), "anderson+limit": ("anderson", None),
+           "anderson-everywhere+limit": ("anderson", None)}
+#: keyword arguments a config passes to the contact solver on top of GrainSolver's
+SOLVER_OPTIONS = {"anderson-everywhere+limit": {"region_below": 0.0}}
+
+
+def solver_options(config: str):
+    """Make the grain solver's Anderson kernel take ``SOLVER_OPTIONS[config]``
+    (the benchmark's own variants of the default solver); returns the undo."""
+    import gransuspension.grains.solver as gsolver
+
+    original = gsolver.solve_contacts_anderson
+    extra = SOLVER_OPTIONS.get(config, {})
+    if extra:
+        gsolver.solve_contacts_anderson = lambda *args, **kw: original(*args, **{**kw, **extra})
+
+    def undo():
+        gsolver.solve_contacts_anderson = original
+
+    return undo
 
 
 def stamp() -> dict:
@@ -110,7 +130,11 @@ def run_case(size: str, config: str, steps: int, t_rest: float, tolerance: float
         last[0] = time.process_time()
 
     t0 = sc.simulation.time
-    sc.run(t_end=t0 + (steps + 0.5) * dt, callback=after)
+    undo = solver_options(config)
+    try:
+        sc.run(t_end=t0 + (steps + 0.5) * dt, callback=after)
+    finally:
+        undo()
     return window_summary(rec, rec["cpu"], skip, t0, steps, dt)
 
 
@@ -274,6 +298,10 @@ def main():
             if "queue" in ours and solver != "queue":
                 case["time_over_queue"] = o["seconds_per_step"] / ours["queue"]["seconds_per_step"]
                 case["sweeps_over_queue"] = o["sweeps"] / ours["queue"]["sweeps"]
+            base = ours.get("anderson-everywhere+limit")
+            if base is not None and solver == "anderson+limit":  # the region's gain, in the same run
+                case["time_over_anderson_everywhere"] = o["seconds_per_step"] / base["seconds_per_step"]
+                case["sweeps_over_anderson_everywhere"] = o["sweeps"] / base["sweeps"]
             cases.append(case)
     for case in cases:
         case.update(st)

@@ -90,14 +90,15 @@ class Problem:
 
 
 class ValidationError(ValueError):
-    """A scene refused before any work; ``problems`` lists every :class:`Problem`."""
+    """An input refused before any work (a scene's parameter, an argument of
+    any layer); ``problems`` lists every :class:`Problem`."""
 
     def __init__(self, problems: list[Problem]):
         self.problems = list(problems)
         if len(self.problems) == 1:
-            msg = f"invalid scene: {self.problems[0]}"
+            msg = f"invalid input: {self.problems[0]}"
         else:
-            msg = f"invalid scene, {len(self.problems)} problems:\n  - " + "\n  - ".join(map(str, self.problems))
+            msg = f"invalid input, {len(self.problems)} problems:\n  - " + "\n  - ".join(map(str, self.problems))
         super().__init__(msg)
 
 

@@ -184,11 +184,11 @@ def test_regular_grid_and_width_average():
 
 def test_bad_stress_input_names_the_parameter():
     x = np.zeros((2, 2))
-    with pytest.raises(ValueError, match=r"b must index grains in \[0, 2\), got range \[5, 5\]"):
+    with pytest.raises(ValueError, match=r"b=\[5\]: allowed grain indices in \[0, 2\); got range \[5, 5\]"):
         an.stress_grid(np.zeros((1, 2)), x, [0], [5], [[1.0, 0.0]], 0.01)
-    with pytest.raises(ValueError, match=r"d must be finite and > 0"):
+    with pytest.raises(ValueError, match=r"d=-1\.0: allowed a finite number > 0"):
         an.stress_grid(np.zeros((1, 2)), x, [0], [1], [[1.0, 0.0]], -1.0)
-    with pytest.raises(ValueError, match=r"f must have shape"):
+    with pytest.raises(ValueError, match=r"f=.*: allowed an array of shape"):
         an.stress_grid(np.zeros((1, 2)), x, [0], [1], [[1.0, 0.0, 0.0]], 0.01)
 
 
@@ -252,7 +252,7 @@ def test_drag_number_hand_values():
     assert P == pytest.approx(0.64 * 1500 * G * 0.05 * (1 - math.exp(-6)), rel=1e-14)
     fs = an.drag_number_janssen(1.0, 0.0381, 0.3, 0.6, 0.05, 0.64, 2500.0, W=0.1, rho_f=1000.0)
     assert fs == pytest.approx(1.0 / (P * 0.0381 * 0.1), rel=1e-14)
-    with pytest.raises(ValueError, match="P must be > 0"):
+    with pytest.raises(ValueError, match="P=0.0: allowed real numbers > 0 everywhere"):
         an.drag_number(1.0, 0.0, 0.03)
 
 
@@ -297,7 +297,7 @@ def test_dimensionless_numbers_hand_values():
     assert an.modified_inertial_number(P, 2.0, d, rho_p, 0.0) == pytest.approx(d * 2 * math.sqrt(2500 / 300))
     with pytest.raises(ValueError, match="rho_f must be < rho_p"):
         an.froude(V, D, rho_p=1000.0, rho_f=1000.0)
-    with pytest.raises(ValueError, match="eta must be > 0"):
+    with pytest.raises(ValueError, match="eta=0.0: allowed real numbers > 0 everywhere"):
         an.reynolds(V, D, 1000.0, 0.0)
 
 
