@@ -65,7 +65,8 @@ from gransuspension.grains.nscd import (
     unpack_contacts,
 )
 from gransuspension.grains.partition import Partition
-from gransuspension.grains.solver import ContactSet, GrainSolver, _empty_contacts
+from gransuspension.grains.records import ContactSet, empty_contacts
+from gransuspension.grains.solver import GrainSolver
 
 __all__ = ["DistributedGrainSolver"]
 
@@ -424,7 +425,7 @@ class DistributedGrainSolver(GrainSolver):
         state["grains"] = grains
         state["prev"] = prev
         state["revision"] = 0
-        state["contacts"] = {f: v for f, v in vars(_empty_contacts(self.dim, n_all)).items()}
+        state["contacts"] = {f: v for f, v in vars(empty_contacts(self.dim, n_all)).items()}
         return state
 
     def load_state_dict(self, state: dict, partition: Partition | None = None) -> None:
@@ -445,5 +446,5 @@ class DistributedGrainSolver(GrainSolver):
             self._warm = (key[s], np.asarray(pn)[s], np.asarray(pt)[s], float(h))
         self.partition = partition or Partition.rcb(self.comm, gr.x[self.comm.rank :: self.comm.size])
         self._keep_own()
-        self.contacts = _empty_contacts(self.dim, 0)
+        self.contacts = empty_contacts(self.dim, 0)
         self._overlap = 0.0 if self.last_report is None else float(self.last_report.max_overlap)

@@ -23,7 +23,6 @@ Each call of :meth:`GrainSolver.step` returns a :class:`StepReport`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -39,6 +38,7 @@ from gransuspension.grains.nscd import (
     solve_contacts_anderson,
     unpack_contacts,
 )
+from gransuspension.grains.records import ContactSet, StepReport, empty_contacts
 from gransuspension.grains.state import Grains
 from gransuspension.validation import real_array
 
@@ -46,85 +46,6 @@ from gransuspension.validation import real_array
 CONTACT_SOLVERS = ("anderson", "queue")
 
 __all__ = ["GrainSolver", "StepReport", "ContactSet"]
-
-
-@dataclass
-class StepReport:
-    """What one :meth:`GrainSolver.step` did.
-
-    Attributes
-    ----------
-    time: simulated time at the end of the step [s].
-    contacts: potential contacts (within the alert distance) of the last part.
-    active: contacts with a positive normal impulse.
-    solves: single-contact solves over the whole step.
-    sweeps: solves per contact (``solves / contacts``) of the last part.
-    converged: every part's queue emptied.
-    splits: deepest splitting level used (0: none).
-    substeps: parts the step was cut into before any splitting.
-    max_overlap: largest interpenetration after the step [m] (0: none).
-    """
-
-    time: float
-    contacts: int
-    active: int
-    solves: int
-    sweeps: float
-    converged: bool
-    splits: int
-    substeps: int
-    max_overlap: float
-
-    def __str__(self) -> str:
-        state = "converged" if self.converged else "NOT converged"
-        return (
-            f"t={self.time:.6g} s  contacts={self.contacts} (active {self.active})  solves={self.solves} "
-            f"({self.sweeps:.1f} sweeps)  {state}  splits={self.splits}  substeps={self.substeps}  "
-            f"max overlap={self.max_overlap:.3g} m"
-        )
-
-
-@dataclass
-class ContactSet:
-    """The contacts of the last part of a step, as flat arrays.
-
-    ``a`` grain index; ``code`` partner code (``< n_grains``: grain ``b``;
-    else a boundary entity or plane); ``kind`` (0 grain, 1 plane, 2 segment,
-    3 vertex, 4 triangle); ``group`` boundary group (-1: grain); ``normal``
-    (M, dim) unit vector from ``a`` to its partner; ``gap`` [m] at the start
-    of the part; ``pn``, ``pt`` normal (scalar) and tangential (vector)
-    impulses [N s] on the partner (the grain ``a`` gets the opposite);
-    ``h`` the part's length [s].
-    """
-
-    a: np.ndarray
-    code: np.ndarray
-    kind: np.ndarray
-    group: np.ndarray
-    normal: np.ndarray
-    gap: np.ndarray
-    pn: np.ndarray
-    pt: np.ndarray
-    h: float
-    n_grains: int
-
-    @property
-    def impulse(self) -> np.ndarray:
-        """(M, dim) total contact impulse on the partner [N s]."""
-        return self.pn[:, None] * self.normal + self.pt
-
-    @property
-    def force(self) -> np.ndarray:
-        """(M, dim) mean contact force on the partner over the part [N]."""
-        return self.impulse / self.h
-
-    def __len__(self) -> int:
-        return len(self.a)
-
-
-def _empty_contacts(dim: int, n_grains: int) -> ContactSet:
-    i = np.zeros(0, dtype=np.int64)
-    return ContactSet(i, i, i, i, np.zeros((0, dim)), np.zeros(0), np.zeros(0), np.zeros((0, dim)), 1.0, n_grains)
 
 
 def _speed_bound(u0: np.ndarray, u1: np.ndarray, relative: bool, reduce=None) -> float:
@@ -288,7 +209,7 @@ class GrainSolver:
         self.set_overlap_limit(overlap_limit)
         self.time = 0.0
         self.step_count = 0
-        self.contacts = _empty_contacts(dim, grains.n)
+        self.contacts = empty_contacts(dim, grains.n)
         self._prev = None  # (a, code, pn, pt, h, n_grains, revision) for the warm start
         grains.take_index_map()
         self._revision = grains.revision
@@ -334,7 +255,7 @@ class GrainSolver:
             self._move_boundaries(dt, self.boundaries.velocity(self.time))
             self.time += dt
             self.step_count += 1
-            self.contacts = _empty_contacts(self.dim, 0)
+            self.contacts = empty_contacts(self.dim, 0)
             self.last_report = StepReport(self.time, 0, 0, 0, 0.0, True, 0, 1, 0.0)
             return self.last_report
         invm = gr.inverse_mass
