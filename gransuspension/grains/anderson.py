@@ -8,9 +8,12 @@ contacts. :func:`solve_contacts_anderson` runs plain sweeps (the same
 single-contact solve, in contact order) and every ``every`` sweeps combines the
 last ``depth + 1`` sweep images by Anderson's method (type II; Walker & Ni
 2011), projects the combination onto the Coulomb cones and applies its change
-to the velocities. It stops on the queue's own test: a whole plain sweep with
-no contact changed by more than zeta (Eq. 15), so zeta keeps its meaning. What
-was tried and left is in :mod:`~gransuspension.grains.nscd`'s docstring.
+to the velocities. Once few contacts are off the tolerance the sweeps and
+their combinations go over the region around them only, each region's
+convergence verified by a sweep over every contact. It stops on the queue's
+own test: a whole plain sweep with no contact changed by more than zeta
+(Eq. 15), so zeta keeps its meaning. What was tried and left is in
+:mod:`~gransuspension.grains.nscd`'s docstring.
 
 Same contact and grain rows as :mod:`~gransuspension.grains.nscd` (its layout).
 """

@@ -70,6 +70,23 @@ change nothing (the few status changes of each sweep limit it, not the
 history); a mixing factor of 1.5 saves 6 %, 0.4-0.8 costs 6-40 %; handing
 over to the queue once few contacts are off costs 2-3 times more.
 
+What limits the sweeps there (3D states, plain sweeps traced one by one):
+after 50 sweeps about 1k contacts are off the tolerance and their largest
+change falls by only 0.5 % per sweep; each of them changes by 1-6 zeta per
+sweep while the grains' velocities change 40 times less (a contact's
+correction is undone by its neighbours': impulses shuffled around
+self-equilibrated loops of the hyperstatic network, over ~900 contacts,
+90 % of the change in ~3k of 33k). They sit in one region of the flow, so
+the Anderson solver goes over to the contacts within two grain hops of those
+still off once at most 2 % are (25-40 % fewer solves on the 3D states, none
+on the 2D one). Tried there and left: contact orders along gravity (up,
+down), away from the cylinder, random: within 10 % of the given order;
+Anderson's residual weighted by the Delassus terms (the norm of Eq. 15):
+20-25 % more sweeps; one combination per sweep: 18 % fewer sweeps, 30 %
+more time (a combination costs 1.3-1.4 sweeps); the combination's passes
+fused into one: slower (the separate loops vectorise); grains and contacts
+reordered for locality: the same sweep time (the rows fit in cache).
+
 Impulses: ``pn`` [N s] (scalar, >= 0, pushes ``a`` away from its partner
 along ``-n``) and ``pt`` [N s], the tangential impulse on the partner (on
 ``a`` it is ``-pt``); in 2D the tangential impulse is a scalar along
