@@ -91,3 +91,25 @@ def test_friction_sweep_demo_tiny(tmp_path):
     for name in ("drag_friction.png", "drag_friction.pdf", "fstar_friction.png", "fits.json"):
         assert (tmp_path / name).stat().st_size > 0, name
     assert np.isfinite(json.loads((tmp_path / "fits.json").read_text())["A"][0])
+
+
+def test_immersed_sweep_demo_tiny(tmp_path):
+    """Two fluids x two velocities of a small immersed channel: every case
+    done, Fig. 10 drawn, and the fitted collapse consistent with its own
+    definition (I_m of Eq. 34 with the fitted beta, recomputed from the
+    table's P, V/D and eta, is the number the fit returned)."""
+    demo = runpy.run_path(str(DEMOS / "immersed_sweep.py"))
+    rows, fits = demo["main"](fluid_density=(1000.0, 1500.0), fluid_viscosity=(0.01,), V=(0.032, 0.064),
+                              output=tmp_path, processes=2, t_rest=0.3, t_flow=0.3, transient=0.1, width=0.06,
+                              fill_height=0.15, cylinder_height=0.06, tolerance=1e-5, verbose=False)  # fmt: skip
+    assert [r["status"] for r in rows] == ["done"] * 4
+    for name in ("fig10.png", "fig10.pdf", "fits.json"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    done = list(read_table(tmp_path / "results.csv"))
+    P = np.array([float(r["P"]) for r in done])
+    gd = np.array([float(r["V"]) / float(r["diameter"]) for r in done])
+    eta = np.array([float(r["fluid_viscosity"]) for r in done])
+    d, rho_p = 2 * float(done[0]["radius"]), float(done[0]["density"])
+    I_m = np.sqrt((rho_p * (d * gd) ** 2 + fits["I_m"]["beta"] * eta * gd) / P)
+    np.testing.assert_allclose(np.sort(I_m), np.sort(fits["I_m"]["I"]), rtol=1e-12)
+    assert 0.0 <= fits["I_s"]["n"] <= 2.0 and fits["I_s"]["beta"] > 0
