@@ -482,6 +482,33 @@ def test_anderson_meets_eq15_in_fewer_solves_on_a_flowing_state():
     assert ok and off == 0 and solves == m
 
 
+def test_the_region_meets_eq15_in_fewer_solves_on_a_flowing_3d_state():
+    """A contact problem captured in the flowing 3D channel (6,651 spheres,
+    33,358 contacts, zeta = 1e-6 m, dt = 1 ms; benchmarks/flow_states.py,
+    stored in single precision: a problem of its own, as valid): the default
+    solver, which goes over to the region of the contacts still off the
+    tolerance, converges in fewer solves than Anderson's sweeps over every
+    contact to the end (measured: 88 against 122 sweeps), both in far fewer
+    than the queue (402), and its answer passes the test of Eq. 15 over
+    every contact."""
+    st = np.load(DATA / "channel3d_flowing.npz")
+    C, ends, G, zh = st["C"].astype(float), st["ends"], st["G"].astype(float), float(st["zh"])
+    m = len(C)
+    runs = {}
+    for name, kw in (("region", {}), ("everywhere", {"region_below": 0.0})):
+        Ck, Gk = C.copy(), G.copy()
+        solves, ok = nscd.solve_contacts_anderson(Ck, ends, Gk, zh, 2000 * m, queue_below=nscd.QUEUE_BELOW[3], **kw)
+        assert ok, name
+        runs[name] = (solves, Ck, Gk)
+    queue, ok_q = nscd.solve_contacts(C.copy(), ends, G.copy(), zh, 2000 * m, True, nscd.SWEEP_ABOVE,
+                                      nscd.QUEUE_BELOW[3])  # fmt: skip
+    assert ok_q
+    assert runs["region"][0] < 0.85 * runs["everywhere"][0]
+    assert runs["everywhere"][0] < 0.5 * queue
+    _, Cr, Gr = runs["region"]
+    assert nscd.sweep_contacts(Cr, ends, Gr, zh, *nscd.contact_adjacency(ends, Gr, 3))
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 def test_static_pile_wall_loads_agree_between_solvers(dim):
     """A column settled at rest, then 20 steps with each solver from the same
