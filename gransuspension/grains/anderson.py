@@ -26,7 +26,8 @@ import numpy as np
 from gransuspension.grains.nscd import SWEEP_ABOVE, apply_one, gauss_seidel, contact_adjacency
 
 __all__ = ["ANDERSON_DEPTH", "ANDERSON_EVERY", "ANDERSON_RESTART", "ANDERSON_STALL", "REGION_ABOVE", "REGION_BELOW",
-           "REGION_HOPS", "solve_contacts_anderson"]
+           "REGION_HOPS", "solve_contacts_anderson", "new_history", "start_history", "residual_products",
+           "history_step", "combine"]
 
 
 #: differences kept by the Anderson solver (its depth): on flowing 2D channel states 3 to 30 gave the same
@@ -128,6 +129,194 @@ def _region(off, n_off, ends, adj_start, adj, hops, mark):
     return region
 
 
+# the history of an Anderson solve, as one float array (numba-friendly): its fields
+_COUNT, _SLOT, _HAVE_PREV, _LAST_NORM, _BEST_NORM, _STALLED = range(6)
+# what the history says after a residual: combine, start afresh (x = g), or give up (stalled)
+_COMBINE, _AFRESH, _GIVE_UP = 0, 1, 2
+
+
+def new_history(depth: int = ANDERSON_DEPTH):
+    """The state of an Anderson solve between its sweeps: ``(hist, A, products)``
+    (the counters, the Gram matrix of the residual differences, and the work
+    array of a residual's products: norm, then ``depth`` Gram entries, then
+    ``depth`` right-hand sides)."""
+    hist = np.array([0.0, 0.0, 0.0, np.inf, np.inf, 0.0])
+    return hist, np.zeros((depth, depth)), np.zeros(1 + 2 * depth)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def start_history(C, order, x, hist):
+    """Start an Anderson history afresh: the iterate ``x`` from the impulses of
+    the contacts ``order``, the counters reset."""
+    dim = 2 if C.shape[1] == 8 else 3
+    nr = 2 if dim == 2 else 4
+    for q in range(order.shape[0]):
+        k = order[q]
+        for j in range(nr):
+            x[q * nr + j] = C[k, dim + 4 + j]
+    hist[_COUNT] = 0.0
+    hist[_SLOT] = 0.0
+    hist[_HAVE_PREV] = 0.0
+    hist[_LAST_NORM] = np.inf
+    hist[_BEST_NORM] = np.inf
+    hist[_STALLED] = 0.0
+
+
+@nb.njit(cache=True, error_model="numpy")
+def residual_products(C, order, x, g, f, dX, dF, hist, products):
+    """After the sweeps, the new residual ``GS(P) - P`` of the contacts
+    ``order`` and its differences with the last (into the ring slot of
+    ``hist``), and their products with the differences kept: ``products``
+    gets the squared residual norm, the new row of the Gram matrix and the
+    right-hand side. Sums over this rank's contacts only: over MPI ranks,
+    add them up before :func:`history_step`."""
+    ms = order.shape[0]
+    dim = 2 if C.shape[1] == 8 else 3
+    nr = 2 if dim == 2 else 4
+    L = ms * nr
+    depth = dX.shape[0]
+    slot = int(hist[_SLOT])
+    q = min(int(hist[_COUNT]), depth - 1)  # older differences kept beside the new one
+    dXn = dX[slot]
+    dFn = dF[slot]
+    if hist[_HAVE_PREV] == 0.0:
+        for i in range(L):
+            g[i] = 0.0
+            f[i] = 0.0
+    norm = 0.0
+    for p in range(ms):
+        k = order[p]
+        for j in range(nr):
+            i = p * nr + j
+            gi = C[k, dim + 4 + j]
+            fi = gi - x[i]
+            norm += fi * fi
+            dXn[i] = gi - g[i]
+            dFn[i] = fi - f[i]
+            g[i] = gi
+            f[i] = fi
+    products[:] = 0.0
+    products[0] = norm
+    # the products, one contiguous loop each
+    for b in range(q + 1):
+        row = dF[(slot - b) % depth]
+        r_a = 0.0
+        r_f = 0.0
+        for i in range(L):
+            r_a += dFn[i] * row[i]
+            r_f += row[i] * f[i]
+        products[1 + b] = r_a
+        products[1 + depth + b] = r_f
+
+
+@nb.njit(cache=True, error_model="numpy")
+def history_step(hist, A, products, restart, stall):
+    """The decision on a residual whose ``products`` (summed over every rank)
+    :func:`residual_products` made: ``(what, gamma)``, what is ``_COMBINE``
+    (``gamma`` the coefficients of the differences, newest first),
+    ``_AFRESH`` (the history restarts: the residual grew by more than
+    ``restart`` times, a contact changed status; the iterate is the image)
+    or ``_GIVE_UP`` (``stall`` combinations without a 1 % fall of the
+    smallest residual). The same on every rank, given the same products."""
+    depth = A.shape[0]
+    slot = int(hist[_SLOT])
+    q = min(int(hist[_COUNT]), depth - 1)
+    norm = products[0]
+    for b in range(q + 1):
+        A[slot, (slot - b) % depth] = products[1 + b]
+    if norm < 0.98 * hist[_BEST_NORM]:
+        hist[_BEST_NORM] = norm
+        hist[_STALLED] = 0.0
+    else:
+        hist[_STALLED] += 1.0
+    none = np.zeros(0)
+    if hist[_STALLED] >= stall:
+        return _GIVE_UP, none
+    restarted = norm > restart * restart * hist[_LAST_NORM]
+    hist[_LAST_NORM] = norm
+    if hist[_HAVE_PREV] == 0.0 or restarted:
+        hist[_HAVE_PREV] = 1.0
+        hist[_COUNT] = 0.0
+        return _AFRESH, none
+    for b in range(1, q + 1):
+        jb = (slot - b) % depth
+        A[jb, slot] = A[slot, jb]
+    n_c = q + 1
+    hist[_COUNT] = n_c
+    Aq = np.empty((n_c, n_c))
+    tr = 0.0
+    for a in range(n_c):
+        ja = (slot - a) % depth
+        for b in range(n_c):
+            Aq[a, b] = A[ja, (slot - b) % depth]
+        tr += Aq[a, a]
+    for a in range(n_c):
+        Aq[a, a] += 1e-12 * tr + 1e-300  # regularised: nearly parallel residuals
+    rhs = np.empty(n_c)
+    for b in range(n_c):
+        rhs[b] = products[1 + depth + b]
+    return _COMBINE, _solve_small(Aq, rhs)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def combine(C, ends, G, order, x, g, dX, hist, what, gamma):
+    """Act on :func:`history_step`'s decision: the combination of the images
+    (``_COMBINE``) or the image itself (``_AFRESH``) as the new iterate ``x``,
+    projected on the Coulomb cones, its change written into the impulses of
+    the contacts ``order`` and added to the velocities ``G``; the history's
+    ring moves on."""
+    ms = order.shape[0]
+    dim = 2 if C.shape[1] == 8 else 3
+    nr = 2 if dim == 2 else 4
+    L = ms * nr
+    depth = dX.shape[0]
+    slot = int(hist[_SLOT])
+    if what == _AFRESH:
+        for i in range(L):
+            x[i] = g[i]
+        return
+    for i in range(L):
+        x[i] = g[i]
+    for b in range(gamma.shape[0]):
+        row = dX[(slot - b) % depth]
+        gb = gamma[b]
+        for i in range(L):
+            x[i] -= gb * row[i]
+    for p in range(ms):
+        k = order[p]
+        i = p * nr
+        if C[k, dim + 2] == 0.0:
+            for j in range(nr):
+                x[i + j] = g[i + j]
+            continue
+        pn = max(x[i], 0.0)
+        lim = C[k, dim + 1] * pn
+        x[i] = pn
+        dpn = pn - C[k, dim + 4]
+        C[k, dim + 4] = pn
+        if dim == 2:
+            t = min(max(x[i + 1], -lim), lim)
+            x[i + 1] = t
+            d0 = t - C[k, 7]
+            C[k, 7] = t
+            if dpn != 0.0 or d0 != 0.0:
+                apply_one(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, 0.0, 0.0, 2)
+        else:
+            t2 = x[i + 1] * x[i + 1] + x[i + 2] * x[i + 2] + x[i + 3] * x[i + 3]
+            sc = lim / np.sqrt(t2) if t2 > lim * lim else 1.0
+            for j in range(1, 4):
+                x[i + j] *= sc
+            d0 = x[i + 1] - C[k, 8]
+            d1 = x[i + 2] - C[k, 9]
+            d2 = x[i + 3] - C[k, 10]
+            C[k, 8] = x[i + 1]
+            C[k, 9] = x[i + 2]
+            C[k, 10] = x[i + 3]
+            if dpn != 0.0 or d0 != 0.0 or d1 != 0.0 or d2 != 0.0:
+                apply_one(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, d1, d2, 3)
+    hist[_SLOT] = (slot + 1) % depth
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _anderson_pass(C, ends, G, zh, max_solves, order, off, adj_start, adj, few, depth, restart, every, stall,
                    dX, dF, x, g, f):
@@ -140,24 +329,12 @@ def _anderson_pass(C, ends, G, zh, max_solves, order, off, adj_start, adj, few, 
     ``f``: work arrays of at least ``len(order)`` impulse rows. Returns
     (solves, how it ended, contacts off in its last sweep)."""
     ms = order.shape[0]
-    dim = 2 if C.shape[1] == 8 else 3
-    nr = 2 if dim == 2 else 4  # impulse columns of a row: P_N, P_T
-    L = ms * nr
-    A = np.zeros((depth, depth))  # Gram matrix of the dF, one row updated per combination
-    rhs = np.zeros(depth + 1)
-    for q in range(ms):
-        k = order[q]
-        for j in range(nr):
-            x[q * nr + j] = C[k, dim + 4 + j]
-            g[q * nr + j] = 0.0
-            f[q * nr + j] = 0.0
-    count = 0  # differences held
-    slot = 0  # where the next difference goes
-    have_prev = False
-    last_norm = np.inf
-    best_norm = np.inf
-    stalled = 0
+    hist = np.array([0.0, 0.0, 0.0, np.inf, np.inf, 0.0])
+    A = np.zeros((depth, depth))
+    products = np.zeros(1 + 2 * depth)
+    start_history(C, order, x, hist)
     solves = 0
+    n_off = ms
     while solves < max_solves:
         s, ok, n_off = gauss_seidel(C, ends, G, zh, min(every * ms, max_solves - solves), True, 2.0, 0.0,
                                     adj_start, adj, order, off)  # fmt: skip
@@ -166,104 +343,11 @@ def _anderson_pass(C, ends, G, zh, max_solves, order, off, adj_start, adj, few, 
             return solves, _CONVERGED, 0
         if n_off <= few and s == every * ms:
             return solves, _FEW_OFF, n_off
-        # pass 1: the new residual and the new differences (g, f: the previous ones until overwritten)
-        q = min(count, depth - 1)  # older differences kept beside the new one
-        dXn = dX[slot]
-        dFn = dF[slot]
-        norm = 0.0
-        for p in range(ms):
-            k = order[p]
-            for j in range(nr):
-                i = p * nr + j
-                gi = C[k, dim + 4 + j]
-                fi = gi - x[i]
-                norm += fi * fi
-                dXn[i] = gi - g[i]
-                dFn[i] = fi - f[i]
-                g[i] = gi
-                f[i] = fi
-        # their products, one contiguous loop each
-        for b in range(q + 1):
-            jb = (slot - b) % depth
-            row = dF[jb]
-            r_a = 0.0
-            r_f = 0.0
-            for i in range(L):
-                r_a += dFn[i] * row[i]
-                r_f += row[i] * f[i]
-            A[slot, jb] = r_a
-            rhs[b] = r_f
-        if norm < 0.98 * best_norm:
-            best_norm = norm
-            stalled = 0
-        else:
-            stalled += 1
-        if stalled >= stall:
+        residual_products(C, order, x, g, f, dX, dF, hist, products)
+        what, gamma = history_step(hist, A, products, restart, stall)
+        if what == _GIVE_UP:
             return solves, _STALLED, n_off
-        restarted = norm > restart * restart * last_norm  # a contact changed status: forget the history
-        last_norm = norm
-        if not have_prev or restarted:
-            have_prev = True
-            count = 0
-            for i in range(L):
-                x[i] = g[i]
-            continue
-        for b in range(1, q + 1):
-            jb = (slot - b) % depth
-            A[jb, slot] = A[slot, jb]
-        count = q + 1
-        n_c = count
-        Aq = np.empty((n_c, n_c))
-        tr = 0.0
-        for a in range(n_c):
-            ja = (slot - a) % depth
-            for b in range(n_c):
-                Aq[a, b] = A[ja, (slot - b) % depth]
-            tr += Aq[a, a]
-        for a in range(n_c):
-            Aq[a, a] += 1e-12 * tr + 1e-300  # regularised: nearly parallel residuals
-        gamma = _solve_small(Aq, rhs[:n_c].copy())
-        # pass 2: the combination, projected on the Coulomb cones, its change added to the velocities
-        for i in range(L):
-            x[i] = g[i]
-        for b in range(n_c):
-            row = dX[(slot - b) % depth]
-            gb = gamma[b]
-            for i in range(L):
-                x[i] -= gb * row[i]
-        for p in range(ms):
-            k = order[p]
-            i = p * nr
-            if C[k, dim + 2] == 0.0:
-                for j in range(nr):
-                    x[i + j] = g[i + j]
-                continue
-            pn = max(x[i], 0.0)
-            lim = C[k, dim + 1] * pn
-            x[i] = pn
-            dpn = pn - C[k, dim + 4]
-            C[k, dim + 4] = pn
-            if dim == 2:
-                t = min(max(x[i + 1], -lim), lim)
-                x[i + 1] = t
-                d0 = t - C[k, 7]
-                C[k, 7] = t
-                if dpn != 0.0 or d0 != 0.0:
-                    apply_one(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, 0.0, 0.0, 2)
-            else:
-                t2 = x[i + 1] * x[i + 1] + x[i + 2] * x[i + 2] + x[i + 3] * x[i + 3]
-                sc = lim / np.sqrt(t2) if t2 > lim * lim else 1.0
-                for j in range(1, 4):
-                    x[i + j] *= sc
-                d0 = x[i + 1] - C[k, 8]
-                d1 = x[i + 2] - C[k, 9]
-                d2 = x[i + 3] - C[k, 10]
-                C[k, 8] = x[i + 1]
-                C[k, 9] = x[i + 2]
-                C[k, 10] = x[i + 3]
-                if dpn != 0.0 or d0 != 0.0 or d1 != 0.0 or d2 != 0.0:
-                    apply_one(C, G, k, ends[k, 0], ends[k, 1], dpn, d0, d1, d2, 3)
-        slot = (slot + 1) % depth
+        combine(C, ends, G, order, x, g, dX, hist, what, gamma)
     return solves, _SPENT, n_off
 
 
