@@ -598,26 +598,27 @@ class Simulation:
                         None if d["fluid"] is None else FluidStepInfo(**d["fluid"]),
                         None if d["coupling"] is None else CouplingInfo(**d["coupling"]), d["seconds"])  # fmt: skip
 
-    def state_dict(self) -> dict | None:
-        """The whole state of the run (collective under MPI; the dict on rank
-        0, None on the others): the ``state_dict()`` of the grain solver (with
-        its grains and boundaries), of the fluid and of the coupling, the
-        driver's counters, :attr:`rng`, :attr:`data`, the output writers'
-        counters, the attached objects (:meth:`attach`) and the scene's
-        fingerprint. Plain data only (module :mod:`gransuspension.checkpoint`)."""
+    def state_dict(self) -> dict:
+        """The whole state of the run, this rank's view (collective under
+        MPI): the ``state_dict()`` of the grain solver (with its grains and
+        boundaries), of the fluid and of the coupling, the driver's counters,
+        :attr:`rng`, :attr:`data`, the output writers' counters, the attached
+        objects (:meth:`attach`) and the scene's fingerprint. Plain data, and
+        this rank's pieces of what is distributed (the fluid's degrees of
+        freedom, distributed grains) as :class:`~gransuspension.h5state.Keyed`
+        tables: nothing is gathered (module :mod:`gransuspension.checkpoint`)."""
         fluid = self.fluid.state_dict() if self.fluid is not None else None
         coupling = self.coupling.state_dict() if self.coupling is not None else None
         attached = {name: obj.state_dict() for name, obj in self._attached.items()}
         grain_solver = self.grains.state_dict()  # collective when the grains are distributed
-        if self.rank != 0:
-            return None
         driver = self._driver_state()
         driver["last"] = self._plain_info(driver["last"])
         return {"grain_solver": grain_solver, "fluid": fluid, "coupling": coupling,
                 "driver": driver, "attached": attached, "fingerprint": self._fingerprint}  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
-        """Put back a :meth:`state_dict` (given on every rank; collective).
+        """Put back a :meth:`state_dict` (read from a checkpoint, or this
+        rank's own; collective).
         Everything is checked before anything changes: ValueError naming what
         does not fit (dimension, boundary groups or geometry, dry or immersed,
         the fluid mesh's geometry, the attached objects)."""
@@ -653,36 +654,29 @@ class Simulation:
             obj.load_state_dict(state["attached"][name])
 
     def checkpoint(self, path=None) -> Path | None:
-        """Write the whole state now (collective under MPI): to ``path``, or to
-        ``checkpoint_dir/checkpoint_<step>.gsck``. Returns the path (on every rank)."""
+        """Write the whole state now (collective under MPI: each rank writes
+        its own file, :func:`~gransuspension.checkpoint.write_checkpoint`): to
+        the folder ``path``, or to ``checkpoint_dir/checkpoint_<step>.gsck``.
+        Returns the path (on every rank)."""
         if path is None:
             if self.checkpoint_dir is None:
                 raise ValueError("checkpoint: no path given and no checkpoint_dir set")
             path = self.checkpoint_dir / _ckpt.checkpoint_name(self.step_count)
-        path = _val.check_path("path", path, file=True)
-        full = self.state_dict()
-        state = _ckpt.envelope(full) if full is not None else None
-        err = None
-        if self.rank == 0:
-            try:
-                keep = self.checkpoint_keep if path.parent == self.checkpoint_dir else 0
-                _ckpt.write_checkpoint(path, state, keep=keep)
-            except BaseException as e:  # noqa: BLE001 - every rank must learn of it
-                err = e
-        if self.comm is not None and self.comm.size > 1:
-            msg = self.comm.bcast(None if err is None else repr(err), root=0)
-            if msg is not None and err is None:
-                raise _ckpt.CheckpointError(f"checkpoint: rank 0 failed to write {path}: {msg}")
-        if err is not None:
-            raise err
+        path = _val.check_path("path", path)
+        state = _ckpt.envelope(self.state_dict())
+        keep = self.checkpoint_keep if path.parent == self.checkpoint_dir else 0
+        comm = self.comm if self.comm is not None and self.comm.size > 1 else None
+        _ckpt.write_checkpoint(path, state, comm=comm, keep=keep)
         self._last_checkpoint_step = self.step_count
         self.last_checkpoint = path
         return path
 
     def restart(self, path=None, *, on_change: str = "warn") -> RestartInfo:
-        """Load a checkpoint into this simulation (collective under MPI): ``path``
-        is a checkpoint file, or a directory whose newest whole checkpoint is
-        taken (default: ``checkpoint_dir``; damaged files are skipped). Build the
+        """Load a checkpoint into this simulation (collective under MPI; each
+        rank reads what it owns): ``path`` is a checkpoint folder
+        (``checkpoint_<step>.gsck``, written on any number of ranks), or a
+        directory whose newest whole checkpoint is taken (default:
+        ``checkpoint_dir``; damaged ones are skipped). Build the
         scene as for the first run, then call this before :meth:`run`.
 
         The scene's parameters are compared with the checkpoint's: what changed
@@ -694,27 +688,20 @@ class Simulation:
         where = Path(path) if path is not None else self.checkpoint_dir
         if where is None:
             raise ValueError("restart: no path given and no checkpoint_dir set")
-        found = err = None
-        if self.rank == 0:
-            try:
-                if where.is_dir():
-                    found = _ckpt.latest_checkpoint(where)
-                    if found is None:
-                        err = f"restart: no whole checkpoint in {str(where)!r}"
-                        files = _ckpt.list_checkpoints(where)
-                        if files:
-                            try:
-                                _ckpt.read_checkpoint(files[-1])
-                            except _ckpt.CheckpointError as e:
-                                err += f" (the newest, {files[-1].name}, skipped: {e})"
-                else:
-                    found = (where, _ckpt.read_checkpoint(where))
-            except _ckpt.CheckpointError as e:
-                err = str(e)
-        if self.comm is not None and self.comm.size > 1:
-            found, err = self.comm.bcast((found, err), root=0)
-        if err is not None:
-            raise _ckpt.CheckpointError(err)
+        comm = self.comm if self.comm is not None and self.comm.size > 1 else None
+        if where.is_dir() and not _ckpt.is_checkpoint(where):
+            found = _ckpt.latest_checkpoint(where, comm)
+            if found is None:
+                err = f"restart: no whole checkpoint in {str(where)!r}"
+                files = _ckpt.list_checkpoints(where)
+                if files:
+                    try:
+                        _ckpt.read_checkpoint(files[-1], comm)
+                    except _ckpt.CheckpointError as e:
+                        err += f" (the newest, {files[-1].name}, skipped: {e})"
+                raise _ckpt.CheckpointError(err)
+        else:
+            found = (where, _ckpt.read_checkpoint(where, comm))
         ck_path, state = found
         changed = _ckpt.compare_fingerprints(state["fingerprint"], self._fingerprint)
         if changed and on_change == "raise":

@@ -5,9 +5,11 @@
   boundary impulses, fluid fields and user accumulators, dry and immersed;
   the same to round-off under ``mpirun -n 2`` (tests/mpi/restart_parallel.py);
 - a SIGTERM stops the run cleanly with a checkpoint, from which the run goes on;
-- a process killed while writing a checkpoint (after the temporary file, before
+- a process killed while writing a checkpoint (after the temporary folder, before
   the rename) leaves the previous checkpoint, which the restart takes; a
-  truncated checkpoint is skipped for the one before;
+  checkpoint with a truncated file is skipped for the one before;
+- on 2 ranks each rank writes its own file with the rows it owns (nothing
+  gathered to rank 0), and the checkpoint restarts on 1 and on 3 ranks;
 - a restart with a changed parameter says what changed.
 """
 
@@ -168,7 +170,7 @@ real = checkpoint._commit
 calls = []
 def commit(tmp, final):
     calls.append(final)
-    if len(calls) == 2:          # the second checkpoint: the temporary file is whole, not renamed
+    if len(calls) == 2:          # the second checkpoint: the temporary folder is whole, not renamed
         assert tmp.exists() and tmp.stat().st_size > 0
         os.kill(os.getpid(), signal.SIGKILL)
     real(tmp, final)
@@ -187,7 +189,7 @@ def test_killed_while_writing_restarts_from_the_previous_checkpoint(tmp_path):
     assert proc.returncode == -signal.SIGKILL, proc.stdout + proc.stderr
     names = sorted(p.name for p in ck.iterdir())
     assert ckpt.checkpoint_name(5) in names and ckpt.checkpoint_name(10) not in names
-    assert any(n.startswith(".checkpoint_") and ".tmp" in n for n in names)  # the whole, unrenamed temporary file
+    assert any(n.startswith(".checkpoint_") and ".tmp" in n for n in names)  # the whole, unrenamed temporary folder
 
     full = Simulation(dry_solver(), seed=3)
     full.run(20 * DT, DT, callback=record)
@@ -195,7 +197,7 @@ def test_killed_while_writing_restarts_from_the_previous_checkpoint(tmp_path):
     assert resumed.restart().step == 5
     resumed.run(20 * DT, DT, callback=record)
     assert_identical(state(resumed), state(full))
-    assert not any(p.name.startswith(".checkpoint_") for p in ck.iterdir())  # the stray file was cleaned
+    assert not any(p.name.startswith(".checkpoint_") for p in ck.iterdir())  # the stray folder was cleaned
 
 
 def test_crash_in_process_and_truncated_file(tmp_path, monkeypatch, caplog):
@@ -212,9 +214,9 @@ def test_crash_in_process_and_truncated_file(tmp_path, monkeypatch, caplog):
         sim.run(9 * DT, DT)
     monkeypatch.undo()
     assert ckpt.latest_checkpoint(ck)[1]["step"] == 6
-    # a damaged newest checkpoint is skipped for the previous one
+    # a damaged newest checkpoint (a truncated file) is skipped for the previous one
     newest = ckpt.list_checkpoints(ck)[-1]
-    newest.write_bytes(newest.read_bytes()[:-100])
+    (newest / "rank0.h5").write_bytes((newest / "rank0.h5").read_bytes()[:-100])
     with caplog.at_level(logging.WARNING, logger="gransuspension"):
         path, st = ckpt.latest_checkpoint(ck)
     assert st["step"] == 3 and "incomplete or corrupted" in caplog.text

@@ -73,7 +73,7 @@ def test_imports_without_the_solver_extra():
 
 #: the layers, bottom up: a module may import its own layer's and the ones below, never one above
 LAYERS = [
-    {"validation", "forms", "meshes", "checkpoint"},
+    {"validation", "forms", "meshes", "checkpoint", "h5state"},
     {"grains", "fluid", "kernels"},
     {"guards", "coupling", "io", "preflight", "provenance"},
     {"simulation", "analysis", "plots", "sweeps"},

@@ -599,68 +599,47 @@ class FluidSolver:
     OPTIONAL_FIELDS = ("w_prev",)
 
     def geometry_fingerprint(self) -> str:
-        """SHA-256 (hex) of the mesh: the node coordinates in input order and
-        the cells' nodes by input index, the same on every rank and for every
-        partition (collective). A restart on another mesh with the same counts
-        is refused by it."""
-        import hashlib
+        """A fingerprint (hex) of the mesh: the node coordinates by input
+        index and the cells by their nodes' input indices, the same on every
+        rank and for every partition (collective; nothing gathered:
+        :func:`~gransuspension.fluid.keyed.mesh_fingerprint`). A restart on
+        another mesh with the same counts is refused by it."""
+        from gransuspension.fluid.keyed import mesh_fingerprint
 
-        mesh = self.mesh
-        imap = mesh.geometry.index_map()
-        n_own = imap.size_local
-        inp = np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)
-        x = mesh.geometry.x[:, : self.gdim]
-        tdim = mesh.topology.dim
-        n_cells = mesh.topology.index_map(tdim).size_local
-        cells = np.sort(inp[mesh.geometry.dofmaps[0][:n_cells]], axis=1)
-        parts = self.comm.gather((inp[:n_own], x[:n_own].copy(), cells), root=0)
-        digest = None
-        if self.comm.rank == 0:
-            k = np.concatenate([p[0] for p in parts])
-            xs = np.concatenate([p[1] for p in parts])[np.argsort(k, kind="stable")]
-            c = np.concatenate([p[2] for p in parts])
-            c = c[np.lexsort(c.T[::-1])]
-            h = hashlib.sha256()
-            h.update(str((xs.shape, c.shape)).encode())
-            h.update(np.ascontiguousarray(xs).tobytes())
-            h.update(np.ascontiguousarray(c).tobytes())
-            digest = h.hexdigest()
-        return self.comm.bcast(digest, root=0)
+        return mesh_fingerprint(self.mesh)
 
-    def state_dict(self) -> dict | None:
-        """The fluid's state between steps (collective; the dict on rank 0,
-        None on the others): every field of :attr:`STATE_FIELDS` it has, keyed
-        independently of the partition
-        (:func:`gransuspension.checkpoint.gather_function`), the clock, the
-        ``"lu"`` solver's initial-guess step and kept factorisation (as the
-        fields it was made of), and the mesh's fingerprint."""
-        from gransuspension.checkpoint import gather_function
+    def state_dict(self) -> dict:
+        """The fluid's state between steps, on every rank (collective: the
+        fingerprint's reductions): this rank's piece of every field of
+        :attr:`STATE_FIELDS` it has (its owned degrees of freedom keyed
+        independently of the partition:
+        :func:`~gransuspension.fluid.keyed.keyed_function`; nothing gathered),
+        the clock, the ``"lu"`` solver's initial-guess step and kept
+        factorisation (as the fields it was made of), and the mesh's fingerprint."""
+        from gransuspension.fluid.keyed import keyed_function
 
-        fields = {name: gather_function(getattr(self, name)) for name in self.STATE_FIELDS
+        fields = {name: keyed_function(getattr(self, name)) for name in self.STATE_FIELDS
                   if getattr(self, name, None) is not None}  # fmt: skip
         kept = self.linear.kept_factorisation()
         factor = None
         if kept is not None:
             dt, ff = kept
-            factor = {"dt": dt, "fields": {k: gather_function(f) for k, f in ff.items()}}
-        mesh = self.geometry_fingerprint()
-        if self.comm.rank != 0:
-            return None
+            factor = {"dt": dt, "fields": {k: keyed_function(f) for k, f in ff.items()}}
         return {"t": float(self.t), "steps": int(self.steps), "dt": float(self.dt.value), "fields": fields,
-                "w_prev_dt": self.linear.w_prev_dt, "factor": factor, "mesh": mesh}  # fmt: skip
+                "w_prev_dt": self.linear.w_prev_dt, "factor": factor, "mesh": self.geometry_fingerprint()}  # fmt: skip
 
     def check_state_dict(self, state: dict) -> None:
         """ValueError (on every rank) when ``state`` does not fit this solver:
         another mesh (geometry, not only counts), a missing field. Collective."""
-        from gransuspension.checkpoint import field_misfit
+        from gransuspension.fluid.keyed import field_misfit
 
-        for name, (keys, values) in state["fields"].items():
+        for name, table in state["fields"].items():
             f = getattr(self, name, None)
             if f is None and name in self.OPTIONAL_FIELDS:
                 continue
             if f is None:
                 raise ValueError(f"the checkpoint holds the fluid field {name!r}, which this fluid solver lacks")
-            msg = field_misfit(self.comm, f, keys, values, name)
+            msg = field_misfit(f, table, name)
             if msg:
                 raise ValueError(msg)
         if state.get("mesh") != self.geometry_fingerprint():
@@ -668,22 +647,23 @@ class FluidSolver:
                              "coordinates or cells): the checkpoint does not fit this mesh")  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
-        """Put back a :meth:`state_dict` (given on every rank; collective):
-        fields, clock, and the kept factorisation factorised again from its
-        fields (bit for bit on one rank)."""
-        from gransuspension.checkpoint import scatter_function
+        """Put back a :meth:`state_dict` (read from a checkpoint of any number
+        of ranks, or this rank's own; collective): each rank takes the
+        degrees of freedom it owns of each field, the clock, and the kept
+        factorisation factorised again from its fields (bit for bit on one rank)."""
+        from gransuspension.fluid.keyed import load_function
 
         self.check_state_dict(state)
-        for name, (keys, values) in state["fields"].items():
+        for name, table in state["fields"].items():
             f = getattr(self, name)
             if f is None and name in self.OPTIONAL_FIELDS:
                 continue
-            scatter_function(f, keys, values, name)
+            load_function(f, table, name)
         self.set_clock(state["t"], state["steps"], state["dt"])
         self.linear.forget()  # the preconditioner is built anew
         self.linear.w_prev_dt = state.get("w_prev_dt")
         saved = state.get("factor")
         if saved is not None and self.factor_fields is not None:
-            for name, (keys, values) in saved["fields"].items():
-                scatter_function(self.factor_fields[name], keys, values, f"factorised {name}")
+            for name, table in saved["fields"].items():
+                load_function(self.factor_fields[name], table, f"factorised {name}")
             self.refactorise(saved["dt"])

@@ -41,9 +41,11 @@ needs fewer sweeps.
 over the ranks after each part, so ``Boundaries.force`` is the same on every
 rank.
 
-**Checkpoints** (:meth:`state_dict`, collective) are gathered by grain id into
-the layout of :meth:`GrainSolver.state_dict`: a checkpoint of N ranks restarts
-on any number of ranks, or on one with :class:`GrainSolver`.
+**Checkpoints** (:meth:`state_dict`, collective): each rank's grains keyed by
+id and its warm-start impulses by contact, nothing gathered; a checkpoint
+holds every rank's piece, :func:`whole_state` joins them by id into the layout
+of :meth:`GrainSolver.state_dict`: a checkpoint of N ranks restarts on any
+number of ranks, or on one with :class:`GrainSolver`.
 
 Reductions and the ghost exchange are collective: every rank calls
 :meth:`step` with the same ``dt`` (a rank with no grains too).
@@ -391,38 +393,30 @@ class DistributedGrainSolver(GrainSolver):
         return {k: v[order] for k, v in rows.items()}
 
     # ---------------------------------------------------------- checkpoints
-    def state_dict(self) -> dict | None:
-        """:meth:`GrainSolver.state_dict` of the whole scene, gathered by grain
-        id (the layout of one rank: independent of the partition), on rank 0;
-        None on the others. Collective."""
-        rows = self.gather_grains()
-        warm = self.comm.gather(self._warm, root=0)
-        if self.comm.rank != 0:
-            return None
-        next_id = max(int(self.grains.next_id), int(rows["ids"].max()) + 1 if len(rows["ids"]) else 0)
-        grains = {"dim": int(self.dim), "revision": 0, "index_map": None, "n_taken": len(rows["ids"]),
-                  "next_id": next_id, **rows}  # fmt: skip
-        ids = rows["ids"]
-        n_all = len(ids)
-        prev = None
-        w = [x for x in warm if x is not None]
-        if w:
-            key = np.concatenate([x[0] for x in w])
-            pn = np.concatenate([x[1] for x in w])
-            pt = np.concatenate([x[2] for x in w])
-            s = np.argsort(key, kind="stable")
-            key, pn, pt = key[s], pn[s], pt[s]
-            partner = key & ((1 << 32) - 1)
-            grain = partner < _BOUNDARY
-            a = np.minimum(np.searchsorted(ids, key >> 32), max(n_all - 1, 0))
-            b = np.minimum(np.searchsorted(ids, np.where(grain, partner, 0)), max(n_all - 1, 0))
-            # contacts of grains removed since the step (user's bookkeeping) are dropped
-            alive = (ids[a] == key >> 32) & (~grain | (ids[b] == partner)) if n_all else np.zeros(len(key), bool)
-            code = np.where(grain, b, n_all + partner - _BOUNDARY)
-            prev = [a[alive], code[alive], pn[alive], pt[alive], float(w[0][3])]
+    def state_dict(self) -> dict:
+        """:meth:`GrainSolver.state_dict` with this rank's piece of the grains
+        and of the warm start (nothing gathered): ``grains["rows"]``, its
+        grains' rows (:meth:`Grains.rows`) keyed by id, and ``prev``, its
+        warm-start impulses keyed by (id << 32 | partner) with the part's
+        step ``h`` (:class:`~gransuspension.h5state.Keyed`). A checkpoint holds
+        every rank's piece; :func:`whole_state` joins them into one rank's
+        layout, so that it restarts on any number of ranks, or on one with a
+        :class:`GrainSolver`. Collective (three scalar reductions)."""
+        from mpi4py import MPI
+
+        from gransuspension.h5state import Keyed
+
+        gr = self.grains
+        rows = gr.rows(slice(None))
+        n_all = int(self.comm.allreduce(gr.n, op=MPI.SUM))
+        next_id = int(self.comm.allreduce(max(int(gr.next_id), int(gr.ids.max()) + 1 if gr.n else 0), op=MPI.MAX))
+        key, pn, pt, h = self._warm if self._warm is not None else (np.zeros(0, np.int64), np.zeros(0),
+                                                                     np.zeros((0, self.dim)), None)  # fmt: skip
+        h = self.comm.allreduce(-np.inf if h is None else float(h), op=MPI.MAX)
         state = super().state_dict()
-        state["grains"] = grains
-        state["prev"] = prev
+        state["grains"] = {"dim": int(self.dim), "revision": 0, "index_map": None, "n_taken": n_all,
+                           "next_id": next_id, "rows": Keyed(rows["ids"], rows, self.comm)}  # fmt: skip
+        state["prev"] = {"warm": Keyed(key, {"pn": pn, "pt": pt}, self.comm), "h": None if h == -np.inf else h}
         state["revision"] = 0
         state["contacts"] = {f: v for f, v in vars(_empty_contacts(self.dim, n_all)).items()}
         return state
@@ -432,7 +426,7 @@ class DistributedGrainSolver(GrainSolver):
         or of a :class:`GrainSolver`), given on every rank: the grains are
         shared over this solver's ranks by ``partition`` (default: bisected
         again). Collective."""
-        super().load_state_dict(state)
+        super().load_state_dict(whole_state(state))
         gr = self.grains
         prev = self._prev
         self._warm = None
@@ -447,3 +441,32 @@ class DistributedGrainSolver(GrainSolver):
         self._keep_own()
         self.contacts = _empty_contacts(self.dim, 0)
         self._overlap = 0.0 if self.last_report is None else float(self.last_report.max_overlap)
+
+
+def whole_state(state: dict) -> dict:
+    """A :meth:`DistributedGrainSolver.state_dict` (each rank's piece, read
+    from a checkpoint or in memory) in the layout of one rank's
+    :meth:`GrainSolver.state_dict`: every grain, sorted by id, and the warm
+    start by grain index in id order (the contacts of grains removed since
+    are dropped). Another state is returned as it is. Collective for
+    in-memory pieces under MPI (they are gathered); local for a checkpoint's."""
+    g = state["grains"]
+    if "rows" not in g:
+        return state
+    _, rows = g["rows"].whole()
+    ids = rows["ids"]
+    n_all = len(ids)
+    grains = {k: v for k, v in g.items() if k != "rows"}
+    grains.update(rows, n_taken=n_all, next_id=max(int(g["next_id"]), int(ids.max()) + 1 if n_all else 0))
+    key, w = state["prev"]["warm"].whole()
+    prev = None
+    if state["prev"]["h"] is not None:
+        pn, pt = w["pn"], w["pt"]
+        partner = key & ((1 << 32) - 1)
+        grain = partner < _BOUNDARY
+        a = np.minimum(np.searchsorted(ids, key >> 32), max(n_all - 1, 0))
+        b = np.minimum(np.searchsorted(ids, np.where(grain, partner, 0)), max(n_all - 1, 0))
+        alive = (ids[a] == key >> 32) & (~grain | (ids[b] == partner)) if n_all else np.zeros(len(key), bool)
+        code = np.where(grain, b, n_all + partner - _BOUNDARY)
+        prev = [a[alive], code[alive], pn[alive], pt[alive], float(state["prev"]["h"])]
+    return {**state, "grains": grains, "prev": prev}

@@ -607,6 +607,10 @@ class GrainSolver:
         stopped (the contact solver and the overlap limit come back too: they
         shape the trajectory). ValueError, with nothing changed, when the
         state is not of these grains and boundaries."""
+        if "rows" in state["grains"]:  # a distributed solver's pieces (read from a checkpoint)
+            from gransuspension.grains.distributed import whole_state
+
+            state = whole_state(state)
         self.boundaries.check_state_dict(state["boundaries"])
         if state["grains"]["dim"] != self.dim:
             raise ValueError(f"grain solver state: {state['grains']['dim']}D grains, the solver is {self.dim}D")
