@@ -397,11 +397,11 @@ def _read_tree(path: Path, manifest: dict) -> dict:
 
     for r, f in enumerate(files):
         with h5py.File(f, "r") as h:
-            if h.attrs.get("format") != FORMAT or h.attrs.get("rank") != r or h.attrs.get("ranks") != len(files):
-                raise CheckpointError(f"checkpoint {str(path)!r}: {f.name} of layout version "
-                                      f"{h.attrs.get('format')!r} (rank {h.attrs.get('rank')!r} of "
-                                      f"{h.attrs.get('ranks')!r}), this version reads {FORMAT} only, "
-                                      f"rank {r} of {len(files)}")  # fmt: skip
+            fmt, rank, ranks = (h.attrs.get(k) for k in ("format", "rank", "ranks"))
+            fmt, rank, ranks = (None if v is None else v.item() for v in (fmt, rank, ranks))
+            if (fmt, rank, ranks) != (FORMAT, r, len(files)):
+                raise CheckpointError(f"checkpoint {str(path)!r}: {f.name} of layout version {fmt!r} (rank {rank!r} "
+                                      f"of {ranks!r}), this version reads {FORMAT} only (rank {r} of {len(files)})")
             if r == 0:
                 root = h
                 state = read_tree(h["state"], keyed)

@@ -82,6 +82,37 @@ def state(sim):
     return {k: np.array(v, copy=True) for k, v in out.items()}
 
 
+def keyed_tables(folder):
+    """What each rank wrote into a checkpoint folder: ({path of each Keyed
+    table: [its keys in rank0.h5, in rank1.h5, ...]}, {file: paths of what
+    else it holds}): rank 0's file holds the tree, the others' only tables."""
+    import h5py
+
+    tables, other = {}, {}
+    files = sorted(folder.glob("rank*.h5"), key=lambda p: int(p.stem[4:]))
+    for f in files:
+        with h5py.File(f, "r") as h:
+            found = []
+            h["state"].visititems(lambda name, obj, acc=found: acc.append((name, obj.attrs.get("__kind__"))))
+            for name, kind in found:
+                if kind == "keyed":
+                    tables.setdefault(name, []).append(h["keys"][h["state"][name].attrs["key"]][()])
+            other[f.name] = [n for n, k in found if k not in (None, "keyed")] + list(h["state"].attrs)
+    assert all(len(v) == len(files) for v in tables.values())
+    return tables, other
+
+
+def assert_partitioned(tables, whole=None):
+    """Each table's keys: in one rank's file each, every rank holding some
+    (nothing gathered to rank 0); their union ``whole``'s (path: keys) when given."""
+    for path, keys in tables.items():
+        allkeys = np.concatenate(keys)
+        assert len(np.unique(allkeys)) == len(allkeys), f"{path}: a key in two ranks' files"
+        assert all(len(k) < len(allkeys) for k in keys), f"{path}: one rank's file holds every row"
+        if whole is not None:
+            assert np.array_equal(np.sort(allkeys), np.sort(np.concatenate(whole[path]))), path
+
+
 def assert_identical(a, b, rtol=0.0):
     """Bit for bit (``rtol=0``), or within ``rtol`` of each array's largest value."""
     assert a.keys() == b.keys()
@@ -270,15 +301,31 @@ def test_restart_parallel_two_ranks(tmp_path):
     assert r["max_difference"] <= 1e-8 * r["moved"], {k: v for k, v in r.items() if k != "x"}
     assert r["stops"] == [[5, "SIGTERM"], [5, "SIGTERM"]]  # the signal reached rank 0 only
     assert r["signal_checkpoints"] == ["checkpoint_000000005.gsck"]
-    # the 2-rank checkpoint restarts on one rank (partition-independent keys):
-    # the same trajectory up to the parallel round-off of the fluid solve
-    one = tmp_path / "one.json"
+    # each rank wrote its own file, with the rows it owns: rank 1's holds only its tables
     ck = tmp_path / "ck" / "full" / "checkpoint_000000008.gsck"
-    proc = subprocess.run([sys.executable, str(ROOT / "tests" / "mpi" / "restart_parallel.py"), "--resume", str(one), str(ck)],
-                          capture_output=True, text=True, timeout=600)  # fmt: skip
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    x1, x2 = np.array(json.loads(one.read_text())["x"]), np.array(r["x"])
-    assert np.abs(x1 - x2).max() < 1e-6 * r["moved"]
+    assert sorted(p.name for p in ck.iterdir()) == ["manifest.json", "rank0.h5", "rank1.h5"]
+    two, other = keyed_tables(ck)
+    assert other["rank1.h5"] == [] and "state/driver" in other["rank0.h5"]
+    assert {p.rsplit("/", 1)[-1] for p in two} >= {"w", "p", "porosity", "force_density"}
+    # the 2-rank checkpoint restarts on one rank and on three (partition-independent keys):
+    # the same trajectory up to the parallel round-off of the fluid solve
+    tables = {}
+    for n in (1, 3):
+        (tmp_path / f"on{n}").mkdir()
+        out = tmp_path / f"on{n}" / "r.json"
+        cmd = [] if n == 1 else [str(mpirun), "-n", str(n)]
+        proc = subprocess.run(cmd + [sys.executable, str(ROOT / "tests" / "mpi" / "restart_parallel.py"), "--resume", str(out), str(ck)],
+                              capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        got = json.loads(out.read_text())
+        assert got["ranks"] == n
+        x1, x2 = np.array(got["x"]), np.array(r["x"])
+        assert np.abs(x1 - x2).max() < 1e-6 * r["moved"], n
+        # the checkpoint it wrote at the end: one file per rank of its own
+        tables[n] = keyed_tables(tmp_path / f"on{n}" / "resume" / "checkpoint_000000016.gsck")[0]
+    assert all(len(k) == 1 for k in tables[1].values()) and set(tables[1]) == set(two)
+    assert_partitioned(two, tables[1])
+    assert_partitioned(tables[3], tables[1])
 
 
 def test_restart_from_an_older_checkpoint_sets_the_later_ones_aside(tmp_path):

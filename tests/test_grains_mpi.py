@@ -16,7 +16,8 @@ compares what rank 0 writes:
   (m g h of the last part) on its new rank;
 - a rank that owns no grain (a slab above the pile) neither deadlocks nor
   changes the result (bit for bit the 2-slab run);
-- a checkpoint written on 2 ranks restarts on 1 and on 3.
+- a checkpoint written on 2 ranks (each rank its own grains by id and its
+  warm-start impulses, nothing gathered to rank 0) restarts on 1 and on 3.
 
 The 3-rank runs oversubscribe a 2-core machine (correctness only); the
 flowing one runs where there are 3 cores.
@@ -116,6 +117,15 @@ def test_checkpoint_on_2_ranks_restarts_on_1_and_3(tmp_path):
     full = run(2, "checkpoint", tmp_path / "full.json", ck)
     ckfile = ck / "checkpoint_000000020.gsck"
     assert ckfile.exists()
+    # each rank's file holds its own grains (by id) and warm start; their union is every grain once
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_checkpoint import assert_partitioned, keyed_tables
+
+    tables, other = keyed_tables(ckfile)
+    assert set(tables) == {"state/grain_solver/grains/rows", "state/grain_solver/prev/warm"}
+    assert other["rank1.h5"] == []
+    assert_partitioned(tables)
+    assert sorted(np.concatenate(tables["state/grain_solver/grains/rows"]).tolist()) == full["at_checkpoint"]["ids"]
     pts = full["output_points"]
     assert len(pts) >= 2 and set(pts) == {200}  # each output gathers every grain
     x = np.array(full["x"])

@@ -76,28 +76,84 @@ def test_a_restart_on_other_geometry_with_the_same_counts_is_refused(tmp_path):
     assert sim.step_count == 0 and gs2.time == 0.0 and fluid2.t == 0.0
 
 
+def kinds(folder):
+    """(path, __kind__) of every group and dataset of each rank file of a checkpoint folder."""
+    import h5py
+
+    out = {}
+    for f in sorted(folder.glob("rank*.h5")):
+        with h5py.File(f, "r") as h:
+            found = []
+            h.visititems(lambda name, obj, acc=found: acc.append((name, obj.attrs.get("__kind__"))))
+            out[f.name] = found
+    return out
+
+
+def rewrite_manifest(folder, **changes):
+    import hashlib
+    import json
+
+    m = json.loads((folder / "manifest.json").read_text())
+    m.update(changes)
+    for e in m["files"]:  # the files' sizes and hashes as they are now
+        data = (folder / e["name"]).read_bytes()
+        e["bytes"], e["sha256"] = len(data), hashlib.sha256(data).hexdigest()
+    (folder / "manifest.json").write_text(json.dumps(m))
+
+
 def test_the_layout_is_versioned_and_holds_no_class_of_the_package(tmp_path):
-    import pickle
-    import pickletools
+    import shutil
+
+    import h5py
 
     gs, fluid = immersed_parts(solver="lu")
-    sim = Simulation(gs, fluid, checkpoint_dir=tmp_path)
+    sim = Simulation(gs, fluid, checkpoint_dir=tmp_path / "ck")
     sim.run(3 * DT, DT, callback=record)
-    path, state = ckpt.latest_checkpoint(tmp_path)
-    assert state["format"] == ckpt.FORMAT == 2 and state["step"] == 3
+    path, state = ckpt.latest_checkpoint(tmp_path / "ck")
+    assert state["format"] == ckpt.FORMAT == 3 and state["step"] == 3
     assert set(state["state"]) == {"grain_solver", "fluid", "coupling", "driver", "attached", "fingerprint"}
-    payload = pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
-    names = {arg for op, arg, _ in pickletools.genops(payload) if op.name in ("GLOBAL", "STACK_GLOBAL") and arg}
-    modules = [str(a) for a, b in zip(list(pickletools.genops(payload)), list(pickletools.genops(payload))[1:])
-               if a[0].name in ("SHORT_BINUNICODE", "BINUNICODE", "UNICODE") and str(a[1]).startswith("gransuspension")]
-    assert not modules and not any(str(n).startswith("gransuspension") for n in names), (modules, names)
-    # another layout version: refused, saying which
-    ckpt.write_checkpoint(tmp_path / "old" / ckpt.checkpoint_name(3), {**state, "format": 1})
-    with pytest.raises(ckpt.CheckpointError, match=r"layout version 1, this version reads 2 \(an older layout"):
-        ckpt.read_checkpoint(tmp_path / "old" / ckpt.checkpoint_name(3))
-    ckpt.write_checkpoint(tmp_path / "new" / ckpt.checkpoint_name(3), {**state, "format": 99})
-    with pytest.raises(ckpt.CheckpointError, match=r"no whole checkpoint .* layout version 99, this version reads 2"):
+    assert sorted(p.name for p in path.iterdir()) == ["manifest.json", "rank0.h5"]
+    # plain data only: groups, datasets and attributes; no pickle at all (so no class of the package)
+    found = kinds(path)["rank0.h5"]
+    assert "pickle" not in {k for _, k in found}, [n for n, k in found if k == "pickle"]
+    assert {k for _, k in found} >= {"dict", "array", "keyed"}
+    assert isinstance(state["state"]["fluid"]["fields"]["w"], ckpt.Keyed)
+
+    def copy(name):
+        shutil.copytree(path, tmp_path / name / path.name)
+        return tmp_path / name / path.name
+
+    # another layout version in the manifest: refused, saying which and what is read
+    rewrite_manifest(copy("new"), format=99)
+    with pytest.raises(ckpt.CheckpointError, match=r"layout version 99, this version reads 3 only$"):
+        ckpt.read_checkpoint(tmp_path / "new" / path.name)
+    with pytest.raises(ckpt.CheckpointError, match=r"no whole checkpoint .* layout version 99, this version reads 3"):
         Simulation(*immersed_parts(solver="lu")).restart(tmp_path / "new")
+    rewrite_manifest(copy("old"), format=2)
+    with pytest.raises(ckpt.CheckpointError, match=r"layout version 2, this version reads 3 only \(an older layout"):
+        ckpt.read_checkpoint(tmp_path / "old" / path.name)
+    # a rank file of another version (its checksum right): refused too
+    other = copy("file")
+    with h5py.File(other / "rank0.h5", "r+") as h:
+        h.attrs["format"] = 7
+    rewrite_manifest(other)
+    with pytest.raises(ckpt.CheckpointError, match=r"rank0\.h5 of layout version 7 .*this version reads 3 only"):
+        ckpt.read_checkpoint(other)
+    # a one-file checkpoint of layout 2 (a pickle): refused, not read
+    (tmp_path / "v2").mkdir()
+    (tmp_path / "v2" / ckpt.checkpoint_name(3)).write_bytes(ckpt.MAGIC + b"\0" * 64)
+    with pytest.raises(ckpt.CheckpointError, match=r"layout version 2 \(one pickle file\), this version reads 3 only"):
+        Simulation(*immersed_parts(solver="lu")).restart(tmp_path / "v2" / ckpt.checkpoint_name(3))
+    # a folder whose manifest is gone (its write did not end): skipped
+    (copy("nomanifest") / "manifest.json").unlink()
+    with pytest.raises(ckpt.CheckpointError, match=r"no whole checkpoint .*\(no manifest\.json: its write did not end"):
+        Simulation(*immersed_parts(solver="lu")).restart(tmp_path / "nomanifest")
+    # a checkpoint is not written over a folder that is not one
+    (tmp_path / "busy").mkdir()
+    (tmp_path / "busy" / "notes.txt").write_text("mine")
+    with pytest.raises(ckpt.CheckpointError, match=r"busy' is in the way: allowed a new path or a checkpoint folder"):
+        sim.checkpoint(tmp_path / "busy")
+    assert (tmp_path / "busy" / "notes.txt").read_text() == "mine"
 
 
 # a dry channel at a tiny size: rest 30 steps, flow 50 steps fast enough that

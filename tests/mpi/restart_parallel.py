@@ -21,7 +21,8 @@ import numpy as np
 from mpi4py import MPI
 
 from gransuspension import Boundaries, Grains, GrainSolver
-from gransuspension.checkpoint import checkpoint_name, gather_function
+from gransuspension.checkpoint import checkpoint_name
+from gransuspension.fluid.keyed import gather_function
 from gransuspension.scenes import fluid_box
 from gransuspension.simulation import Simulation
 
