@@ -100,7 +100,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gransuspension.h5state import Keyed, read_tree, write_keyed, write_tree
+from gransuspension.h5state import Keyed, read_tree, table_info, write_keyed, write_tree
 
 __all__ = [
     "CheckpointError",
@@ -365,8 +365,9 @@ class _FilePiece:
         g = f[self.group]
         if g.attrs.get("__kind__") != "keyed":
             raise KeyError(f"{self.group} is not a table")
-        self.n, self._digest = int(g.attrs["n"]), str(g.attrs["key"])
-        self._meta = {nm: (g[nm].shape[1:], g[nm].dtype) for nm in json.loads(g.attrs["__columns__"])}
+        info = table_info(g)
+        self.n, self._digest = int(info["n"]), str(info["key"])
+        self._meta = {nm: (g[nm].shape[1:], g[nm].dtype) for nm in info["columns"]}
 
     def key(self) -> np.ndarray:
         k = (self.file, self._digest)
@@ -393,7 +394,7 @@ def _read_tree(path: Path, manifest: dict) -> dict:
         ps = [_FilePiece(f, group, cache) for f in files]
         for f, p in zip(files, ps):
             pieces[f].append(p)
-        return Keyed.from_pieces(ps, tuple(json.loads(root[group].attrs["__columns__"])))
+        return Keyed.from_pieces(ps, tuple(table_info(root[group])["columns"]))
 
     for r, f in enumerate(files):
         with h5py.File(f, "r") as h:

@@ -6,30 +6,32 @@ and read it back exactly (the same types, dtypes, key order and bits). It
 knows nothing of what the state means; :mod:`gransuspension.checkpoint` puts
 the groups into files.
 
-**The mapping** (every group carries ``__kind__``):
+**The mapping.** Each container is a group with ``__kind__`` and, in the JSON
+attribute ``__members__``, the type of each member that is not a group
+(``[tag, value]`` for a scalar):
 
-- a dict with string keys: a group, ``__kind__ = "dict"``, its keys in order
-  in the JSON attribute ``__keys__``, each member named by its key (``%``,
-  ``/``, a leading ``__``, ``.`` and the empty key percent-escaped);
-- a list or tuple: a group, ``__kind__ = "list"`` or ``"tuple"``, members
-  named ``"0"``, ``"1"``..., its length in ``__len__``; a non-empty list (or
-  tuple) of Python floats only, of ints only or of bools only: one dataset,
-  ``__kind__ = "floats"``, ``"ints"`` or ``"bools"`` (``__tuple__`` for a tuple);
-- a NumPy array of booleans or numbers: a dataset (``__kind__ = "array"``),
-  its dtype and shape kept;
+- a dict with string keys: ``__kind__ = "dict"``, its keys in order in the
+  JSON attribute ``__keys__``, each member named by its key (``%``, ``/``, a
+  leading ``__``, ``.`` and the empty key percent-escaped);
+- a list or tuple: ``__kind__ = "list"`` or ``"tuple"``, members named
+  ``"0"``, ``"1"``..., its length in ``__len__``;
+- a non-empty list (or tuple) of Python floats only, of ints only or of bools
+  only: one dataset (``["floats", is_tuple]``, ``"ints"``, ``"bools"``);
+- a NumPy array of booleans or numbers: a dataset (``["array"]``), its dtype
+  and shape kept;
 - a :class:`Keyed` table: a group, ``__kind__ = "keyed"``, one dataset per
-  column (rows sorted by key, ``__columns__`` their names) and the key, a
-  dataset of the file's ``keys`` group named by its SHA-1 in the attribute
-  ``key`` (fields of one function space share one key array);
-- a scalar (None, bool, int, float, str, a NumPy number): an attribute of the
-  group that holds it, its type in that group's JSON attribute ``__types__``
-  (``none``, ``bool``, ``int``, ``bigint`` (an int beyond 64 bits, as its
-  decimal text: the random generator's state), ``float``, ``str``, or
-  ``np:<dtype>``);
-- anything else (a dict with keys other than strings, an array of objects or strings, an
-  object of the user's ``Simulation.data``): its pickle as a ``uint8``
-  dataset (``__kind__ = "pickle"``; read only files you trust). The package's
-  own states need none.
+  column (rows sorted by key) and the key, a dataset of the file's ``keys``
+  group named by its SHA-1 (fields of one function space share one key
+  array), described by the JSON attribute ``__table__`` (``key``,
+  ``columns``, ``n``);
+- a scalar: ``["none"]``, ``["bool", v]``, ``["int", v]``, ``["bigint",
+  "<decimal>"]`` (beyond 64 bits: the random generator's state), ``["float",
+  v]`` (JSON's shortest repr: exact; NaN and infinities as Python writes
+  them), ``["str", v]``, ``["np:<dtype>", v]`` (a NumPy number);
+- anything else (a dict with keys other than strings, an array of objects or
+  strings, an object of the user's ``Simulation.data``): its pickle as a
+  ``uint8`` dataset (``["pickle"]``; read only files you trust). The
+  package's own states need none.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ import pickle
 
 import numpy as np
 
-__all__ = ["Keyed", "read_tree", "write_keyed", "write_tree"]
+__all__ = ["Keyed", "read_tree", "table_info", "write_keyed", "write_tree"]
 
 _INT64 = (-(2**63), 2**63 - 1)
 
@@ -60,11 +62,13 @@ class Keyed:
     comm
         the communicator of an in-memory piece: :meth:`whole` and
         :meth:`total` then reduce over it (collective); None for one process.
+    order
+        the permutation that sorts ``key``, when known (computed otherwise).
     """
 
-    def __init__(self, key, columns: dict, comm=None):
+    def __init__(self, key, columns: dict, comm=None, order=None):
         key = np.asarray(key, dtype=np.int64)
-        order = np.argsort(key, kind="stable")
+        order = np.argsort(key, kind="stable") if order is None else order
         cols = {str(k): np.asarray(v)[order] for k, v in columns.items()}
         for k, v in cols.items():
             if v.shape[:1] != key.shape:
@@ -171,57 +175,48 @@ def _homogeneous(v) -> str | None:
     return None
 
 
-def _scalar(v) -> tuple[str, object] | None:
-    """(type tag, attribute value) of a scalar leaf, or None."""
+def _scalar(v) -> list | None:
+    """[type tag, JSON value] of a scalar leaf, or None (floats exact: JSON
+    writes their shortest repr, NaN and infinities as Python's json does)."""
     if v is None:
-        return "none", ""
+        return ["none"]
     t = type(v)
-    if t is bool:
-        return "bool", np.bool_(v)
     if t is int:
-        return ("int", np.int64(v)) if _INT64[0] <= v <= _INT64[1] else ("bigint", str(v))
-    if t is float:
-        return "float", np.float64(v)
-    if t is str:
-        return "str", v
-    if isinstance(v, np.generic) and v.dtype.kind in "biufc":
-        return "np:" + v.dtype.str, v
+        return ["int", v] if _INT64[0] <= v <= _INT64[1] else ["bigint", str(v)]
+    if t in (bool, float, str):
+        return [t.__name__, v]
+    if isinstance(v, np.generic) and v.dtype.kind in "biuf":
+        return ["np:" + v.dtype.str, v.item()]
     return None
 
 
-def _dataset(group, name, data, kind, **attrs):
-    ds = group.create_dataset(name, data=data)
-    ds.attrs["__kind__"] = kind
-    for k, a in attrs.items():
-        ds.attrs[k] = a
-    return ds
-
-
-def _put(group, name: str, v, types: dict, keys_group) -> None:
+def _put(group, name: str, v, members: dict, keys_group) -> None:
     if isinstance(v, Keyed):
         _put_keyed(group.create_group(name), v, keys_group)
     elif isinstance(v, dict) and all(type(k) is str for k in v):
         write_tree(group.create_group(name), v, keys_group)
-    elif isinstance(v, (list, tuple)) and type(v) in (list, tuple):
+    elif type(v) in (list, tuple):
         kind = _homogeneous(v)
-        if kind is not None:
-            dtype = {"floats": np.float64, "bools": np.bool_, "ints": np.int64}[kind]
-            _dataset(group, name, np.array(v, dtype=dtype), kind, __tuple__=type(v) is tuple)
-        else:
+        if kind is None:
             write_tree(group.create_group(name), v, keys_group)
+        else:
+            group.create_dataset(name, data=np.array(v, dtype={"floats": np.float64, "bools": np.bool_,
+                                                                "ints": np.int64}[kind]))  # fmt: skip
+            members[name] = [kind, type(v) is tuple]
     elif isinstance(v, np.ndarray) and v.dtype.kind in "biufc" and not v.dtype.fields:
-        _dataset(group, name, v, "array")
-    elif (s := _scalar(v)) is not None:
-        types[name] = s[0]
-        group.attrs[name] = s[1]
+        group.create_dataset(name, data=v)
+        members[name] = ["array"]
+    elif (leaf := _scalar(v)) is not None:
+        members[name] = leaf
     else:
-        _dataset(group, name, np.frombuffer(pickle.dumps(v, protocol=pickle.HIGHEST_PROTOCOL), np.uint8), "pickle")
+        group.create_dataset(name, data=np.frombuffer(pickle.dumps(v, protocol=pickle.HIGHEST_PROTOCOL), np.uint8))
+        members[name] = ["pickle"]
 
 
 def write_tree(group, tree, keys_group) -> None:
-    """Write ``tree`` (a dict with name keys, a list or a tuple) into the
+    """Write ``tree`` (a dict with string keys, a list or a tuple) into the
     empty HDF5 ``group``; :class:`Keyed` keys go to ``keys_group``."""
-    types: dict[str, str] = {}
+    members: dict[str, list] = {}
     if isinstance(tree, dict):
         group.attrs["__kind__"] = "dict"
         group.attrs["__keys__"] = json.dumps(list(tree))
@@ -231,8 +226,8 @@ def write_tree(group, tree, keys_group) -> None:
         group.attrs["__len__"] = len(tree)
         items = ((str(i), v) for i, v in enumerate(tree))
     for k, v in items:
-        _put(group, k, v, types, keys_group)
-    group.attrs["__types__"] = json.dumps(types)
+        _put(group, k, v, members, keys_group)
+    group.attrs["__members__"] = json.dumps(members)
 
 
 def _put_keyed(group, table: Keyed, keys_group) -> None:
@@ -245,11 +240,15 @@ def _put_keyed(group, table: Keyed, keys_group) -> None:
     if digest not in keys_group:
         keys_group.create_dataset(digest, data=key)
     group.attrs["__kind__"] = "keyed"
-    group.attrs["key"] = digest
-    group.attrs["__columns__"] = json.dumps(list(cols))
-    group.attrs["n"] = len(key)
+    group.attrs["__table__"] = json.dumps({"key": digest, "columns": list(cols), "n": len(key)})
     for nm, v in cols.items():
         group.create_dataset(nm, data=np.ascontiguousarray(v))
+
+
+def table_info(group) -> dict:
+    """``key`` (the name of its keys in the file's ``keys`` group), ``columns``
+    and ``n`` (its rows) of a table's group."""
+    return json.loads(group.attrs["__table__"])
 
 
 def write_keyed(group, tree, keys_group) -> int:
@@ -276,39 +275,25 @@ def write_keyed(group, tree, keys_group) -> int:
 # ------------------------------------------------------------------ reading
 
 
-def _scalar_back(tag: str, v):
+def _member(group, name, m, keyed):
+    tag = m[0]
     if tag == "none":
         return None
-    if tag == "bool":
-        return bool(v)
-    if tag == "int":
-        return int(v)
+    if tag in ("int", "bool", "float", "str"):
+        return m[1]
     if tag == "bigint":
-        return int(v)
-    if tag == "float":
-        return float(v)
-    if tag == "str":
-        return str(v)
+        return int(m[1])
     if tag.startswith("np:"):
-        return np.dtype(tag[3:]).type(v)
-    raise ValueError(f"unknown scalar type {tag!r}")
-
-
-def _get(node, keyed):
-    kind = node.attrs.get("__kind__")
-    if kind in ("dict", "list", "tuple"):
-        return read_tree(node, keyed)
-    if kind == "keyed":
-        return keyed(node.name)
-    data = node[()]
-    if kind == "array":
-        return np.array(data) if node.shape == () else data
-    if kind in ("floats", "ints", "bools"):
-        out = data.tolist()
-        return tuple(out) if node.attrs.get("__tuple__", False) else out
-    if kind == "pickle":
-        return pickle.loads(np.asarray(data, np.uint8).tobytes())
-    raise ValueError(f"{node.name}: unknown kind {kind!r}")
+        return np.dtype(tag[3:]).type(m[1])
+    ds = group[name]
+    if tag == "array":
+        return np.array(ds[()]) if ds.shape == () else ds[()]
+    if tag in ("floats", "ints", "bools"):
+        out = ds[()].tolist()
+        return tuple(out) if m[1] else out
+    if tag == "pickle":
+        return pickle.loads(np.asarray(ds[()], np.uint8).tobytes())
+    raise ValueError(f"{group.name}/{name}: unknown member type {tag!r}")
 
 
 def read_tree(group, keyed):
@@ -316,7 +301,7 @@ def read_tree(group, keyed):
     table is ``keyed(path of its group in the file)``. ValueError on a group it
     does not know (a damaged file)."""
     kind = group.attrs.get("__kind__")
-    types = json.loads(group.attrs.get("__types__", "{}"))
+    members = json.loads(group.attrs.get("__members__", "{}"))
     if kind == "dict":
         keys = json.loads(group.attrs["__keys__"])
         names = [_link(k) for k in keys]
@@ -324,7 +309,13 @@ def read_tree(group, keyed):
         names = [str(i) for i in range(int(group.attrs["__len__"]))]
     else:
         raise ValueError(f"{group.name}: not a state group (kind {kind!r})")
-    vals = [_scalar_back(types[k], group.attrs[k]) if k in types else _get(group[k], keyed) for k in names]
+    vals = []
+    for k in names:
+        if k in members:
+            vals.append(_member(group, k, members[k], keyed))
+        else:
+            child = group[k]
+            vals.append(keyed(child.name) if child.attrs.get("__kind__") == "keyed" else read_tree(child, keyed))
     if kind == "dict":
         return dict(zip(keys, vals))
     return tuple(vals) if kind == "tuple" else vals

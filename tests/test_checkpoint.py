@@ -35,6 +35,44 @@ G = (0.0, -9.81)
 DT = 1e-3
 
 
+def test_a_state_tree_comes_back_exactly_from_hdf5():
+    """Types, dtypes, shapes, key order and bits of every kind of leaf; a
+    table's rows by key, in any order."""
+    import io
+
+    import h5py
+
+    from gransuspension.h5state import Keyed, read_tree, write_tree
+
+    tree = {"int": 1, "float": 2.5, "none": None, "bool": True, "str": "x", "big": 2**100, "f32": np.float32(1.5),
+            "nan": float("nan"), "inf": -float("inf"), "arr": np.arange(6).reshape(2, 3), "empty": np.zeros((0, 3)),
+            "0d": np.array(3.0), "mask": np.array([True, False]), "floats": [1.0, 2.0], "ints": [1, 2], "tuple": (1.0,),
+            "mixed": [1, "a", None, np.ones(2)], "[]": [], "()": (), "kg/m^3": 1, "__x": 2, ".": 3, "": 4, "%2F": 5,
+            "int keys": {1: 2}, "nested": {"q": [{"r": (1, [2.0])}]}, "a set": {1, 2},
+            "table": Keyed([3, 1, 2], {"v": np.array([[3.0], [1.0], [2.0]]), "i": np.array([30, 10, 20])})}  # fmt: skip
+    buf = io.BytesIO()
+    with h5py.File(buf, "w") as f:
+        write_tree(f.create_group("s"), tree, f.create_group("keys"))
+    with h5py.File(buf, "r") as f:
+        back = read_tree(f["s"], lambda path: path)
+    assert list(back) == list(tree)
+    for k, a in tree.items():
+        b = back[k]
+        if isinstance(a, np.ndarray):
+            assert type(b) is np.ndarray and (a.dtype, a.shape) == (b.dtype, b.shape) and np.array_equal(a, b), k
+        elif k == "table":
+            assert b == "/s/table"
+        elif k == "nan":
+            assert type(b) is float and np.isnan(b)
+        elif k == "mixed":
+            assert b[:3] == a[:3] and np.array_equal(b[3], a[3])
+        else:
+            assert type(b) is type(a) and b == a, k
+    rows = tree["table"].take([2, 3])
+    assert rows["v"].tolist() == [[2.0], [3.0]] and rows["i"].tolist() == [20, 30]
+    assert tree["table"].take([4]) is None and tree["table"].total() == 3
+
+
 def dry_solver(friction=0.3, n=48, seed=2):
     """Frictional disks falling onto the floor of a box: contacts, warm start,
     rotations and wall impulses all matter."""
@@ -84,9 +122,12 @@ def state(sim):
 
 def keyed_tables(folder):
     """What each rank wrote into a checkpoint folder: ({path of each Keyed
-    table: [its keys in rank0.h5, in rank1.h5, ...]}, {file: paths of what
-    else it holds}): rank 0's file holds the tree, the others' only tables."""
+    table: [its keys in rank0.h5, in rank1.h5, ...]}, {file: what else it
+    holds (groups and datasets outside the tables)}): rank 0's file holds the
+    tree, the others' only tables."""
     import h5py
+
+    from gransuspension.h5state import table_info
 
     tables, other = {}, {}
     files = sorted(folder.glob("rank*.h5"), key=lambda p: int(p.stem[4:]))
@@ -94,10 +135,12 @@ def keyed_tables(folder):
         with h5py.File(f, "r") as h:
             found = []
             h["state"].visititems(lambda name, obj, acc=found: acc.append((name, obj.attrs.get("__kind__"))))
-            for name, kind in found:
-                if kind == "keyed":
-                    tables.setdefault(name, []).append(h["keys"][h["state"][name].attrs["key"]][()])
-            other[f.name] = [n for n, k in found if k not in (None, "keyed")] + list(h["state"].attrs)
+            in_table = [n for n, k in found if k == "keyed"]
+            for name in in_table:
+                tables.setdefault(name, []).append(h["keys"][table_info(h["state"][name])["key"]][()])
+            other[f.name] = [n for n, k in found if k is not None and k != "keyed"] + list(h["state"].attrs)
+            other[f.name] += [n for n, k in found if k is None and isinstance(h["state"][n], h5py.Dataset)
+                              and n.rsplit("/", 1)[0] not in in_table]  # fmt: skip
     assert all(len(v) == len(files) for v in tables.values())
     return tables, other
 

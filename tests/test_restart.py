@@ -77,14 +77,20 @@ def test_a_restart_on_other_geometry_with_the_same_counts_is_refused(tmp_path):
 
 
 def kinds(folder):
-    """(path, __kind__) of every group and dataset of each rank file of a checkpoint folder."""
+    """{rank file: [(path, kind)]}: each group's ``__kind__`` and each member's type tag."""
+    import json
+
     import h5py
 
     out = {}
     for f in sorted(folder.glob("rank*.h5")):
         with h5py.File(f, "r") as h:
+            groups = []
+            h.visititems(lambda name, obj, acc=groups: acc.append((name, obj)) if isinstance(obj, h5py.Group) else None)
             found = []
-            h.visititems(lambda name, obj, acc=found: acc.append((name, obj.attrs.get("__kind__"))))
+            for name, g in groups:
+                found.append((name, g.attrs.get("__kind__")))
+                found += [(f"{name}/{m}", t[0]) for m, t in json.loads(g.attrs.get("__members__", "{}")).items()]
             out[f.name] = found
     return out
 

@@ -87,14 +87,28 @@ def gather_function(f):
     return k[order], v[order]
 
 
+def _owned_keys(V) -> tuple[np.ndarray, np.ndarray, int]:
+    """(keys of the owned block dofs, the permutation sorting them, block
+    size) of ``V``, computed once per function space (kept on it)."""
+    got = getattr(V, "_gransuspension_keys", None)
+    if got is None:
+        keys, bs = dof_keys(V)
+        own = keys[: V.dofmap.index_map.size_local]
+        got = (own, np.argsort(own, kind="stable"), bs)
+        try:
+            V._gransuspension_keys = got
+        except AttributeError:  # pragma: no cover - a space that takes no attribute
+            pass
+    return got
+
+
 def keyed_function(f) -> Keyed:
     """This rank's owned degrees of freedom of a dolfinx Function as a
     :class:`~gransuspension.h5state.Keyed` table (column ``values``: (n, block
     size)), keyed independently of the partition; no communication."""
-    V = f.function_space
-    keys, bs = dof_keys(V)
-    n_own = V.dofmap.index_map.size_local
-    return Keyed(keys[:n_own], {"values": f.x.array.reshape(-1, bs)[:n_own].copy()}, comm=V.mesh.comm)
+    own, order, bs = _owned_keys(f.function_space)
+    vals = f.x.array.reshape(-1, bs)[: len(own)]
+    return Keyed(own, {"values": vals}, comm=f.function_space.mesh.comm, order=order)
 
 
 def field_misfit(f, table: Keyed, name: str) -> str | None:
@@ -121,9 +135,9 @@ def load_function(f, table: Keyed, name: str = "field") -> None:
     if msg:
         raise CheckpointError(msg)
     V = f.function_space
-    keys, bs = dof_keys(V)
-    n_own = V.dofmap.index_map.size_local
-    got = table.take(keys[:n_own], ("values",))
+    own, _, bs = _owned_keys(V)
+    n_own = len(own)
+    got = table.take(own, ("values",))
     if V.mesh.comm.allreduce(int(got is None), op=MPI.MAX):
         raise CheckpointError(f"checkpoint: the fluid field {name!r} does not fit this mesh (degrees of freedom of "
                               "this mesh missing from the checkpoint)")  # fmt: skip
