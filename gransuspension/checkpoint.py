@@ -61,8 +61,9 @@ keyed independently of the partition: P1 degrees of freedom by the mesh
 node's input index (``mesh.geometry.input_global_indices``), DG ones by the
 cell's input index (``mesh.topology.original_cell_index``) and the rank of
 the vertex within the cell, quadrature points by the cell and the point's
-rank by coordinates; distributed grains by id, their warm-start impulses by
-(grain id, partner). The collectives of a write carry a few numbers per rank
+rank by coordinates (:mod:`gransuspension.fluid.keyed`, which also reduces
+the mesh's fingerprint without a gather); distributed grains by id, their
+warm-start impulses by (grain id, partner). The collectives of a write carry a few numbers per rank
 (errors, file sizes and hashes). On a restart every rank reads the manifest
 and the tree of ``rank0.h5``, checks the SHA-256 of the files ``r``, ``r +
 P``... (each file hashed by one rank), and reads from each rank's file only
@@ -75,6 +76,10 @@ needs every position), as the replicated grains are. So a checkpoint restarts
 on the same number of ranks, and also on a different number (the fluid's
 parallel round-off then differs, as it does between runs on different rank
 counts). Every rank must see the checkpoint folder (a shared file system).
+Measured (``benchmarks/results/checkpoint_io.json``, 17k fluid degrees of
+freedom): 2.9 MB against 4.4 MB for layout 2's pickle (a function space's
+keys stored once), write and restart times within the shared machine's noise
+of layout 2's, on 1 and 2 ranks.
 
 **Exactness.** On one rank a restart from step n continues bit for bit as the
 uninterrupted run (tested, dry and immersed, with the direct and the reused-LU
