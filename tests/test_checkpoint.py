@@ -5,9 +5,11 @@
   boundary impulses, fluid fields and user accumulators, dry and immersed;
   the same to round-off under ``mpirun -n 2`` (tests/mpi/restart_parallel.py);
 - a SIGTERM stops the run cleanly with a checkpoint, from which the run goes on;
-- a process killed while writing a checkpoint (after the temporary file, before
+- a process killed while writing a checkpoint (after the temporary folder, before
   the rename) leaves the previous checkpoint, which the restart takes; a
-  truncated checkpoint is skipped for the one before;
+  checkpoint with a truncated file is skipped for the one before;
+- on 2 ranks each rank writes its own file with the rows it owns (nothing
+  gathered to rank 0), and the checkpoint restarts on 1 and on 3 ranks;
 - a restart with a changed parameter says what changed.
 """
 
@@ -31,6 +33,44 @@ from gransuspension.simulation import Simulation
 ROOT = Path(__file__).resolve().parents[1]
 G = (0.0, -9.81)
 DT = 1e-3
+
+
+def test_a_state_tree_comes_back_exactly_from_hdf5():
+    """Types, dtypes, shapes, key order and bits of every kind of leaf; a
+    table's rows by key, in any order."""
+    import io
+
+    import h5py
+
+    from gransuspension.h5state import Keyed, read_tree, write_tree
+
+    tree = {"int": 1, "float": 2.5, "none": None, "bool": True, "str": "x", "big": 2**100, "f32": np.float32(1.5),
+            "nan": float("nan"), "inf": -float("inf"), "arr": np.arange(6).reshape(2, 3), "empty": np.zeros((0, 3)),
+            "0d": np.array(3.0), "mask": np.array([True, False]), "floats": [1.0, 2.0], "ints": [1, 2], "tuple": (1.0,),
+            "mixed": [1, "a", None, np.ones(2)], "[]": [], "()": (), "kg/m^3": 1, "__x": 2, ".": 3, "": 4, "%2F": 5,
+            "int keys": {1: 2}, "nested": {"q": [{"r": (1, [2.0])}]}, "a set": {1, 2},
+            "table": Keyed([3, 1, 2], {"v": np.array([[3.0], [1.0], [2.0]]), "i": np.array([30, 10, 20])})}  # fmt: skip
+    buf = io.BytesIO()
+    with h5py.File(buf, "w") as f:
+        write_tree(f.create_group("s"), tree, f.create_group("keys"))
+    with h5py.File(buf, "r") as f:
+        back = read_tree(f["s"], lambda path: path)
+    assert list(back) == list(tree)
+    for k, a in tree.items():
+        b = back[k]
+        if isinstance(a, np.ndarray):
+            assert type(b) is np.ndarray and (a.dtype, a.shape) == (b.dtype, b.shape) and np.array_equal(a, b), k
+        elif k == "table":
+            assert b == "/s/table"
+        elif k == "nan":
+            assert type(b) is float and np.isnan(b)
+        elif k == "mixed":
+            assert b[:3] == a[:3] and np.array_equal(b[3], a[3])
+        else:
+            assert type(b) is type(a) and b == a, k
+    rows = tree["table"].take([2, 3])
+    assert rows["v"].tolist() == [[2.0], [3.0]] and rows["i"].tolist() == [20, 30]
+    assert tree["table"].take([4]) is None and tree["table"].total() == 3
 
 
 def dry_solver(friction=0.3, n=48, seed=2):
@@ -78,6 +118,42 @@ def state(sim):
         for name in ("w", "porosity", "porosity_old", "drag_coefficient", "force_density", "p"):
             out[name] = getattr(sim.fluid, name).x.array
     return {k: np.array(v, copy=True) for k, v in out.items()}
+
+
+def keyed_tables(folder):
+    """What each rank wrote into a checkpoint folder: ({path of each Keyed
+    table: [its keys in rank0.h5, in rank1.h5, ...]}, {file: what else it
+    holds (groups and datasets outside the tables)}): rank 0's file holds the
+    tree, the others' only tables."""
+    import h5py
+
+    from gransuspension.h5state import table_info
+
+    tables, other = {}, {}
+    files = sorted(folder.glob("rank*.h5"), key=lambda p: int(p.stem[4:]))
+    for f in files:
+        with h5py.File(f, "r") as h:
+            found = []
+            h["state"].visititems(lambda name, obj, acc=found: acc.append((name, obj.attrs.get("__kind__"))))
+            in_table = [n for n, k in found if k == "keyed"]
+            for name in in_table:
+                tables.setdefault(name, []).append(h["keys"][table_info(h["state"][name])["key"]][()])
+            other[f.name] = [n for n, k in found if k is not None and k != "keyed"] + list(h["state"].attrs)
+            other[f.name] += [n for n, k in found if k is None and isinstance(h["state"][n], h5py.Dataset)
+                              and n.rsplit("/", 1)[0] not in in_table]  # fmt: skip
+    assert all(len(v) == len(files) for v in tables.values())
+    return tables, other
+
+
+def assert_partitioned(tables, whole=None):
+    """Each table's keys: in one rank's file each, every rank holding some
+    (nothing gathered to rank 0); their union ``whole``'s (path: keys) when given."""
+    for path, keys in tables.items():
+        allkeys = np.concatenate(keys)
+        assert len(np.unique(allkeys)) == len(allkeys), f"{path}: a key in two ranks' files"
+        assert all(len(k) < len(allkeys) for k in keys), f"{path}: one rank's file holds every row"
+        if whole is not None:
+            assert np.array_equal(np.sort(allkeys), np.sort(np.concatenate(whole[path]))), path
 
 
 def assert_identical(a, b, rtol=0.0):
@@ -168,7 +244,7 @@ real = checkpoint._commit
 calls = []
 def commit(tmp, final):
     calls.append(final)
-    if len(calls) == 2:          # the second checkpoint: the temporary file is whole, not renamed
+    if len(calls) == 2:          # the second checkpoint: the temporary folder is whole, not renamed
         assert tmp.exists() and tmp.stat().st_size > 0
         os.kill(os.getpid(), signal.SIGKILL)
     real(tmp, final)
@@ -187,7 +263,7 @@ def test_killed_while_writing_restarts_from_the_previous_checkpoint(tmp_path):
     assert proc.returncode == -signal.SIGKILL, proc.stdout + proc.stderr
     names = sorted(p.name for p in ck.iterdir())
     assert ckpt.checkpoint_name(5) in names and ckpt.checkpoint_name(10) not in names
-    assert any(n.startswith(".checkpoint_") and ".tmp" in n for n in names)  # the whole, unrenamed temporary file
+    assert any(n.startswith(".checkpoint_") and ".tmp" in n for n in names)  # the whole, unrenamed temporary folder
 
     full = Simulation(dry_solver(), seed=3)
     full.run(20 * DT, DT, callback=record)
@@ -195,7 +271,7 @@ def test_killed_while_writing_restarts_from_the_previous_checkpoint(tmp_path):
     assert resumed.restart().step == 5
     resumed.run(20 * DT, DT, callback=record)
     assert_identical(state(resumed), state(full))
-    assert not any(p.name.startswith(".checkpoint_") for p in ck.iterdir())  # the stray file was cleaned
+    assert not any(p.name.startswith(".checkpoint_") for p in ck.iterdir())  # the stray folder was cleaned
 
 
 def test_crash_in_process_and_truncated_file(tmp_path, monkeypatch, caplog):
@@ -212,9 +288,9 @@ def test_crash_in_process_and_truncated_file(tmp_path, monkeypatch, caplog):
         sim.run(9 * DT, DT)
     monkeypatch.undo()
     assert ckpt.latest_checkpoint(ck)[1]["step"] == 6
-    # a damaged newest checkpoint is skipped for the previous one
+    # a damaged newest checkpoint (a truncated file) is skipped for the previous one
     newest = ckpt.list_checkpoints(ck)[-1]
-    newest.write_bytes(newest.read_bytes()[:-100])
+    (newest / "rank0.h5").write_bytes((newest / "rank0.h5").read_bytes()[:-100])
     with caplog.at_level(logging.WARNING, logger="gransuspension"):
         path, st = ckpt.latest_checkpoint(ck)
     assert st["step"] == 3 and "incomplete or corrupted" in caplog.text
@@ -268,15 +344,31 @@ def test_restart_parallel_two_ranks(tmp_path):
     assert r["max_difference"] <= 1e-8 * r["moved"], {k: v for k, v in r.items() if k != "x"}
     assert r["stops"] == [[5, "SIGTERM"], [5, "SIGTERM"]]  # the signal reached rank 0 only
     assert r["signal_checkpoints"] == ["checkpoint_000000005.gsck"]
-    # the 2-rank checkpoint restarts on one rank (partition-independent keys):
-    # the same trajectory up to the parallel round-off of the fluid solve
-    one = tmp_path / "one.json"
+    # each rank wrote its own file, with the rows it owns: rank 1's holds only its tables
     ck = tmp_path / "ck" / "full" / "checkpoint_000000008.gsck"
-    proc = subprocess.run([sys.executable, str(ROOT / "tests" / "mpi" / "restart_parallel.py"), "--resume", str(one), str(ck)],
-                          capture_output=True, text=True, timeout=600)  # fmt: skip
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    x1, x2 = np.array(json.loads(one.read_text())["x"]), np.array(r["x"])
-    assert np.abs(x1 - x2).max() < 1e-6 * r["moved"]
+    assert sorted(p.name for p in ck.iterdir()) == ["manifest.json", "rank0.h5", "rank1.h5"]
+    two, other = keyed_tables(ck)
+    assert other["rank1.h5"] == [] and "state/driver" in other["rank0.h5"]
+    assert {p.rsplit("/", 1)[-1] for p in two} >= {"w", "p", "porosity", "force_density"}
+    # the 2-rank checkpoint restarts on one rank and on three (partition-independent keys):
+    # the same trajectory up to the parallel round-off of the fluid solve
+    tables = {}
+    for n in (1, 3):
+        (tmp_path / f"on{n}").mkdir()
+        out = tmp_path / f"on{n}" / "r.json"
+        cmd = [] if n == 1 else [str(mpirun), "-n", str(n)]
+        proc = subprocess.run(cmd + [sys.executable, str(ROOT / "tests" / "mpi" / "restart_parallel.py"), "--resume", str(out), str(ck)],
+                              capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        got = json.loads(out.read_text())
+        assert got["ranks"] == n
+        x1, x2 = np.array(got["x"]), np.array(r["x"])
+        assert np.abs(x1 - x2).max() < 1e-6 * r["moved"], n
+        # the checkpoint it wrote at the end: one file per rank of its own
+        tables[n] = keyed_tables(tmp_path / f"on{n}" / "resume" / "checkpoint_000000016.gsck")[0]
+    assert all(len(k) == 1 for k in tables[1].values()) and set(tables[1]) == set(two)
+    assert_partitioned(two, tables[1])
+    assert_partitioned(tables[3], tables[1])
 
 
 def test_restart_from_an_older_checkpoint_sets_the_later_ones_aside(tmp_path):
