@@ -52,16 +52,28 @@ def piles(tmp_path_factory):
     return {n: run(n, "pile", d / f"pile{n}.json") for n in (1, 2, 3)}
 
 
+def eq15_load_bound(p):
+    """What Eq. 15 allows a resting pile's wall load to differ from its weight
+    [N/m]: the load minus the weight is the momentum the grains gained in the
+    step over dt (the impulse balance, checked exactly below), and a step that
+    meets Eq. 15 leaves the pile's mean velocity within zeta/h of the exact
+    one: at most M zeta / dt^2 (M the pile's mass, bounded by n m_max)."""
+    return p["n_grains"] * p["mass_max"] * p["zeta"] / p["dt"] ** 2
+
+
 def test_static_pile_wall_loads_agree_on_1_2_3_ranks(piles):
     one = piles[1]
-    tol = one["wall_contacts"] * one["mass_max"] * one["zeta"] / one["dt"] ** 2
+    tol = eq15_load_bound(one)
     for n, p in piles.items():
         assert p["converged"] and p["kinetic_energy"] < 1e-7, (n, p["kinetic_energy"])
         assert p["grains_max_rank"] <= 1.1 * 200 / n, n  # the bisection shares the grains evenly
         vertical = -sum(f[1] for f in p["loads"].values())
-        assert vertical == pytest.approx(p["weight"], abs=tol), n
-        for wall, f in p["loads"].items():
-            assert np.allclose(f, one["loads"][wall], atol=tol, rtol=0), (n, wall, f, one["loads"][wall], tol)
+        # the impulse balance of the last step, to round-off: walls - weight = momentum gained / dt
+        gained = p["momentum_gained"][1] / p["dt"]
+        assert vertical - p["weight"] == pytest.approx(gained, abs=1e-12 * p["weight"]), n
+        assert abs(gained) <= tol, (n, gained, tol)
+        for wall, f in p["loads"].items():  # each run within the bound of the balance: two of them within twice
+            assert np.allclose(f, one["loads"][wall], atol=2 * tol, rtol=0), (n, wall, f, one["loads"][wall], tol)
 
 
 def test_a_rank_with_no_grains_changes_nothing(tmp_path, piles):
@@ -71,16 +83,18 @@ def test_a_rank_with_no_grains_changes_nothing(tmp_path, piles):
     assert np.array_equal(three["x"], two["x"])
     assert three["loads"] == two["loads"]
     one = piles[1]
-    tol = one["wall_contacts"] * one["mass_max"] * one["zeta"] / one["dt"] ** 2
+    tol = eq15_load_bound(one)
     for wall, f in two["loads"].items():
-        assert np.allclose(f, one["loads"][wall], atol=tol, rtol=0), (wall, f, one["loads"][wall], tol)
+        assert np.allclose(f, one["loads"][wall], atol=2 * tol, rtol=0), (wall, f, one["loads"][wall], tol)
 
 
 def test_short_flow_agrees_on_1_2_3_ranks(tmp_path):
+    """The domain decomposition itself, with plain sweeps: the same slump on
+    1, 2 (and 3) ranks, to a few zeta per step."""
     # 3 ranks where the machine has 3 cores: oversubscribed, the per-sweep exchanges of a flowing
     # pile wait on descheduled ranks (90 s here on 2 shared cores, against 15 s for 1 and 2 ranks)
     counts = (1, 2, 3) if (os.cpu_count() or 1) >= 3 else (1, 2)
-    runs = {n: run(n, "flow", tmp_path / f"flow{n}.json") for n in counts}
+    runs = {n: run(n, "flow", tmp_path / f"flow{n}.json", "queue") for n in counts}
     x0 = np.array(runs[1]["x0"])
     moved = np.linalg.norm(np.array(runs[1]["x"]) - x0, axis=1)
     assert np.median(moved) > 20 * 1e-7  # it flows: 10 steps of more than the tolerance
@@ -90,6 +104,21 @@ def test_short_flow_agrees_on_1_2_3_ranks(tmp_path):
         diff = np.linalg.norm(np.array(runs[n]["x"]) - np.array(runs[1]["x"]), axis=1)
         # each step converged to zeta = 1e-7 m: 10 steps, a few zeta each
         assert np.median(diff) < 10 * 1e-7 and diff.max() < 100 * 1e-7, (n, np.median(diff), diff.max())
+
+
+def test_anderson_across_two_ranks_meets_eq15_in_fewer_sweeps(tmp_path):
+    """The default across ranks: sweeps combined by Anderson's method with the
+    products summed over the ranks. On the slumping pile every step meets
+    Eq. 15 on both ranks, in fewer sweeps than plain sweeps (a count), and
+    the grains move as with plain sweeps: the two converged answers of each
+    step differ by a few zeta (here they stay within 20 zeta at the median
+    after 10 steps)."""
+    plain = run(2, "flow", tmp_path / "plain.json", "queue")
+    anderson = run(2, "flow", tmp_path / "anderson.json", "anderson")
+    assert plain["converged"] and anderson["converged"]
+    assert sum(anderson["sweeps"]) < 0.8 * sum(plain["sweeps"]), (anderson["sweeps"], plain["sweeps"])
+    diff = np.linalg.norm(np.array(anderson["x"]) - np.array(plain["x"]), axis=1)
+    assert np.median(diff) < 20 * 1e-7, np.median(diff)
 
 
 def test_a_grain_crossing_ranks_keeps_id_velocity_spin_and_warm_start(tmp_path):

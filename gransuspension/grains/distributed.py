@@ -33,9 +33,11 @@ ranks: a whole sweep in which no contact of any rank changed by more than
 zeta (an allreduce after each sweep), so interface contacts converge to the
 same criterion as interior ones. Not converged within ``max_sweeps`` sweeps:
 the part is split as in the serial solver (the decision is global).
-The sweeps are plain (no Anderson acceleration across ranks yet): on one
-rank, :class:`~gransuspension.grains.GrainSolver` with ``solver="anderson"``
-needs fewer sweeps.
+With ``solver="anderson"`` (the default) every two sweeps are combined by
+Anderson's method over the impulses of all ranks (the products of the
+combination summed over the ranks: every rank takes the same decision), as
+:func:`~gransuspension.grains.nscd.solve_contacts_anderson` does on one;
+its region phase is not used across ranks. ``solver="queue"``: plain sweeps.
 
 **Boundaries** are replicated; their contact impulses (Eq. 24) are summed
 over the ranks after each part, so ``Boundaries.force`` is the same on every
@@ -55,6 +57,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from gransuspension.grains.anderson import (
+    _GIVE_UP,
+    ANDERSON_DEPTH,
+    ANDERSON_EVERY,
+    ANDERSON_RESTART,
+    ANDERSON_STALL,
+    combine,
+    history_step,
+    new_history,
+    residual_products,
+    start_history,
+)
 from gransuspension.grains.boundaries import KIND_GRAIN
 from gransuspension.grains.contacts import contact_gaps, warm_start
 from gransuspension.grains.halo import Halo, allreduce, exchange_rows
@@ -134,8 +148,9 @@ class DistributedGrainSolver(GrainSolver):
         ``comm.size`` boxes; default the bisection of the grains.
     rebalance: bisect again when the largest rank holds more than this times
         the mean number of grains (>= 1; ``inf``: never).
-    Other keywords: :class:`GrainSolver`'s (``solver`` is not used: the sweeps
-    of the module docstring solve the contacts).
+    Other keywords: :class:`GrainSolver`'s (``solver``: ``"anderson"``,
+    sweeps combined by Anderson's method across the ranks, or ``"queue"``,
+    plain sweeps; see the module docstring).
     """
 
     def __init__(self, grains, boundaries=None, *, comm=None, partition=None, rebalance: float = 1.5, **kwargs):
@@ -162,6 +177,7 @@ class DistributedGrainSolver(GrainSolver):
         #: bytes this rank sends and receives per sweep (the interface velocities, both ways)
         self.exchange = {"ghosts": 0, "sent": 0, "sweeps": 0, "bytes_per_sweep": 0}
         self._overlap = 0.0
+        self._solve_bytes = 0
         self._local_ids = np.zeros(0, dtype=np.int64)
         self._keep_own()
 
@@ -256,15 +272,7 @@ class DistributedGrainSolver(GrainSolver):
         glue = _Glue(G, gv, halo, own_l, ghost_l, share[own_l])
         apply_impulses(C, ends, G)
         glue()
-        adj_start, adj = contact_adjacency(ends, G, dim)
-        ok = False
-        sweeps = 0
-        while sweeps < self.max_sweeps:
-            mine = sweep_contacts(C, ends, G, zeta / h, adj_start, adj)
-            sweeps += 1
-            if glue(bool(mine)):  # every rank's sweep passed Eq. 15
-                ok = True
-                break
+        ok, sweeps = self._solve_across_ranks(C, ends, G, zeta / h, glue)
         if self._split_unconverged(ok, sweeps * m, h, zeta, depth, accel, invm, stats, u0, w0):
             return
         unpack_contacts(C, pn, pt)
@@ -293,8 +301,51 @@ class DistributedGrainSolver(GrainSolver):
         self._warm = (key, pn, pt, h)
         self.exchange = {"ghosts": int(halo.n_ghosts), "sent": int(sum(len(q) for q in halo.send)), "sweeps": sweeps,
                          "bytes_per_sweep": int(2 * 8 * gv * (halo.n_ghosts + sum(len(q) for q in halo.send)))}
-        self._part_bytes = int(rows.nbytes + G.nbytes + C.nbytes + ends.nbytes + adj.nbytes + adj_start.nbytes
+        self._part_bytes = int(rows.nbytes + G.nbytes + C.nbytes + ends.nbytes + self._solve_bytes
                                + key.nbytes + pn.nbytes + pt.nbytes + c.normal.nbytes + c.gap.nbytes)  # fmt: skip
+
+    def _solve_across_ranks(self, C, ends, G, zh, glue) -> tuple[bool, int]:
+        """The contact solve of a part over every rank: sweeps over this rank's
+        contacts, the interface velocities glued after each one, until a sweep
+        passes Eq. 15 on every rank or ``max_sweeps``. With
+        ``solver="anderson"`` (default) every ``ANDERSON_EVERY`` sweeps are
+        combined by Anderson's method (:mod:`~gransuspension.grains.anderson`)
+        over the impulses of all ranks: the residual's products are summed
+        over the ranks (one allreduce of ``1 + 2 depth`` numbers), so every
+        rank takes the same decision and the same coefficients, and applies
+        the combination to its own contacts, glued as a sweep is.
+        ``solver="queue"``: plain sweeps. Returns (converged, sweeps)."""
+        m = C.shape[0]
+        dim = self.dim
+        adj_start, adj = contact_adjacency(ends, G, dim)
+        accelerate = self.solver == "anderson"
+        if accelerate:
+            L = m * (2 if dim == 2 else 4)
+            dX = np.empty((ANDERSON_DEPTH, L), dtype=np.float32)
+            dF = np.empty((ANDERSON_DEPTH, L), dtype=np.float32)
+            x, g, f = np.empty(L), np.empty(L), np.empty(L)
+            order = np.arange(m, dtype=np.int32)
+            hist, A, products = new_history(ANDERSON_DEPTH)
+            start_history(C, order, x, hist)
+        # the solve's own memory: the contacts of each grain, the Anderson history
+        self._solve_bytes = adj_start.nbytes + adj.nbytes + (dX.nbytes + dF.nbytes + 3 * x.nbytes if accelerate else 0)
+        sweeps = 0
+        while sweeps < self.max_sweeps:
+            mine = sweep_contacts(C, ends, G, zh, adj_start, adj)
+            sweeps += 1
+            if glue(bool(mine)):  # every rank's sweep passed Eq. 15
+                return True, sweeps
+            if not accelerate or sweeps % ANDERSON_EVERY:
+                continue
+            residual_products(C, order, x, g, f, dX, dF, hist, products)
+            products = self._reduce(products, "sum")
+            what, gamma = history_step(hist, A, products, ANDERSON_RESTART, ANDERSON_STALL)
+            if what == _GIVE_UP:  # the combinations stopped helping: plain sweeps from here
+                accelerate = False
+                continue
+            combine(C, ends, G, order, x, g, dX, hist, what, gamma)
+            glue()  # the combination's changes of the interface grains, as a sweep's (no vote)
+        return False, sweeps
 
     @staticmethod
     def _keys(c: ContactSet, ids: np.ndarray, nl: int) -> np.ndarray:

@@ -101,7 +101,7 @@ import numpy as np
 from gransuspension.grains.boundaries import KIND_GRAIN
 
 __all__ = [
-    "grain_rows", "pack_contacts", "unpack_contacts", "apply_impulses", "solve_contacts", "solve_contacts_anderson",
+    "grain_rows", "pack_contacts", "unpack_contacts", "apply_impulses", "solve_contacts",
     "sweep_contacts", "contact_adjacency", "NCOL", "GCOL",
 ]
 
@@ -532,5 +532,11 @@ def sweep_contacts(C, ends, G, zh, adj_start, adj):
     return ok
 
 
-# the default solver, in its own module; here too, where the solver kernels are looked for
-from gransuspension.grains.anderson import solve_contacts_anderson  # noqa: E402
+def __getattr__(name):
+    """The default solver lives in its own module (:mod:`~gransuspension.grains.anderson`,
+    which builds on this one); it is found here too, where the solver kernels are looked for."""
+    if name == "solve_contacts_anderson":
+        from gransuspension.grains.anderson import solve_contacts_anderson
+
+        return solve_contacts_anderson
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

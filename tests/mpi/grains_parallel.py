@@ -22,6 +22,7 @@ Modes (rank 0 writes ``out.json``; tests/test_grains_mpi.py compares ranks):
 from __future__ import annotations
 
 import json
+import math
 import re
 import sys
 from pathlib import Path
@@ -51,10 +52,11 @@ def pile_parts(n=200, cols=10):
     return grains, walls
 
 
-def solver(grains, walls, partition=None, gravity=(0.0, -G)):
+def solver(grains, walls, partition=None, gravity=(0.0, -G), contact_solver="anderson"):
     """The distributed solver (over the given slabs, kept: no rebalancing; default: bisected)."""
     return DistributedGrainSolver(grains, walls, comm=COMM, partition=partition, gravity=list(gravity), friction=0.3,
-                                  tolerance=ZETA, rebalance=1.5 if partition is None else float("inf"))  # fmt: skip
+                                  tolerance=ZETA, rebalance=1.5 if partition is None else float("inf"),
+                                  solver=contact_solver)  # fmt: skip
 
 
 def by_id(gs, name):
@@ -76,10 +78,11 @@ def settled_state(steps=400):
     return gs.state_dict()
 
 
-def from_state(state, partition=None, gravity=(0.0, -G)):
+def from_state(state, partition=None, gravity=(0.0, -G), contact_solver="anderson"):
     grains, walls = pile_parts()
-    gs = solver(grains, walls, partition, gravity)
+    gs = solver(grains, walls, partition, gravity, contact_solver)
     gs.load_state_dict(state, partition)
+    gs.solver = contact_solver  # the state's own (the settling solver's) replaced
     return gs, grains, walls
 
 
@@ -87,8 +90,12 @@ def pile(out, partition=None, steps=40):
     """The settled pile at rest for ``steps`` more steps on this number of ranks."""
     gs, grains, walls = from_state(settled_state(), partition)
     n_max = COMM.allreduce(grains.n, op=MPI.MAX)
-    for _ in range(steps):
-        rep = gs.step(DT)
+    for _ in range(steps - 1):
+        gs.step(DT)
+    # the momentum the grains gained in the last step (its impulse balance: walls + weight)
+    before = COMM.allreduce(grains.momentum(), op=MPI.SUM)
+    rep = gs.step(DT)
+    gained = COMM.allreduce(grains.momentum(), op=MPI.SUM) - before
     rows = gs.gather_grains()
     ke = COMM.allreduce(grains.kinetic_energy(), op=MPI.SUM)
     wall_contacts = COMM.allreduce(int(np.count_nonzero((gs.contacts.kind != 0) & (gs.contacts.pn > 0))), op=MPI.SUM)
@@ -98,26 +105,34 @@ def pile(out, partition=None, steps=40):
             "mass_max": float(rows["m"].max()), "wall_contacts": wall_contacts, "dt": DT, "zeta": ZETA,
             "x": rows["x"].tolist(), "ids": rows["ids"].tolist(), "kinetic_energy": ke, "converged": rep.converged,
             "max_overlap": rep.max_overlap, "sweeps_last": rep.sweeps, "grains_max_rank": n_max,
+            "momentum_gained": gained.tolist(), "n_grains": int(len(rows["m"])),
         }))  # fmt: skip
 
 
-def flow(out, steps=10):
+def flow(out, contact_solver, steps=10):
     """From the settled pile, gravity tilted by 40 degrees: the pile slumps.
 
     40 degrees, well past the angle of repose of mu = 0.3 disks: at 30 the
     slump of 10 steps depended on the settled arrangement (the median grain
     moved 4.7 um from one settled pile and 0.9 um from another, both settled
     to Eq. 15 by two contact solvers); at 40 it moved 13 and 9.5 um.
+    ``contact_solver``: "anderson" (sweeps combined across the ranks) or
+    "queue" (plain sweeps); the sweeps of every step are recorded.
     """
     tilt = np.deg2rad(40.0)
-    gs, grains, walls = from_state(settled_state(), gravity=(G * np.sin(tilt), -G * np.cos(tilt)))
+    gs, grains, walls = from_state(settled_state(), gravity=(G * np.sin(tilt), -G * np.cos(tilt)),
+                                   contact_solver=contact_solver)  # fmt: skip
     x0 = by_id(gs, "x")
+    sweeps, converged = [], []
     for _ in range(steps):
         rep = gs.step(DT)
+        sweeps.append(rep.sweeps)
+        converged.append(rep.converged)
     x = by_id(gs, "x")
     if COMM.rank == 0:
         Path(out).write_text(json.dumps({"ranks": COMM.size, "x0": x0.tolist(), "x": x.tolist(),
-                                         "loads": loads(walls), "converged": rep.converged}))  # fmt: skip
+                                         "loads": loads(walls), "converged": all(converged),
+                                         "sweeps": sweeps}))  # fmt: skip
 
 
 def cross(out, steps=40):
@@ -148,7 +163,8 @@ def grains_mass():
 
 def restored(gs):
     """What a restart must put back exactly, by grain id: positions,
-    velocities, spins and the warm-start impulses (their sum and count)."""
+    velocities, spins and the warm-start impulses (their sum, correctly
+    rounded: the same whatever the order the ranks hold them in, and count)."""
     rows = gs.gather_grains()
     _, _, pn, _ = gs.warm_start_impulses()
     pn_all = COMM.gather(pn, root=0)
@@ -156,7 +172,7 @@ def restored(gs):
         return None
     pn_all = np.concatenate(pn_all)
     return {"x": rows["x"].tolist(), "u": rows["u"].tolist(), "omega": rows["omega"].tolist(),
-            "ids": rows["ids"].tolist(), "pn_count": int(np.count_nonzero(pn_all)), "pn_sum": float(np.sum(pn_all))}
+            "ids": rows["ids"].tolist(), "pn_count": int(np.count_nonzero(pn_all)), "pn_sum": math.fsum(pn_all)}
 
 
 def checkpoint(out, ckdir, n=20):
@@ -219,7 +235,7 @@ if __name__ == "__main__":
     elif mode == "pile-empty":
         pile(out, Partition.slabs(2, 1, [0.01, 0.2]))
     elif mode == "flow":
-        flow(out)
+        flow(out, sys.argv[3] if len(sys.argv) > 3 else "anderson")
     elif mode == "cross":
         cross(out)
     elif mode == "checkpoint":
