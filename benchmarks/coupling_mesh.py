@@ -113,7 +113,7 @@ def time_coupling(cp) -> dict:
     return out
 
 
-def run_case(dim, re, cell_over_d, kernel):
+def run_case(dim, re, cell_over_d, kernel, self_induced=None):
     eta = viscosity_for(re, dim)
     ut = balance_velocity(eta, dim)
     gamma = drag_coefficient(np.array([D]), np.array([ut]), np.ones(1), RHO_F, eta, dim)[0]
@@ -133,7 +133,8 @@ def run_case(dim, re, cell_over_d, kernel):
     gv[1] = -G
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sim = Simulation(GrainSolver(grains, gravity=gv), fluid, kernel=kernel, validate=False)
+        sim = Simulation(GrainSolver(grains, gravity=gv), fluid, kernel=kernel, validate=False,
+                         self_induced=self_induced)
         t_coupling = time_coupling(sim.coupling)
         steps, clamped, phi_min = [], 0, 1.0
         u1 = []
@@ -153,7 +154,7 @@ def run_case(dim, re, cell_over_d, kernel):
     n_cells = fluid.mesh.topology.index_map(dim).size_global
     return {
         "case": "terminal", "kernel": kernel, "dim": dim, "reynolds": re, "cell_over_diameter": cell_over_d,
-        "terminal_velocity": ut, "velocity_10tau": float(u_10tau),
+        "self_induced": sim.coupling.self_induced is not None, "terminal_velocity": ut, "velocity_10tau": float(u_10tau),
         "terminal_velocity_rel_error": float(u_10tau / ut - 1.0),
         "oscillation": float((resid.max() - resid.min()) / ut),
         "long_time_rel_error": float(u1[-1] / ut - 1.0),
@@ -203,6 +204,8 @@ def main():
     ap.add_argument("--kernels", default=None, help="comma list (default: all for the dimension)")
     ap.add_argument("--quick", action="store_true", help="Re 10, cells 2 d and d/2 only")
     ap.add_argument("--drop", action="store_true", help="the drop scene on two meshes (module docstring)")
+    ap.add_argument("--self-induced", choices=("default", "on", "off"), default="default",
+                    help="the coupling's self-induced correction (default: on with the smooth kernel)")
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
     st = stamp()
@@ -211,7 +214,8 @@ def main():
     if args.quick:
         res, cells = [10.0], [2.0, 0.5]
     out = Path(args.out)
-    key = lambda r: (r["case"], r["kernel"], r["dim"], r["reynolds"], r["cell_over_diameter"])  # noqa: E731
+    key = lambda r: (r["case"], r["kernel"], r["dim"], r["reynolds"], r["cell_over_diameter"],  # noqa: E731
+                     bool(r.get("self_induced", False)))
 
     def write(rows):  # after every case: a long run stopped keeps what it measured
         old = json.loads(out.read_text()) if out.exists() else {"cases": []}
@@ -240,10 +244,10 @@ def main():
             for c in cells:
                 for kernel in kernels:
                     tic = time.perf_counter()
-                    row = run_case(dim, re, c, kernel)
+                    row = run_case(dim, re, c, kernel, {"default": None, "on": True, "off": False}[args.self_induced])
                     row["wall_seconds"] = round(time.perf_counter() - tic, 1)
                     write([row])
-                    print(f"{dim}D Re {re:5g} h/d {c:5g} {kernel:6s} err {row['terminal_velocity_rel_error']:+.4f} "
+                    print(f"{dim}D Re {re:5g} h/d {c:5g} {kernel:6s} si {row['self_induced']:d} err {row['terminal_velocity_rel_error']:+.4f} "
                           f"osc {row['oscillation']:.4f} long {row['long_time_rel_error']:+.4f} "
                           f"clamped {row['clamped_nodes']} s/step {row['seconds_per_step']:.3f} "
                           f"coupling {row['coupling_seconds_per_step']:.4f} cells {row['cells']} "

@@ -79,6 +79,7 @@ import dolfinx.geometry
 import ufl
 
 from gransuspension.kernels import KERNELS, SpreadingKernel
+from gransuspension.selfinduced import SelfInduced, radius_of_overlap, structure_factor
 
 __all__ = ["Coupling", "CouplingInfo", "drag_coefficient", "grain_contact_forces"]
 
@@ -201,6 +202,11 @@ class Coupling:
     kernel_length
         the smooth kernel's support radius [m]; None: three
         grain diameters or two local cell diameters, the larger.
+    self_induced
+        remove each grain's own part from the fields it samples (porosity,
+        velocity, displacement and pressure, :mod:`gransuspension.selfinduced`):
+        the drag law then sees the undisturbed flow. None (default): on with
+        the smooth kernel, off with the others.
 
     Usage each fluid step ``dt`` (what :class:`~gransuspension.simulation.Simulation` does)::
 
@@ -211,7 +217,8 @@ class Coupling:
     """
 
     def __init__(self, grains, fluid, *, min_porosity: float = 0.05, volume_factor: float = 1.0,
-                 kernel: str = "smooth", kernel_length: float | None = None):  # fmt: skip
+                 kernel: str = "smooth", kernel_length: float | None = None,
+                 self_induced: bool | None = None):  # fmt: skip
         from gransuspension.validation import real_array
 
         real_array("min_porosity", min_porosity, shape=())
@@ -224,6 +231,8 @@ class Coupling:
             raise ValueError(f"kernel={kernel!r}: allowed one of {KERNELS}")
         if kernel_length is not None:
             real_array("kernel_length", kernel_length, shape=(), unit="m")
+        if self_induced not in (None, True, False):
+            raise ValueError(f"self_induced={self_induced!r}: allowed None (on with the smooth kernel), True or False")
         if fluid.porosity_old is None or fluid.drag_coefficient is None:
             raise ValueError(
                 "fluid: the coupling needs a FluidSolver built with varying_porosity=True and interaction=True"
@@ -287,6 +296,21 @@ class Coupling:
             cell_nodes=self._nodes, x0=self._x0, Jinv=self._Jinv,
             length=None if kernel_length is None else float(kernel_length),
         )  # fmt: skip
+
+        on = kernel == "smooth" if self_induced is None else bool(self_induced)
+        self.self_induced = SelfInduced(dim) if on else None
+        # the domain cuts the slowest modes (2D: the Stokes paradox): wave numbers below 2 pi / its
+        # smallest extent decay at least at nu (2 pi / L)^2
+        xg = mesh.geometry.x[:, :dim]
+        lo = self.comm.allreduce(xg.min(axis=0) if xg.size else np.full(dim, np.inf), op=MPI.MIN)
+        hi = self.comm.allreduce(xg.max(axis=0) if xg.size else np.full(dim, -np.inf), op=MPI.MAX)
+        self._k_domain2 = (2 * math.pi / float(np.min(hi - lo))) ** 2
+        self._si_pending = None  # (dt, R, W, beta, F): the last prediction, to advance the modes with
+        self._si_drag = None  # (N, dim) the drag of the last grain_forces [N]
+        self._si_last = None  # the last step's (force, dt, R, W, beta), to advance the modes with
+        self._v_self = np.zeros((grains.grains.n, dim))
+        self._overlap = np.zeros(grains.grains.n)  # sum_i w_ki^2 / m_i of the last step [1/m^3]
+        self._si_revision = None
 
         n = grains.grains.n
         self.cell = np.full(n, -1, dtype=np.int64)  # local cell of each owned grain, else -1
@@ -469,19 +493,28 @@ class Coupling:
         [N] are the non-fluid forces besides gravity that the grains will get."""
         fl, gs = self.fluid, self.grains
         gr = gs.grains
+        rho, eta = float(fl.density.value), float(fl.viscosity.value)
+        beta = self._advance_self_induced(rho, eta)  # with the last step's weights: before locate
         relocated = self.locate()
         act = np.flatnonzero(self.active)  # every rank: the grains' weights may reach its nodes
         phi_nodal, low, clamped = self.porosity()
         fl.advance_porosity()
         self._to_dg(fl.porosity, phi_nodal)
 
-        rho, eta = float(fl.density.value), float(fl.viscosity.value)
         v = fl.v.x.array.reshape(-1, self.dim)
         sampled = self._sample(np.column_stack([phi_nodal, v]))[act]
-        phi_k = sampled[:, 0]
-        slip = gr.u[act] - sampled[:, 1:] / phi_k[:, None]
+        phi_k, v_k = sampled[:, 0], sampled[:, 1:]
+        n = gr.n
+        self._v_self = np.zeros((n, self.dim))
+        factor = np.ones(act.size)
+        if self.self_induced is not None:
+            phi_k, v_self, slip_factor, factor = self._own_part(act, dt, phi_k, v_k, beta, rho, eta)
+            self._v_self[act] = v_self
+            slip = (gr.u[act] - (v_k - v_self) / phi_k[:, None]) * slip_factor[:, None]
+        else:
+            slip = gr.u[act] - v_k / phi_k[:, None]
         d = 2.0 * gr.r[act] * self.volume_factor ** (1.0 / self.dim)
-        gamma = drag_coefficient(d, np.linalg.norm(slip, axis=1), phi_k, rho, eta, self.dim)
+        gamma = factor * drag_coefficient(d, np.linalg.norm(slip, axis=1), phi_k, rho, eta, self.dim)
         invm = gr.inverse_mass[act]
         # the known forces: contacts, extra forces and the hydrostatic buoyancy;
         # the dynamic pressure's force is implicit (the fluid's C term)
@@ -495,15 +528,15 @@ class Coupling:
         gamma_p = gamma / (1.0 + patankar)
         dt_v_m = dt * vol * invm  # [m^3 s/kg]; 0 for fixed grains
 
-        n = gr.n
         self._gamma = np.zeros(n)
         self._uhat = np.zeros((n, self.dim))
         self._phi_k = np.ones(n)
         self._gamma[act], self._uhat[act], self._phi_k[act] = gamma_p, uhat, phi_k
         self._dt_v_m = np.zeros(n)
         self._dt_v_m[act] = dt_v_m
+        explicit = self._uhat + self._v_self / self._phi_k[:, None]  # the undisturbed fluid's part: explicit
         nodal = self._spread(np.column_stack([self._gamma * self._dt_v_m, self._gamma / self._phi_k,
-                                              self._gamma[:, None] * self._uhat]))  # fmt: skip
+                                              self._gamma[:, None] * explicit]))  # fmt: skip
         self._to_dg(fl.pressure_drag, nodal[:, 0])
         self._to_dg(fl.drag_coefficient, nodal[:, 1])
         self._to_dg(fl.force_density, np.ascontiguousarray(nodal[:, 2:]))
@@ -524,6 +557,69 @@ class Coupling:
         self.last_info = info
         return info
 
+    def _advance_self_induced(self, rho: float, eta: float) -> np.ndarray | None:
+        r"""Before the new step's locate (collective): advance the grains' own
+        modes over the last step with the force the fluid got then (minus the
+        drag of :meth:`grain_forces`; the prediction if it was not called), and
+        return the screening rates beta (N,) [1/s] of the others' drag,
+        :math:`(\sum_i w_{ki}G_i - \gamma'_k s_k/(\phi_kV_k))/\rho_f` with the last
+        step's weights and G (0 for an isolated grain). None when off."""
+        si = self.self_induced
+        if si is None:
+            return None
+        gr = self.grains.grains
+        n = gr.n
+        if self._si_revision != gr.revision or si.amplitudes.shape[0] != n or self._overlap.shape[0] != n:
+            si.resize(0)
+            si.resize(n)
+            self._si_pending, self._si_drag, self._si_last, self._si_revision = None, None, None, gr.revision
+            return np.full(n, eta / rho * self._k_domain2)
+        self._si_last = None
+        if self._si_pending is not None:  # advanced with the new step's prediction (one pass)
+            dt, R, W, beta, force = self._si_pending
+            if self._si_drag is not None and self._si_drag.shape == force.shape:
+                force = -self._si_drag
+            self._si_last = (force, dt, R, W, beta)
+        G = self._from_dg(self.fluid.drag_coefficient, 1)
+        own = self._gamma / self._phi_k * self._overlap if self._gamma.shape[0] == n else np.zeros(n)
+        return np.maximum(self._sample(G)[:, 0] - own, 0.0) / rho + eta / rho * self._k_domain2
+
+    def _own_part(self, act, dt, phi_k, v_k, beta, rho, eta):
+        """Each grain's own part of what it sampled (:mod:`gransuspension.selfinduced`),
+        for the grains ``act`` with their sampled porosity ``phi_k`` and
+        velocity ``v_k`` (collective). Returns the porosity without it, the
+        velocity to take away (N_act, dim) [m/s], the factor of the slip
+        (displacement) and of the drag coefficient (displacement and pressure)."""
+        gr, dim = self.grains.grains, self.dim
+        n = gr.n
+        w = self.node_weights
+        overlap = np.bincount(w.grain, weights=w.weight**2 / self.nodal_volume[w.node], minlength=n)
+        overlap = self._sum_over_ranks(overlap) if self.comm.size > 1 else overlap
+        self._overlap = overlap
+        s = self.fluid_volume(act) * overlap[act]  # the grain's own solid fraction at itself
+        S = structure_factor(dim, 1.0 - phi_k - s) if act.size else np.ones(0)
+        phi_u = np.minimum(phi_k + S * s, 1.0)
+        R = np.zeros(n)
+        R[act] = radius_of_overlap(dim, overlap[act])
+        W = np.zeros(n)
+        W[act] = np.linalg.norm(gr.u[act] - v_k / phi_k[:, None], axis=1)  # the slip the wake is advected by
+        force = np.zeros((n, dim)) if self._si_drag is None or self._si_drag.shape[0] != n else -self._si_drag
+        # the past forces' part (explicit) and the slope of the new step's own (implicit, in the coefficient)
+        u, slope = self.self_induced.velocity(np.zeros((n, dim)), dt, R, W, beta, rho, eta / rho, last=self._si_last)
+        self._si_pending, self._si_last = (dt, R, W, beta, force), None
+        a = S * s / (dim * phi_u)  # displacement
+        b = S * s / (dim * phi_k)  # pressure (the fluid's -phi grad p carries the longitudinal force)
+        factor = 1.0 / ((1.0 + a) * (1.0 + b))
+        # F = gamma (slip + S slope F / phi): gamma / (1 - g), g = gamma S slope / phi (Patankar's gamma;
+        # at most 1/2: beyond, the step moves the kernel's fluid by more than the slip, which the fluid's own
+        # implicit drag handles)
+        gamma = factor * drag_coefficient(2.0 * gr.r[act] * self.volume_factor ** (1.0 / dim),
+                                          np.linalg.norm(gr.u[act] - v_k / phi_k[:, None], axis=1), phi_u, rho, eta,
+                                          dim)  # fmt: skip
+        gamma_p = gamma / (1.0 + dt * gamma * gr.inverse_mass[act])
+        g = np.minimum(gamma_p * S * slope[act] / phi_u, 0.5)
+        return phi_u, S[:, None] * u[act], 1.0 / (1.0 + a), factor / (1.0 - g)
+
     def _solid_flux(self, b) -> None:
         """The grains' volume flux of the new step, ``q0 + B v - K grad p`` (the
         fluid's ``mass_source="solid_flux"``), from each grain's end-of-step
@@ -532,7 +628,8 @@ class Coupling:
         fl = self.fluid
         vol = self.fluid_volume()
         keep = vol * (1.0 - b)
-        nodal = self._spread(np.column_stack([vol * b / self._phi_k, keep * self._dt_v_m, keep[:, None] * self._uhat]))
+        base = keep[:, None] * self._uhat + (vol * b / self._phi_k)[:, None] * self._v_self
+        nodal = self._spread(np.column_stack([vol * b / self._phi_k, keep * self._dt_v_m, base]))
         self._to_dg(fl.solid_flux, np.ascontiguousarray(nodal[:, 2:]))
         self._to_dg(fl.solid_flux_drag, nodal[:, 0])
         self._to_dg(fl.solid_flux_pressure, nodal[:, 1])
@@ -599,12 +696,17 @@ class Coupling:
         owned = np.flatnonzero(self.cell >= 0)
         out = np.zeros((gr.n, self.dim))
         v, grad_p = self._samples_after_step()  # collective: every rank, grains or not
+        drag = np.zeros_like(out)
         if owned.size:
-            out[owned] = self._drag(owned, v[owned], grad_p[owned]) - self.fluid_volume(owned)[:, None] * grad_p[owned]
+            drag[owned] = self._drag(owned, v[owned], grad_p[owned])
+            out[owned] = drag[owned] - self.fluid_volume(owned)[:, None] * grad_p[owned]
         if self.comm.size > 1:
-            total = np.empty_like(out)
-            self.comm.Allreduce(out, total, op=MPI.SUM)
-            out = total
+            both = np.hstack([out, drag])
+            total = np.empty_like(both)
+            self.comm.Allreduce(both, total, op=MPI.SUM)
+            out, drag = total[:, : self.dim], total[:, self.dim :]
+        if self.self_induced is not None:
+            self._si_drag = drag  # the force the fluid got is minus this: the modes' next step
         return out
 
     def _drag(self, owned: np.ndarray, v: np.ndarray, grad_p: np.ndarray) -> np.ndarray:
@@ -614,7 +716,7 @@ class Coupling:
         fl = self.fluid
         grad_pd = grad_p - float(fl.density.value) * fl.gravity
         ustar = self._uhat[owned] - self._dt_v_m[owned, None] * grad_pd
-        return -self._gamma[owned, None] * (ustar - v / self._phi_k[owned, None])
+        return -self._gamma[owned, None] * (ustar - (v - self._v_self[owned]) / self._phi_k[owned, None])
 
     def drag_forces(self) -> np.ndarray:
         """The drag part of :meth:`grain_forces` [N] on this rank's grains (zero
@@ -706,7 +808,10 @@ class Coupling:
             "phi_k": self._sum_over_ranks(np.where(own, phi_k, 0.0)),
             "warned": bool(self._warned),
             "last_info": plain_record(info),
-        }
+            "self_induced": None if self.self_induced is None else {
+                "amplitudes": self.self_induced.amplitudes.copy(), "pending": self._si_pending,
+                "drag": self._si_drag, "overlap": self._overlap.copy()},
+        }  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
         """Put back a :meth:`state_dict` (on every rank): the cells are found
@@ -738,4 +843,12 @@ class Coupling:
             self._contact = (state["contact"][0], state["contact"][1].copy())
         self._warned = state["warned"]
         self.last_info = info
+        own = state.get("self_induced")
+        if self.self_induced is not None and own is not None:
+            self.self_induced.amplitudes = np.array(own["amplitudes"], copy=True)
+            self._si_pending, self._si_drag = own["pending"], own["drag"]
+            self._overlap = np.array(own["overlap"], copy=True)
+            self._si_revision = self._revision
+        elif self.self_induced is not None:  # a checkpoint without it: the modes start afresh
+            self._si_revision = None
         self._grad_p_step = -1  # the cached pressure gradient: recomputed from the restored p

@@ -136,6 +136,9 @@ class Simulation:
     kernel_length
         the smooth kernel's support radius [m] (None: from the
         grain and cell sizes).
+    self_induced
+        the coupling's correction of each grain's own part of the fields
+        it samples (None: on with the smooth kernel; :mod:`gransuspension.selfinduced`).
     log
         where progress lines go (default: standard output); a
         ``logging.Logger`` gets them at level INFO.
@@ -194,6 +197,7 @@ class Simulation:
         fluid_volume_factor: float = 1.0,
         kernel: str = "smooth",
         kernel_length: float | None = None,
+        self_induced: bool | None = None,
         log: typing.TextIO | logging.Logger | None = None,
         checkpoint_every: int = 0,
         checkpoint_dir=None,
@@ -256,6 +260,9 @@ class Simulation:
             if not float(kernel_length) > 0:
                 raise _val.ValidationError([_val.Problem("kernel_length", kernel_length, "None or a length > 0 [m]")])
         self.kernel, self.kernel_length = kernel, kernel_length
+        if self_induced not in (None, True, False):
+            raise _val.ValidationError([_val.Problem("self_induced", self_induced, "None, True or False")])
+        self.self_induced = self_induced
         if validate not in (True, False, "strict"):
             raise _val.ValidationError([_val.Problem("validate", validate, "True, False or 'strict'")])
         self.validate = validate
@@ -285,7 +292,8 @@ class Simulation:
             from gransuspension.coupling import Coupling
 
             self.coupling = Coupling(grains, fluid, min_porosity=min_porosity, volume_factor=fluid_volume_factor,
-                                     kernel=kernel, kernel_length=kernel_length)  # fmt: skip
+                                     kernel=kernel, kernel_length=kernel_length,
+                                     self_induced=self_induced)  # fmt: skip
             if abs(fluid.t - grains.time) > 1e-12 * max(1.0, abs(grains.time)):
                 raise ValueError(f"fluid time {fluid.t!r} s and grain time {grains.time!r} s differ")
             if self.validate:

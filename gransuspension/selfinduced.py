@@ -1,0 +1,232 @@
+r"""The grain's own disturbance in the fields it samples: the self-induced correction.
+
+One job: estimate, for each grain, the part of the kernel-sampled fluid fields
+that the grain itself put there, so that the drag law (Eq. 19), written for
+the *undisturbed* flow around a grain, is not fed the grain's own wake.
+
+**Why.** A grain spreads its volume and its drag over the nodes with the
+kernel's weights :math:`w_{ki}` (:mod:`gransuspension.kernels`) and samples the
+fields with the same weights. What it samples then holds its own part:
+
+1. porosity: :math:`\phi_k = 1 - \sum_j V_j\sum_i w_{ki}w_{ji}/m_i` contains
+   the grain's own :math:`s_k = V_k\sum_i w_{ki}^2/m_i` (the kernel's
+   self-overlap; 0.064 in 2D and 0.03 in 3D at a support of 3 d): an isolated
+   grain sees :math:`\phi = 1 - s_k`, not 1;
+2. velocity: the fluid it pushes, the regularised (unsteady, Oseen) Stokeslet
+   of its force spread by the kernel, sampled at its centre by the kernel;
+3. displacement: the fluid its moving volume displaces (continuity:
+   :math:`\nabla\cdot v = -\partial\phi/\partial t`), at its centre
+   :math:`-(s_k/\text{dim})\,W` (the longitudinal part of :math:`-W(1-\phi)`,
+   W its slip);
+4. pressure: the longitudinal part of its force density is carried by the
+   pressure, whose gradient at its centre is :math:`(s_k/\text{dim})F/V_k`:
+   the grain would feel :math:`1 + s_k/\text{dim}` times its drag.
+
+The velocity (2) makes the grain fall too fast (it drags its fluid along:
++4 % in 3D and +7..+21 % in 2D on the terminal velocity, Re 0.1-10, support
+3 d), the others too slow.
+
+**The velocity model (2).** The fluid's momentum equation, linearised about
+the undisturbed flow seen from the grain (slip W, speed of the disturbance
+small against W: the kernel spreads the force over many grain volumes),
+screened by the other grains' drag (Brinkman: :math:`\beta = G_{others}/\rho_f`)
+and discretised in time like the fluid (backward Euler), is solved for each
+grain's own force :math:`F_k(t)` (the force it gave the fluid over the past
+steps) in Fourier modes :math:`(k, \mu = \hat k\cdot\hat W)`:
+
+.. math::
+
+    a^{n+1}_{k\mu} = \frac{a^n_{k\mu} + \Delta t\,F^{n+1}}{1 + \Delta t(\nu k^2 + \beta + \mathrm i\,k|W|\mu)},
+    \qquad u_{self} = \frac{1}{\rho_f}\int\frac{d^dk}{(2\pi)^d}|\hat K(k)|^2\,
+    (1 - (\hat k\cdot\hat F)^2)\,\mathrm{Re}\,a_{k\mu}
+
+(the solenoidal projection: the longitudinal part is (4)), :math:`\hat K` the
+transform of the smooth kernel's shape :math:`(1-s^2)^3` at the support
+radius :math:`R_k` whose self-overlap :math:`\int K^2` is the grain's
+discrete :math:`s_k/V_k` (any kernel: the cell kernel gets the R of its
+weights). Quadrature: ``N_Q`` radial nodes in :math:`q = kR` (log-spaced
+Gauss from 1e-3 to 1.5, Gauss from 1.5 to 12), ``N_MU`` nodes in :math:`\mu`
+clustered at 0 (Oseen's wake: a Lorentzian of width :math:`\nu k/W`, 0.5 %
+down to widths of 1e-3). The state is ``N_Q * N_MU`` complex vectors per grain.
+Exact for a force along the slip (the drag always is; a past force along
+another direction is advected as if along the present one). The early-time
+limit is the impulse spread over the kernel, :math:`(2/3)\int F\,dt\int K^2/\rho_f`
+(3D), the steady Stokes limit :math:`F\langle 1/r\rangle_{KK}/(6\pi\eta)`, and
+in 2D the Stokes paradox is cut by time or Oseen's length :math:`\nu/W`, never
+by the domain: no walls (the disturbance near a no-slip wall is overestimated).
+
+**Dense packings.** In a suspension the field sampled at a grain is the mean
+field (what the drag law's porosity correction is written for) plus its own
+part times :math:`S(0)`, the structure factor of the grains at zero wave
+number: with the pair correlation g(r) of the grains, the neighbours are
+missing where the grain is (:math:`n\int(g-1) = S(0) - 1`), and that hole
+takes away its own part but for :math:`S(0)` of it (kernel wider than the
+correlation length). For hard spheres :math:`S(0) = (1-c)^4/(1+4c+4c^2-4c^3+c^4)`
+(Carnahan-Starling), for hard disks :math:`(1-c)^3/(1+c)`, c the solid fraction
+of the others at the grain: 1 for an isolated grain (the whole own part
+removed), 0.03 in a bed of c = 0.55, 0.005 at 0.8 (nearly nothing removed:
+the drag law's mean porosity and slip are what the fields hold). Every part
+(1-4) is removed times :math:`S(0)`.
+
+**Momentum.** The corrections enter the coupling as a velocity (2) added to the
+explicit force density and the slip, a porosity (1) and a drag coefficient
+(3, 4) used by the grain and the fluid alike (:mod:`gransuspension.coupling`):
+the fluid still receives exactly minus the grains' drag.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from scipy.special import j0
+
+__all__ = ["SelfInduced", "kernel_self_overlap", "structure_factor"]
+
+#: radial and angular quadrature nodes of the mode model
+N_Q, N_MU = 14, 6
+
+
+def _shape_integral(power: int, dim: int) -> float:
+    r""":math:`\int_0^1 (1-s^2)^{power} s^{dim-1} ds`."""
+    return 0.5 * math.gamma(dim / 2) * math.gamma(power + 1) / math.gamma(power + 1 + dim / 2)
+
+
+def kernel_self_overlap(dim: int, radius) -> np.ndarray:
+    r""":math:`\int K^2` [1/m^dim] of the normalised smooth kernel of support ``radius`` [m]."""
+    area = 2 * math.pi if dim == 2 else 4 * math.pi  # the unit sphere's surface
+    c = _shape_integral(6, dim) / (area * _shape_integral(3, dim) ** 2)
+    return c / np.asarray(radius, dtype=float) ** dim
+
+
+def radius_of_overlap(dim: int, overlap) -> np.ndarray:
+    r"""The support radius [m] of the smooth kernel whose :math:`\int K^2` is ``overlap`` [1/m^dim]."""
+    return (kernel_self_overlap(dim, 1.0) / np.asarray(overlap, dtype=float)) ** (1.0 / dim)
+
+
+def structure_factor(dim: int, c) -> np.ndarray:
+    """S(0) (-) of hard spheres (3D, Carnahan-Starling) or hard disks (2D) at solid fraction ``c``."""
+    c = np.clip(np.asarray(c, dtype=float), 0.0, 0.95)
+    if dim == 2:
+        return (1 - c) ** 3 / (1 + c)
+    return (1 - c) ** 4 / (1 + 4 * c + 4 * c**2 - 4 * c**3 + c**4)
+
+
+def _transform(dim: int, q: np.ndarray) -> np.ndarray:
+    """Fourier transform of the normalised kernel shape (1 - s^2)^3 (support 1) at wave numbers q."""
+    s, w = np.polynomial.legendre.leggauss(200)
+    s, w = 0.5 * (s + 1), 0.5 * w
+    shape = (1 - s**2) ** 3
+    qs = np.outer(q, s)
+    if dim == 3:
+        kern = np.sinc(qs / np.pi) * s**2
+    else:
+        kern = j0(qs) * s
+    return (kern * shape * w).sum(axis=1) / _shape_integral(3, dim)
+
+
+def _mode_weights(dim: int):
+    """(q, mu, c): the modes' wave numbers q = kR, direction cosines and weights
+    c (the integral's measure times |K^|^2 and the projection), so that
+    u = sum_j c_j Re a_j / (rho R^dim)."""
+    n_log = (3 * N_Q) // 7
+    x, wx = np.polynomial.legendre.leggauss(n_log)
+    lo, mid, hi = math.log(1e-3), math.log(1.5), 12.0  # |K^(q)|^2 q^2 < 1e-4 of its peak beyond 12
+    q1 = np.exp(lo + (mid - lo) * 0.5 * (x + 1))
+    w1 = (mid - lo) * 0.5 * wx * q1
+    x, wx = np.polynomial.legendre.leggauss(N_Q - n_log)
+    q2 = 1.5 + (hi - 1.5) * 0.5 * (x + 1)
+    w2 = (hi - 1.5) * 0.5 * wx
+    q, wq = np.concatenate([q1, q2]), np.concatenate([w1, w2])
+    t, wt = np.polynomial.legendre.leggauss(N_MU)
+    t, wt = 0.5 * (t + 1), 0.5 * wt
+    a = 6.0  # mu clustered at 0, where Oseen's wake concentrates the steady response
+    mu = (np.exp(a * t) - 1) / (np.exp(a) - 1)
+    wmu = wt * a * np.exp(a * t) / (np.exp(a) - 1)
+    spectrum = _transform(dim, q) ** 2
+    if dim == 3:  # d^3k/(2 pi)^3, mean over mu in [0, 1] of (1 - mu^2)
+        radial = q**2 * wq * spectrum / (2 * math.pi**2)
+        angular = (1 - mu**2) * wmu
+    else:  # d^2k/(2 pi)^2, mean over theta of sin^2: (2/pi) int_0^1 sqrt(1 - mu^2) d mu
+        radial = q * wq * spectrum / (2 * math.pi)
+        angular = (2 / math.pi) * np.sqrt(1 - mu**2) * wmu
+    Q, MU = np.meshgrid(q, mu, indexing="ij")
+    C = np.outer(radial, angular)
+    return Q.ravel().copy(), MU.ravel().copy(), C.ravel().copy()
+
+
+@nb.njit(cache=True, inline="always")
+def _inverse(dt, nu, q, R, W, mu, beta):
+    """Real and imaginary parts of 1 / (1 + dt (nu q^2/R^2 + beta + i q W mu / R))."""
+    lam = dt * (nu * (q / R) ** 2 + beta)
+    om = dt * q * W * mu / R
+    den = (1.0 + lam) ** 2 + om * om
+    return (1.0 + lam) / den, -om / den
+
+
+@nb.njit(cache=True)
+def _modes(amp, old, f0, dt0, R0, W0, b0, f1, dt1, R1, W1, b1, nu, q, mu, c, dim):
+    """With ``old``: advance the amplitudes over the last step (force f0, dt0,
+    R0, W0, b0), in place; then return (N, dim) the velocity sum_j c_j
+    Re[(a_j + dt1 f1) / (1 + dt1 (nu q^2/R1^2 + b1 + i q W1 mu/R1))] / R1^dim
+    of the new step (times 1/rho by the caller), in one pass; the last column:
+    the response to the new step's own force, sum_j c_j dt1 Re[1/(...)] / R1^dim."""
+    n, m, nd = amp.shape
+    out = np.zeros((n, nd + 1))
+    for k in range(n):
+        for j in range(m):
+            if old and R0[k] > 0.0:
+                fr, fi = _inverse(dt0, nu, q[j], R0[k], W0[k], mu[j], b0[k])
+                for b in range(nd):
+                    ar = amp[k, j, b].real + dt0 * f0[k, b]
+                    ai = amp[k, j, b].imag
+                    amp[k, j, b] = complex(ar * fr - ai * fi, ar * fi + ai * fr)
+            if R1[k] > 0.0:
+                fr, fi = _inverse(dt1, nu, q[j], R1[k], W1[k], mu[j], b1[k])
+                w = c[j] / R1[k] ** dim
+                for b in range(nd):
+                    ar = amp[k, j, b].real + dt1 * f1[k, b]
+                    out[k, b] += w * (ar * fr - amp[k, j, b].imag * fi)
+                out[k, nd] += w * dt1 * fr
+    return out
+
+
+class SelfInduced:
+    """The mode model of each grain's own velocity disturbance (module docstring).
+
+    Parameters
+    ----------
+    dim
+        2 or 3.
+
+    Attributes
+    ----------
+    amplitudes
+        (N, N_Q * N_MU, dim) complex mode amplitudes [N s] (2D: N s/m).
+    """
+
+    def __init__(self, dim: int):
+        self.dim = dim
+        self.q, self.mu, self.c = _mode_weights(dim)
+        self.amplitudes = np.zeros((0, self.q.size, dim), dtype=np.complex128)
+
+    def resize(self, n: int) -> None:
+        """Start afresh for ``n`` grains (no disturbance yet) if the count changed."""
+        if self.amplitudes.shape[0] != n:
+            self.amplitudes = np.zeros((n, self.q.size, self.dim), dtype=np.complex128)
+
+    def velocity(self, force, dt, radius, slip, beta, rho, nu, *, last=None) -> tuple[np.ndarray, np.ndarray]:
+        """(N, dim) the grains' own velocity [m/s] after a step ``dt`` [s] with the force
+        ``force`` (N, dim) [N] (2D: N/m) on the fluid, for the kernels' ``radius``
+        (N,) [m] (0: no grain), slip speeds ``slip`` (N,) [m/s], screening rates
+        ``beta`` (N,) [1/s], fluid density ``rho`` [kg/m^3] and kinematic viscosity
+        ``nu`` [m^2/s]. ``last``: (force, dt, radius, slip, beta) of the step taken
+        since the last call, to advance the amplitudes with first (None: none).
+        Also returns (N,) the part per unit force of the new step [m/(N s)]
+        (2D: m^2/(N s)): the velocity is linear in ``force``, with this slope."""
+        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+        new = (f64(force), float(dt), f64(radius), f64(slip), f64(beta))
+        old = new if last is None else (f64(last[0]), float(last[1]), f64(last[2]), f64(last[3]), f64(last[4]))
+        u = _modes(self.amplitudes, last is not None, *old, *new, float(nu), self.q, self.mu, self.c, self.dim)
+        return u[:, :-1] / rho, u[:, -1] / rho
