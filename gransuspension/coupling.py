@@ -28,6 +28,19 @@ polynomial of its own support radius, spanning cells smaller than the grain. So
   fluid receives, :math:`\sum_i m_i(F_i - G_iv_i)`, is exactly minus the sum of
   the grains' drag forces: momentum is exchanged to round-off.
 
+**The grain's own part** (``self_induced``, default with the smooth kernel;
+:mod:`gransuspension.selfinduced`). The drag law is written for the flow a
+grain would see without itself, so each grain's own part of what it samples is
+taken away (times S(0) of the others' packing: all of it for an isolated
+grain, ~3 % of it in a bed of solid fraction 0.55): :math:`\phi_k` gets its
+own :math:`s_k = V_k\sum_i w_{ki}^2/m_i` back, the velocity its own wake
+:math:`v_{self}` (the past steps' part explicit, in F as
+:math:`\gamma'v_{self}/\phi_k`; the new step's own, linear in its force, in the
+coefficient), and the coefficient the displacement and pressure factors
+:math:`1/((1 + s_k/(\text{dim}\,\phi))(1 + s_k/(\text{dim}\,\phi_k)))`. The
+fluid and the grain use the same corrected numbers: momentum is still
+exchanged to round-off.
+
 **Drag (Eq. 19).** :math:`\gamma = \phi^{-1.8} A \frac{\rho_f}{2}(0.63\sqrt{|U|} +
 4.8\sqrt{\eta/(\rho_f d\phi)})^2` with :math:`U = u - v/\phi`, d the diameter and
 A the frontal area: :math:`\pi d^2/4` in 3D; in 2D a disk is a cylinder of unit
@@ -299,12 +312,12 @@ class Coupling:
 
         on = kernel == "smooth" if self_induced is None else bool(self_induced)
         self.self_induced = SelfInduced(dim) if on else None
-        # the domain cuts the slowest modes (2D: the Stokes paradox): wave numbers below 2 pi / its
-        # smallest extent decay at least at nu (2 pi / L)^2
+        # the domain cuts the slowest modes (2D: the Stokes paradox): they decay at least at the rate of
+        # the box's slowest viscous mode, nu sum_i (pi / L_i)^2
         xg = mesh.geometry.x[:, :dim]
         lo = self.comm.allreduce(xg.min(axis=0) if xg.size else np.full(dim, np.inf), op=MPI.MIN)
         hi = self.comm.allreduce(xg.max(axis=0) if xg.size else np.full(dim, -np.inf), op=MPI.MAX)
-        self._k_domain2 = (2 * math.pi / float(np.min(hi - lo))) ** 2
+        self._k_domain2 = float(np.sum((math.pi / (hi - lo)) ** 2))
         self._si_pending = None  # (dt, R, W, beta, F): the last prediction, to advance the modes with
         self._si_drag = None  # (N, dim) the drag of the last grain_forces [N]
         self._si_last = None  # the last step's (force, dt, R, W, beta), to advance the modes with
@@ -610,14 +623,13 @@ class Coupling:
         a = S * s / (dim * phi_u)  # displacement
         b = S * s / (dim * phi_k)  # pressure (the fluid's -phi grad p carries the longitudinal force)
         factor = 1.0 / ((1.0 + a) * (1.0 + b))
-        # F = gamma (slip + S slope F / phi): gamma / (1 - g), g = gamma S slope / phi (Patankar's gamma;
-        # at most 1/2: beyond, the step moves the kernel's fluid by more than the slip, which the fluid's own
-        # implicit drag handles)
+        # F = gamma (slip + S slope F / phi) -> gamma / (1 - g), g = gamma S slope / phi, before Patankar
+        # (which then keeps the step's force below m slip / dt); g at most 0.9: beyond, the model's step
+        # would move the kernel's fluid faster than the grain
         gamma = factor * drag_coefficient(2.0 * gr.r[act] * self.volume_factor ** (1.0 / dim),
                                           np.linalg.norm(gr.u[act] - v_k / phi_k[:, None], axis=1), phi_u, rho, eta,
                                           dim)  # fmt: skip
-        gamma_p = gamma / (1.0 + dt * gamma * gr.inverse_mass[act])
-        g = np.minimum(gamma_p * S * slope[act] / phi_u, 0.5)
+        g = np.minimum(gamma * S * slope[act] / phi_u, 0.9)
         return phi_u, S[:, None] * u[act], 1.0 / (1.0 + a), factor / (1.0 - g)
 
     def _solid_flux(self, b) -> None:

@@ -44,6 +44,16 @@ the smooth kernel is never clamped and jitters by < 0.15 % at cell crossings;
 the cell kernel jitters by 10-120 % and its porosity goes below 0 on cells of
 d/2 and d/4; the exact one jitters by 2-13 % and is clamped from d/2 down.
 
+**The grain's own part.** What a grain samples with these weights holds what
+it put there itself (its volume in the porosity, the fluid its drag pushes,
+the fluid its volume displaces, the pressure carrying its force): with the
+smooth kernel at 3 d this made an isolated grain fall 4 % (3D) to 21 % (2D)
+too fast. :mod:`gransuspension.selfinduced` removes it (on by default with the
+smooth kernel, ``self_induced`` of the coupling); its continuum model of the
+fluid's response holds where the support spans 3 cells or more (R >= 3 h):
+at R = 2 h the discrete response is 15-40 % above it, which leaves 2D
+terminal velocities 2-6 % fast on cells of d to 4 d (3D: < 1 %).
+
 Near a wall the smooth kernel's truncated support is normalised over what is
 left of it (the volume stays in the domain), so a packing against a wall is
 denser there than inside it over a support radius: a 2D bed of solid
