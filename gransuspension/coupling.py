@@ -315,14 +315,18 @@ class Coupling:
         # the domain cuts the slowest modes (2D: the Stokes paradox): they decay at least at the rate of
         # the box's slowest viscous mode, nu sum_i (pi / L_i)^2
         xg = mesh.geometry.x[:, :dim]
-        lo = self.comm.allreduce(xg.min(axis=0) if xg.size else np.full(dim, np.inf), op=MPI.MIN)
-        hi = self.comm.allreduce(xg.max(axis=0) if xg.size else np.full(dim, -np.inf), op=MPI.MAX)
+        lo, hi = (xg.min(axis=0), xg.max(axis=0)) if xg.size else (np.full(dim, np.inf), np.full(dim, -np.inf))
+        if self.comm.size > 1:
+            lo, hi = lo.copy(), hi.copy()
+            self.comm.Allreduce(MPI.IN_PLACE, lo, op=MPI.MIN)
+            self.comm.Allreduce(MPI.IN_PLACE, hi, op=MPI.MAX)
         self._k_domain2 = float(np.sum((math.pi / (hi - lo)) ** 2))
         self._si_pending = None  # (dt, R, W, beta, F): the last prediction, to advance the modes with
         self._si_drag = None  # (N, dim) the drag of the last grain_forces [N]
         self._si_last = None  # the last step's (force, dt, R, W, beta), to advance the modes with
         self._v_self = np.zeros((grains.grains.n, dim))
         self._overlap = np.zeros(grains.grains.n)  # sum_i w_ki^2 / m_i of the last step [1/m^3]
+        self._si_beta = np.zeros(grains.grains.n)  # [1/s] the others' drag at each grain / rho, of the last step
         self._si_revision = None
 
         n = grains.grains.n
@@ -552,6 +556,9 @@ class Coupling:
                                               self._gamma[:, None] * explicit]))  # fmt: skip
         self._to_dg(fl.pressure_drag, nodal[:, 0])
         self._to_dg(fl.drag_coefficient, nodal[:, 1])
+        if self.self_induced is not None:  # the others' drag at each grain, for the next step's screening
+            own = self._gamma / self._phi_k * self._overlap
+            self._si_beta = np.maximum(self._sample(nodal[:, 1])[:, 0] - own, 0.0) / rho
         self._to_dg(fl.force_density, np.ascontiguousarray(nodal[:, 2:]))
         if fl.solid_flux is not None:
             b = np.zeros(n)
@@ -576,7 +583,8 @@ class Coupling:
         drag of :meth:`grain_forces`; the prediction if it was not called), and
         return the screening rates beta (N,) [1/s] of the others' drag,
         :math:`(\sum_i w_{ki}G_i - \gamma'_k s_k/(\phi_kV_k))/\rho_f` with the last
-        step's weights and G (0 for an isolated grain). None when off."""
+        step's weights and G (0 for an isolated grain), kept by :meth:`prepare`,
+        plus the domain's cut. None when off."""
         si = self.self_induced
         if si is None:
             return None
@@ -593,9 +601,8 @@ class Coupling:
             if self._si_drag is not None and self._si_drag.shape == force.shape:
                 force = -self._si_drag
             self._si_last = (force, dt, R, W, beta)
-        G = self._from_dg(self.fluid.drag_coefficient, 1)
-        own = self._gamma / self._phi_k * self._overlap if self._gamma.shape[0] == n else np.zeros(n)
-        return np.maximum(self._sample(G)[:, 0] - own, 0.0) / rho + eta / rho * self._k_domain2
+        beta = self._si_beta if self._si_beta.shape[0] == n else np.zeros(n)
+        return beta + eta / rho * self._k_domain2
 
     def _own_part(self, act, dt, phi_k, v_k, beta, rho, eta):
         """Each grain's own part of what it sampled (:mod:`gransuspension.selfinduced`),
@@ -822,7 +829,7 @@ class Coupling:
             "last_info": plain_record(info),
             "self_induced": None if self.self_induced is None else {
                 "amplitudes": self.self_induced.amplitudes.copy(), "pending": self._si_pending,
-                "drag": self._si_drag, "overlap": self._overlap.copy()},
+                "drag": self._si_drag, "overlap": self._overlap.copy(), "beta": self._si_beta.copy()},
         }  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
@@ -860,6 +867,7 @@ class Coupling:
             self.self_induced.amplitudes = np.array(own["amplitudes"], copy=True)
             self._si_pending, self._si_drag = own["pending"], own["drag"]
             self._overlap = np.array(own["overlap"], copy=True)
+            self._si_beta = np.array(own["beta"], copy=True)
             self._si_revision = self._revision
         elif self.self_induced is not None:  # a checkpoint without it: the modes start afresh
             self._si_revision = None

@@ -29,7 +29,7 @@ def _steady(model, force, R, nu, rho, slip=0.0, steps=60):
     last = None
     for k in range(steps):
         dt = 1e-6 * R**2 / nu * 1.5**k
-        u = model.velocity(f, dt, last=last, **args)
+        u, _ = model.velocity(f, dt, last=last, **args)
         last = (f, dt, args["radius"], args["slip"], args["beta"])
     return u[0]
 
@@ -41,7 +41,9 @@ def test_early_time_is_the_spread_impulse(dim):
     R, nu, rho, dt = 3e-3, 1e-6, 1000.0, 1e-9
     F = np.zeros(dim)
     F[1] = 2e-4
-    u = model.velocity(F[None], dt, np.array([R]), np.zeros(1), np.zeros(1), rho, nu)[0]
+    u, slope = model.velocity(F[None], dt, np.array([R]), np.zeros(1), np.zeros(1), rho, nu)
+    assert u[0, 1] == pytest.approx(slope[0] * F[1], rel=1e-12)  # no past: the new step's part only
+    u = u[0]
     expected = (dim - 1) / dim * F[1] * dt / rho * kernel_self_overlap(dim, R)
     assert u[1] == pytest.approx(expected, rel=0.015)
     assert u[0] == 0.0
@@ -77,3 +79,23 @@ def test_radius_of_overlap_inverts_the_overlap_and_structure_factor_limits():
         assert radius_of_overlap(dim, kernel_self_overlap(dim, 2.5e-3)) == pytest.approx(2.5e-3, rel=1e-12)
         assert structure_factor(dim, 0.0) == 1.0
         assert structure_factor(dim, 0.55) < 0.08
+
+
+# The benchmark's terminal cases (benchmarks/coupling_mesh.py: one grain settling
+# for 10 relaxation times on a mesh graded around its path, default smooth kernel
+# with the correction) within 1 % of Eq. 18-19's balance: 2D on a fine mesh (cells
+# d/2; without the correction +10.9 %) and 3D on a coarse one (cells 4 d; +0.19 %
+# without). 2D on cells of d and more stays 1-6 % fast (the support is then 2
+# cells and the discrete response exceeds the model: benchmarks/results/coupling_mesh.json).
+@pytest.mark.parametrize("dim,cells_over_d", [(2, 0.5), (3, 4.0)])
+def test_benchmark_terminal_velocity_within_one_percent(dim, cells_over_d):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import coupling_mesh
+
+    row = coupling_mesh.run_case(dim, 10.0, cells_over_d, "smooth")
+    assert row["self_induced"]
+    assert abs(row["terminal_velocity_rel_error"]) < 0.01
+    assert row["clamped_nodes"] == 0
