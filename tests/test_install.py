@@ -74,7 +74,7 @@ def test_imports_without_the_solver_extra():
 #: the layers, bottom up: a module may import its own layer's and the ones below, never one above
 LAYERS = [
     {"validation", "forms", "meshes", "checkpoint"},
-    {"grains", "fluid", "kernels"},
+    {"grains", "fluid", "kernels", "selfinduced"},
     {"guards", "coupling", "io", "preflight", "provenance"},
     {"simulation", "analysis", "plots", "sweeps"},
     {"scenes", "cli", "__main__"},
