@@ -178,6 +178,7 @@ def run_distributed(size: str, steps: int, t_rest: float, tolerance: float, skip
                                 tolerance=old.tolerance, max_sweeps=old.max_sweeps, max_splits=old.max_splits,
                                 max_displacement=old.max_displacement)  # fmt: skip
     gs.load_state_dict(state)
+    gs.solver = "anderson"  # the default (the state is the queue's rest): sweeps combined across the ranks
     gs.set_overlap_limit(None)  # the default, as "anderson+limit"
     p, geo = sc.params, sc.geometry
     dt = p["dt"]
@@ -279,7 +280,7 @@ def main():
                   f"{o['converged_fraction']:.2f}, {o['grain_bytes_per_rank'] / 1e6:.2f} MB per rank, drag "
                   f"{o['drag_mean']:.3g} +- {o['drag_std']:.3g} N", flush=True)  # fmt: skip
             case = {"scene": "channel", "size": size, "dim": 3, "n_grains": int(sc.grains.n), "tolerance": a.tolerance,
-                    "steps": a.steps, "solver": "distributed sweeps", "config": "distributed", "overlap_limit": None,
+                    "steps": a.steps, "solver": "distributed anderson", "config": "distributed", "overlap_limit": None,
                     "ranks": k, "ours": o, "migflow": None, "ratio": None,
                     "machine_note": "2 cores shared with other jobs: wall times include waiting for the other "
                                     "rank"}  # fmt: skip
