@@ -40,6 +40,9 @@ SWEEPS = {
     "water2d": ("water2d_zeta1e-6.csv", {"fluid_density": [1000.0], "fluid_viscosity": [1e-3]}, [0, 1, 2],
                 {**CHANNEL_2D, "t_rest": 4.0}),
     "dry2d": ("dry2d_zeta1e-6.csv", {"V": [0.064]}, [0, 1, 2], {**CHANNEL_2D, "t_rest": 4.0}),
+    # section 6 (Fig. 10): the immersed drag against the fluid's viscosity and the bed velocity
+    "fluids2d": ("fluids2d_zeta1e-6.csv", {"fluid_viscosity": [1e-3, 1e-2, 1e-1], "V": [0.032, 0.064, 0.128]},
+                 [0], {**CHANNEL_2D, "t_rest": 1.5, "fluid_density": 1000.0}),
 }
 
 
