@@ -92,7 +92,7 @@ import dolfinx.geometry
 import ufl
 
 from gransuspension.kernels import KERNELS, SpreadingKernel
-from gransuspension.selfinduced import SelfInduced, radius_of_overlap, structure_factor
+from gransuspension.selfinduced import OwnPart
 
 __all__ = ["Coupling", "CouplingInfo", "drag_coefficient", "grain_contact_forces"]
 
@@ -311,7 +311,6 @@ class Coupling:
         )  # fmt: skip
 
         on = kernel == "smooth" if self_induced is None else bool(self_induced)
-        self.self_induced = SelfInduced(dim) if on else None
         # the domain cuts the slowest modes (2D: the Stokes paradox): they decay at least at the rate of
         # the box's slowest viscous mode, nu sum_i (pi / L_i)^2
         xg = mesh.geometry.x[:, :dim]
@@ -320,14 +319,9 @@ class Coupling:
             lo, hi = lo.copy(), hi.copy()
             self.comm.Allreduce(MPI.IN_PLACE, lo, op=MPI.MIN)
             self.comm.Allreduce(MPI.IN_PLACE, hi, op=MPI.MAX)
-        self._k_domain2 = float(np.sum((math.pi / (hi - lo)) ** 2))
-        self._si_pending = None  # (dt, R, W, beta, F): the last prediction, to advance the modes with
-        self._si_drag = None  # (N, dim) the drag of the last grain_forces [N]
-        self._si_last = None  # the last step's (force, dt, R, W, beta), to advance the modes with
+        #: each grain's own part (:class:`~gransuspension.selfinduced.OwnPart`), None when off
+        self.self_induced = OwnPart(dim, float(np.sum((math.pi / (hi - lo)) ** 2))) if on else None
         self._v_self = np.zeros((grains.grains.n, dim))
-        self._overlap = np.zeros(grains.grains.n)  # sum_i w_ki^2 / m_i of the last step [1/m^3]
-        self._si_beta = np.zeros(grains.grains.n)  # [1/s] the others' drag at each grain / rho, of the last step
-        self._si_revision = None
 
         n = grains.grains.n
         self.cell = np.full(n, -1, dtype=np.int64)  # local cell of each owned grain, else -1
@@ -511,7 +505,9 @@ class Coupling:
         fl, gs = self.fluid, self.grains
         gr = gs.grains
         rho, eta = float(fl.density.value), float(fl.viscosity.value)
-        beta = self._advance_self_induced(rho, eta)  # with the last step's weights: before locate
+        # with the last step's weights: before locate
+        si = self.self_induced
+        beta = None if si is None else si.advance(gr.n, gr.revision, rho, eta)
         relocated = self.locate()
         act = np.flatnonzero(self.active)  # every rank: the grains' weights may reach its nodes
         phi_nodal, low, clamped = self.porosity()
@@ -524,13 +520,18 @@ class Coupling:
         n = gr.n
         self._v_self = np.zeros((n, self.dim))
         factor = np.ones(act.size)
-        if self.self_induced is not None:
-            phi_k, v_self, slip_factor, factor = self._own_part(act, dt, phi_k, v_k, beta, rho, eta)
+        d = 2.0 * gr.r[act] * self.volume_factor ** (1.0 / self.dim)
+        if si is not None:
+            w = self.node_weights
+            overlap = np.bincount(w.grain, weights=w.weight**2 / self.nodal_volume[w.node], minlength=n)
+            overlap = self._sum_over_ranks(overlap) if self.comm.size > 1 else overlap
+            phi_k, v_self, slip_factor, factor = si.own_part(
+                act, dt, phi_k, v_k, gr.u, overlap, self.fluid_volume(act), beta, rho, eta,
+                lambda slip, phi: drag_coefficient(d, slip, phi, rho, eta, self.dim))  # fmt: skip
             self._v_self[act] = v_self
             slip = (gr.u[act] - (v_k - v_self) / phi_k[:, None]) * slip_factor[:, None]
         else:
             slip = gr.u[act] - v_k / phi_k[:, None]
-        d = 2.0 * gr.r[act] * self.volume_factor ** (1.0 / self.dim)
         gamma = factor * drag_coefficient(d, np.linalg.norm(slip, axis=1), phi_k, rho, eta, self.dim)
         invm = gr.inverse_mass[act]
         # the known forces: contacts, extra forces and the hydrostatic buoyancy;
@@ -556,9 +557,8 @@ class Coupling:
                                               self._gamma[:, None] * explicit]))  # fmt: skip
         self._to_dg(fl.pressure_drag, nodal[:, 0])
         self._to_dg(fl.drag_coefficient, nodal[:, 1])
-        if self.self_induced is not None:  # the others' drag at each grain, for the next step's screening
-            own = self._gamma / self._phi_k * self._overlap
-            self._si_beta = np.maximum(self._sample(nodal[:, 1])[:, 0] - own, 0.0) / rho
+        if si is not None:  # the others' drag at each grain, for the next step's screening
+            si.screen(self._sample(nodal[:, 1])[:, 0], self._gamma / self._phi_k * si.overlap, rho)
         self._to_dg(fl.force_density, np.ascontiguousarray(nodal[:, 2:]))
         if fl.solid_flux is not None:
             b = np.zeros(n)
@@ -576,68 +576,6 @@ class Coupling:
         )
         self.last_info = info
         return info
-
-    def _advance_self_induced(self, rho: float, eta: float) -> np.ndarray | None:
-        r"""Before the new step's locate (collective): advance the grains' own
-        modes over the last step with the force the fluid got then (minus the
-        drag of :meth:`grain_forces`; the prediction if it was not called), and
-        return the screening rates beta (N,) [1/s] of the others' drag,
-        :math:`(\sum_i w_{ki}G_i - \gamma'_k s_k/(\phi_kV_k))/\rho_f` with the last
-        step's weights and G (0 for an isolated grain), kept by :meth:`prepare`,
-        plus the domain's cut. None when off."""
-        si = self.self_induced
-        if si is None:
-            return None
-        gr = self.grains.grains
-        n = gr.n
-        if self._si_revision != gr.revision or si.amplitudes.shape[0] != n or self._overlap.shape[0] != n:
-            si.resize(0)
-            si.resize(n)
-            self._si_pending, self._si_drag, self._si_last, self._si_revision = None, None, None, gr.revision
-            return np.full(n, eta / rho * self._k_domain2)
-        self._si_last = None
-        if self._si_pending is not None:  # advanced with the new step's prediction (one pass)
-            dt, R, W, beta, force = self._si_pending
-            if self._si_drag is not None and self._si_drag.shape == force.shape:
-                force = -self._si_drag
-            self._si_last = (force, dt, R, W, beta)
-        beta = self._si_beta if self._si_beta.shape[0] == n else np.zeros(n)
-        return beta + eta / rho * self._k_domain2
-
-    def _own_part(self, act, dt, phi_k, v_k, beta, rho, eta):
-        """Each grain's own part of what it sampled (:mod:`gransuspension.selfinduced`),
-        for the grains ``act`` with their sampled porosity ``phi_k`` and
-        velocity ``v_k`` (collective). Returns the porosity without it, the
-        velocity to take away (N_act, dim) [m/s], the factor of the slip
-        (displacement) and of the drag coefficient (displacement and pressure)."""
-        gr, dim = self.grains.grains, self.dim
-        n = gr.n
-        w = self.node_weights
-        overlap = np.bincount(w.grain, weights=w.weight**2 / self.nodal_volume[w.node], minlength=n)
-        overlap = self._sum_over_ranks(overlap) if self.comm.size > 1 else overlap
-        self._overlap = overlap
-        s = self.fluid_volume(act) * overlap[act]  # the grain's own solid fraction at itself
-        S = structure_factor(dim, 1.0 - phi_k - s) if act.size else np.ones(0)
-        phi_u = np.minimum(phi_k + S * s, 1.0)
-        R = np.zeros(n)
-        R[act] = radius_of_overlap(dim, overlap[act])
-        W = np.zeros(n)
-        W[act] = np.linalg.norm(gr.u[act] - v_k / phi_k[:, None], axis=1)  # the slip the wake is advected by
-        force = np.zeros((n, dim)) if self._si_drag is None or self._si_drag.shape[0] != n else -self._si_drag
-        # the past forces' part (explicit) and the slope of the new step's own (implicit, in the coefficient)
-        u, slope = self.self_induced.velocity(np.zeros((n, dim)), dt, R, W, beta, rho, eta / rho, last=self._si_last)
-        self._si_pending, self._si_last = (dt, R, W, beta, force), None
-        a = S * s / (dim * phi_u)  # displacement
-        b = S * s / (dim * phi_k)  # pressure (the fluid's -phi grad p carries the longitudinal force)
-        factor = 1.0 / ((1.0 + a) * (1.0 + b))
-        # F = gamma (slip + S slope F / phi) -> gamma / (1 - g), g = gamma S slope / phi, before Patankar
-        # (which then keeps the step's force below m slip / dt); g at most 0.9: beyond, the model's step
-        # would move the kernel's fluid faster than the grain
-        gamma = factor * drag_coefficient(2.0 * gr.r[act] * self.volume_factor ** (1.0 / dim),
-                                          np.linalg.norm(gr.u[act] - v_k / phi_k[:, None], axis=1), phi_u, rho, eta,
-                                          dim)  # fmt: skip
-        g = np.minimum(gamma * S * slope[act] / phi_u, 0.9)
-        return phi_u, S[:, None] * u[act], 1.0 / (1.0 + a), factor / (1.0 - g)
 
     def _solid_flux(self, b) -> None:
         """The grains' volume flux of the new step, ``q0 + B v - K grad p`` (the
@@ -725,7 +663,7 @@ class Coupling:
             self.comm.Allreduce(both, total, op=MPI.SUM)
             out, drag = total[:, : self.dim], total[:, self.dim :]
         if self.self_induced is not None:
-            self._si_drag = drag  # the force the fluid got is minus this: the modes' next step
+            self.self_induced.record_drag(drag)  # the force the fluid got is minus this: the modes' next step
         return out
 
     def _drag(self, owned: np.ndarray, v: np.ndarray, grad_p: np.ndarray) -> np.ndarray:
@@ -827,9 +765,7 @@ class Coupling:
             "phi_k": self._sum_over_ranks(np.where(own, phi_k, 0.0)),
             "warned": bool(self._warned),
             "last_info": plain_record(info),
-            "self_induced": None if self.self_induced is None else {
-                "amplitudes": self.self_induced.amplitudes.copy(), "pending": self._si_pending,
-                "drag": self._si_drag, "overlap": self._overlap.copy(), "beta": self._si_beta.copy()},
+            "self_induced": None if self.self_induced is None else self.self_induced.state_dict(),
         }  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
@@ -862,13 +798,6 @@ class Coupling:
             self._contact = (state["contact"][0], state["contact"][1].copy())
         self._warned = state["warned"]
         self.last_info = info
-        own = state.get("self_induced")
-        if self.self_induced is not None and own is not None:
-            self.self_induced.amplitudes = np.array(own["amplitudes"], copy=True)
-            self._si_pending, self._si_drag = own["pending"], own["drag"]
-            self._overlap = np.array(own["overlap"], copy=True)
-            self._si_beta = np.array(own["beta"], copy=True)
-            self._si_revision = self._revision
-        elif self.self_induced is not None:  # a checkpoint without it: the modes start afresh
-            self._si_revision = None
+        if self.self_induced is not None:
+            self.self_induced.load_state_dict(state.get("self_induced"), self._revision)
         self._grad_p_step = -1  # the cached pressure gradient: recomputed from the restored p

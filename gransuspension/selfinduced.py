@@ -82,7 +82,7 @@ import numba as nb
 import numpy as np
 from scipy.special import j0
 
-__all__ = ["SelfInduced", "kernel_self_overlap", "structure_factor"]
+__all__ = ["OwnPart", "SelfInduced", "kernel_self_overlap", "structure_factor"]
 
 #: radial and angular quadrature nodes of the mode model
 N_Q, N_MU = 14, 6
@@ -230,3 +230,125 @@ class SelfInduced:
         old = new if last is None else (f64(last[0]), float(last[1]), f64(last[2]), f64(last[3]), f64(last[4]))
         u = _modes(self.amplitudes, last is not None, *old, *new, float(nu), self.q, self.mu, self.c, self.dim)
         return u[:, :-1] / rho, u[:, -1] / rho
+
+
+class OwnPart:
+    """Each grain's own part of what it samples, over the steps of a
+    :class:`~gransuspension.coupling.Coupling` (module docstring): the mode
+    model (:class:`SelfInduced`) and what links one step to the next (the
+    last prediction, the fluid's force, the screening by the others' drag).
+
+    Parameters
+    ----------
+    dim
+        2 or 3.
+    k_domain2
+        The domain's cut of the slowest modes, ``sum_i (pi / L_i)^2``
+        [1/m^2] over the box's extents ``L_i`` (2D: what bounds the Stokes
+        paradox).
+
+    Attributes
+    ----------
+    modes
+        The :class:`SelfInduced` mode amplitudes.
+    overlap
+        (N,) each grain's ``sum_i w_ki^2 / m_i`` of the last step [1/m^3].
+    beta
+        (N,) the others' drag at each grain over rho of the last step [1/s].
+    """
+
+    def __init__(self, dim: int, k_domain2: float):
+        self.dim = dim
+        self.modes = SelfInduced(dim)
+        self.k_domain2 = float(k_domain2)
+        self.pending = None  # (dt, R, W, beta, F): the last prediction, to advance the modes with
+        self.drag = None  # (N, dim) the drag of the last grain forces [N]
+        self.last = None  # the last step's (force, dt, R, W, beta), to advance the modes with
+        self.overlap = np.zeros(0)
+        self.beta = np.zeros(0)
+        self.revision = None
+
+    def advance(self, n: int, revision: int, rho: float, eta: float) -> np.ndarray:
+        r"""Before a step's locate: advance the modes over the last step with
+        the force the fluid got then (minus the drag :meth:`record_drag` kept;
+        the prediction if none), and return the screening rates beta (N,)
+        [1/s] of the others' drag, :math:`(\sum_i w_{ki}G_i - \gamma'_k
+        s_k/(\phi_kV_k))/\rho_f` with the last step's weights and G (0 for an
+        isolated grain), plus the domain's cut. ``n`` grains of ``revision``
+        (another count or revision: the modes start afresh); ``rho``
+        [kg/m^3], ``eta`` [Pa s]."""
+        if self.revision != revision or self.modes.amplitudes.shape[0] != n or self.overlap.shape[0] != n:
+            self.modes.resize(0)
+            self.modes.resize(n)
+            self.pending, self.drag, self.last, self.revision = None, None, None, revision
+            return np.full(n, eta / rho * self.k_domain2)
+        self.last = None
+        if self.pending is not None:  # advanced with the new step's prediction (one pass)
+            dt, R, W, beta, force = self.pending
+            if self.drag is not None and self.drag.shape == force.shape:
+                force = -self.drag
+            self.last = (force, dt, R, W, beta)
+        beta = self.beta if self.beta.shape[0] == n else np.zeros(n)
+        return beta + eta / rho * self.k_domain2
+
+    def own_part(self, act, dt, phi_k, v_k, u, overlap, volume, beta, rho, eta, coefficient):
+        """Each grain's own part of what it sampled, for the grains ``act``
+        with their velocities ``u`` (N, dim) [m/s], sampled porosity ``phi_k``
+        and fluid velocity ``v_k`` [m/s], ``overlap`` (N,) ``sum_i w_ki^2/m_i``
+        [1/m^3] summed over the ranks, fluid volumes ``volume`` (N_act,)
+        [m^3], the screening ``beta`` [1/s] of :meth:`advance`, the step
+        ``dt`` [s]; ``coefficient(slip, phi)`` the drag coefficient [kg/s] of
+        slip speeds [m/s] at porosities. Returns the porosity without it, the
+        velocity to take away (N_act, dim) [m/s], the factor of the slip
+        (displacement) and of the drag coefficient (displacement, pressure
+        and the new step's own implicit part)."""
+        dim = self.dim
+        n = u.shape[0]
+        self.overlap = overlap
+        s = volume * overlap[act]  # the grain's own solid fraction at itself
+        S = structure_factor(dim, 1.0 - phi_k - s) if act.size else np.ones(0)
+        phi_u = np.minimum(phi_k + S * s, 1.0)
+        R = np.zeros(n)
+        R[act] = radius_of_overlap(dim, overlap[act])
+        W = np.zeros(n)
+        W[act] = np.linalg.norm(u[act] - v_k / phi_k[:, None], axis=1)  # the slip the wake is advected by
+        force = np.zeros((n, dim)) if self.drag is None or self.drag.shape[0] != n else -self.drag
+        # the past forces' part (explicit) and the slope of the new step's own (implicit, in the coefficient)
+        v_own, slope = self.modes.velocity(np.zeros((n, dim)), dt, R, W, beta, rho, eta / rho, last=self.last)
+        self.pending, self.last = (dt, R, W, beta, force), None
+        a = S * s / (dim * phi_u)  # displacement
+        b = S * s / (dim * phi_k)  # pressure (the fluid's -phi grad p carries the longitudinal force)
+        factor = 1.0 / ((1.0 + a) * (1.0 + b))
+        # F = gamma (slip + S slope F / phi) -> gamma / (1 - g), g = gamma S slope / phi, before Patankar
+        # (which then keeps the step's force below m slip / dt); g at most 0.9: beyond, the model's step
+        # would move the kernel's fluid faster than the grain
+        gamma = factor * coefficient(W[act], phi_u)
+        g = np.minimum(gamma * S * slope[act] / phi_u, 0.9)
+        return phi_u, S[:, None] * v_own[act], 1.0 / (1.0 + a), factor / (1.0 - g)
+
+    def screen(self, others, own, rho: float) -> None:
+        """Keep the others' drag at each grain for the next step's screening:
+        ``others`` (N,) the sampled drag coefficient field [kg/(m^3 s)],
+        ``own`` (N,) each grain's own part of it, ``rho`` [kg/m^3]."""
+        self.beta = np.maximum(others - own, 0.0) / rho
+
+    def record_drag(self, drag: np.ndarray) -> None:
+        """The drag on the grains (N, dim) [N]: the fluid got minus this, the modes' next step."""
+        self.drag = drag
+
+    def state_dict(self) -> dict:
+        """The modes and what links the steps (plain data)."""
+        return {"amplitudes": self.modes.amplitudes.copy(), "pending": self.pending, "drag": self.drag,
+                "overlap": self.overlap.copy(), "beta": self.beta.copy()}  # fmt: skip
+
+    def load_state_dict(self, state: dict | None, revision: int) -> None:
+        """Put back a :meth:`state_dict` of grains of ``revision``; None (a
+        checkpoint without it): the modes start afresh."""
+        if state is None:
+            self.revision = None
+            return
+        self.modes.amplitudes = np.array(state["amplitudes"], copy=True)
+        self.pending, self.drag = state["pending"], state["drag"]
+        self.overlap = np.array(state["overlap"], copy=True)
+        self.beta = np.array(state["beta"], copy=True)
+        self.revision = revision
