@@ -75,7 +75,7 @@ def test_sedimentation_bed_carries_the_buoyant_weight(tmp_path):
 def test_every_demo_answers_help_without_running(tmp_path):
     """``--help`` prints the options (the run's sizes among them) and runs nothing."""
     demos = sorted(DEMOS.glob("*.py"))
-    assert len(demos) == 6
+    assert len(demos) == 7
     procs = {d.name: subprocess.Popen([sys.executable, str(d), "--help"], cwd=tmp_path, text=True,
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE) for d in demos}  # fmt: skip
     for name, proc in procs.items():
