@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from gransuspension import provenance
+from gransuspension.grains.anderson import REGION_BELOW
 from gransuspension.scenes import channel_scene
 
 ROOT = Path(__file__).resolve().parent
@@ -62,12 +63,12 @@ SIZES = {
 
 
 #: name: (solver, overlap_limit [m]; None: the default 5 zeta). "queue" is the behaviour before the
-#: Anderson solver and the overlap limit; "anderson+limit" is the default now; "anderson-everywhere+limit"
-#: is the Anderson solver before its region (sweeps over every contact to the end)
+#: Anderson solver and the overlap limit; "anderson+limit" is the default now; "anderson-region+limit" is
+#: the Anderson solver with its region option (not the default: it changes a settling column's stress)
 CONFIGS = {"queue": ("queue", float("inf")), "anderson": ("anderson", float("inf")), "anderson+limit": ("anderson", None),
-           "anderson-everywhere+limit": ("anderson", None)}
+           "anderson-region+limit": ("anderson", None)}
 #: keyword arguments a config passes to the contact solver on top of GrainSolver's
-SOLVER_OPTIONS = {"anderson-everywhere+limit": {"region_below": 0.0}}
+SOLVER_OPTIONS = {"anderson-region+limit": {"region_below": REGION_BELOW}}
 
 
 def solver_options(config: str):
@@ -299,10 +300,10 @@ def main():
             if "queue" in ours and solver != "queue":
                 case["time_over_queue"] = o["seconds_per_step"] / ours["queue"]["seconds_per_step"]
                 case["sweeps_over_queue"] = o["sweeps"] / ours["queue"]["sweeps"]
-            base = ours.get("anderson-everywhere+limit")
-            if base is not None and solver == "anderson+limit":  # the region's gain, in the same run
-                case["time_over_anderson_everywhere"] = o["seconds_per_step"] / base["seconds_per_step"]
-                case["sweeps_over_anderson_everywhere"] = o["sweeps"] / base["sweeps"]
+            base = ours.get("anderson+limit")
+            if base is not None and solver == "anderson-region+limit":  # the region's gain, in the same run
+                case["time_over_default"] = o["seconds_per_step"] / base["seconds_per_step"]
+                case["sweeps_over_default"] = o["sweeps"] / base["sweeps"]
             cases.append(case)
     for case in cases:
         case.update(st)

@@ -9,6 +9,7 @@ import pytest
 
 from gransuspension import Boundaries, GrainSolver, Grains
 from gransuspension.grains import nscd
+from gransuspension.grains.anderson import REGION_BELOW
 
 G = 9.81
 
@@ -485,17 +486,17 @@ def test_anderson_meets_eq15_in_fewer_solves_on_a_flowing_state():
 def test_the_region_meets_eq15_in_fewer_solves_on_a_flowing_3d_state():
     """A contact problem captured in the flowing 3D channel (6,651 spheres,
     33,358 contacts, zeta = 1e-6 m, dt = 1 ms; benchmarks/flow_states.py,
-    stored in single precision: a problem of its own, as valid): the default
-    solver, which goes over to the region of the contacts still off the
-    tolerance, converges in fewer solves than Anderson's sweeps over every
-    contact to the end (measured: 88 against 122 sweeps), both in far fewer
-    than the queue (402), and its answer passes the test of Eq. 15 over
+    stored in single precision: a problem of its own, as valid): the Anderson
+    solver with its region (the contacts still off the tolerance; an option,
+    not the default) converges in fewer solves than over every contact to
+    the end (the default; measured: 88 against 122 sweeps), both in far
+    fewer than the queue (402), and its answer passes the test of Eq. 15 over
     every contact."""
     st = np.load(DATA / "channel3d_flowing.npz")
     C, ends, G, zh = st["C"].astype(float), st["ends"], st["G"].astype(float), float(st["zh"])
     m = len(C)
     runs = {}
-    for name, kw in (("region", {}), ("everywhere", {"region_below": 0.0})):
+    for name, kw in (("region", {"region_below": REGION_BELOW}), ("everywhere", {})):
         Ck, Gk = C.copy(), G.copy()
         solves, ok = nscd.solve_contacts_anderson(Ck, ends, Gk, zh, 2000 * m, queue_below=nscd.QUEUE_BELOW[3], **kw)
         assert ok, name

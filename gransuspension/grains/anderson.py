@@ -8,7 +8,8 @@ contacts. :func:`solve_contacts_anderson` runs plain sweeps (the same
 single-contact solve, in contact order) and every ``every`` sweeps combines the
 last ``depth + 1`` sweep images by Anderson's method (type II; Walker & Ni
 2011), projects the combination onto the Coulomb cones and applies its change
-to the velocities. Once few contacts are off the tolerance the sweeps and
+to the velocities. As an option (off by default: it changes a settling
+column's stress), once few contacts are off the tolerance the sweeps and
 their combinations go over the region around them only, each region's
 convergence verified by a sweep over every contact. It stops on the queue's
 own test: a whole plain sweep with no contact changed by more than zeta
@@ -74,9 +75,10 @@ def _solve_small(A, b):
     return y
 
 
-#: the solve goes over to the region of the contacts off the tolerance once a whole sweep finds at most this
-#: fraction of them off (on flowing 3D channel states, 6.6k spheres: 0.02 took 15-45 % fewer solves than
-#: sweeping every contact to the end; 0.05 and 0.005 a few % more than 0.02)
+#: with the region on, the solve goes over to the region of the contacts off the tolerance once a whole sweep
+#: finds at most this fraction of them off (on flowing 3D channel states, 6.6k spheres: 0.02 took 15-45 % fewer
+#: solves than sweeping every contact to the end; 0.05 and 0.005 a few % more than 0.02). Off by default
+#: (``region_below=0``): it changes the physics of a settling column (see solve_contacts_anderson)
 REGION_BELOW = 0.02
 #: grain hops around the contacts off the tolerance that make up the region (1: too small, the verifying
 #: sweep finds the neighbours off; 3: larger for no fewer verifying sweeps)
@@ -354,7 +356,7 @@ def _anderson_pass(C, ends, G, zh, max_solves, order, off, adj_start, adj, few, 
 @nb.njit(cache=True, error_model="numpy")
 def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, restart=ANDERSON_RESTART,
                             every=ANDERSON_EVERY, stall=ANDERSON_STALL, queue_below=0.1,
-                            region_below=REGION_BELOW, hops=REGION_HOPS):
+                            region_below=0.0, hops=REGION_HOPS):
     """Gauss-Seidel sweeps with Anderson acceleration, over every contact and
     then over the region still off the tolerance; ``zh = zeta / h``. Same
     arguments, updates and return as :func:`solve_contacts`.
@@ -374,14 +376,22 @@ def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, re
     ``stall`` combinations without a fall of the smallest residual the solve
     goes on as :func:`solve_contacts` (``queue_below``).
 
-    The region: once a whole sweep finds at most ``region_below`` of the
-    contacts off the tolerance, the sweeps and their combinations go over the
-    contacts within ``hops`` grain hops of those off only (measured on the
-    flowing 3D channel: after 15-20 sweeps 1.5k of 33k contacts are off, and
-    the rest changes by less than zeta per sweep; the late sweeps over every
-    contact are mostly spent on contacts already within the tolerance). When
-    a sweep over the region finds none off, a sweep over every contact
-    verifies it; the contacts that one finds off make the next region.
+    The region (off by default; ``region_below = REGION_BELOW`` turns it on):
+    once a whole sweep finds at most ``region_below`` of the contacts off the
+    tolerance, the sweeps and their combinations go over the contacts within
+    ``hops`` grain hops of those off only (measured on the flowing 3D channel:
+    after 15-20 sweeps 1.5k of 33k contacts are off, and the rest changes by
+    less than zeta per sweep). When a sweep over the region finds none off, a
+    sweep over every contact verifies it; the contacts that one finds off make
+    the next region. It meets Eq. 15 as well, in 25-40 % fewer solves on the
+    flowing 3D states (0.85 of the time per step of the flowing channel), but
+    it is not the default: the contacts outside the region miss the
+    sub-tolerance changes the plain sweeps keep making, and over the many
+    steps of a settling column those are what mobilises the wall friction.
+    Measured on the 2D column of ``tests/test_scenes.py`` (zeta = 1e-5 m):
+    the Janssen fit's saturation length grew from inside the column to 0.96 m
+    (a nearly hydrostatic stress, mu_w_eff 0.02), and the grains beside the
+    channel's cylinder moved at 0.19 V instead of about V.
 
     Convergence is the test of :func:`solve_contacts`: a whole plain sweep
     over every contact that changes none by more than zeta (Eq. 15). The

@@ -76,10 +76,14 @@ change falls by only 0.5 % per sweep; each of them changes by 1-6 zeta per
 sweep while the grains' velocities change 40 times less (a contact's
 correction is undone by its neighbours': impulses shuffled around
 self-equilibrated loops of the hyperstatic network, over ~900 contacts,
-90 % of the change in ~3k of 33k). They sit in one region of the flow, so
-the Anderson solver goes over to the contacts within two grain hops of those
+90 % of the change in ~3k of 33k). They sit in one region of the flow; the
+Anderson solver can go over to the contacts within two grain hops of those
 still off once at most 2 % are (25-40 % fewer solves on the 3D states, none
-on the 2D one). Tried there and left: contact orders along gravity (up,
+on the 2D one), but that option is off by default: the contacts outside the
+region then miss the sub-tolerance changes that, over the steps of a
+settling column, mobilise the wall friction (the Janssen saturation of a 2D
+column was lost; :func:`~gransuspension.grains.anderson.solve_contacts_anderson`).
+Tried there and left: contact orders along gravity (up,
 down), away from the cylinder, random: within 10 % of the given order;
 Anderson's residual weighted by the Delassus terms (the norm of Eq. 15):
 20-25 % more sweeps; one combination per sweep: 18 % fewer sweeps, 30 %
