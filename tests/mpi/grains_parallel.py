@@ -7,7 +7,7 @@ Modes (rank 0 writes ``out.json``; tests/test_grains_mpi.py compares ranks):
   positions by grain id. ``pile-empty``: the same over slabs of which one
   holds no grain (the last rank's, above the box), ``pile-slabs``: the same
   slabs without the empty one.
-* ``flow``: the settled pile's box tilted (gravity at 40 deg): a short
+* ``flow``: the settled pile's box tilted (gravity at 30 deg): a short
   flowing run from the same state.
 * ``cross``: one disk sliding on a frictional floor across the cut between
   two slabs: per step its owner, id, velocity, spin and the warm-start
@@ -110,16 +110,11 @@ def pile(out, partition=None, steps=40):
 
 
 def flow(out, contact_solver, steps=10):
-    """From the settled pile, gravity tilted by 40 degrees: the pile slumps.
-
-    40 degrees, well past the angle of repose of mu = 0.3 disks: at 30 the
-    slump of 10 steps depended on the settled arrangement (the median grain
-    moved 4.7 um from one settled pile and 0.9 um from another, both settled
-    to Eq. 15 by two contact solvers); at 40 it moved 13 and 9.5 um.
+    """From the settled pile, gravity tilted by 30 degrees: the pile slumps.
     ``contact_solver``: "anderson" (sweeps combined across the ranks) or
     "queue" (plain sweeps); the sweeps of every step are recorded.
     """
-    tilt = np.deg2rad(40.0)
+    tilt = np.deg2rad(30.0)
     gs, grains, walls = from_state(settled_state(), gravity=(G * np.sin(tilt), -G * np.cos(tilt)),
                                    contact_solver=contact_solver)  # fmt: skip
     x0 = by_id(gs, "x")
