@@ -17,9 +17,15 @@ runs are more accurate: our cheapest time, an upper bound; "extrapolated" along
 the last segment when none is); ``order``: the slope of log(error) against
 log(h), h = vertices^(-1/dim), between the two finest runs.
 
+Our fluid runs with its default time scheme (BDF2, forms/vans.py); on the unsteady
+cases also with implicit Euler (the entries' ``ours_euler``, MigFlow's scheme),
+not used for the ratios.
+
 Writes benchmarks/results/accuracy.json and accuracy.png.
-Usage: .venv/bin/python benchmarks/accuracy.py [--quick | --reanalyse]
-(``--reanalyse``: the orders and ratios again from the stored runs.)
+Usage: .venv/bin/python benchmarks/accuracy.py [--quick | --reanalyse | --cases "DFG 2D-2,DFG 3D-1Z"]
+(``--reanalyse``: the orders and ratios again from the stored runs; ``--cases``:
+run only these benchmarks and replace their entries in the stored file, each
+entry stamped with the commit it was measured on.)
 Timings: 2 CPU cores shared with other jobs: the ratios, measured in the same
 run, are what to read.
 """
@@ -136,26 +142,35 @@ def reanalyse() -> dict:
     return result
 
 
-def main(quick: bool = False) -> dict:
+def main(quick: bool = False, only: list[str] | None = None) -> dict:
     tic = time.perf_counter()
     plan = QUICK if quick else PLAN
+    if only:
+        unknown = [c for c in only if c not in plan]
+        if unknown:
+            raise SystemExit(f"--cases: unknown {unknown}; allowed {list(plan)}")
+        plan = {k: v for k, v in plan.items() if k in only}
     cases = []
+    measured = stamp()
     for case, (ladder, end, solver) in plan.items():
         c = dfg_case.CASES[case]
-        runs = {"ours": [], "migflow": []}
+        runs = {"ours": [], "migflow": [], "ours_euler": []}
         for h, dt in ladder:
             path = mesh_file(case, h)
             print(f"{case} h={h} dt={dt}", flush=True)
-            o = run_json([str(PY), str(HERE / "dfg_ours.py"), case, str(path), str(dt), str(end), solver], timeout=3600)
+            ours = [str(PY), str(HERE / "dfg_ours.py"), case, str(path), str(dt), str(end), solver, "{}"]
+            o = run_json(ours + ["bdf2"], timeout=3600)
             m = run_json([str(MIGFLOW_PY), str(HERE / "dfg_migflow.py"), case, str(path), str(dt), str(end)], timeout=3600)
-            print(f"  ours: {o}\n  migflow: {m}", flush=True)
-            for name, r in (("ours", o), ("migflow", m)):
+            e = None if c["steady"] else run_json(ours + ["euler"], timeout=3600)
+            print(f"  ours: {o}\n  migflow: {m}\n  ours (euler): {e}", flush=True)
+            for name, r in (("ours", o), ("migflow", m), ("ours_euler", e)):
                 if r is not None:
                     r["h"] = h
                     runs[name].append(r)
         for q, ref in c["reference"].items():
-            entry = {"benchmark": case, "quantity": q, "reference": ref, "reference_range": c.get("ranges", {}).get(q)}
-            for name in ("ours", "migflow"):
+            entry = {"benchmark": case, "quantity": q, "reference": ref, "reference_range": c.get("ranges", {}).get(q),
+                     "measured": {k: measured[k] for k in ("commit", "date") if k in measured}}
+            for name in [k for k in runs if runs[k] or k != "ours_euler"]:
                 entry[name] = [
                     {"vertices": r["vertices"], "h": r["h"], "dt": r["dt"], "steps": r["steps"],
                      "cpu_seconds": r["cpu_seconds"], "value": r["values"][q],
@@ -164,6 +179,10 @@ def main(quick: bool = False) -> dict:
                 ]  # fmt: skip
             cases.append(entry)
     analyse(cases)
+    path = RESULTS / "accuracy.json"
+    if only and path.exists():  # the other benchmarks' entries as they were stored
+        kept = [e for e in json.loads(path.read_text())["cases"] if e["benchmark"] not in plan]
+        cases = kept + cases
     result = {**stamp(), "machine_note": "2 CPU cores shared with other jobs: timings noisy, ratios from the same run",
               "cases": cases, "total_seconds": time.perf_counter() - tic}  # fmt: skip
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -183,8 +202,8 @@ def plot(cases: list[dict], path: Path) -> None:
     fig, axes = plt.subplots(1, len(names), figsize=(5 * len(names), 4), squeeze=False)
     for ax, name in zip(axes[0], names):
         for i, c in enumerate(x for x in cases if x["benchmark"] == name):
-            for code, style in (("ours", "-o"), ("migflow", "--s")):
-                pts = [(r["cpu_seconds"], r["rel_error"]) for r in c[code] if r["rel_error"]]
+            for code, style in (("ours", "-o"), ("migflow", "--s"), ("ours_euler", ":^")):
+                pts = [(r["cpu_seconds"], r["rel_error"]) for r in c.get(code, []) if r["rel_error"]]
                 if pts:
                     ax.loglog(*zip(*pts), style, color=f"C{i}", label=f"{c['quantity']} {code}")
         ax.set_title(name)
@@ -198,5 +217,7 @@ def plot(cases: list[dict], path: Path) -> None:
 if __name__ == "__main__":
     if "--reanalyse" in sys.argv:
         reanalyse()
+    elif "--cases" in sys.argv:
+        main(only=[c.strip() for c in sys.argv[sys.argv.index("--cases") + 1].split(",")])
     else:
         main(quick="--quick" in sys.argv)

@@ -1,6 +1,6 @@
 """Our fluid on a DFG benchmark (benchmarks/dfg_case.py), one process, one thread.
 
-Usage: dfg_ours.py CASE MESH.msh DT END_TIME [SOLVER [PETSC_OPTIONS_JSON]]
+Usage: dfg_ours.py CASE MESH.msh DT END_TIME [SOLVER [PETSC_OPTIONS_JSON [TIME_SCHEME]]]
 Steady cases stop when the largest nodal velocity change of a step is below
 1e-10 of the largest velocity (or at END_TIME); unsteady ones run to END_TIME.
 Prints one JSON line: CPU seconds of the steps (process time), steps, the
@@ -28,7 +28,8 @@ STEADY_TOL = 1e-10
 DEBUG = False
 
 
-def run(case: str, mesh_path: str, dt: float, end: float, solver: str = "auto", options=None) -> dict:
+def run(case: str, mesh_path: str, dt: float, end: float, solver: str = "auto", options=None,
+        time_scheme: str = "bdf2") -> dict:
     c = dfg_case.CASES[case]
     dim = c["dim"]
     md = fluid.read_mesh(mesh_path, gdim=dim)
@@ -41,6 +42,7 @@ def run(case: str, mesh_path: str, dt: float, end: float, solver: str = "auto", 
 
     s = fluid.FluidSolver(
         md, density=dfg_case.RHO, viscosity=dfg_case.RHO * dfg_case.NU, solver=solver, petsc_options=options or {},
+        time_scheme=time_scheme,
         boundaries={"inlet": fluid.VelocityInlet(velocity), "wall": fluid.Wall(), "cylinder": fluid.Wall(),
                     "outlet": fluid.Outlet()},
     )  # fmt: skip
@@ -62,7 +64,7 @@ def run(case: str, mesh_path: str, dt: float, end: float, solver: str = "auto", 
         v = s.v.x.array.reshape(-1, dim)
         change = float(np.abs(v - v_old).max() / max(np.abs(v).max(), 1e-300))
         p = s.p.x.array
-        f = force(v, p, None if c["steady"] else v_old, dt)
+        f = force(v, p, rate=None if c["steady"] else s.velocity_rate())
         cd, cl = dfg_case.coefficients(case, f)
         dp = mesh.evaluate(p, located)
         series.append((s.t, cd, cl, float(dp[0] - dp[1])))
@@ -72,7 +74,7 @@ def run(case: str, mesh_path: str, dt: float, end: float, solver: str = "auto", 
         if c["steady"] and change < STEADY_TOL:
             break
     out = {"code": "ours", "case": case, "vertices": int(s.mesh.geometry.index_map().size_global), "dt": dt,
-           "steps": steps, "cpu_seconds": cpu, "last_change": change, "solver": s.solver_kind,
+           "time_scheme": time_scheme, "steps": steps, "cpu_seconds": cpu, "last_change": change, "solver": s.solver_kind,
            "values": dfg_case.summarise(case, series)}  # fmt: skip
     s.destroy()
     return out
@@ -81,4 +83,5 @@ def run(case: str, mesh_path: str, dt: float, end: float, solver: str = "auto", 
 if __name__ == "__main__":
     a = sys.argv
     opts = json.loads(a[6]) if len(a) > 6 else None
-    print(json.dumps(run(a[1], a[2], float(a[3]), float(a[4]), a[5] if len(a) > 5 else "auto", opts)))
+    scheme = a[7] if len(a) > 7 else "bdf2"
+    print(json.dumps(run(a[1], a[2], float(a[3]), float(a[4]), a[5] if len(a) > 5 else "auto", opts, scheme)))

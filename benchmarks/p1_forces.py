@@ -75,9 +75,12 @@ class BodyForce:
         self.g = np.einsum("ak,akj->aj", self.m, mesh.grad[self.active])  # (A, d)
         self.rho, self.eta = float(rho), float(eta)
 
-    def __call__(self, v: np.ndarray, p: np.ndarray, v_old: np.ndarray | None = None, dt: float | None = None):
+    def __call__(self, v: np.ndarray, p: np.ndarray, v_old: np.ndarray | None = None, dt: float | None = None,
+                 rate: np.ndarray | None = None):
         """Force [N] (2D: per unit depth [N/m]) from nodal velocity v (N, d) [m/s] and
-        pressure p (N,) [Pa]; with ``v_old`` and ``dt`` [s] the inertia term of the step."""
+        pressure p (N,) [Pa]; with ``v_old`` and ``dt`` [s] the inertia term of an
+        implicit Euler step, (v - v_old)/dt, or with ``rate`` (N, d) [m/s^2] that of
+        the scheme's own discrete time derivative (BDF2's)."""
         me, a = self.mesh, self.active
         cells = me.cells[a]
         vol = me.volume[a]
@@ -90,7 +93,9 @@ class BodyForce:
         # nodal (grad v) v per cell (linear in the cell), times the body's hats: mass matrix
         conv = np.einsum("aij,akj->aki", grad_v, vc)  # (A, d+1, d)
         inertia = self.rho * conv
-        if v_old is not None:
+        if rate is not None:
+            inertia = inertia + self.rho * np.asarray(rate, float)[cells][..., : me.gdim]
+        elif v_old is not None:
             inertia = inertia + self.rho * (vc - np.asarray(v_old, float)[cells][..., : me.gdim]) / dt
         mass_term = np.einsum("kl,akd,al->ad", me.mass, inertia, self.m)
         density = (visc - pres) + mass_term

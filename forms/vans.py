@@ -14,7 +14,22 @@ given at the two last steps:
     = \nabla\cdot\big(2\eta\phi^n d(v^{n+1}/\phi^n)\big) - \phi^n\nabla p^{n+1}
       + F - G\,v^{n+1} + \phi^n\rho g
 
-with :math:`d(u) = (\nabla u + \nabla u^T)/2`. The fluid-grain interaction of the
+with :math:`d(u) = (\nabla u + \nabla u^T)/2`: implicit Euler (the paper's
+scheme). With ``time_coefficients`` (:func:`bdf2_coefficients`) the momentum
+equation is variable-step BDF2 instead, second order:
+:math:`(v^{n+1} - v^n)/\Delta t` becomes
+:math:`(c_0 v^{n+1} - c_1 v^n + c_2 v^{n-1})/\Delta t` and the convection is
+linearised by Newton's method about the extrapolated velocity
+:math:`v^* = (1+e)v^n - e\,v^{n-1}`,
+:math:`\nabla\cdot(v^{n+1}\otimes v^*/\phi^n + v^*\otimes v^{n+1}/\phi^n
+- v^*\otimes v^*/\phi^n)` (error :math:`O(\Delta t^4)`), :math:`a = v^*/\phi^n`
+below. Picard's :math:`v^{n+1}\otimes v^*` diverged at large dt (DFG 2D-1,
+dt = 5 s: the lagged fixed point contracts by more than 1/3, where the
+extrapolation's iteration :math:`z^2 + 2\lambda z - \lambda = 0` has a root
+beyond -1); with Newton's both reach the same steady state (1e-14) in fewer steps.
+On DFG 2D-2 (Re = 100) BDF2 moved the Strouhal number from 0.262 / 0.279 to
+0.296 / 0.299 at dt = 10 / 5 ms (reference 0.295-0.305). The continuity equation
+and its mass source keep the backward difference of the porosity. The fluid-grain interaction of the
 Patankar scheme (Eq. 22-23) enters as an implicit drag-coefficient density
 :math:`G` [kg/(m^3 s)] multiplying the new velocity and an explicit force density
 :math:`F` [N/m^3] (both held by the coupling, typically DG fields); with
@@ -104,8 +119,15 @@ import typing
 
 import ufl
 
-__all__ = ["VANSForms", "Outlet", "SolidFlux", "schur_approximation", "split_velocity_pressure", "stabilisation",
-           "vans_step", "viscous_stress_form"]
+__all__ = ["TIME_SCHEMES", "VANSForms", "Outlet", "SolidFlux", "bdf2_coefficients", "schur_approximation",
+           "split_velocity_pressure", "stabilisation", "vans_step", "viscous_stress_form"]
+
+#: the time schemes of the momentum equation (:func:`bdf2_coefficients`)
+TIME_SCHEMES = ("bdf2", "euler")
+
+#: the largest step ratio dt_n / dt_{n-1} of a variable-step BDF2 step (its
+#: zero-stability bound, Grigorieff 1983): a larger jump is an implicit Euler step
+BDF2_MAX_RATIO = 1.0 + 2.0**0.5
 
 
 #: the factor of the weak free-slip penalty (see :func:`vans_step`)
@@ -177,6 +199,33 @@ class VANSForms(typing.NamedTuple):
     subscale: typing.Any = None
 
 
+def bdf2_coefficients(dt: float, dt_prev: float | None) -> tuple[float, float, float, float]:
+    r"""The coefficients :math:`(c_0, c_1, c_2, e)` of one step of the momentum
+    equation: the time derivative
+    :math:`(c_0 v^{n+1} - c_1 v^n + c_2 v^{n-1})/\Delta t_n` and the advecting
+    velocity extrapolated to the new step, :math:`(1 + e)\,v^n - e\,v^{n-1}`.
+
+    Variable-step BDF2 with :math:`\omega = \Delta t_n/\Delta t_{n-1}`:
+    :math:`c_0 = (1+2\omega)/(1+\omega)`, :math:`c_1 = 1+\omega`,
+    :math:`c_2 = \omega^2/(1+\omega)`, :math:`e = \omega` (constant step: 3/2,
+    2, 1/2, 1), second order in time. ``dt_prev`` None (the first step) or a
+    ratio above :data:`BDF2_MAX_RATIO`: implicit Euler with the lagged
+    advecting velocity, (1, 1, 0, 0). In both, :math:`c_0 - c_1 + c_2 = 0`: a
+    steady state is a solution of the step whatever dt.
+
+    Parameters
+    ----------
+    dt
+        the new step [s] (> 0).
+    dt_prev
+        the last step [s], or None.
+    """
+    if dt_prev is None or dt > BDF2_MAX_RATIO * dt_prev:
+        return 1.0, 1.0, 0.0, 0.0
+    w = dt / dt_prev
+    return (1.0 + 2.0 * w) / (1.0 + w), 1.0 + w, w * w / (1.0 + w), w
+
+
 def split_velocity_pressure(u, gdim: int):
     """Split a blocked (gdim+1)-vector argument/function into (velocity, pressure)."""
     return ufl.as_vector([u[i] for i in range(gdim)]), u[gdim]
@@ -236,6 +285,9 @@ def vans_step(
     solution=None,
     viscous_stress=None,
     lsic_floor: bool = False,
+    u_older=None,
+    time_coefficients=None,
+    newton: bool = True,
 ) -> VANSForms:
     """Forms of the VANS step (Eq. 20-21) on the blocked P1 space ``W``.
 
@@ -324,6 +376,22 @@ def vans_step(
         lagged by one step (exact in a steady state); ``None``: left out.
     lsic_floor
         see :func:`stabilisation`.
+    u_older
+        the solution before ``u_older``'s step, :math:`v^{n-1}` (on ``W``), with
+        ``time_coefficients``.
+    time_coefficients
+        ``(c0, c1, c2, e)`` (UFL constants, values of :func:`bdf2_coefficients`):
+        the time derivative :math:`(c_0 v - c_1 v^n + c_2 v^{n-1})/\\Delta t` and
+        the advecting velocity :math:`((1+e)v^n - e v^{n-1})/\\phi^n` in the
+        Galerkin terms, the residual and the stabilisation parameters;
+        ``None``: implicit Euler, :math:`(v - v^n)/\\Delta t` and
+        :math:`v^n/\\phi^n`.
+    newton
+        with ``time_coefficients``: the convection linearised about the
+        extrapolated velocity :math:`v^*` by Newton's method,
+        :math:`\\nabla\\cdot(v\\otimes v^*/\\phi + v^*\\otimes v/\\phi - v^*\\otimes v^*/\\phi)`
+        (second order, and a steady state is reached at any dt); ``False``:
+        Picard's :math:`\\nabla\\cdot(v\\otimes v^*/\\phi)`, which diverges at large dt.
     """
     mesh = W.mesh
     gdim = mesh.geometry.dim
@@ -335,20 +403,39 @@ def vans_step(
     u, p = split_velocity_pressure(U, gdim)
     w, q = split_velocity_pressure(T, gdim)
     v_old, _ = split_velocity_pressure(u_old, gdim)
+    if time_coefficients is None:
+        c0, c1, c2, extrapolation = 1.0, 1.0, None, None
+        v_rate_old = v_old  # the known part of the time derivative, times dt
+        v_adv = v_old
+    else:
+        if u_older is None:
+            raise ValueError("vans_step: time_coefficients needs the older solution (u_older=...)")
+        c0, c1, c2, extrapolation = time_coefficients
+        v_older, _ = split_velocity_pressure(u_older, gdim)
+        v_rate_old = c1 * v_old - c2 * v_older
+        v_adv = (1.0 + extrapolation) * v_old - extrapolation * v_older
 
     h = ufl.CellDiameter(mesh)
-    adv = v_old / phi
+    adv = v_adv / phi
     tau, _, tau_lsic = stabilisation(h, adv, rho, eta, dt, drag, lsic_floor)
     mass_source = 0 if phi_old is None or solid_flux is not None else (phi - phi_old) / dt
 
+    def transport(z, b):
+        # rho div(z (x) b) = rho (grad z) b + rho z div(b), cellwise
+        return rho * (ufl.dot(ufl.grad(z), b) + z * ufl.div(b))
+
+    newton = time_coefficients is not None and newton
+
     def convection(z):
-        # rho div(z (x) a) = rho (grad z) a + rho z div(a), cellwise
-        return rho * (ufl.dot(ufl.grad(z), adv) + z * ufl.div(adv))
+        """rho div(z (x) a), and with Newton's linearisation about v* = phi a
+        also rho div(v* (x) z / phi) (its rest, -rho div(v* (x) a), is explicit)."""
+        out = transport(z, adv)
+        return out + transport(v_adv, z / phi) if newton else out
 
     def residual_lhs(z, y, interaction=True):
         """The momentum terms of the new velocity z and pressure y [N/m^3]
         (consistent rule; with the interaction: the stabilisation residual's)."""
-        out = rho * z / dt + convection(z) + phi * ufl.grad(y)
+        out = c0 * rho * z / dt + convection(z) + phi * ufl.grad(y)
         if interaction and drag is not None:
             out = out + drag * z
         if interaction and pressure_drag is not None:
@@ -357,7 +444,9 @@ def vans_step(
 
     # momentum: the terms integrated with the consistent rule [N/m^3] ...
     lhs = residual_lhs(u, p, interaction=False)
-    rhs = rho * v_old / dt
+    rhs = rho * v_rate_old / dt
+    if newton:
+        rhs = rhs + transport(v_adv, adv)
     if gravity is not None:
         rhs = rhs + phi * rho * gravity
     if source is not None:
@@ -411,7 +500,7 @@ def vans_step(
 
     n = ufl.FacetNormal(mesh)
     if weak_slip is not None:
-        beta = WEAK_SLIP_PENALTY * (rho * h / dt + eta / h)
+        beta = WEAK_SLIP_PENALTY * (c0 * rho * h / dt + eta / h)
         a = a + beta * ufl.dot(u, n) * ufl.dot(w, n) * weak_slip
     for outlet in outlets:
         a = a - phi * p * ufl.dot(w, n) * outlet.ds
@@ -420,7 +509,8 @@ def vans_step(
 
     a_schur = None
     if pressure_space is not None:
-        a_schur = continuity_scale * schur_approximation(pressure_space, phi, rho, eta, dt, tau, h, dx, outlets, drag)
+        a_schur = continuity_scale * schur_approximation(pressure_space, phi, rho, eta, dt / c0, tau, h, dx, outlets,
+                                                         drag)
     return VANSForms(a, L, a_schur, mass_source, subscale_new)
 
 

@@ -9,7 +9,9 @@ Fields on the unit square/cube (SI units, rho = 1 kg/m^3, eta and dt given):
 - pressure ``p = P cos(pi x) cos(pi y) (1 + t)`` (zero mean).
 
 The momentum source is the discrete-time residual of Eq. 21 at the exact fields
-(phi at t_n, v at t_n and t_{n+1}), so the only error left is the spatial one.
+(phi at t_n, v at t_n and t_{n+1}, and for BDF2 at t_{n-1}: the advecting velocity
+extrapolated from t_n and t_{n-1}, exactly v at t_{n+1} since v is linear in t, as
+is every backward difference), so the only error left is the spatial one.
 Used by tests/test_fluid.py and benchmarks/fluid.py.
 
 Measured here (unstructured gmsh meshes, h = 1/16, 1/32, 1/64 in 2D and 1/4, 1/8,
@@ -28,6 +30,7 @@ import time
 import numpy as np
 
 import gransuspension.fluid as fluid
+from gransuspension.forms import vans
 import ufl
 from mpi4py import MPI
 
@@ -86,18 +89,21 @@ class Exact:
         return P0 * self.m.cos(np.pi * x[0]) * self.m.cos(np.pi * x[1]) * (1.0 + t)
 
 
-def _body_force(ex: Exact, eta: float):
-    """The discrete-time residual of Eq. 21 at the exact fields (UFL) [N/m^3]."""
+def _body_force(ex: Exact, eta: float, extrapolation):
+    """The discrete-time residual of Eq. 21 at the exact fields (UFL) [N/m^3],
+    the advecting velocity extrapolated by the Constant ``extrapolation``
+    (the step's e of gransuspension.forms.vans.bdf2_coefficients)."""
 
     def force(x, t, dt):
         t0 = t - dt
         phi = ex.phi(x, t0)
         v1, v0 = ufl.as_vector(ex.velocity(x, t)), ufl.as_vector(ex.velocity(x, t0))
+        adv = (1.0 + extrapolation) * v0 - extrapolation * ufl.as_vector(ex.velocity(x, t0 - dt))
         p1 = ex.pressure(x, t)
         visc = ufl.div(2 * eta * phi * ufl.sym(ufl.grad(v1 / phi)))
         return (
             RHO * (v1 - v0) / dt
-            + RHO * ufl.div(ufl.outer(v1, v0 / phi))
+            + RHO * ufl.div(ufl.outer(v1, adv / phi))
             - visc
             + phi * ufl.grad(p1)
         )
@@ -105,9 +111,11 @@ def _body_force(ex: Exact, eta: float):
     return force
 
 
-def run_mms(dim: int, h: float, comm=MPI.COMM_WORLD, solver: str = "direct", eta=None, dt=None):
+def run_mms(dim: int, h: float, comm=MPI.COMM_WORLD, solver: str = "direct", eta=None, dt=None,
+            time_scheme: str = "bdf2"):
     """Run STEPS steps of ``dt`` [s] on the unit square/cube meshed with size ``h``,
-    viscosity ``eta`` [Pa s] (defaults: PARAMETERS[dim]).
+    viscosity ``eta`` [Pa s] (defaults: PARAMETERS[dim]), with the fluid's
+    ``time_scheme``.
 
     Returns ``dict(h, vertices, seconds (median per step), velocity_l2_error,
     pressure_l2_error, mass_residual (max over steps, relative to the inflow scale))``.
@@ -126,9 +134,11 @@ def run_mms(dim: int, h: float, comm=MPI.COMM_WORLD, solver: str = "direct", eta
     exn, exu = Exact(dim, np), Exact(dim, ufl)
     vel = lambda x, t: np.array(exn.velocity(x, t))  # noqa: E731
     bcs = {name: fluid.VelocityInlet(vel) for name in SIDES[dim]}
+    extrapolation = dolfinx.fem.Constant(md.mesh, 0.0)
     s = fluid.FluidSolver(
         md, density=RHO, viscosity=eta, boundaries=bcs, varying_porosity=True,
-        body_force=_body_force(exu, eta), field_degree=1, solver=solver, mean_pressure=0.0,
+        body_force=_body_force(exu, eta, extrapolation), field_degree=1, solver=solver, mean_pressure=0.0,
+        time_scheme=time_scheme,
     )  # fmt: skip
     s.w.interpolate(lambda x: np.vstack(exn.velocity(x, 0.0) + [exn.pressure(x, 0.0)]))
     seconds, mass = [], 0.0
@@ -136,6 +146,8 @@ def run_mms(dim: int, h: float, comm=MPI.COMM_WORLD, solver: str = "direct", eta
         t = n * dt
         s.porosity_old.interpolate(lambda x, t=t: exn.phi(x, t - dt))
         s.porosity.interpolate(lambda x, t=t: exn.phi(x, t))
+        if time_scheme == "bdf2":  # the first step implicit Euler, then constant-step BDF2
+            extrapolation.value = vans.bdf2_coefficients(dt, None if n == 0 else dt)[3]
         info = s.step(dt)
         seconds.append(info.assemble_seconds + info.solve_seconds)
         src, flux = s.mass_balance()

@@ -4,7 +4,9 @@
   2001, benchmarks/dfg_case.py): the steady state does not depend on the time
   step that reached it, and C_D, C_L, Delta p converge to the reference;
 - the 3D manufactured solution at viscosity 0.05 Pa s, where the stabilisation
-  residual's viscous term matters: velocity and pressure L2 rates.
+  residual's viscous term matters: velocity and pressure L2 rates;
+- DFG 2D-2 (Re = 100, periodic shedding) on a coarse mesh: the Strouhal number
+  with BDF2 (implicit Euler's numerical damping lowers it by 7-13 %).
 
 The forces come from the nodal fields by the volume integral of
 benchmarks/p1_forces.py (the post-processing benchmarks/accuracy.py uses for
@@ -30,10 +32,11 @@ import dfg_ours  # noqa: E402
 
 @pytest.fixture(scope="module")
 def dfg_meshes(tmp_path_factory):
-    """The DFG 2D meshes of benchmarks/accuracy.py's ladder (1.2k, 4.5k, 18k vertices)."""
+    """The DFG 2D meshes of benchmarks/accuracy.py's ladder (1.2k, 4.5k, 18k vertices)
+    and a 2.1k-vertex one (h = 0.03 m)."""
     d = tmp_path_factory.mktemp("dfg")
     out = {}
-    for h in (0.04, 0.02, 0.01):
+    for h in (0.04, 0.03, 0.02, 0.01):
         out[h] = d / f"dfg_2d_h{h:g}.msh"
         meshes.dfg_2d(h, path=out[h])
         gmsh.model.remove()
@@ -90,17 +93,19 @@ def test_mms_3d_viscous_rates():
     assert min(rp) >= 1.5, rp
 
 
-def test_dfg_2d2_shedding_forces(dfg_meshes):
-    """DFG 2D-2 (Re = 100) on the 4.5k mesh, dt = 5 ms, 6 s from rest: the flow
-    sheds vortices and the last two periods' C_D,max and C_L,max are within 3 %
-    of Schaefer & Turek's ranges ([3.22, 3.24], [0.99, 1.01]). Measured: 3.19 and
-    0.981. The Strouhal number, 0.279, is 5 % below its range [0.295, 0.305]:
-    implicit Euler's numerical viscosity U^2 dt / 2 = 2.5e-3 m^2/s exceeds nu
-    (1e-3 m^2/s) at this dt (at dt = 10 ms St was 0.260)."""
-    r = dfg_ours.run("DFG 2D-2", str(dfg_meshes[0.02]), 0.005, 6.0, "lu")
+def test_dfg_2d2_strouhal_on_a_coarse_mesh(dfg_meshes):
+    """DFG 2D-2 (Re = 100) on the 2.1k-vertex mesh, dt = 10 ms, 6 s from rest
+    with BDF2 (the first step implicit Euler): the vortices shed at a Strouhal
+    number within 3 % of Schaefer & Turek's range [0.295, 0.305], and C_D,max
+    (last two periods) within 3 % of [3.22, 3.24]. Measured: St 0.291, C_D,max
+    3.194 (C_L,max 0.84: the coarse mesh); with implicit Euler on the same run
+    St is 0.26 (its numerical viscosity U^2 dt / 2 = 5e-3 m^2/s is 5 nu); on the
+    4.5k mesh at dt = 10 / 5 ms BDF2 gives St 0.296 / 0.299, Euler 0.262 / 0.279
+    (benchmarks/results/accuracy.json)."""
+    r = dfg_ours.run("DFG 2D-2", str(dfg_meshes[0.03]), 0.01, 6.0, "lu", time_scheme="bdf2")
     v = r["values"]
     print("DFG 2D-2", v, f"{r['cpu_seconds']:.1f} CPU s")
     ranges = dfg_case.CASES["DFG 2D-2"]["ranges"]
-    for k in ("C_D,max", "C_L,max"):
+    for k in ("St", "C_D,max"):
         lo, hi = ranges[k]
         assert v[k] is not None and 0.97 * lo <= v[k] <= 1.03 * hi, (k, v)

@@ -193,6 +193,16 @@ class FluidSolver:
         changes (the factorisation only preconditions: the solution does not
         depend on it). Measured on the drop scene: 1 iteration on a fresh
         factorisation, 3-4 after 40 steps.
+    time_scheme
+        ``"bdf2"`` (default): the momentum equation by variable-step BDF2, the
+        convection linearised by Newton's method about the velocity extrapolated
+        from the two last steps, the first step (and a step over 2.41 times the
+        last) implicit Euler (:func:`gransuspension.forms.vans.bdf2_coefficients`);
+        second order in time. ``"euler"``: implicit Euler with the advecting
+        velocity of the last step (Eq. 21 as in the paper), first order. Steady
+        states are the same with both, whatever dt. Measured on DFG 2D-2
+        (Re = 100, 4.5k vertices): Strouhal number 0.296 / 0.299 at dt = 10 / 5 ms
+        with BDF2, 0.262 / 0.279 with Euler (reference 0.295-0.305).
     """
 
     def __init__(
@@ -217,6 +227,7 @@ class FluidSolver:
         refactor_iterations: int = 8,
         mass_source: str = "porosity",
         viscous_residual: bool = True,
+        time_scheme: str = "bdf2",
     ):
         self.mesh = mesh = mesh_data.mesh
         self.facet_tags = mesh_data.facet_tags
@@ -228,6 +239,8 @@ class FluidSolver:
             raise ValueError(f"field_degree={field_degree!r}: allowed 0 or 1")
         if solver != "auto" and solver not in LINEAR_SOLVERS:
             raise ValueError(f"solver={solver!r}: allowed 'auto', 'lu', 'direct' or 'iterative'")
+        if time_scheme not in vans.TIME_SCHEMES:
+            raise ValueError(f"time_scheme={time_scheme!r}: allowed {' or '.join(map(repr, vans.TIME_SCHEMES))}")
         if mass_source not in ("porosity", "solid_flux"):
             raise ValueError(f"mass_source={mass_source!r}: allowed 'porosity' or 'solid_flux'")
         if mass_source == "solid_flux" and not (interaction and varying_porosity):
@@ -255,6 +268,11 @@ class FluidSolver:
         D = dolfinx.fem.functionspace(mesh, ("DG", field_degree))
         self.w = dolfinx.fem.Function(W, name="solution")
         self.w_old = dolfinx.fem.Function(W, name="solution_old")
+        self.time_scheme = time_scheme
+        # BDF2: the solution before w_old (v^{n-1}) and the step's coefficients
+        self.w_older = self._time_coefficients = None
+        if time_scheme == "bdf2":
+            self.w_older = dolfinx.fem.Function(W, name="solution_older")
         self.v = dolfinx.fem.Function(self.V, name="velocity")
         self.p = dolfinx.fem.Function(self.Q, name="pressure")
         self.porosity = dolfinx.fem.Function(D, name="porosity")
@@ -282,6 +300,9 @@ class FluidSolver:
         const = lambda x: dolfinx.fem.Constant(mesh, PETSc.ScalarType(x))  # noqa: E731
         self.density, self.viscosity = const(rho), const(eta)
         self.dt, self.time = const(1.0), const(t0)
+        self._dt_last = None  # the last step [s] (BDF2's previous step), None before the first
+        if time_scheme == "bdf2":
+            self._time_coefficients = tuple(const(c) for c in vans.bdf2_coefficients(1.0, None))
         self.gravity = g
         self.t = float(t0)
         x_ref = np.zeros(3) if pressure_reference is None else np.asarray(pressure_reference, float)
@@ -325,7 +346,7 @@ class FluidSolver:
             pressure_drag=self.pressure_drag, solid_flux=solid_flux,
             outlets=outlets, weak_slip=weak_slip, quadrature_degree=quadrature_degree, pressure_space=self.Q,
             continuity_scale=self.density * cell_size / self.dt, subscale=self.subscale, solution=self.w,
-            viscous_stress=self.viscous_stress,
+            viscous_stress=self.viscous_stress, u_older=self.w_older, time_coefficients=self._time_coefficients,
         )  # fmt: skip
         if viscous_residual:
             v_old, _ = vans.split_velocity_pressure(self.w_old, gdim)
@@ -392,6 +413,27 @@ class FluidSolver:
         return self.linear.factor_fields
 
     @property
+    def time_coefficients(self) -> tuple[float, ...] | None:
+        """BDF2's ``(c0, c1, c2, e)`` of the last step
+        (:func:`gransuspension.forms.vans.bdf2_coefficients`), None with ``"euler"``."""
+        if self._time_coefficients is None:
+            return None
+        return tuple(float(c.value) for c in self._time_coefficients)
+
+    def velocity_rate(self) -> np.ndarray:
+        r"""The last step's discrete time derivative of the superficial velocity
+        at the P1 nodes [m/s^2], (N, gdim) (local, with ghosts): the scheme's
+        :math:`(c_0 v^{n+1} - c_1 v^n + c_2 v^{n-1})/\Delta t`."""
+        bs, d = self.gdim + 1, self.gdim
+        v = self.w.x.array.reshape(-1, bs)[:, :d]
+        v_old = self.w_old.x.array.reshape(-1, bs)[:, :d]
+        dt = float(self.dt.value)
+        if self._time_coefficients is None:
+            return (v - v_old) / dt
+        c0, c1, c2, _ = self.time_coefficients
+        return (c0 * v - c1 * v_old + c2 * self.w_older.x.array.reshape(-1, bs)[:, :d]) / dt
+
+    @property
     def steps(self) -> int:
         """Number of steps taken (:meth:`step` calls that succeeded, over a restart too)."""
         return self._steps
@@ -402,6 +444,7 @@ class FluidSolver:
         self.t = t
         self._steps = steps
         self.dt.value = dt
+        self._dt_last = dt if steps > 0 else None
         self.time.value = t
 
     def max_inlet_speed(self, t: float) -> float:
@@ -434,6 +477,15 @@ class FluidSolver:
         self.dt.value = dt
         t_new = self.t + dt
         self.time.value = t_new
+        if self.w_older is not None:
+            coefficients = vans.bdf2_coefficients(dt, self._dt_last)
+            if coefficients != self.time_coefficients:
+                # a kept preconditioner is always one of this step's coefficients
+                # (a restart factorises again with the saved ones)
+                self.linear.forget()
+                for c, value in zip(self._time_coefficients, coefficients):
+                    c.value = value
+            self.w_older.x.array[:] = self.w_old.x.array
         self.w_old.x.array[:] = self.w.x.array
         self._recover_viscous_stress()
         self.linear.initial_guess(dt)
@@ -453,6 +505,7 @@ class FluidSolver:
                 f"or change the PETSc options (prefix {self.linear.prefix!r})."
             )
         self.t = t_new
+        self._dt_last = dt
         self._update_subscale()
         if self._steps == 0:
             self.clear_options()
@@ -462,7 +515,7 @@ class FluidSolver:
 
     def matrix_coefficients(self) -> dict:
         """The fields the step matrix depends on (besides dt and the constants), by name."""
-        fields = {"w_old": self.w_old, "porosity": self.porosity,
+        fields = {"w_old": self.w_old, "w_older": self.w_older, "porosity": self.porosity,
                   "drag_coefficient": self.drag_coefficient, "pressure_drag": self.pressure_drag,
                   "solid_flux_drag": self.solid_flux_drag, "solid_flux_pressure": self.solid_flux_pressure}  # fmt: skip
         return {k: f for k, f in fields.items() if f is not None}
@@ -647,13 +700,19 @@ class FluidSolver:
         if self.comm.rank != 0:
             return None
         return {"t": float(self.t), "steps": int(self.steps), "dt": float(self.dt.value), "fields": fields,
-                "w_prev_dt": self.linear.w_prev_dt, "factor": factor, "mesh": mesh}  # fmt: skip
+                "w_prev_dt": self.linear.w_prev_dt, "factor": factor, "mesh": mesh,
+                "time_scheme": self.time_scheme, "time_coefficients": self.time_coefficients}  # fmt: skip
 
     def check_state_dict(self, state: dict) -> None:
         """ValueError (on every rank) when ``state`` does not fit this solver:
-        another mesh (geometry, not only counts), a missing field. Collective."""
+        another mesh (geometry, not only counts), a missing field, another
+        ``time_scheme``. Collective."""
         from gransuspension.checkpoint import field_misfit
 
+        scheme = state.get("time_scheme", "euler")  # checkpoints before BDF2: implicit Euler
+        if scheme != self.time_scheme:
+            raise ValueError(f"checkpoint: the fluid ran with time_scheme={scheme!r}, this solver has "
+                             f"time_scheme={self.time_scheme!r}: build it with the checkpoint's scheme")  # fmt: skip
         for name, (keys, values) in state["fields"].items():
             f = getattr(self, name, None)
             if f is None and name in self.OPTIONAL_FIELDS:
@@ -669,8 +728,8 @@ class FluidSolver:
 
     def load_state_dict(self, state: dict) -> None:
         """Put back a :meth:`state_dict` (given on every rank; collective):
-        fields, clock, and the kept factorisation factorised again from its
-        fields (bit for bit on one rank)."""
+        fields, clock, BDF2's last coefficients, and the kept factorisation
+        factorised again from its fields (bit for bit on one rank)."""
         from gransuspension.checkpoint import scatter_function
 
         self.check_state_dict(state)
@@ -680,6 +739,9 @@ class FluidSolver:
                 continue
             scatter_function(f, keys, values, name)
         self.set_clock(state["t"], state["steps"], state["dt"])
+        if state.get("time_coefficients") is not None:
+            for c, value in zip(self._time_coefficients, state["time_coefficients"]):
+                c.value = value
         self.linear.forget()  # the preconditioner is built anew
         self.linear.w_prev_dt = state.get("w_prev_dt")
         saved = state.get("factor")
