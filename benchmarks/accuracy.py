@@ -54,7 +54,15 @@ if not MIGFLOW_PY.exists():
     MIGFLOW_PY = Path("/work/main/.venv-migflow/bin/python")
 
 #: case -> ([(mesh size far from the cylinder [m], dt [s]), ...], end time [s], our solver);
-#: sized for 2 shared cores (the finest 2D mesh 18k vertices, the finest 3D one 7k)
+#: sized for 2 shared cores (the finest 2D mesh 18k vertices, the finest 3D one 7k).
+#: DFG 3D-1Z on these meshes (h_cylinder = h / 3): C_D is held 15-20 % high by the
+#: cylinder's resolution, Delta p low by the PSPG inconsistency (proportional to tau,
+#: growing with the far-field h). Measured (ours, (h, h_cylinder) [m], vertices: C_D,
+#: Delta p error): (0.07, 0.023) 2.9k: +19.7 %, -8.4 %; (0.07, 0.0117) 5.8k: +6.0 %,
+#: -8.6 %; (0.1, 0.008) 6.6k: 0.0 %, -10.9 %; (0.12, 0.01) 4.0k: -3.7 %, -18.8 %; on
+#: (0.07, 0.023) tau halved: Delta p -4.4 %, tau with the equal-volume regular
+#: tetrahedron's edge for h (the cell diameter is 1.37 times it in 3D, 1.05 in 2D):
+#: -3.9 %, without the recovered viscous residual: -10.0 %.
 PLAN = {
     "DFG 2D-1": ([(0.04, 1.0), (0.02, 1.0), (0.01, 1.0)], 200.0, "lu"),
     "DFG 3D-1Z": ([(0.07, 1.0), (0.05, 1.0)], 120.0, "lu"),

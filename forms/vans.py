@@ -77,7 +77,8 @@ nodal (lumped-projected) viscous stress of the last step, :math:`T_h`
 (``viscous_stress``, :func:`viscous_stress_form`): lagged by one step, exact in a
 steady state. Without it the O(tau nu |lap v|) inconsistency lowered the 3D
 manufactured solution's rates at eta = 0.05 Pa s to velocity 1.5/1.15 and
-pressure 0.6/0.9 (with it: 1.98/1.91 and 1.64/1.64, tests/test_fluid_benchmarks.py)
+pressure 0.6/0.9 (with it: 1.98/1.91 and 1.64/1.64 by implicit Euler, 2.05/2.05
+and 1.88/2.02 by BDF2, tests/test_fluid_benchmarks.py)
 and held the DFG 2D-1 lift 4 % low on an 18k-vertex mesh (with it: -0.24 %).
 The viscous part of :math:`\tau_s`, :math:`12\nu/h^2`, is three times the usual
 :math:`4\nu/h^2`: the inverse-estimate constant :math:`m_k = 1/3` of linear

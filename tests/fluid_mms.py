@@ -11,15 +11,16 @@ Fields on the unit square/cube (SI units, rho = 1 kg/m^3, eta and dt given):
 The momentum source is the discrete-time residual of Eq. 21 at the exact fields
 (phi at t_n, v at t_n and t_{n+1}, and for BDF2 at t_{n-1}: the advecting velocity
 extrapolated from t_n and t_{n-1}, exactly v at t_{n+1} since v is linear in t, as
-is every backward difference), so the only error left is the spatial one.
+is every backward difference; with BDF2 the convection linearised about it as the
+solver does), so the only error left is the spatial one.
 Used by tests/test_fluid.py and benchmarks/fluid.py.
 
 Measured here (unstructured gmsh meshes, h = 1/16, 1/32, 1/64 in 2D and 1/4, 1/8,
 1/16 in 3D): the L2 rates are close to 2 (velocity) and >= 1.6 (pressure) when the
 discretisation error dominates (2D: eta = 0.05, dt = 0.1; 3D: eta = 0.005, dt = 0.1).
 In 3D at eta = 0.05 (2 nu dt / h^2 ~ 1), where the residual's viscous term matters,
-velocity 1.98/1.91 and pressure 1.64/1.64 with the recovered viscous stress
-(forms/vans.py), 1.54/1.15 and 0.64/0.86 without it.
+velocity 1.98/1.91 and pressure 1.64/1.64 (BDF2: 2.05/2.05 and 1.88/2.02) with
+the recovered viscous stress (forms/vans.py), 1.54/1.15 and 0.64/0.86 without it.
 """
 
 from __future__ import annotations
@@ -89,10 +90,11 @@ class Exact:
         return P0 * self.m.cos(np.pi * x[0]) * self.m.cos(np.pi * x[1]) * (1.0 + t)
 
 
-def _body_force(ex: Exact, eta: float, extrapolation):
+def _body_force(ex: Exact, eta: float, extrapolation, newton: bool):
     """The discrete-time residual of Eq. 21 at the exact fields (UFL) [N/m^3],
-    the advecting velocity extrapolated by the Constant ``extrapolation``
-    (the step's e of gransuspension.forms.vans.bdf2_coefficients)."""
+    the advecting velocity v* extrapolated by the Constant ``extrapolation``
+    (the step's e of gransuspension.forms.vans.bdf2_coefficients); ``newton``:
+    the convection linearised about v* by Newton's method (BDF2's), else Picard's."""
 
     def force(x, t, dt):
         t0 = t - dt
@@ -101,9 +103,12 @@ def _body_force(ex: Exact, eta: float, extrapolation):
         adv = (1.0 + extrapolation) * v0 - extrapolation * ufl.as_vector(ex.velocity(x, t0 - dt))
         p1 = ex.pressure(x, t)
         visc = ufl.div(2 * eta * phi * ufl.sym(ufl.grad(v1 / phi)))
+        convection = ufl.div(ufl.outer(v1, adv / phi))
+        if newton:
+            convection = convection + ufl.div(ufl.outer(adv, v1 / phi)) - ufl.div(ufl.outer(adv, adv / phi))
         return (
             RHO * (v1 - v0) / dt
-            + RHO * ufl.div(ufl.outer(v1, adv / phi))
+            + RHO * convection
             - visc
             + phi * ufl.grad(p1)
         )
@@ -137,7 +142,7 @@ def run_mms(dim: int, h: float, comm=MPI.COMM_WORLD, solver: str = "direct", eta
     extrapolation = dolfinx.fem.Constant(md.mesh, 0.0)
     s = fluid.FluidSolver(
         md, density=RHO, viscosity=eta, boundaries=bcs, varying_porosity=True,
-        body_force=_body_force(exu, eta, extrapolation), field_degree=1, solver=solver, mean_pressure=0.0,
+        body_force=_body_force(exu, eta, extrapolation, time_scheme == "bdf2"), field_degree=1, solver=solver, mean_pressure=0.0,
         time_scheme=time_scheme,
     )  # fmt: skip
     s.w.interpolate(lambda x: np.vstack(exn.velocity(x, 0.0) + [exn.pressure(x, 0.0)]))

@@ -83,8 +83,9 @@ def test_dfg_2d1_forces_converge_to_the_reference(dfg_meshes):
 def test_mms_3d_viscous_rates():
     """3D manufactured solution at eta = 0.05 Pa s (2 nu dt / h^2 ~ 1 on the
     finest mesh): velocity L2 rate >= 1.9 and pressure >= 1.5 with the
-    residual's viscous term (recovered nodal stress). Measured: velocity 1.98,
-    1.91 and pressure 1.64, 1.64; without it 1.54, 1.15 and 0.64, 0.86."""
+    residual's viscous term (recovered nodal stress). Measured with BDF2:
+    velocity 2.05, 2.05 and pressure 1.88, 2.02; with implicit Euler 1.98, 1.91
+    and 1.64, 1.64, and without the viscous term 1.54, 1.15 and 0.64, 0.86."""
     res = [fluid_mms.run_mms(3, h, eta=0.05) for h in fluid_mms.MESH_SIZES[3]]
     rv = fluid_mms.rates(res, "velocity_l2_error")
     rp = fluid_mms.rates(res, "pressure_l2_error")
