@@ -102,6 +102,16 @@ TABLES = {
         ("F*", pm("Fstar", 2)),
         ("converged", smallest("converged_fraction", 3)),
     ]),
+    "fluids": ("fluids2d_zeta1e-6.csv", ("fluid_viscosity", "V"), None, [
+        ("eta [Pa s]", value("fluid_viscosity", 3)),
+        ("V [mm/s]", value("V", 0, lambda v: 1e3 * v)),
+        ("Re = rho_f V D / eta", mean("Re", 0)),
+        ("drag [N/m]", pm("drag_mean", 0)),
+        ("P [Pa]", pm("P", 0)),
+        ("F*", pm("Fstar", 2)),
+        ("I_m (beta = 39.9)", mean("I_m", 3)),
+        ("converged", smallest("converged_fraction", 3)),
+    ]),
 }
 
 
