@@ -31,6 +31,7 @@ demo: $(VENV)/.installed
 	$(PY) demos/channel_drag.py
 
 test: $(VENV)/.installed
+	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q tests
 

@@ -168,7 +168,9 @@ def main(quick: bool = False, only: list[str] | None = None) -> dict:
             print(f"{case} h={h} dt={dt}", flush=True)
             ours = [str(PY), str(HERE / "dfg_ours.py"), case, str(path), str(dt), str(end), solver, "{}"]
             o = run_json(ours + ["bdf2"], timeout=3600)
-            m = run_json([str(MIGFLOW_PY), str(HERE / "dfg_migflow.py"), case, str(path), str(dt), str(end)], timeout=3600)
+            m = run_json(
+                [str(MIGFLOW_PY), str(HERE / "dfg_migflow.py"), case, str(path), str(dt), str(end)], timeout=3600
+            )
             e = None if c["steady"] else run_json(ours + ["euler"], timeout=3600)
             print(f"  ours: {o}\n  migflow: {m}\n  ours (euler): {e}", flush=True)
             for name, r in (("ours", o), ("migflow", m), ("ours_euler", e)):
@@ -176,8 +178,13 @@ def main(quick: bool = False, only: list[str] | None = None) -> dict:
                     r["h"] = h
                     runs[name].append(r)
         for q, ref in c["reference"].items():
-            entry = {"benchmark": case, "quantity": q, "reference": ref, "reference_range": c.get("ranges", {}).get(q),
-                     "measured": {k: measured[k] for k in ("commit", "date") if k in measured}}
+            entry = {
+                "benchmark": case,
+                "quantity": q,
+                "reference": ref,
+                "reference_range": c.get("ranges", {}).get(q),
+                "measured": {k: measured[k] for k in ("commit", "date") if k in measured},
+            }
             for name in [k for k in runs if runs[k] or k != "ours_euler"]:
                 entry[name] = [
                     {"vertices": r["vertices"], "h": r["h"], "dt": r["dt"], "steps": r["steps"],

@@ -72,7 +72,9 @@ def case(h, steps, repeat, folder):
         reads.append(time.perf_counter() - t0)
     if comm.rank == 0:
         files = [p for p in path.rglob("*") if p.is_file()] if path.is_dir() else [path]
-        n_dofs = sim.fluid.w.function_space.dofmap.index_map.size_global * sim.fluid.w.function_space.dofmap.index_map_bs
+        n_dofs = (
+            sim.fluid.w.function_space.dofmap.index_map.size_global * sim.fluid.w.function_space.dofmap.index_map_bs
+        )
         print(json.dumps({"ranks": comm.size, "fluid_dofs_w": int(n_dofs), "bytes": sum(p.stat().st_size for p in files),
                           "files": sorted(p.name for p in files),
                           "write_seconds_median": statistics.median(writes),

@@ -133,8 +133,9 @@ def run_case(dim, re, cell_over_d, kernel, self_induced=None):
     gv[1] = -G
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sim = Simulation(GrainSolver(grains, gravity=gv), fluid, kernel=kernel, validate=False,
-                         self_induced=self_induced)
+        sim = Simulation(
+            GrainSolver(grains, gravity=gv), fluid, kernel=kernel, validate=False, self_induced=self_induced
+        )
         t_coupling = time_coupling(sim.coupling)
         steps, clamped, phi_min = [], 0, 1.0
         u1 = []
@@ -204,8 +205,12 @@ def main():
     ap.add_argument("--kernels", default=None, help="comma list (default: all for the dimension)")
     ap.add_argument("--quick", action="store_true", help="Re 10, cells 2 d and d/2 only")
     ap.add_argument("--drop", action="store_true", help="the drop scene on two meshes (module docstring)")
-    ap.add_argument("--self-induced", choices=("default", "on", "off"), default="default",
-                    help="the coupling's self-induced correction (default: on with the smooth kernel)")
+    ap.add_argument(
+        "--self-induced",
+        choices=("default", "on", "off"),
+        default="default",
+        help="the coupling's self-induced correction (default: on with the smooth kernel)",
+    )
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
     st = stamp()
@@ -214,8 +219,16 @@ def main():
     if args.quick:
         res, cells = [10.0], [2.0, 0.5]
     out = Path(args.out)
-    key = lambda r: (r["case"], r["kernel"], r["dim"], r["reynolds"], r["cell_over_diameter"],  # noqa: E731
-                     bool(r.get("self_induced", False)))
+
+    def key(r):
+        return (
+            r["case"],
+            r["kernel"],
+            r["dim"],
+            r["reynolds"],
+            r["cell_over_diameter"],
+            bool(r.get("self_induced", False)),
+        )
 
     def write(rows):  # after every case: a long run stopped keeps what it measured
         old = json.loads(out.read_text()) if out.exists() else {"cases": []}

@@ -68,13 +68,13 @@ def periodic_values(case: str, t: np.ndarray, cd: np.ndarray, cl: np.ndarray, pe
     number f D / U from the mean period between the lift's upward zero crossings
     (linear interpolation); None values when fewer than periods + 1 crossings."""
     t, cd, cl = map(np.asarray, (t, cd, cl))
-    late = cl[int(0.6 * len(cl)):]  # the lift's middle line from the last 40 % (after the start)
+    late = cl[int(0.6 * len(cl)) :]  # the lift's middle line from the last 40 % (after the start)
     s = cl - 0.5 * (late.max() + late.min()) if len(late) else cl
     up = np.nonzero((s[:-1] < 0) & (s[1:] >= 0))[0]
     if len(up) < periods + 1:
         return {"C_D,max": None, "C_L,max": None, "St": None}
     tc = t[up] - s[up] * (t[up + 1] - t[up]) / (s[up + 1] - s[up])
-    last = tc[-(periods + 1):]
+    last = tc[-(periods + 1) :]
     window = (t >= last[0]) & (t <= last[-1])
     period = float(np.mean(np.diff(last)))
     return {"C_D,max": float(cd[window].max()), "C_L,max": float(cl[window].max()),

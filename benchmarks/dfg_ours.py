@@ -28,8 +28,9 @@ STEADY_TOL = 1e-10
 DEBUG = False
 
 
-def run(case: str, mesh_path: str, dt: float, end: float, solver: str = "auto", options=None,
-        time_scheme: str = "bdf2") -> dict:
+def run(
+    case: str, mesh_path: str, dt: float, end: float, solver: str = "auto", options=None, time_scheme: str = "bdf2"
+) -> dict:
     c = dfg_case.CASES[case]
     dim = c["dim"]
     md = fluid.read_mesh(mesh_path, gdim=dim)

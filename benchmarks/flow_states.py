@@ -45,12 +45,21 @@ def main():
 
     def spy_on(orig):
         """``orig`` (a contact solver of grains.solver), saving its inputs at every ``capture_every``-th step."""
+
         def spy(C, ends, G, zh, max_solves, *args, **kw):
             k = state["step"]
             if sc.flowing and k % a.capture_every == 0 and not state.get(k):
                 state[k] = True
-                np.savez_compressed(out / f"state_{k:05d}.npz", C=C, ends=ends, G=G, zh=zh, max_solves=max_solves,
-                                    x=sc.grains.x.copy(), args=np.array(args, dtype=float))
+                np.savez_compressed(
+                    out / f"state_{k:05d}.npz",
+                    C=C,
+                    ends=ends,
+                    G=G,
+                    zh=zh,
+                    max_solves=max_solves,
+                    x=sc.grains.x.copy(),
+                    args=np.array(args, dtype=float),
+                )
             return orig(C, ends, G, zh, max_solves, *args, **kw)
 
         return spy
@@ -64,8 +73,11 @@ def main():
         state["step"] += 1
         r = info.grains
         if state["step"] % 50 == 0:
-            print(f"step {state['step']} t={scene.simulation.time:.3f} flowing={scene.flowing} {r} "
-                  f"wall {time.perf_counter() - tic:.1f}s", flush=True)
+            print(
+                f"step {state['step']} t={scene.simulation.time:.3f} flowing={scene.flowing} {r} "
+                f"wall {time.perf_counter() - tic:.1f}s",
+                flush=True,
+            )
         if scene.flowing and not (out / "settled.pkl").exists():
             with open(out / "settled.pkl", "wb") as f:
                 pickle.dump(scene, f)

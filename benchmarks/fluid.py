@@ -71,7 +71,17 @@ def run_json(cmd: list[str], timeout: float) -> dict | None:
 
 
 def ours(path: Path, dim: int, steps: int, ranks: int = 1) -> dict | None:
-    cmd = [str(PY), str(HERE / "fluid_case.py"), str(path), str(dim), str(steps), str(DT), str(RHO), str(ETA), str(U_IN)]
+    cmd = [
+        str(PY),
+        str(HERE / "fluid_case.py"),
+        str(path),
+        str(dim),
+        str(steps),
+        str(DT),
+        str(RHO),
+        str(ETA),
+        str(U_IN),
+    ]
     if ranks > 1:
         cmd = [str(MPIRUN), "-n", str(ranks)] + cmd
     return run_json(cmd, timeout=600)
@@ -80,7 +90,17 @@ def ours(path: Path, dim: int, steps: int, ranks: int = 1) -> dict | None:
 def migflow(path: Path, dim: int, steps: int) -> dict | None:
     if not MIGFLOW_PY.exists():
         return None
-    cmd = [str(MIGFLOW_PY), str(HERE / "migflow_fluid.py"), str(path), str(dim), str(steps), str(DT), str(RHO), str(ETA), str(U_IN)]
+    cmd = [
+        str(MIGFLOW_PY),
+        str(HERE / "migflow_fluid.py"),
+        str(path),
+        str(dim),
+        str(steps),
+        str(DT),
+        str(RHO),
+        str(ETA),
+        str(U_IN),
+    ]
     return run_json(cmd, timeout=600)
 
 
@@ -132,9 +152,7 @@ def main(quick: bool = False) -> dict:
             print(f"  ours ({ranks} rank): {o}", flush=True)
             case = {"dim": dim, "vertices": nv, "ranks": ranks, "h": h, "steps": steps, "ours": o,
                     "migflow": mig if ranks == 1 else None}  # fmt: skip
-            case["ratio"] = (
-                o["seconds_per_step"] / mig["seconds_per_step"] if (o and mig and ranks == 1) else None
-            )
+            case["ratio"] = o["seconds_per_step"] / mig["seconds_per_step"] if (o and mig and ranks == 1) else None
             cases.append(case)
     one = [c for c in cases if c["dim"] == 2 and c["h"] == largest_2d]
     speedup = None
@@ -142,8 +160,14 @@ def main(quick: bool = False) -> dict:
         speedup = one[0]["ours"]["seconds_per_step"] / one[1]["ours"]["seconds_per_step"]
     result = {
         **st,
-        "problem": {"density": RHO, "viscosity": ETA, "inlet_velocity": U_IN, "dt": DT,
-                    "porosity": 1.0, "start": "rest"},  # fmt: skip
+        "problem": {
+            "density": RHO,
+            "viscosity": ETA,
+            "inlet_velocity": U_IN,
+            "dt": DT,
+            "porosity": 1.0,
+            "start": "rest",
+        },  # fmt: skip
         "machine_note": "2 CPU cores: timings are noisy; ratios of the same run",
         "cases": cases,
         "speedup_2_ranks_largest_2d": speedup,

@@ -38,12 +38,16 @@ for n in range(steps + 1):
         infos.append(info)
 vmax = comm.allreduce(float(np.abs(s.v.x.array).max()), op=MPI.MAX)
 if comm.rank == 0:
-    print(json.dumps({
-        "seconds_per_step": float(np.median(wall)),
-        "assemble_seconds": float(np.median([i.assemble_seconds for i in infos])),
-        "solve_seconds": float(np.median([i.solve_seconds for i in infos])),
-        "iterations": int(np.median([i.iterations for i in infos])),
-        "solver": s.solver_kind,
-        "vertices": int(s.mesh.geometry.index_map().size_global),
-        "max_velocity": vmax,
-    }))
+    print(
+        json.dumps(
+            {
+                "seconds_per_step": float(np.median(wall)),
+                "assemble_seconds": float(np.median([i.assemble_seconds for i in infos])),
+                "solve_seconds": float(np.median([i.solve_seconds for i in infos])),
+                "iterations": int(np.median([i.iterations for i in infos])),
+                "solver": s.solver_kind,
+                "vertices": int(s.mesh.geometry.index_map().size_global),
+                "max_velocity": vmax,
+            }
+        )
+    )

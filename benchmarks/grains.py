@@ -279,7 +279,9 @@ def main(argv=None):
     ap.add_argument("--out", default=str(HERE / "results" / "grains.json"))
     ap.add_argument("--append", action="store_true", help="add to the cases already in --out")
     ap.add_argument("--tolerances", type=float, nargs="*", default=[1e-4, 1e-6], help="zeta / r of the cases")
-    ap.add_argument("--fixed-sweeps", action="store_true", help="only the fixed-sweep scaling of ours (adds it to --out)")
+    ap.add_argument(
+        "--fixed-sweeps", action="store_true", help="only the fixed-sweep scaling of ours (adds it to --out)"
+    )
     args = ap.parse_args(argv)
     sizes = [(2, n) for n in args.sizes2d] + [(3, n) for n in args.sizes3d]
     if args.quick:
@@ -338,6 +340,7 @@ def main(argv=None):
             results["cases"] = [c for c in results["cases"] if (c["dim"], c["n_grains"], c["tolerance"]) != key]
             results["cases"].append(entry)
             ms = f"{mig['seconds_per_step']:.4f} s (overlap {mig['max_overlap']:.2e})" if mig else "n/a"
+
             def rt(x):
                 return "n/a" if x is None else f"{x:.3f}"
 

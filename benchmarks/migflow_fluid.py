@@ -30,8 +30,13 @@ f.set_strong_boundary("wall", velocity=zero)
 f.set_strong_boundary("cylinder", velocity=zero)
 f.set_open_boundary("outlet", pressure=0.0)
 # no grains: zero particles (porosity 1)
-f.set_particles(np.zeros((0, dim, dim)), np.zeros((0, 1)), np.zeros((0, dim)), np.zeros((0, dim)),
-                np.zeros((0, 1 if dim == 2 else 3)))
+f.set_particles(
+    np.zeros((0, dim, dim)),
+    np.zeros((0, 1)),
+    np.zeros((0, dim)),
+    np.zeros((0, dim)),
+    np.zeros((0, 1 if dim == 2 else 3)),
+)
 wall, own = [], []
 for n in range(steps + 1):
     buf = io.StringIO()
@@ -43,10 +48,14 @@ for n in range(steps + 1):
         own.append(timings)
 vel = f.velocity()
 print("porosity", f.porosity().min(), f.porosity().max(), "vmax", np.abs(vel).max(axis=0), file=sys.stderr)
-print(json.dumps({
-    "seconds_per_step": float(np.median(wall)),
-    "assemble_seconds": float(np.median([t["assemble"] for t in own])),
-    "solve_seconds": float(np.median([t["solve"] for t in own])),
-    "nodes": int(f.n_nodes()),
-    "max_velocity": float(np.abs(vel).max()),
-}))
+print(
+    json.dumps(
+        {
+            "seconds_per_step": float(np.median(wall)),
+            "assemble_seconds": float(np.median([t["assemble"] for t in own])),
+            "solve_seconds": float(np.median([t["solve"] for t in own])),
+            "nodes": int(f.n_nodes()),
+            "max_velocity": float(np.abs(vel).max()),
+        }
+    )
+)

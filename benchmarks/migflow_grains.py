@@ -102,6 +102,7 @@ Modes (what one timed "step" is)
 Only the step call is inside ``time.perf_counter()``; the overlap is
 measured after it, outside the timing.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -118,15 +119,14 @@ from overlap import max_overlap
 
 def grain_masses(dim, radii, density):
     if dim == 2:
-        return density * np.pi * radii ** 2
-    return density * 4.0 / 3.0 * np.pi * radii ** 3
+        return density * np.pi * radii**2
+    return density * 4.0 / 3.0 * np.pi * radii**3
 
 
 def box_walls(p, dim, lo, hi):
     """Add the 2*dim sides of the box as fixed boundaries of material 'wall'."""
     if dim == 2:
-        c = [np.array([lo[0], lo[1]]), np.array([hi[0], lo[1]]),
-             np.array([hi[0], hi[1]]), np.array([lo[0], hi[1]])]
+        c = [np.array([lo[0], lo[1]]), np.array([hi[0], lo[1]]), np.array([hi[0], hi[1]]), np.array([lo[0], hi[1]])]
         for i in range(4):
             p.add_boundary_segment(c[i], c[(i + 1) % 4], "wall", "wall")
         return
@@ -134,8 +134,7 @@ def box_walls(p, dim, lo, hi):
         u, v = [k for k in range(3) if k != axis]
         for side in (lo[axis], hi[axis]):
             q = []
-            for a, b in ((lo[u], lo[v]), (hi[u], lo[v]),
-                         (hi[u], hi[v]), (lo[u], hi[v])):
+            for a, b in ((lo[u], lo[v]), (hi[u], lo[v]), (hi[u], hi[v]), (lo[u], hi[v])):
                 x = np.empty(3)
                 x[axis], x[u], x[v] = side, a, b
                 q.append(x)
@@ -145,14 +144,16 @@ def box_walls(p, dim, lo, hi):
 
 def build_problem(case, alert=None):
     from migflow import scontact
+
     dim = case["dim"]
     x, r = case["positions"], case["radii"]
     m = grain_masses(dim, r, case["density"])
     a = case["inertia_factor"]
     p = scontact.ParticleProblem(dim)
     for xi, ri, mi in zip(x, r, m):
-        p.add_particle(np.array(xi, dtype=np.float64), float(ri), float(mi),
-                       "grain", inverse_inertia=1.0 / (a * mi * ri * ri))
+        p.add_particle(
+            np.array(xi, dtype=np.float64), float(ri), float(mi), "grain", inverse_inertia=1.0 / (a * mi * ri * ri)
+        )
     box_walls(p, dim, case["box_lo"], case["box_hi"])
     p.set_friction_coefficient(case["mu_grains"], "grain", "grain")
     p.set_friction_coefficient(case["mu_walls"], "grain", "wall")
@@ -175,6 +176,7 @@ class _StdoutLog:
     def __init__(self):
         import ctypes
         import tempfile
+
         self._libc = ctypes.CDLL(None)
         self._file = tempfile.TemporaryFile()
         sys.stdout.flush()
@@ -203,9 +205,9 @@ class _StdoutLog:
 QUEUE_WARNING = "Convergence of the queue not reached"
 
 
-def run(case, mode="iterate", max_nsub=8, alert=None, quiet=False,
-        time_budget=None):
+def run(case, mode="iterate", max_nsub=8, alert=None, quiet=False, time_budget=None):
     from migflow import time_integration
+
     p, forces = build_problem(case, alert)
     dt, tol = case["dt"], case["tolerance"]
     lo, hi, r = case["box_lo"], case["box_hi"], case["radii"]
@@ -215,14 +217,13 @@ def run(case, mode="iterate", max_nsub=8, alert=None, quiet=False,
             return bool(p.iterate(dt, forces, tol=tol, force_motion=1))
         # _advance_particles returns the number of sub-steps; convergence
         # of the last sub-step is not returned, so report sub-steps > 1.
-        nsub = time_integration._advance_particles(
-            p, forces, dt, 1, tol, max_nsub=max_nsub)
+        nsub = time_integration._advance_particles(p, forces, dt, 1, tol, max_nsub=max_nsub)
         return nsub
 
     initial_overlap = max_overlap(case["positions"], r, lo, hi)
-    rec = {k: [] for k in ("seconds", "converged", "solves", "contacts",
-                           "overlap", "failures", "nsub", "cpu",
-                           "t_solve")}
+    rec = {
+        k: [] for k in ("seconds", "converged", "solves", "contacts", "overlap", "failures", "nsub", "cpu", "t_solve")
+    }
     warmup_failures = 0
     nsteps = case["n_warmup"] + case["n_steps"]
     log = _StdoutLog()
@@ -230,8 +231,7 @@ def run(case, mode="iterate", max_nsub=8, alert=None, quiet=False,
     stopped_early = None
     try:
         for i in range(nsteps):
-            if (time_budget is not None and rec["seconds"]
-                    and time.perf_counter() - start > time_budget):
+            if time_budget is not None and rec["seconds"] and time.perf_counter() - start > time_budget:
                 stopped_early = len(rec["seconds"])
                 break
             c0 = time.process_time()
@@ -244,8 +244,7 @@ def run(case, mode="iterate", max_nsub=8, alert=None, quiet=False,
             if i < case["n_warmup"]:
                 warmup_failures += nfail
                 if not quiet:
-                    print(f"warm-up {i}: {t1 - t0:.4g} s, queue failures "
-                          f"{nfail}", file=sys.stderr, flush=True)
+                    print(f"warm-up {i}: {t1 - t0:.4g} s, queue failures {nfail}", file=sys.stderr, flush=True)
                 continue
             ncont = len(p.contacts())
             rec["seconds"].append(t1 - t0)
@@ -255,19 +254,20 @@ def run(case, mode="iterate", max_nsub=8, alert=None, quiet=False,
             # iterate: converged iff the queue emptied. split: iff the
             # splitting ended converged (no forced motion, which MigFlow's
             # time_integration announces with "Moving Particles ...").
-            rec["converged"].append(bool(res) and nfail == 0
-                                    if mode == "iterate" else
-                                    "Moving Particles" not in txt)
+            rec["converged"].append(bool(res) and nfail == 0 if mode == "iterate" else "Moving Particles" not in txt)
             rec["solves"].append(int(p.get_iters_contacts_solve()))
             rec["t_solve"].append(float(p.get_time_contacts_solve()))
             rec["contacts"].append(int(ncont))
             rec["overlap"].append(max_overlap(p.position(), r, lo, hi))
             if not quiet:
-                print(f"step {i - case['n_warmup']}: {t1 - t0:.4g} s, "
-                      f"queue failures {nfail}, sub-steps {rec['nsub'][-1]}, "
-                      f"solves {rec['solves'][-1]}, contacts {ncont}, "
-                      f"overlap {rec['overlap'][-1]:.3g} m", file=sys.stderr,
-                      flush=True)
+                print(
+                    f"step {i - case['n_warmup']}: {t1 - t0:.4g} s, "
+                    f"queue failures {nfail}, sub-steps {rec['nsub'][-1]}, "
+                    f"solves {rec['solves'][-1]}, contacts {ncont}, "
+                    f"overlap {rec['overlap'][-1]:.3g} m",
+                    file=sys.stderr,
+                    flush=True,
+                )
     finally:
         log.close()
     sweeps = [s / c if c else 0.0 for s, c in zip(rec["solves"], rec["contacts"])]
@@ -296,28 +296,37 @@ def run(case, mode="iterate", max_nsub=8, alert=None, quiet=False,
         "migflow_time_solve_all": rec["t_solve"],
         "median_sweeps": float(np.median(sweeps)),
         "settings": {
-            "code": "MigFlow scontact", "version": _migflow_version(),
-            "mode": mode, "max_nsub": max_nsub if mode == "split" else None,
-            "alert": p.contact_detection_d, "tolerance_m": tol,
-            "mu_grains": case["mu_grains"], "mu_walls": case["mu_walls"],
-            "inertia_factor": case["inertia_factor"], "rotations": True,
-            "use_queue": "default (on)", "n_warmup": case["n_warmup"],
+            "code": "MigFlow scontact",
+            "version": _migflow_version(),
+            "mode": mode,
+            "max_nsub": max_nsub if mode == "split" else None,
+            "alert": p.contact_detection_d,
+            "tolerance_m": tol,
+            "mu_grains": case["mu_grains"],
+            "mu_walls": case["mu_walls"],
+            "inertia_factor": case["inertia_factor"],
+            "rotations": True,
+            "use_queue": "default (on)",
+            "n_warmup": case["n_warmup"],
             "n_steps": case["n_steps"],
             "threads": os.environ.get("MKL_NUM_THREADS", "unset"),
         },
         "stopped_early_after": stopped_early,
-        "notes": ("MigFlow scontact, tol = absolute zeta [m]; alert = "
-                  f"{p.contact_detection_d:.3g} m; rotations and friction on; "
-                  "mode " + mode + ("" if mode == "iterate" else
-                  f" (_advance_particles, max_nsub {max_nsub})") +
-                  "; a step is converged when MigFlow printed no 'Convergence"
-                  " of the queue not reached' during it (queue_failures_all "
-                  "counts them; in split mode a failure triggers the "
-                  "splitting, n_substeps_all); contact_solves_all = "
-                  "get_iters_contacts_solve() of the last iterate call "
-                  "(single contact solves; sweeps = solves/contacts, "
-                  "contacts = MigFlow's contact list within the alert "
-                  "distance)."),
+        "notes": (
+            "MigFlow scontact, tol = absolute zeta [m]; alert = "
+            f"{p.contact_detection_d:.3g} m; rotations and friction on; "
+            "mode "
+            + mode
+            + ("" if mode == "iterate" else f" (_advance_particles, max_nsub {max_nsub})")
+            + "; a step is converged when MigFlow printed no 'Convergence"
+            " of the queue not reached' during it (queue_failures_all "
+            "counts them; in split mode a failure triggers the "
+            "splitting, n_substeps_all); contact_solves_all = "
+            "get_iters_contacts_solve() of the last iterate call "
+            "(single contact solves; sweeps = solves/contacts, "
+            "contacts = MigFlow's contact list within the alert "
+            "distance)."
+        ),
     }
     return out
 
@@ -325,6 +334,7 @@ def run(case, mode="iterate", max_nsub=8, alert=None, quiet=False,
 def _migflow_version():
     try:
         from importlib.metadata import version
+
         return version("migflow")
     except Exception:
         return "unknown"
@@ -338,21 +348,26 @@ def main(argv=None):
     ap.add_argument("--max-nsub", type=int, default=8)
     ap.add_argument("--alert", type=float, default=None)
     ap.add_argument("--quiet", action="store_true")
-    ap.add_argument("--time-budget", type=float, default=None,
-                    help="stop timing (keeping >= 1 timed step) once this "
-                    "many wall seconds have passed since the first step; "
-                    "'stopped_early_after' then gives the steps done")
+    ap.add_argument(
+        "--time-budget",
+        type=float,
+        default=None,
+        help="stop timing (keeping >= 1 timed step) once this "
+        "many wall seconds have passed since the first step; "
+        "'stopped_early_after' then gives the steps done",
+    )
     args = ap.parse_args(argv)
     case = read_case(args.case)
-    out = run(case, args.mode, args.max_nsub, args.alert, args.quiet,
-              args.time_budget)
+    out = run(case, args.mode, args.max_nsub, args.alert, args.quiet, args.time_budget)
     with open(args.out, "w") as f:
         json.dump(out, f, indent=1)
-    print(f"{out['dim']}D N={out['n_grains']} tol={out['tolerance']:.3g} m: "
-          f"{out['seconds_per_step']:.4g} s/step (median; CPU "
-          f"{out['cpu_seconds_per_step']:.4g} s), max overlap "
-          f"{out['max_overlap']:.3g} m, not converged "
-          f"{out['n_not_converged']}, median sweeps {out['median_sweeps']:.1f}")
+    print(
+        f"{out['dim']}D N={out['n_grains']} tol={out['tolerance']:.3g} m: "
+        f"{out['seconds_per_step']:.4g} s/step (median; CPU "
+        f"{out['cpu_seconds_per_step']:.4g} s), max overlap "
+        f"{out['max_overlap']:.3g} m, not converged "
+        f"{out['n_not_converged']}, median sweeps {out['median_sweeps']:.1f}"
+    )
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ One function, used on the results of both codes (ours and MigFlow's), so that
 the "max overlap" of the grain benchmark is measured the same way for both.
 Numpy + scipy.spatial.cKDTree only; importable from both venvs.
 """
+
 from __future__ import annotations
 
 import numpy as np

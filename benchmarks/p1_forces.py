@@ -75,8 +75,14 @@ class BodyForce:
         self.g = np.einsum("ak,akj->aj", self.m, mesh.grad[self.active])  # (A, d)
         self.rho, self.eta = float(rho), float(eta)
 
-    def __call__(self, v: np.ndarray, p: np.ndarray, v_old: np.ndarray | None = None, dt: float | None = None,
-                 rate: np.ndarray | None = None):
+    def __call__(
+        self,
+        v: np.ndarray,
+        p: np.ndarray,
+        v_old: np.ndarray | None = None,
+        dt: float | None = None,
+        rate: np.ndarray | None = None,
+    ):
         """Force [N] (2D: per unit depth [N/m]) from nodal velocity v (N, d) [m/s] and
         pressure p (N,) [Pa]; with ``v_old`` and ``dt`` [s] the inertia term of an
         implicit Euler step, (v - v_old)/dt, or with ``rate`` (N, d) [m/s^2] that of

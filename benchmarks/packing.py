@@ -35,15 +35,27 @@ field              shape/type   meaning
 Extra fields (e.g. ``velocities`` (N, dim) [m/s], ``description`` str) may be
 stored too; :func:`read_case` returns every field it finds.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
-REQUIRED = ("dim", "positions", "radii", "density", "box_lo", "box_hi",
-            "gravity", "dt", "tolerance", "mu_grains", "mu_walls",
-            "n_warmup", "n_steps")
-_SCALAR_FLOAT = ("density", "dt", "tolerance", "mu_grains", "mu_walls",
-                 "inertia_factor")
+REQUIRED = (
+    "dim",
+    "positions",
+    "radii",
+    "density",
+    "box_lo",
+    "box_hi",
+    "gravity",
+    "dt",
+    "tolerance",
+    "mu_grains",
+    "mu_walls",
+    "n_warmup",
+    "n_steps",
+)
+_SCALAR_FLOAT = ("density", "dt", "tolerance", "mu_grains", "mu_walls", "inertia_factor")
 _SCALAR_INT = ("dim", "n_warmup", "n_steps")
 
 
@@ -113,9 +125,15 @@ def read_case(path) -> dict:
     return _check(case)
 
 
-def lattice_packing(dim: int, n_grains: int, radius: float,
-                    polydispersity: float = 0.05, seed: int = 0,
-                    aspect=None, lattice: str = "square"):
+def lattice_packing(
+    dim: int,
+    n_grains: int,
+    radius: float,
+    polydispersity: float = 0.05,
+    seed: int = 0,
+    aspect=None,
+    lattice: str = "square",
+):
     """A quick dense-ish packing for tests (not settled).
 
     Grains sit on a square (2D) / cubic (3D) lattice of spacing
@@ -194,21 +212,22 @@ def _hex_packing(dim, n_grains, radius, polydispersity, seed):
         if dim == 2:
             x = 0.5 * h + (k % 2) * 0.5 * h + h * np.arange(m + 1)
             x = x[x <= width - 0.5 * h + 1e-12 * h]
-            layer = np.stack([x, np.full(x.shape, 0.5 * h
-                                         + k * h * np.sqrt(3) / 2)], axis=1)
+            layer = np.stack([x, np.full(x.shape, 0.5 * h + k * h * np.sqrt(3) / 2)], axis=1)
         else:
             nj = int(np.ceil(width / (h * np.sqrt(3) / 2))) + 2
-            i, j = np.meshgrid(np.arange(-2, m + 2), np.arange(-2, nj),
-                               indexing="ij")
+            i, j = np.meshgrid(np.arange(-2, m + 2), np.arange(-2, nj), indexing="ij")
             sx = (k % 3) * 0.5 * h
             sy = (k % 3) * h / (2.0 * np.sqrt(3))
             x = 0.5 * h + i * h + (j % 2) * 0.5 * h + sx
             y = 0.5 * h + j * h * np.sqrt(3) / 2 + sy
-            inside = ((x >= 0.5 * h - 1e-12 * h) & (x <= width - 0.5 * h + 1e-12 * h)
-                      & (y >= 0.5 * h - 1e-12 * h) & (y <= width - 0.5 * h + 1e-12 * h))
+            inside = (
+                (x >= 0.5 * h - 1e-12 * h)
+                & (x <= width - 0.5 * h + 1e-12 * h)
+                & (y >= 0.5 * h - 1e-12 * h)
+                & (y <= width - 0.5 * h + 1e-12 * h)
+            )
             x, y = x[inside], y[inside]
-            layer = np.stack([x, y, np.full(x.shape, 0.5 * h
-                                            + k * h * np.sqrt(2.0 / 3.0))], axis=1)
+            layer = np.stack([x, y, np.full(x.shape, 0.5 * h + k * h * np.sqrt(2.0 / 3.0))], axis=1)
         pts.append(layer)
         count += len(layer)
         k += 1

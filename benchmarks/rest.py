@@ -19,7 +19,6 @@ from flow import CONFIGS, SIZES, stamp
 from gransuspension.scenes import channel_scene
 
 
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dim", type=int, default=3)
@@ -38,7 +37,10 @@ def main():
         sc.solver.set_overlap_limit(limit)
         overlaps = []
         tic = time.process_time()
-        sc.run(t_end=a.t_rest - 0.5 * sc.params["dt"], callback=lambda s, info, o=overlaps: o.append(info.grains.max_overlap))
+        sc.run(
+            t_end=a.t_rest - 0.5 * sc.params["dt"],
+            callback=lambda s, info, o=overlaps: o.append(info.grains.max_overlap),
+        )
         cpu = time.process_time() - tic
         gr = sc.grains
         free = ~gr.fixed

@@ -92,7 +92,9 @@ def build(p, comm):
         per_row = int((WIDTH - 2 * RADIUS) / spacing)
         rows = int(0.4 * HEIGHT / (np.sqrt(3) / 2 * spacing))
         i, j = np.divmod(np.arange(per_row * rows), per_row)
-        x = np.column_stack([RADIUS * 1.01 + spacing * j + 0.5 * spacing * (i % 2), RADIUS * 1.01 + np.sqrt(3) / 2 * spacing * i])
+        x = np.column_stack(
+            [RADIUS * 1.01 + spacing * j + 0.5 * spacing * (i % 2), RADIUS * 1.01 + np.sqrt(3) / 2 * spacing * i]
+        )
         x = x[x[:, 0] < WIDTH - 1.01 * RADIUS]
     else:  # a loose cloud in the upper half, 3 radii apart
         spacing = 3.0 * RADIUS
@@ -173,7 +175,9 @@ def run_case(c, comm=MPI.COMM_WORLD, steps=STEPS):
     if metrics["min_porosity"] is not None:
         metrics["min_porosity"] = round(metrics["min_porosity"], 4)
     out["metrics"] = metrics
-    out["warnings"] = handler.messages[:3] + ([f"... {len(handler.messages) - 3} more"] if len(handler.messages) > 3 else [])
+    out["warnings"] = handler.messages[:3] + (
+        [f"... {len(handler.messages) - 3} more"] if len(handler.messages) > 3 else []
+    )
     return out
 
 
@@ -213,7 +217,9 @@ def main():
             proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1200)
             if proc.returncode != 0 or not tmp.exists():
                 for c in parallel:
-                    results.append({**c, "outcome": "error", "guard": "mpirun", "message": (proc.stdout + proc.stderr)[-2000:]})
+                    results.append(
+                        {**c, "outcome": "error", "guard": "mpirun", "message": (proc.stdout + proc.stderr)[-2000:]}
+                    )
             else:
                 for r in json.loads(tmp.read_text()):
                     results.append(r)
@@ -233,8 +239,10 @@ def main():
 def _row(r):
     m = r.get("metrics", {})
     msg = "" if r["message"] is None else " | " + r["message"][:110]
-    return (f"{r['name']:34s} {r['outcome']:8s} {str(r['guard']):10s} steps {m.get('steps', 0):3d} "
-            f"substeps<={m.get('max_substeps', 0):3d} phi_min {m.get('min_porosity')} {m.get('seconds', 0):6.2f} s{msg}")
+    return (
+        f"{r['name']:34s} {r['outcome']:8s} {str(r['guard']):10s} steps {m.get('steps', 0):3d} "
+        f"substeps<={m.get('max_substeps', 0):3d} phi_min {m.get('min_porosity')} {m.get('seconds', 0):6.2f} s{msg}"
+    )
 
 
 if __name__ == "__main__":

@@ -67,8 +67,9 @@ def main(fluid_density=(1000.0, 2000.0), fluid_viscosity=(1e-3, 0.1), V=(0.032, 
         fm, fs = fits["I_m"], fits["I_s"]
         I_m = analysis.modified_inertial_number(col["P"], gamma_dot, d, rho_p, eta, beta=fm["beta"])
         I_s = analysis.shear_thickening_number(col["P"], gamma_dot, d, rho_p, eta, n=fs["n"], beta=fs["beta"])
-        plain = {k: {q: (v.tolist() if isinstance(v, np.ndarray) else v) for q, v in f.items()}
-                 for k, f in fits.items()}
+        plain = {
+            k: {q: (v.tolist() if isinstance(v, np.ndarray) else v) for q, v in f.items()} for k, f in fits.items()
+        }
         (out / "fits.json").write_text(json.dumps(plain, indent=1))
     else:  # too few runs to fit: the paper's constants
         I_m = analysis.modified_inertial_number(col["P"], gamma_dot, d, rho_p, eta)

@@ -58,9 +58,11 @@ def mean_sem(values) -> tuple[float, float]:
 
 def pm(key: str, digits: int):
     """A column "mean +- standard error" of ``key`` over the seeds."""
+
     def cell(rows):
         m, s = mean_sem([r[key] for r in rows])
         return f"{m:.{digits}f} +- {s:.{digits}f}"
+
     return cell
 
 
@@ -81,37 +83,50 @@ def value(key: str, digits: int, fn=lambda v: v):
 
 #: name -> (CSV, group-by keys, the groups in the table's order (None: sorted), columns (header, cell))
 TABLES = {
-    "velocity": ("velocity_zeta1e-6.csv", ("V",), None, [
-        ("V [mm/s]", value("V", 0, lambda v: 1e3 * v)),
-        ("Fr = V / sqrt(g D)", value("V", 3, lambda v: v / math.sqrt(G * D))),
-        ("drag [N/m]", pm("drag_mean", 0)),
-        ("std in time [N/m]", mean("drag_std", 0)),
-        ("static drag (end of rest) [N/m]", pm("drag_static", 0)),
-        ("F*", pm("Fstar", 2)),
-        ("grain speed beside the cylinder [m/s]", mean("V_measured", 3)),
-        ("converged", smallest("converged_fraction", 3)),
-    ]),
-    "friction": ("friction_zeta1e-6.csv", ("mu_p", "mu_w"),
-                 [(0.3, 0.0), (0.3, 0.1), (0.3, 0.3), (0.3, 0.5), (0.3, 0.6), (0.0, 0.3), (0.1, 0.3), (0.3, 0.3),
-                  (0.5, 0.3)], [  # fmt: skip
-        ("mu_p", value("mu_p", 1)),
-        ("mu_w", value("mu_w", 1)),
-        ("drag [N/m]", pm("drag_mean", 0)),
-        ("static drag [N/m]", pm("drag_static", 0)),
-        ("P [Pa]", pm("P", 0)),
-        ("F*", pm("Fstar", 2)),
-        ("converged", smallest("converged_fraction", 3)),
-    ]),
-    "fluids": ("fluids2d_zeta1e-6.csv", ("fluid_viscosity", "V"), None, [
-        ("eta [Pa s]", value("fluid_viscosity", 3)),
-        ("V [mm/s]", value("V", 0, lambda v: 1e3 * v)),
-        ("Re = rho_f V D / eta", mean("Re", 0)),
-        ("drag [N/m]", pm("drag_mean", 0)),
-        ("P [Pa]", pm("P", 0)),
-        ("F*", pm("Fstar", 2)),
-        ("I_m (beta = 39.9)", mean("I_m", 3)),
-        ("converged", smallest("converged_fraction", 3)),
-    ]),
+    "velocity": (
+        "velocity_zeta1e-6.csv",
+        ("V",),
+        None,
+        [
+            ("V [mm/s]", value("V", 0, lambda v: 1e3 * v)),
+            ("Fr = V / sqrt(g D)", value("V", 3, lambda v: v / math.sqrt(G * D))),
+            ("drag [N/m]", pm("drag_mean", 0)),
+            ("std in time [N/m]", mean("drag_std", 0)),
+            ("static drag (end of rest) [N/m]", pm("drag_static", 0)),
+            ("F*", pm("Fstar", 2)),
+            ("grain speed beside the cylinder [m/s]", mean("V_measured", 3)),
+            ("converged", smallest("converged_fraction", 3)),
+        ],
+    ),
+    "friction": (
+        "friction_zeta1e-6.csv",
+        ("mu_p", "mu_w"),
+        [(0.3, 0.0), (0.3, 0.1), (0.3, 0.3), (0.3, 0.5), (0.3, 0.6), (0.0, 0.3), (0.1, 0.3), (0.3, 0.3), (0.5, 0.3)],
+        [  # fmt: skip
+            ("mu_p", value("mu_p", 1)),
+            ("mu_w", value("mu_w", 1)),
+            ("drag [N/m]", pm("drag_mean", 0)),
+            ("static drag [N/m]", pm("drag_static", 0)),
+            ("P [Pa]", pm("P", 0)),
+            ("F*", pm("Fstar", 2)),
+            ("converged", smallest("converged_fraction", 3)),
+        ],
+    ),
+    "fluids": (
+        "fluids2d_zeta1e-6.csv",
+        ("fluid_viscosity", "V"),
+        None,
+        [
+            ("eta [Pa s]", value("fluid_viscosity", 3)),
+            ("V [mm/s]", value("V", 0, lambda v: 1e3 * v)),
+            ("Re = rho_f V D / eta", mean("Re", 0)),
+            ("drag [N/m]", pm("drag_mean", 0)),
+            ("P [Pa]", pm("P", 0)),
+            ("F*", pm("Fstar", 2)),
+            ("I_m (beta = 39.9)", mean("I_m", 3)),
+            ("converged", smallest("converged_fraction", 3)),
+        ],
+    ),
 }
 
 
@@ -125,12 +140,16 @@ def table_water_force() -> str:
     drag, the static drag, the fluid's own force (mean over the window, its
     standard deviation in time) and its share of the drag."""
     wet = by_seed("water2d_zeta1e-6.csv")
-    lines = ["| seed | drag [N/m] | static drag [N/m] | fluid's own force [N/m] | its std [N/m] | of the drag |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| seed | drag [N/m] | static drag [N/m] | fluid's own force [N/m] | its std [N/m] | of the drag |",
+        "|---|---|---|---|---|---|",
+    ]
     for k in sorted(wet):
         r = wet[k]
-        lines.append(f"| {k} | {r['drag_mean']:.0f} | {r['drag_static']:.0f} | {r['fluid_force_mean']:.2f} | "
-                     f"{r['fluid_force_std']:.1f} | {100 * r['fluid_force_mean'] / r['drag_mean']:.2f} % |")
+        lines.append(
+            f"| {k} | {r['drag_mean']:.0f} | {r['drag_static']:.0f} | {r['fluid_force_mean']:.2f} | "
+            f"{r['fluid_force_std']:.1f} | {100 * r['fluid_force_mean'] / r['drag_mean']:.2f} % |"
+        )
     return "\n".join(lines)
 
 
@@ -141,22 +160,28 @@ def table_dry_water() -> str:
     seeds = sorted(set(dry) & set(wet))
     if not seeds:
         raise ValueError("table dry_water: no seed run both dry and in water")
-    lines = ["| seed | drag dry / water [N/m] | ratio | static drag dry / water [N/m] | P dry / water [Pa] "
-             "| ratio of P |", "|---|---|---|---|---|---|"]
+    lines = [
+        "| seed | drag dry / water [N/m] | ratio | static drag dry / water [N/m] | P dry / water [Pa] | ratio of P |",
+        "|---|---|---|---|---|---|",
+    ]
     for k in seeds:
         d, w = dry[k], wet[k]
-        lines.append(f"| {k} | {d['drag_mean']:.0f} / {w['drag_mean']:.0f} | {w['drag_mean'] / d['drag_mean']:.2f} | "
-                     f"{d['drag_static']:.0f} / {w['drag_static']:.0f} | {d['P']:.0f} / {w['P']:.0f} | "
-                     f"{w['P'] / d['P']:.2f} |")
+        lines.append(
+            f"| {k} | {d['drag_mean']:.0f} / {w['drag_mean']:.0f} | {w['drag_mean'] / d['drag_mean']:.2f} | "
+            f"{d['drag_static']:.0f} / {w['drag_static']:.0f} | {d['P']:.0f} / {w['P']:.0f} | "
+            f"{w['P'] / d['P']:.2f} |"
+        )
     rd = mean_sem([wet[k]["drag_mean"] / dry[k]["drag_mean"] for k in seeds])
     rp = mean_sem([wet[k]["P"] / dry[k]["P"] for k in seeds])
 
     def avg(src, key):
         return mean_sem([src[k][key] for k in seeds])[0]
 
-    lines.append(f"| mean | {avg(dry, 'drag_mean'):.0f} / {avg(wet, 'drag_mean'):.0f} | {rd[0]:.2f} +- {rd[1]:.2f} | "
-                 f"{avg(dry, 'drag_static'):.0f} / {avg(wet, 'drag_static'):.0f} | {avg(dry, 'P'):.0f} / "
-                 f"{avg(wet, 'P'):.0f} | {rp[0]:.2f} +- {rp[1]:.2f} |")
+    lines.append(
+        f"| mean | {avg(dry, 'drag_mean'):.0f} / {avg(wet, 'drag_mean'):.0f} | {rd[0]:.2f} +- {rd[1]:.2f} | "
+        f"{avg(dry, 'drag_static'):.0f} / {avg(wet, 'drag_static'):.0f} | {avg(dry, 'P'):.0f} / "
+        f"{avg(wet, 'P'):.0f} | {rp[0]:.2f} +- {rp[1]:.2f} |"
+    )
     return "\n".join(lines)
 
 

@@ -29,20 +29,35 @@ CHANNEL_2D = {"dim": 2, "tolerance": 1e-6, "t_flow": 2.0, "transient": 0.5}
 #: name -> (CSV file in docs/data, grid, seeds, fixed parameters)
 SWEEPS = {
     # section 2: the dry drag against V
-    "velocity": ("velocity_zeta1e-6.csv", {"V": [0.032, 0.064, 0.128]}, [0, 1, 2],
-                 {**CHANNEL_2D, "t_rest": 1.5}),
+    "velocity": ("velocity_zeta1e-6.csv", {"V": [0.032, 0.064, 0.128]}, [0, 1, 2], {**CHANNEL_2D, "t_rest": 1.5}),
     # section 5: the drag against the friction coefficients
-    "friction": ("friction_zeta1e-6.csv",
-                 {"mu_p": [0.3], "mu_w": [0.0, 0.1, 0.3, 0.5, 0.6]}, [0, 1], {**CHANNEL_2D, "t_rest": 1.5}),
-    "friction_mu_p": ("friction_zeta1e-6.csv", {"mu_p": [0.0, 0.1, 0.5], "mu_w": [0.3]}, [0, 1],
-                      {**CHANNEL_2D, "t_rest": 1.5}),
+    "friction": (
+        "friction_zeta1e-6.csv",
+        {"mu_p": [0.3], "mu_w": [0.0, 0.1, 0.3, 0.5, 0.6]},
+        [0, 1],
+        {**CHANNEL_2D, "t_rest": 1.5},
+    ),
+    "friction_mu_p": (
+        "friction_zeta1e-6.csv",
+        {"mu_p": [0.0, 0.1, 0.5], "mu_w": [0.3]},
+        [0, 1],
+        {**CHANNEL_2D, "t_rest": 1.5},
+    ),
     # sections 3-4: the 2D channel in water and dry, the same seeds, 4 s of rest
-    "water2d": ("water2d_zeta1e-6.csv", {"fluid_density": [1000.0], "fluid_viscosity": [1e-3]}, [0, 1, 2],
-                {**CHANNEL_2D, "t_rest": 4.0}),
+    "water2d": (
+        "water2d_zeta1e-6.csv",
+        {"fluid_density": [1000.0], "fluid_viscosity": [1e-3]},
+        [0, 1, 2],
+        {**CHANNEL_2D, "t_rest": 4.0},
+    ),
     "dry2d": ("dry2d_zeta1e-6.csv", {"V": [0.064]}, [0, 1, 2], {**CHANNEL_2D, "t_rest": 4.0}),
     # section 6 (Fig. 10): the immersed drag against the fluid's viscosity and the bed velocity
-    "fluids2d": ("fluids2d_zeta1e-6.csv", {"fluid_viscosity": [1e-3, 1e-2, 1e-1], "V": [0.032, 0.064, 0.128]},
-                 [0], {**CHANNEL_2D, "t_rest": 1.5, "fluid_density": 1000.0}),
+    "fluids2d": (
+        "fluids2d_zeta1e-6.csv",
+        {"fluid_viscosity": [1e-3, 1e-2, 1e-1], "V": [0.032, 0.064, 0.128]},
+        [0],
+        {**CHANNEL_2D, "t_rest": 1.5, "fluid_density": 1000.0},
+    ),
 }
 
 

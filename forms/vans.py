@@ -120,8 +120,18 @@ import typing
 
 import ufl
 
-__all__ = ["TIME_SCHEMES", "VANSForms", "Outlet", "SolidFlux", "bdf2_coefficients", "schur_approximation",
-           "split_velocity_pressure", "stabilisation", "vans_step", "viscous_stress_form"]
+__all__ = [
+    "TIME_SCHEMES",
+    "VANSForms",
+    "Outlet",
+    "SolidFlux",
+    "bdf2_coefficients",
+    "schur_approximation",
+    "split_velocity_pressure",
+    "stabilisation",
+    "vans_step",
+    "viscous_stress_form",
+]
 
 #: the time schemes of the momentum equation (:func:`bdf2_coefficients`)
 TIME_SCHEMES = ("bdf2", "euler")
@@ -510,8 +520,9 @@ def vans_step(
 
     a_schur = None
     if pressure_space is not None:
-        a_schur = continuity_scale * schur_approximation(pressure_space, phi, rho, eta, dt / c0, tau, h, dx, outlets,
-                                                         drag)
+        a_schur = continuity_scale * schur_approximation(
+            pressure_space, phi, rho, eta, dt / c0, tau, h, dx, outlets, drag
+        )
     return VANSForms(a, L, a_schur, mass_source, subscale_new)
 
 

@@ -142,9 +142,11 @@ def _h5py():
     try:
         import h5py
     except (ImportError, ValueError) as e:
-        raise CheckpointError(f"checkpoints need h5py, which does not load ({type(e).__name__}: {e}); with "
-                              "dolfinx loaded first its HDF5 must be h5py's (h5py<3.16: HDF5 1.14, as "
-                              "dolfinx-solver's)") from None
+        raise CheckpointError(
+            f"checkpoints need h5py, which does not load ({type(e).__name__}: {e}); with "
+            "dolfinx loaded first its HDF5 must be h5py's (h5py<3.16: HDF5 1.14, as "
+            "dolfinx-solver's)"
+        ) from None
     return h5py
 
 
@@ -406,8 +408,10 @@ def _read_tree(path: Path, manifest: dict) -> dict:
             fmt, rank, ranks = (h.attrs.get(k) for k in ("format", "rank", "ranks"))
             fmt, rank, ranks = (None if v is None else v.item() for v in (fmt, rank, ranks))
             if (fmt, rank, ranks) != (FORMAT, r, len(files)):
-                raise CheckpointError(f"checkpoint {str(path)!r}: {f.name} of layout version {fmt!r} (rank {rank!r} "
-                                      f"of {ranks!r}), this version reads {FORMAT} only (rank {r} of {len(files)})")
+                raise CheckpointError(
+                    f"checkpoint {str(path)!r}: {f.name} of layout version {fmt!r} (rank {rank!r} "
+                    f"of {ranks!r}), this version reads {FORMAT} only (rank {r} of {len(files)})"
+                )
             if r == 0:
                 root = h
                 state = read_tree(h["state"], keyed)

@@ -62,8 +62,9 @@ def add_options(parser: argparse.ArgumentParser, main: Callable, options: Mappin
         flag = "--" + name.replace("_", "-")
         if isinstance(spec, tuple):
             kind, text = spec
-            parser.add_argument(flag, dest=name, type=kind, default=None,
-                                help=f"{text} (default: the demo's or the scene's)")
+            parser.add_argument(
+                flag, dest=name, type=kind, default=None, help=f"{text} (default: the demo's or the scene's)"
+            )
             continue
         param = params.get(name)
         if param is None or param.default is inspect.Parameter.empty:

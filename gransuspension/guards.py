@@ -117,8 +117,9 @@ class Guards:
         if not (isinstance(self.max_unconverged, (int, np.integer)) and self.max_unconverged >= 0):
             raise ValueError(f"Guards.max_unconverged={self.max_unconverged!r}: allowed an integer >= 0")
         if self.max_overlap is not None and not (math.isfinite(self.max_overlap) and self.max_overlap >= 0):
-            raise ValueError(f"Guards.max_overlap={self.max_overlap!r}: allowed a number >= 0 (fraction of r_min) "
-                             "or None")
+            raise ValueError(
+                f"Guards.max_overlap={self.max_overlap!r}: allowed a number >= 0 (fraction of r_min) or None"
+            )
         factor = self.max_speed_factor
         if factor is not None and not (math.isfinite(factor) and factor >= 0):
             raise ValueError(f"Guards.max_speed_factor={self.max_speed_factor!r}: allowed a number >= 0 or None")

@@ -110,8 +110,10 @@ class PVDSeries:
     def add(self, time: float, filename: str) -> None:
         self.entries.append((float(time), filename))
         body = "".join(f'<DataSet timestep="{t:.12g}" part="0" file="{f}"/>\n' for t, f in self.entries)
-        text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
-                f"<Collection>\n{body}</Collection>\n</VTKFile>\n")
+        text = (
+            '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+            f"<Collection>\n{body}</Collection>\n</VTKFile>\n"
+        )
         tmp = self.path.with_name(self.path.name + ".tmp")
         tmp.write_text(text)
         os.replace(tmp, self.path)

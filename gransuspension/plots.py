@@ -348,4 +348,3 @@ def plot_shear_velocity(axes_xy, shear_rate, path, *, profiles: dict | None = No
         ax2.legend(fontsize=8)
     fig.tight_layout()
     return _save(fig, path)
-

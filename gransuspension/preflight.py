@@ -118,8 +118,12 @@ def _crowding(ck: Checks, gs, fluid, tolerance: float) -> bool:
         pairs = [(a, b) for a, b in pairs if not (gr.fixed[a] and gr.fixed[b])]
         if pairs:
             a, b = sorted(pairs[0])
-            ck.error(f"grains.x[{b}]", gr.x[b], f"a position other than grain {a}'s",
-                     f"grains {a} and {b} are at the same point (no contact normal); {len(pairs)} such pair(s)")
+            ck.error(
+                f"grains.x[{b}]",
+                gr.x[b],
+                f"a position other than grain {a}'s",
+                f"grains {a} and {b} are at the same point (no contact normal); {len(pairs)} such pair(s)",
+            )
             found = True
     free = ~gr.fixed
     if free.sum() > 1:
@@ -199,8 +203,11 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
                 ck.grain_density("grain density", gr.m[free] / gr.volume[free])
         nmat = int(gr.material.max()) + 1
         if gs.friction.shape[0] > 1 and nmat > gs.friction.shape[0]:
-            ck.error("grains.material", nmat - 1,
-                     f"a material index below {gs.friction.shape[0]} (the friction table's size)")
+            ck.error(
+                "grains.material",
+                nmat - 1,
+                f"a material index below {gs.friction.shape[0]} (the friction table's size)",
+            )
     ck.gravity("gravity", gs.gravity, dim)
     ck.tolerance("tolerance", gs.tolerance, r_min)
     ck.friction("friction", gs.friction)
@@ -233,12 +240,13 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
                 text = (f"{len(out)} grain(s) (e.g. grain {int(out[0])} at {gr.x[out[0]].tolist()} m) are outside the "
                         f"bounding box of the boundaries [{box[0].tolist()}, {box[1].tolist()}] m")  # fmt: skip
                 if strict:
-                    ck.error(f"grains.x[{int(out[0])}]", gr.x[out[0]], "a position inside the boundaries' bounding box",
-                             text)
+                    ck.error(
+                        f"grains.x[{int(out[0])}]", gr.x[out[0]], "a position inside the boundaries' bounding box", text
+                    )
                 else:
                     ck.warn(text)
         crowded = _crowding(ck, gs, sim.fluid, overlap_tolerance)
-        for text, depth in ([] if crowded else _overlaps(gs, overlap_tolerance)):
+        for text, depth in [] if crowded else _overlaps(gs, overlap_tolerance):
             if strict or gs.overlap_recovery > 0:
                 ck.error("grain positions", f"overlap {depth:.0%}", f"overlaps up to {overlap_tolerance:.0%} of the "
                          "smaller radius" + ("" if strict else f" with overlap_recovery={gs.overlap_recovery:g} "
@@ -262,9 +270,11 @@ def validate_simulation(sim, *, overlap_tolerance: float = OVERLAP_TOLERANCE, st
             if n and getattr(sim, "kernel", "smooth") == "cell":
                 h_min, _ = fluid_cell_size(fl)
                 if h_min < 4.0 * float(gr.r.max()):
-                    ck.warn(f"the smallest fluid cell ({h_min:.3g} m) is less than two grain diameters "
-                            f"({4 * float(gr.r.max()):.3g} m): with kernel='cell' the porosity may be clamped there "
-                            "(the cell kernel needs cells several grain diameters wide; kernel='smooth' does not)")
+                    ck.warn(
+                        f"the smallest fluid cell ({h_min:.3g} m) is less than two grain diameters "
+                        f"({4 * float(gr.r.max()):.3g} m): with kernel='cell' the porosity may be clamped there "
+                        "(the cell kernel needs cells several grain diameters wide; kernel='smooth' does not)"
+                    )
             if abs(fl.t - gs.time) > 1e-12 * max(1.0, abs(gs.time)):
                 ck.error("fluid time", fl.t, f"the grains' time {gs.time!r} s")
     if not ck.number("min_porosity", sim.min_porosity):

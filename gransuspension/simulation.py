@@ -574,8 +574,9 @@ class Simulation:
             "last": self.last,
             "last_dt": self._last_dt,
             **self.watch.state_dict(),  # unconverged_run, speed_scale, warning_counts
-            "writer": self.outputs.state_dict() if self.outputs is not None else {"grain_writer": None,
-                                                                                 "written": False},
+            "writer": self.outputs.state_dict()
+            if self.outputs is not None
+            else {"grain_writer": None, "written": False},
         }
 
     def attach(self, name: str, obj) -> None:
@@ -713,8 +714,9 @@ class Simulation:
         ck_path, state = found
         changed = _ckpt.compare_fingerprints(state["fingerprint"], self._fingerprint)
         if changed and on_change == "raise":
-            raise _ckpt.CheckpointError(f"restart from {ck_path}: the scene's parameters changed: "
-                                        + "; ".join(changed))
+            raise _ckpt.CheckpointError(
+                f"restart from {ck_path}: the scene's parameters changed: " + "; ".join(changed)
+            )
         try:
             self.load_state_dict(state["state"])
         except ValueError as e:

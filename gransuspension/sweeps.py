@@ -313,6 +313,7 @@ def run_sweep(
 
     old_term = None
     if threading.current_thread() is threading.main_thread():
+
         def _term(signum, frame):  # a SIGTERM stops the workers too (via the finally below)
             raise SystemExit(128 + signum)
 

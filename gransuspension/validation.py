@@ -108,8 +108,9 @@ def shown(value, limit: int = 60) -> str:
     return t if len(t) <= limit else t[: limit - 3] + "..."
 
 
-def real_array(name: str, value, *, shape=None, unit: str = "", finite: bool = True, integer: bool = False,
-               logical: bool = False) -> np.ndarray:
+def real_array(
+    name: str, value, *, shape=None, unit: str = "", finite: bool = True, integer: bool = False, logical: bool = False
+) -> np.ndarray:
     """``value`` as a NumPy array of real numbers (float; int64 with
     ``integer``; bool with ``logical``), or :class:`ValidationError` naming
     ``name`` and the value. Nothing is converted from text: a string where a
@@ -164,8 +165,17 @@ def invalid(name: str, value, allowed: str, hint: str = "") -> ValidationError:
     return ValidationError([Problem(name, shown(value, 200), allowed, hint)])
 
 
-def number(name: str, value, lo=None, hi=None, *, lo_open: bool = False, hi_open: bool = False, unit: str = "",
-           integer: bool = False) -> float | int:
+def number(
+    name: str,
+    value,
+    lo=None,
+    hi=None,
+    *,
+    lo_open: bool = False,
+    hi_open: bool = False,
+    unit: str = "",
+    integer: bool = False,
+) -> float | int:
     """``value`` as a finite float (``integer``: an int) in [lo, hi] (``lo_open``,
     ``hi_open``: the open end), or :class:`ValidationError` naming ``name``, the
     value and the allowed range with its ``unit``. Never read from text
@@ -175,8 +185,12 @@ def number(name: str, value, lo=None, hi=None, *, lo_open: bool = False, hi_open
     ends = [] if lo is None else [f"> {lo}" if lo_open else f">= {lo}"]
     ends += [] if hi is None else [f"< {hi}" if hi_open else f"<= {hi}"]
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise invalid(name, value, f"a finite {kind} {' and '.join(ends)}{u}".replace("  ", " ").rstrip(),
-                      "numbers are not read from text" if isinstance(value, str) else "")
+        raise invalid(
+            name,
+            value,
+            f"a finite {kind} {' and '.join(ends)}{u}".replace("  ", " ").rstrip(),
+            "numbers are not read from text" if isinstance(value, str) else "",
+        )
     v = float(value)
     if integer and math.isfinite(v) and v != int(v):
         raise invalid(name, value, "an integer")

@@ -11,5 +11,13 @@ from gransuspension.meshes.cylinder_scenes import hopper_with_cylinder, vertical
 from gransuspension.meshes.dfg import dfg_2d, dfg_3d
 from gransuspension.meshes.drop_box import drop_box
 
-__all__ = ["box", "channel_cylinder_2d", "channel_cylinder_3d", "dfg_2d", "dfg_3d", "drop_box", "hopper_with_cylinder",
-           "vertical_channel"]
+__all__ = [
+    "box",
+    "channel_cylinder_2d",
+    "channel_cylinder_3d",
+    "dfg_2d",
+    "dfg_3d",
+    "drop_box",
+    "hopper_with_cylinder",
+    "vertical_channel",
+]

@@ -25,13 +25,29 @@ def dfg_2d(h: float, h_cylinder: float | None = None, path=None, *, grading: flo
     """The 2D DFG channel with the cylinder, sizes ``h`` [m] far and ``h_cylinder``
     [m] on the cylinder (default h / 4); written to ``path`` (.msh) when given.
     Returns ``{"vertices": n}``."""
-    return channel_cylinder_2d(h, path, length=2.2, width=HEIGHT, diameter=DIAMETER, center=(0.2, 0.2),
-                               h_cylinder=h / 4 if h_cylinder is None else h_cylinder, grading=grading)
+    return channel_cylinder_2d(
+        h,
+        path,
+        length=2.2,
+        width=HEIGHT,
+        diameter=DIAMETER,
+        center=(0.2, 0.2),
+        h_cylinder=h / 4 if h_cylinder is None else h_cylinder,
+        grading=grading,
+    )
 
 
 def dfg_3d(h: float, h_cylinder: float | None = None, path=None, *, grading: float = 0.3) -> dict[str, int]:
     """The 3D DFG box with the cylinder along z (case 3D-1Z), sizes ``h`` [m] far
     and ``h_cylinder`` [m] on the cylinder (default h / 3)."""
-    return channel_cylinder_3d(h, path, length=2.5, width=HEIGHT, depth=HEIGHT, diameter=DIAMETER,
-                               center=(0.5, 0.2), h_cylinder=h / 3 if h_cylinder is None else h_cylinder,
-                               grading=grading)
+    return channel_cylinder_3d(
+        h,
+        path,
+        length=2.5,
+        width=HEIGHT,
+        depth=HEIGHT,
+        diameter=DIAMETER,
+        center=(0.5, 0.2),
+        h_cylinder=h / 3 if h_cylinder is None else h_cylinder,
+        grading=grading,
+    )

@@ -106,18 +106,14 @@ def _body_force(ex: Exact, eta: float, extrapolation, newton: bool):
         convection = ufl.div(ufl.outer(v1, adv / phi))
         if newton:
             convection = convection + ufl.div(ufl.outer(adv, v1 / phi)) - ufl.div(ufl.outer(adv, adv / phi))
-        return (
-            RHO * (v1 - v0) / dt
-            + RHO * convection
-            - visc
-            + phi * ufl.grad(p1)
-        )
+        return RHO * (v1 - v0) / dt + RHO * convection - visc + phi * ufl.grad(p1)
 
     return force
 
 
-def run_mms(dim: int, h: float, comm=MPI.COMM_WORLD, solver: str = "direct", eta=None, dt=None,
-            time_scheme: str = "bdf2"):
+def run_mms(
+    dim: int, h: float, comm=MPI.COMM_WORLD, solver: str = "direct", eta=None, dt=None, time_scheme: str = "bdf2"
+):
     """Run STEPS steps of ``dt`` [s] on the unit square/cube meshed with size ``h``,
     viscosity ``eta`` [Pa s] (defaults: PARAMETERS[dim]), with the fluid's
     ``time_scheme``.
@@ -181,9 +177,7 @@ def run_mms(dim: int, h: float, comm=MPI.COMM_WORLD, solver: str = "direct", eta
 
 def rates(results, key):
     """Observed convergence rates log(e_i/e_{i+1}) / log(h_i/h_{i+1})."""
-    return [
-        float(np.log(a[key] / b[key]) / np.log(a["h"] / b["h"])) for a, b in zip(results, results[1:])
-    ]
+    return [float(np.log(a[key] / b[key]) / np.log(a["h"] / b["h"])) for a, b in zip(results, results[1:])]
 
 
 if __name__ == "__main__":  # quick look: python tests/fluid_mms.py 2

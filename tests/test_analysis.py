@@ -370,7 +370,9 @@ def test_every_plot_writes_png_and_pdf(tmp_path):
     F = np.exp(-mw) * (1 + mp)
     out.append(plots.plot_drag_friction(mp, mw, F, tmp_path / "fig8"))
     out.append(plots.plot_fstar_friction(mp, mw, F, tmp_path / "fig9", fits={0.15: (1.0, 0.5, 10.0, 0.1)}))
-    series = {"rho_f=1000": {"Fstar": [1.0, 1.2, 2.0], "V": V, "Re": [1, 10, 100], "I_m": [0.1, 0.3, 1], "I_s": [0.2, 0.5, 2]}}
+    series = {
+        "rho_f=1000": {"Fstar": [1.0, 1.2, 2.0], "V": V, "Re": [1, 10, 100], "I_m": [0.1, 0.3, 1], "I_s": [0.2, 0.5, 2]}
+    }
     out.append(plots.plot_fstar_dimensionless(series, tmp_path / "fig10", power_laws={"I_m": (2.0, 0.5)}))
     gam = an.shear_rate_grid(np.column_stack([grid.points[:, 1] ** 2, 0 * grid.points[:, 0]]), grid.shape, grid.spacing)
     out.append(plots.plot_shear_velocity(grid.axes, gam, tmp_path / "fig11", cylinder=(0.03, 0.04, 0.02),

@@ -57,6 +57,7 @@ def refused_after(setup, act):
     included, is not the refusal's); ``act(built)`` is the refused call, the only
     part the test times.
     """
+
     def case(out, built):
         act(built)
 
@@ -65,8 +66,10 @@ def refused_after(setup, act):
 
 
 def run(t_end=0.01, dt=1e-3):
-    return refused_after(lambda out: Simulation(boxed(grains()), output=out / "out", checkpoint_dir=out / "ck"),
-                         lambda s: s.run(t_end, dt))
+    return refused_after(
+        lambda out: Simulation(boxed(grains()), output=out / "out", checkpoint_dir=out / "ck"),
+        lambda s: s.run(t_end, dt),
+    )
 
 
 def coincident():
@@ -193,8 +196,9 @@ def tables_under_a_file(out):
 
 def scene_run(**kw):
     def case(out):
-        channel_scene(width=0.06, fill_height=0.1, cylinder=False, t_rest=0.01, t_flow=0.01,
-                      output=out / "out").run(**kw)
+        channel_scene(width=0.06, fill_height=0.1, cylinder=False, t_rest=0.01, t_flow=0.01, output=out / "out").run(
+            **kw
+        )
 
     return case
 
@@ -234,7 +238,12 @@ CASES = [
     ("radii with a unit", add(radii="3 mm"), VE, r"radii='3 mm': allowed real numbers"),
     ("density numeric string", add(density="2500"), VE, r"density='2500': allowed real numbers"),
     ("positions string", add(positions="0.01 0.01"), VE, r"positions='0\.01 0\.01': allowed real numbers"),
-    ("positions ragged", add(positions=[[0.01, 0.01], [0.02]]), VE, r"positions=\[\[0\.01, 0\.01\], \[0\.02\]\]: allowed"),
+    (
+        "positions ragged",
+        add(positions=[[0.01, 0.01], [0.02]]),
+        VE,
+        r"positions=\[\[0\.01, 0\.01\], \[0\.02\]\]: allowed",
+    ),
     ("radii with None", add(radii=[1e-3, None]), VE, r"radii=\[0\.001, None\]: allowed real numbers"),
     ("radii boolean", add(radii=True), VE, r"radii=True: allowed real numbers.*booleans"),
     ("velocities string", add(velocities="0 0"), VE, r"velocities='0 0': allowed real numbers"),
@@ -245,16 +254,38 @@ CASES = [
     ("inertia_factor string", add(inertia_factor="0.4"), VE, r"inertia_factor='0\.4': allowed real numbers"),
     # Simulation: the grains as a whole
     ("no grains", sim(g=lambda: Grains(2)), VE, r"grains=Grains\(2\) with 0 grains: allowed at least one grain"),
-    ("coincident grains", sim(g=coincident), VE, r"grains\.x\[2\]=\[0\.008 +0\.005\]: allowed a position other than "
-     r"grain 1's; grains 1 and 2 are at the same point"),
+    (
+        "coincident grains",
+        sim(g=coincident),
+        VE,
+        r"grains\.x\[2\]=\[0\.008 +0\.005\]: allowed a position other than "
+        r"grain 1's; grains 1 and 2 are at the same point",
+    ),
     ("grains piled up", sim(g=crowd), VE, r"grain positions=\d+ grains in a cell of 0\.001 m: allowed at most"),
-    ("million grains in 1 cm", million_in_a_box, VE, r"grains=1000000 grains of total area 3\.14 m\^2: allowed a "
-     r"total grain area up to the domain's \(0\.0001 m\^2"),
+    (
+        "million grains in 1 cm",
+        million_in_a_box,
+        VE,
+        r"grains=1000000 grains of total area 3\.14 m\^2: allowed a "
+        r"total grain area up to the domain's \(0\.0001 m\^2",
+    ),
     # paths
-    ("output under a file", under_a_file("output"), VE, r"output=.*file/sub: allowed a path under a folder; "
-     r".*file' is a regular file", ["file"]),
-    ("checkpoint_dir under a file", under_a_file("checkpoint_dir"), VE, r"checkpoint_dir=.*file/sub: allowed a path "
-     r"under a folder", ["file"]),
+    (
+        "output under a file",
+        under_a_file("output"),
+        VE,
+        r"output=.*file/sub: allowed a path under a folder; "
+        r".*file' is a regular file",
+        ["file"],
+    ),
+    (
+        "checkpoint_dir under a file",
+        under_a_file("checkpoint_dir"),
+        VE,
+        r"checkpoint_dir=.*file/sub: allowed a path "
+        r"under a folder",
+        ["file"],
+    ),
     ("output not a path", sim(output=3), VE, r"output=3: allowed a path"),
     ("output_every string", sim(output_every="10"), VE, r"output_every=10: allowed an integer >= 0"),
     ("seed string", sim(seed="zero"), VE, r"seed=zero: allowed None or an integer >= 0"),
@@ -265,57 +296,132 @@ CASES = [
     ("min_porosity string", sim(min_porosity="0.05"), VE, r"min_porosity=0\.05: allowed a finite number"),
     # boundaries
     ("box corner string", walls(lambda b: b.add_box("0 0", (0.1, 0.1))), VE, r"lo='0 0': allowed real numbers"),
-    ("plane normal string", walls(lambda b: b.add_plane("floor", (0, 0), "up")), VE,
-     r"normal of plane 'floor'='up': allowed real numbers"),
-    ("boundary friction string", walls(lambda b: b.add_box((0, 0), (0.1, 0.1), friction="0.3")), VE,
-     r"friction of boundary 'wall_xmin'='0\.3': allowed real numbers"),
-    ("boundary velocity string", walls(lambda b: (b.add_box((0, 0), (0.1, 0.1)), b.set_velocity("wall_xmin", "0 1"))),
-     VE, r"velocity of boundary 'wall_xmin'='0 1': allowed real numbers"),
-    ("segment cells fractional", walls(lambda b: b.add_segments("s", [(0, 0), (1, 0)], [(0, 0.5)])), VE,
-     r"cells of boundary 's'=\[\(0, 0\.5\)\]: allowed integers"),
-    ("inlet velocity string", fluid_bc(lambda: VelocityInlet("0.1")),
-     VE, r"VelocityInlet velocity='0\.1': allowed real numbers"),
-    ("outlet pressure string", fluid_bc(lambda: Outlet("0")), VE,
-     r"Outlet pressure='0': allowed a real number \[Pa\]"),
+    (
+        "plane normal string",
+        walls(lambda b: b.add_plane("floor", (0, 0), "up")),
+        VE,
+        r"normal of plane 'floor'='up': allowed real numbers",
+    ),
+    (
+        "boundary friction string",
+        walls(lambda b: b.add_box((0, 0), (0.1, 0.1), friction="0.3")),
+        VE,
+        r"friction of boundary 'wall_xmin'='0\.3': allowed real numbers",
+    ),
+    (
+        "boundary velocity string",
+        walls(lambda b: (b.add_box((0, 0), (0.1, 0.1)), b.set_velocity("wall_xmin", "0 1"))),
+        VE,
+        r"velocity of boundary 'wall_xmin'='0 1': allowed real numbers",
+    ),
+    (
+        "segment cells fractional",
+        walls(lambda b: b.add_segments("s", [(0, 0), (1, 0)], [(0, 0.5)])),
+        VE,
+        r"cells of boundary 's'=\[\(0, 0\.5\)\]: allowed integers",
+    ),
+    (
+        "inlet velocity string",
+        fluid_bc(lambda: VelocityInlet("0.1")),
+        VE,
+        r"VelocityInlet velocity='0\.1': allowed real numbers",
+    ),
+    ("outlet pressure string", fluid_bc(lambda: Outlet("0")), VE, r"Outlet pressure='0': allowed a real number \[Pa\]"),
     # GrainSolver
     ("tolerance string", solver(tolerance="1e-6"), VE, r"tolerance='1e-6': allowed a real number \[m\]"),
     ("gravity string", solver(gravity="9.81"), VE, r"gravity='9\.81': allowed real numbers"),
     # fluid
     ("fluid density string", fluid(density="1000"), ValueError, r"density='1000': allowed a positive finite number"),
     ("viscosity string", fluid(viscosity="1e-3"), ValueError, r"viscosity='1e-3': allowed a positive finite number"),
-    ("mesh without groups", mesh_without_groups, VE, r"mesh=.*plain\.msh: allowed a mesh with a physical group of "
-     r"its 2D cells; mesh file '.*plain\.msh' has no 2D physical group", ["plain.msh"]),
+    (
+        "mesh without groups",
+        mesh_without_groups,
+        VE,
+        r"mesh=.*plain\.msh: allowed a mesh with a physical group of "
+        r"its 2D cells; mesh file '.*plain\.msh' has no 2D physical group",
+        ["plain.msh"],
+    ),
     ("not a mesh", not_a_mesh, VE, r"mesh=.*notes\.msh: allowed a gmsh \.msh file; gmsh cannot read it", ["notes.msh"]),
-    ("walls from a mesh without groups", walls_from_groupless, ValueError, r"unknown physical group name\(s\) "
-     r"\['walls'\] in mesh file '.*plain\.msh'", ["plain.msh"]),
+    (
+        "walls from a mesh without groups",
+        walls_from_groupless,
+        ValueError,
+        r"unknown physical group name\(s\) "
+        r"\['walls'\] in mesh file '.*plain\.msh'",
+        ["plain.msh"],
+    ),
     # scenes: before any mesh is built or file written
-    ("scene radius string", channel(radius="0.003"), VE, r"radius='0\.003': allowed a finite number > 0 \[m\]; numbers are not read from text"),
+    (
+        "scene radius string",
+        channel(radius="0.003"),
+        VE,
+        r"radius='0\.003': allowed a finite number > 0 \[m\]; numbers are not read from text",
+    ),
     ("scene density string", channel(density="2500"), VE, r"density='2500': allowed a finite number > 0 \[kg/m\^3\]"),
     ("scene V string", channel(V="0.064"), VE, r"V='0\.064': allowed a finite number >= 0 \[m/s\]"),
-    ("scene n_grains beyond fill_height", channel(n_grains=100000, fill_height=0.3), VE,
-     r"n_grains=100000: allowed at most \d+, the grains a column of fill_height=0\.3 m holds"),
-    ("scene radius in micrometres", channel(radius=3e-6), VE, r"radius=3e-06: allowed a radius for which the scene "
-     r"holds at most 1e\+07 grains"),
+    (
+        "scene n_grains beyond fill_height",
+        channel(n_grains=100000, fill_height=0.3),
+        VE,
+        r"n_grains=100000: allowed at most \d+, the grains a column of fill_height=0\.3 m holds",
+    ),
+    (
+        "scene radius in micrometres",
+        channel(radius=3e-6),
+        VE,
+        r"radius=3e-06: allowed a radius for which the scene "
+        r"holds at most 1e\+07 grains",
+    ),
     ("scene cylinder string", channel(cylinder="no"), VE, r"cylinder='no': allowed True or False"),
     ("scene reload string", channel(reload="yes"), VE, r"reload='yes': allowed True, False or None"),
-    ("scene output under a file", scene_under_a_file, VE, r"output=.*file/out: allowed a path under a folder",
-     ["file"]),
-    ("scene mesh_path not .msh", channel(mesh_path="mesh.vtk"), VE, r"mesh_path='mesh\.vtk': allowed a path ending "
-     r"in \.msh"),
+    (
+        "scene output under a file",
+        scene_under_a_file,
+        VE,
+        r"output=.*file/out: allowed a path under a folder",
+        ["file"],
+    ),
+    (
+        "scene mesh_path not .msh",
+        channel(mesh_path="mesh.vtk"),
+        VE,
+        r"mesh_path='mesh\.vtk': allowed a path ending "
+        r"in \.msh",
+    ),
     ("scene output_every string", channel(output_every="5"), VE, r"output_every='5': allowed a finite integer"),
-    ("scene fluid density string", channel(fluid_density="1000", fluid_viscosity=1e-3), VE,
-     r"fluid_density='1000': allowed a finite number"),
-    ("hopper aperture string", hopper(aperture="0.03"), VE, r"aperture='0\.03': allowed a finite number >= 0\.012 and < 0\.1 \[m\]"),
+    (
+        "scene fluid density string",
+        channel(fluid_density="1000", fluid_viscosity=1e-3),
+        VE,
+        r"fluid_density='1000': allowed a finite number",
+    ),
+    (
+        "hopper aperture string",
+        hopper(aperture="0.03"),
+        VE,
+        r"aperture='0\.03': allowed a finite number >= 0\.012 and < 0\.1 \[m\]",
+    ),
     ("hopper n_grains beyond fill_height", hopper(n_grains=10**6), VE, r"n_grains=1000000: allowed at most \d+"),
-    ("fluid_box lengths string", fluid_bc(lambda: fluid_box("0.02 0.02", 0.005, density=1000.0, viscosity=1e-3)), VE,
-     r"lengths='0\.02 0\.02': allowed real numbers"),
-    ("fluid_box cell_size string", fluid_bc(lambda: fluid_box([0.02, 0.02], "0.005", density=1000.0,
-                                                              viscosity=1e-3)), VE,
-     r"cell_size='0\.005': allowed a real number \[m\]"),
+    (
+        "fluid_box lengths string",
+        fluid_bc(lambda: fluid_box("0.02 0.02", 0.005, density=1000.0, viscosity=1e-3)),
+        VE,
+        r"lengths='0\.02 0\.02': allowed real numbers",
+    ),
+    (
+        "fluid_box cell_size string",
+        fluid_bc(lambda: fluid_box([0.02, 0.02], "0.005", density=1000.0, viscosity=1e-3)),
+        VE,
+        r"cell_size='0\.005': allowed a real number \[m\]",
+    ),
     ("fluid gravity string", fluid(gravity="9.81"), VE, r"gravity='9\.81': allowed real numbers"),
-    ("walls friction of an unknown group", walls_friction_unknown_group, ValueError,
-     r"friction=\{'wall': 0\.3\}: allowed keys among the groups read, \['walls'\] \(unknown: \['wall'\]\)",
-     ["named.msh"]),
+    (
+        "walls friction of an unknown group",
+        walls_friction_unknown_group,
+        ValueError,
+        r"friction=\{'wall': 0\.3\}: allowed keys among the groups read, \['walls'\] \(unknown: \['wall'\]\)",
+        ["named.msh"],
+    ),
     ("empty scene stepped", empty_step, ValueError, r"grains=Grains\(2\) with 0 grains: allowed at least one grain"),
     ("step of True seconds", step_boolean, ValueError, r"dt=True: allowed a finite number > 0"),
     ("run to t_end=True", run(t_end=True), ValueError, r"t_end=True: allowed a time after the present one"),
@@ -323,26 +429,62 @@ CASES = [
     ("scene sample_every zero", scene_run(sample_every=0), VE, r"sample_every=0: allowed a finite integer >= 1"),
     ("scene run t_end string", scene_run(t_end="1"), VE, r"t_end='1': allowed a finite number \[s\]"),
     ("scene fluid_solver unknown", channel(fluid_solver="fast"), VE, r"fluid_solver='fast': allowed 'auto', 'lu'"),
-    ("scene checkpoint_every fraction", channel(checkpoint_every=2.5), VE, r"checkpoint_every=2\.5: allowed an integer"),
+    (
+        "scene checkpoint_every fraction",
+        channel(checkpoint_every=2.5),
+        VE,
+        r"checkpoint_every=2\.5: allowed an integer",
+    ),
     ("Grains dim float", lambda out: Grains(2.0), ValueError, r"dim must be 2 or 3, got 2\.0"),
-    ("remove mask string", lambda out: grains().remove("all"), VE, r"mask=array\('all', dtype='<U3'\): allowed integers"),
-    ("boundaries not Boundaries", lambda out: Simulation(GrainSolver(grains(), Grains(2)), output=out / "out"), VE,
-     r"boundaries=Grains: allowed a gransuspension\.Boundaries"),
+    (
+        "remove mask string",
+        lambda out: grains().remove("all"),
+        VE,
+        r"mask=array\('all', dtype='<U3'\): allowed integers",
+    ),
+    (
+        "boundaries not Boundaries",
+        lambda out: Simulation(GrainSolver(grains(), Grains(2)), output=out / "out"),
+        VE,
+        r"boundaries=Grains: allowed a gransuspension\.Boundaries",
+    ),
     ("log file name", sim(log="run.log"), VE, r"log='run\.log': allowed None, a logging\.Logger or a text stream"),
     ("handle_signals string", sim(handle_signals="no"), VE, r"handle_signals=no: allowed True or False"),
-    ("fluid_volume_factor string", sim(fluid_volume_factor="0.7"), VE,
-     r"fluid_volume_factor='0\.7': allowed a real number"),
-    ("callback not callable", lambda out: Simulation(boxed(grains()), output=out / "out").run(0.01, 1e-3, callback=3),
-     VE, r"callback=3: allowed a callable callback\(simulation, info\)"),
-    ("extra_forces returning text", lambda out: Simulation(boxed(grains()), extra_forces=lambda s: "x").run(0.01, 1e-3),
-     VE, r"extra_forces\(simulation\)='x': allowed real numbers \[N\]"),
-    ("boundary velocity function returning text", walls(lambda b: (b.add_box((0, 0), (0.1, 0.1)),
-                                                                   b.set_velocity("wall_xmin", lambda t: "up"),
-                                                                   b.velocity(0.0))), VE,
-     r"velocity of boundary 'wall_xmin' at t=0 s='up': allowed real numbers"),
-    ("checkpoint path under a file", lambda out: (out.mkdir(parents=True, exist_ok=True), (out / "file").write_text("x"),
-                                                  Simulation(boxed(grains())).checkpoint(out / "file" / "c.gsck")), VE,
-     r"path=.*file/c\.gsck: allowed a path under a folder", ["file"]),
+    (
+        "fluid_volume_factor string",
+        sim(fluid_volume_factor="0.7"),
+        VE,
+        r"fluid_volume_factor='0\.7': allowed a real number",
+    ),
+    (
+        "callback not callable",
+        lambda out: Simulation(boxed(grains()), output=out / "out").run(0.01, 1e-3, callback=3),
+        VE,
+        r"callback=3: allowed a callable callback\(simulation, info\)",
+    ),
+    (
+        "extra_forces returning text",
+        lambda out: Simulation(boxed(grains()), extra_forces=lambda s: "x").run(0.01, 1e-3),
+        VE,
+        r"extra_forces\(simulation\)='x': allowed real numbers \[N\]",
+    ),
+    (
+        "boundary velocity function returning text",
+        walls(lambda b: (b.add_box((0, 0), (0.1, 0.1)), b.set_velocity("wall_xmin", lambda t: "up"), b.velocity(0.0))),
+        VE,
+        r"velocity of boundary 'wall_xmin' at t=0 s='up': allowed real numbers",
+    ),
+    (
+        "checkpoint path under a file",
+        lambda out: (
+            out.mkdir(parents=True, exist_ok=True),
+            (out / "file").write_text("x"),
+            Simulation(boxed(grains())).checkpoint(out / "file" / "c.gsck"),
+        ),
+        VE,
+        r"path=.*file/c\.gsck: allowed a path under a folder",
+        ["file"],
+    ),
     ("scene dim float", channel(dim=2.0), VE, r"dim=2\.0: allowed 2 or 3"),
     # raw parameters
     ("parameters radius with a unit", params(radius="3 mm"), VE, r"radius='3 mm': allowed real numbers"),

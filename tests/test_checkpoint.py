@@ -189,7 +189,10 @@ def test_restart_continues_bit_for_bit(tmp_path, immersed, solver, rtol):
     full.run(2 * N * DT, DT, callback=record)
     reference = state(full)
     assert full.step_count == 2 * N
-    assert [p.name for p in ckpt.list_checkpoints(tmp_path / "full")] == [ckpt.checkpoint_name(N), ckpt.checkpoint_name(2 * N)]
+    assert [p.name for p in ckpt.list_checkpoints(tmp_path / "full")] == [
+        ckpt.checkpoint_name(N),
+        ckpt.checkpoint_name(2 * N),
+    ]
 
     again = build(checkpoint_dir=tmp_path / "again", checkpoint_every=N)
     info = again.restart(tmp_path / "full" / ckpt.checkpoint_name(N))
@@ -307,7 +310,9 @@ def test_restart_with_changed_parameters_says_what_changed(tmp_path, caplog):
     other = Simulation(dry_solver(friction=0.5), checkpoint_dir=ck)
     with caplog.at_level(logging.WARNING, logger="gransuspension"):
         info = other.restart()
-    assert any(c.startswith("friction: 0.3 -> 0.5") or c.startswith("friction: [[0.3]] -> [[0.5]]") for c in info.changed), info.changed
+    assert any(
+        c.startswith("friction: 0.3 -> 0.5") or c.startswith("friction: [[0.3]] -> [[0.5]]") for c in info.changed
+    ), info.changed
     assert "parameters changed" in caplog.text and "friction" in caplog.text
     with pytest.raises(ckpt.CheckpointError, match="friction"):
         Simulation(dry_solver(friction=0.5), checkpoint_dir=ck).restart(on_change="raise")

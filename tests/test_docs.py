@@ -22,7 +22,7 @@ def test_the_tables_of_results_md_are_rebuilt_from_docs_data():
     assert mr.rebuild(text) == text, "run python docs/make_results.py"
     # a number changed by hand in a table is put back from the data
     first = next(mr.MARKED.finditer(text))
-    edited = text[: first.start(3)] + first.group(3).replace("+-", "+/-", 1) + text[first.end(3):]
+    edited = text[: first.start(3)] + first.group(3).replace("+-", "+/-", 1) + text[first.end(3) :]
     assert edited != text and mr.rebuild(edited) == text
 
 

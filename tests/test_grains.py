@@ -140,7 +140,9 @@ def test_incline_rolls_without_slipping_with_rotations(dim):
 def column_of_grains(dim, n_side=6, n_layers=12, seed=1):
     rng = np.random.default_rng(seed)
     r = 1e-3
-    idx = np.stack(np.meshgrid(*[np.arange(n_side)] * (dim - 1), np.arange(n_layers), indexing="ij"), -1).reshape(-1, dim)
+    idx = np.stack(np.meshgrid(*[np.arange(n_side)] * (dim - 1), np.arange(n_layers), indexing="ij"), -1).reshape(
+        -1, dim
+    )
     x = (idx + 0.5) * 2.1 * r
     x[:, :-1] += rng.uniform(-0.02, 0.02, (len(x), dim - 1)) * r
     g = Grains(dim)
@@ -339,7 +341,9 @@ def test_add_and_remove_keep_the_warm_start():
     g.remove(np.arange(g.n) == top)
     g.add([[5e-3, 0.1]], 1e-3, 2500)
     rep = s.step(1e-3)
-    cold = GrainSolver(g, b, gravity=(0, -G), friction=0.3, tolerance=1e-7, max_sweeps=100000, solver="queue").step(1e-3)
+    cold = GrainSolver(g, b, gravity=(0, -G), friction=0.3, tolerance=1e-7, max_sweeps=100000, solver="queue").step(
+        1e-3
+    )
     assert rep.solves < 0.5 * cold.solves
     assert warm < 0.5 * cold.solves
 
@@ -478,8 +482,9 @@ def test_anderson_meets_eq15_in_fewer_solves_on_a_flowing_state():
     assert ok_q and ok_a
     assert anderson < 0.5 * queue
     adj = nscd.contact_adjacency(ends, Ga, 2)
-    solves, ok, off = nscd.gauss_seidel(Ca, ends, Ga, zh, m, True, 2.0, 0.0, *adj, np.arange(m, dtype=np.int32),
-                                        np.empty(m, dtype=np.int32))
+    solves, ok, off = nscd.gauss_seidel(
+        Ca, ends, Ga, zh, m, True, 2.0, 0.0, *adj, np.arange(m, dtype=np.int32), np.empty(m, dtype=np.int32)
+    )
     assert ok and off == 0 and solves == m
 
 

@@ -44,7 +44,9 @@ def test_nan_force_stops_and_keeps_the_last_good_state(tmp_path):
 
     sim = Simulation(box_grains(), output=tmp_path / "out", output_every=1, checkpoint_dir=tmp_path / "ck",
                      checkpoint_every=2, extra_forces=forces)  # fmt: skip
-    with pytest.raises(SimulationError, match=r"non-finite force on grain 7 at x=.* during step 5 \(t=0.004 -> 0.005 s\)") as e:
+    with pytest.raises(
+        SimulationError, match=r"non-finite force on grain 7 at x=.* during step 5 \(t=0.004 -> 0.005 s\)"
+    ) as e:
         sim.run(10 * DT, DT)
     assert (e.value.guard, e.value.step, e.value.where["grain"]) == ("nan", 5, 7)
     # nothing written after the failure: outputs up to step 4, checkpoint of step 4
@@ -100,7 +102,9 @@ def test_grain_leaving_the_fluid_domain():
     grains = Grains(2)
     grains.add([[0.01, 0.0185]], [5e-4], density=2500.0, velocities=[[0.0, 1.0]])
     sim = Simulation(GrainSolver(grains), fluid)
-    with pytest.raises(SimulationError, match=r"grain\(s\) (left the domain|outside the fluid domain), e.g. grain 0") as e:
+    with pytest.raises(
+        SimulationError, match=r"grain\(s\) (left the domain|outside the fluid domain), e.g. grain 0"
+    ) as e:
         sim.run(0.01, DT)
     assert e.value.guard == "outside" and e.value.where["grain"] == 0
 
@@ -111,7 +115,10 @@ def test_diverging_ksp():
     grains = Grains(2)
     grains.add([[0.01, 0.01]], [5e-4], density=2500.0)
     sim = Simulation(GrainSolver(grains, gravity=G), fluid)
-    with pytest.raises(SimulationError, match=r"linear solver diverged: .*KSP reason DIVERGED_MAX_IT.* during step 1 \(t=0 -> 0.001 s\)") as e:
+    with pytest.raises(
+        SimulationError,
+        match=r"linear solver diverged: .*KSP reason DIVERGED_MAX_IT.* during step 1 \(t=0 -> 0.001 s\)",
+    ) as e:
         sim.run(0.01, DT)
     assert e.value.guard == "ksp" and e.value.where["reason"]
 
@@ -179,7 +186,9 @@ def test_speed_blow_up_is_stopped_while_finite():
         return f
 
     sim = Simulation(GrainSolver(grains, gravity=G), extra_forces=runaway)
-    with pytest.raises(SimulationError, match=r"grain 1 at x=.* moves at 10 m/s, more than 10 times the scene's speed scale 0\.44") as e:
+    with pytest.raises(
+        SimulationError, match=r"grain 1 at x=.* moves at 10 m/s, more than 10 times the scene's speed scale 0\.44"
+    ) as e:
         sim.run(0.1, DT)
     assert e.value.guard == "speed" and e.value.step == 1 and e.value.where["grain"] == 1
     Simulation(GrainSolver(grains, gravity=G), extra_forces=runaway, guards=Guards(max_speed_factor=None)).step(DT)

@@ -82,8 +82,13 @@ LAYERS = [
 
 
 #: what ``from gransuspension import X`` gives that is not a module: its layer's name
-ROOT_NAMES = {"Grains": "grains", "Boundaries": "grains", "GrainSolver": "grains", "StepReport": "grains",
-              "__version__": None}  # the package's own attribute: any layer may read it
+ROOT_NAMES = {
+    "Grains": "grains",
+    "Boundaries": "grains",
+    "GrainSolver": "grains",
+    "StepReport": "grains",
+    "__version__": None,
+}  # the package's own attribute: any layer may read it
 
 
 def _imports(path: Path) -> set[str]:

@@ -25,14 +25,16 @@ RESULTS = ROOT / "benchmarks" / "results"
 SETTINGS = {"64", "1e-4", "1e-6", "36", "5", "16k", "25k", "64k", "1k", "2", "3", "15"}
 
 NUMBER = r"\d+(?:\.\d+)?(?:e[-+]?\d+)?k?"
-GROUP = re.compile(rf"((?:{NUMBER})(?:(?:-| \+- | against )(?:{NUMBER}))*)(\s*%)?<!--\s*([\w.]+\.json):\s*([^>]*?)\s*-->")
+GROUP = re.compile(
+    rf"((?:{NUMBER})(?:(?:-| \+- | against )(?:{NUMBER}))*)(\s*%)?<!--\s*([\w.]+\.json):\s*([^>]*?)\s*-->"
+)
 ANY = re.compile(rf"(?<![\w.]){NUMBER}(?![\w.])")
 
 
 def section() -> str:
     text = (ROOT / "README.md").read_text()
     start = text.index("## Performance")
-    return text[start: text.index("\n## ", start + 5)]
+    return text[start : text.index("\n## ", start + 5)]
 
 
 def leaves(node, path=()):
@@ -77,7 +79,7 @@ def test_every_number_of_the_performance_section_is_in_the_file_it_names():
             problems.append(f"{group}: {name} is not in benchmarks/results")
             continue
         wanted = [tuple(k.split(".")) for k in re.split(r"\s*\|\s*", " ".join(keys.split()))]
-        values = [v for path, v in leaves(files[name]) if any(path[-len(w):] == w for w in wanted)]
+        values = [v for path, v in leaves(files[name]) if any(path[-len(w) :] == w for w in wanted)]
         if not values:
             problems.append(f"{group}: no key {keys!r} in {name}")
             continue
@@ -90,13 +92,15 @@ def test_every_number_of_the_performance_section_is_in_the_file_it_names():
     for m in ANY.finditer(stripped):
         inside = any(a <= m.start() < b for a, b in covered)
         token = m.group(0)
-        after = stripped[m.end(): m.end() + 1]
+        after = stripped[m.end() : m.end() + 1]
         if inside or token in SETTINGS or re.fullmatch(r"\d", token) or after == "D":
             continue
-        if token.isdigit() and (stripped[m.start() - 1: m.start()] == "-" or after == "-"):  # 1-2 sweeps
+        if token.isdigit() and (stripped[m.start() - 1 : m.start()] == "-" or after == "-"):  # 1-2 sweeps
             continue
-        problems.append(f"{token}: quoted without the results file it comes from "
-                        f"(...{stripped[max(0, m.start() - 30): m.end() + 10]!r}...)")
+        problems.append(
+            f"{token}: quoted without the results file it comes from "
+            f"(...{stripped[max(0, m.start() - 30) : m.end() + 10]!r}...)"
+        )
     assert not problems, "README numbers without their source:\n" + "\n".join(problems)
 
 

@@ -28,8 +28,9 @@ def build(immersed, solver="direct", **kw):
     return Simulation(dry_solver(), seed=3, **kw)
 
 
-@pytest.mark.parametrize("immersed, solver", [(False, None), (True, "direct"), (True, "lu")],
-                         ids=["dry", "immersed-direct", "immersed-lu"])
+@pytest.mark.parametrize(
+    "immersed, solver", [(False, None), (True, "direct"), (True, "lu")], ids=["dry", "immersed-direct", "immersed-lu"]
+)
 def test_run_then_restart_then_run_is_bit_for_bit_the_long_run(tmp_path, immersed, solver):
     """run(2 T) against run(T) + checkpoint + restart + run(2 T), the reused LU
     factorisation kept across the restart: bit for bit."""

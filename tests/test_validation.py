@@ -84,46 +84,152 @@ def grain_outside_mesh(out):
 
 # (id, case(out) that should fail, exception type, regex of the message)
 CASES = [
-    ("radius in mm", lambda o: Simulation(boxed(grains_2d(r=3.0, spacing=3)), output=o / "out"), ValidationError,
-     r"grains\.r\[\d\]=3: allowed a radius in \[1e-07, 0\.1\] m; did you mean 0\.003 m \(a value in mm\)\?"),
-    ("density in g/cm3", lambda o: Simulation(boxed(grains_2d(density=2.5)), output=o / "out"), ValidationError,
-     r"grain density=2\.5: allowed a grain density in \[10, 25000\] kg/m\^3; did you mean 2500 kg/m\^3"),
-    ("density too high", lambda o: Simulation(boxed(grains_2d(density=2.5e6)), output=o / "out"), ValidationError,
-     r"grain density=2\.5e\+06: .*denser than any material"),
-    ("gravity in cm/s2", lambda o: Simulation(boxed(grains_2d(), gravity=(0, -981.0)), output=o / "out"),
-     ValidationError, r"gravity=\[ *0\. +-981\.\]: allowed an acceleration of at most 100 m/s\^2; did you mean \[0\.0, -9\.81\]"),
-    ("tolerance too large", lambda o: Simulation(boxed(grains_2d(), tolerance=1e-3), output=o / "out"),
-     ValidationError, r"tolerance=0\.001: allowed a geometric tolerance up to 0\.2 r_min = 0\.0002 m"),
-    ("output_every negative", lambda o: dry(o, output_every=-1), ValidationError, r"output_every=-1: allowed an integer >= 0"),
-    ("grain_substeps zero", lambda o: dry(o, grain_substeps=0), ValidationError, r"grain_substeps=0: allowed an integer >= 1"),
-    ("checkpoint_every float", lambda o: dry(o, checkpoint_every=2.5), ValidationError, r"checkpoint_every=2\.5: allowed an integer >= 0"),
-    ("checkpoint_keep negative", lambda o: dry(o, checkpoint_keep=-1), ValidationError, r"checkpoint_keep=-1: allowed an integer >= 0"),
-    ("checkpoints without folder", lambda o: Simulation(boxed(grains_2d()), output=o / "out", checkpoint_every=5),
-     ValidationError, r"checkpoint_dir=None: allowed a directory when checkpoint_every > 0"),
-    ("output is a file", existing_file, ValidationError, r"output=.*taken: allowed a directory \(an existing file is in the way\)"),
-    ("extra_forces not callable", lambda o: dry(o, extra_forces=3.0), ValidationError, r"extra_forces=3: allowed a callable"),
-    ("validate flag", lambda o: dry(o, validate="yes"), ValidationError, r"validate=yes: allowed True, False or 'strict'"),
-    ("min_porosity", lambda o: dry(o, min_porosity=1.5), ValidationError, r"min_porosity=1\.5: allowed a number in \(0, 1\)"),
+    (
+        "radius in mm",
+        lambda o: Simulation(boxed(grains_2d(r=3.0, spacing=3)), output=o / "out"),
+        ValidationError,
+        r"grains\.r\[\d\]=3: allowed a radius in \[1e-07, 0\.1\] m; did you mean 0\.003 m \(a value in mm\)\?",
+    ),
+    (
+        "density in g/cm3",
+        lambda o: Simulation(boxed(grains_2d(density=2.5)), output=o / "out"),
+        ValidationError,
+        r"grain density=2\.5: allowed a grain density in \[10, 25000\] kg/m\^3; did you mean 2500 kg/m\^3",
+    ),
+    (
+        "density too high",
+        lambda o: Simulation(boxed(grains_2d(density=2.5e6)), output=o / "out"),
+        ValidationError,
+        r"grain density=2\.5e\+06: .*denser than any material",
+    ),
+    (
+        "gravity in cm/s2",
+        lambda o: Simulation(boxed(grains_2d(), gravity=(0, -981.0)), output=o / "out"),
+        ValidationError,
+        r"gravity=\[ *0\. +-981\.\]: allowed an acceleration of at most 100 m/s\^2; did you mean \[0\.0, -9\.81\]",
+    ),
+    (
+        "tolerance too large",
+        lambda o: Simulation(boxed(grains_2d(), tolerance=1e-3), output=o / "out"),
+        ValidationError,
+        r"tolerance=0\.001: allowed a geometric tolerance up to 0\.2 r_min = 0\.0002 m",
+    ),
+    (
+        "output_every negative",
+        lambda o: dry(o, output_every=-1),
+        ValidationError,
+        r"output_every=-1: allowed an integer >= 0",
+    ),
+    (
+        "grain_substeps zero",
+        lambda o: dry(o, grain_substeps=0),
+        ValidationError,
+        r"grain_substeps=0: allowed an integer >= 1",
+    ),
+    (
+        "checkpoint_every float",
+        lambda o: dry(o, checkpoint_every=2.5),
+        ValidationError,
+        r"checkpoint_every=2\.5: allowed an integer >= 0",
+    ),
+    (
+        "checkpoint_keep negative",
+        lambda o: dry(o, checkpoint_keep=-1),
+        ValidationError,
+        r"checkpoint_keep=-1: allowed an integer >= 0",
+    ),
+    (
+        "checkpoints without folder",
+        lambda o: Simulation(boxed(grains_2d()), output=o / "out", checkpoint_every=5),
+        ValidationError,
+        r"checkpoint_dir=None: allowed a directory when checkpoint_every > 0",
+    ),
+    (
+        "output is a file",
+        existing_file,
+        ValidationError,
+        r"output=.*taken: allowed a directory \(an existing file is in the way\)",
+    ),
+    (
+        "extra_forces not callable",
+        lambda o: dry(o, extra_forces=3.0),
+        ValidationError,
+        r"extra_forces=3: allowed a callable",
+    ),
+    (
+        "validate flag",
+        lambda o: dry(o, validate="yes"),
+        ValidationError,
+        r"validate=yes: allowed True, False or 'strict'",
+    ),
+    (
+        "min_porosity",
+        lambda o: dry(o, min_porosity=1.5),
+        ValidationError,
+        r"min_porosity=1\.5: allowed a number in \(0, 1\)",
+    ),
     ("NaN velocity", nan_velocity, ValidationError, r"grains\.u\[1\]=\[nan +0\.\]: allowed finite values"),
-    ("grain outside a wall", outside_wall, ValidationError,
-     r"grains\.x\[2\]=\[0\.06 +0\.005\]: allowed a position on the inner side of wall plane 'wall_xmax'"),
-    ("overlap with recovery", lambda o: overlap(o, recovery=0.5), ValidationError,
-     r"grain positions=overlap 50%: allowed overlaps up to 5% of the smaller radius with overlap_recovery=0\.5.*grains \d and \d"),
-    ("overlap strict", lambda o: overlap(o, validate="strict"), ValidationError, r"grain positions=overlap 50%: allowed overlaps up to 5%"),
-    ("dt in ms", run_with(1.0, t_end=10.0), ValidationError,
-     r"dt=1: allowed a time step in which grains move at most 20 radii; the grains would move up to 4\.91 m = 4905 radii .*did you mean dt=0\.001 s \(a value in ms\)\?"),
+    (
+        "grain outside a wall",
+        outside_wall,
+        ValidationError,
+        r"grains\.x\[2\]=\[0\.06 +0\.005\]: allowed a position on the inner side of wall plane 'wall_xmax'",
+    ),
+    (
+        "overlap with recovery",
+        lambda o: overlap(o, recovery=0.5),
+        ValidationError,
+        r"grain positions=overlap 50%: allowed overlaps up to 5% of the smaller radius with overlap_recovery=0\.5.*grains \d and \d",
+    ),
+    (
+        "overlap strict",
+        lambda o: overlap(o, validate="strict"),
+        ValidationError,
+        r"grain positions=overlap 50%: allowed overlaps up to 5%",
+    ),
+    (
+        "dt in ms",
+        run_with(1.0, t_end=10.0),
+        ValidationError,
+        r"dt=1: allowed a time step in which grains move at most 20 radii; the grains would move up to 4\.91 m = 4905 radii .*did you mean dt=0\.001 s \(a value in ms\)\?",
+    ),
     ("dt NaN", run_with(float("nan")), ValueError, r"dt=nan: allowed a finite number > 0 \[s\]"),
-    ("t_end in the past", run_with(1e-3, t_end=-1.0), ValueError, r"t_end=-1\.0: allowed a time after the present one \(0 s\)"),
-    ("viscosity in mPa s", lambda o: immersed(o, fl=fluid(viscosity=1e5)), ValidationError,
-     r"fluid viscosity=100000: allowed a dynamic viscosity in \[1e-07, 10000\] Pa s; did you mean 100 Pa s \(a value in mPa s = cP\)\?"),
-    ("fluid density in g/cm3", lambda o: immersed(o, fl=fluid(density=1e-3)), ValidationError,
-     r"fluid density=0\.001: allowed a fluid density in \[0\.05, 25000\] kg/m\^3; did you mean 1 kg/m\^3"),
-    ("fluid gravity differs", lambda o: immersed(o, fl=fluid(gravity=None)), ValidationError,
-     r"fluid gravity=\[0\. 0\.\]: allowed the grains' gravity \[0\.0, -9\.81\] m/s\^2"),
-    ("fluid without interaction", lambda o: immersed(o, fl=fluid(interaction=False)), ValidationError,
-     r"fluid=FluidSolver: allowed a FluidSolver built with varying_porosity=True and interaction=True"),
-    ("grain outside the mesh", grain_outside_mesh, ValidationError,
-     r"grains\.x\[1\]=\[0\.03 +0\.01\]: allowed a position inside the fluid mesh; 1 grain\(s\) are outside the fluid domain"),
+    (
+        "t_end in the past",
+        run_with(1e-3, t_end=-1.0),
+        ValueError,
+        r"t_end=-1\.0: allowed a time after the present one \(0 s\)",
+    ),
+    (
+        "viscosity in mPa s",
+        lambda o: immersed(o, fl=fluid(viscosity=1e5)),
+        ValidationError,
+        r"fluid viscosity=100000: allowed a dynamic viscosity in \[1e-07, 10000\] Pa s; did you mean 100 Pa s \(a value in mPa s = cP\)\?",
+    ),
+    (
+        "fluid density in g/cm3",
+        lambda o: immersed(o, fl=fluid(density=1e-3)),
+        ValidationError,
+        r"fluid density=0\.001: allowed a fluid density in \[0\.05, 25000\] kg/m\^3; did you mean 1 kg/m\^3",
+    ),
+    (
+        "fluid gravity differs",
+        lambda o: immersed(o, fl=fluid(gravity=None)),
+        ValidationError,
+        r"fluid gravity=\[0\. 0\.\]: allowed the grains' gravity \[0\.0, -9\.81\] m/s\^2",
+    ),
+    (
+        "fluid without interaction",
+        lambda o: immersed(o, fl=fluid(interaction=False)),
+        ValidationError,
+        r"fluid=FluidSolver: allowed a FluidSolver built with varying_porosity=True and interaction=True",
+    ),
+    (
+        "grain outside the mesh",
+        grain_outside_mesh,
+        ValidationError,
+        r"grains\.x\[1\]=\[0\.03 +0\.01\]: allowed a position inside the fluid mesh; 1 grain\(s\) are outside the fluid domain",
+    ),
 ]
 
 
@@ -149,7 +255,10 @@ def test_several_problems_are_reported_together(tmp_path):
 def test_raw_parameters_and_mesh_names():
     with pytest.raises(ValidationError, match=r"radius=3: allowed a radius .* did you mean 0\.003 m"):
         validate_parameters(radius=3.0, grain_density=2500.0)
-    with pytest.raises(ValidationError, match=r"lengths=\[150\. +400\.\]: allowed side lengths up to 100 m; did you mean \[0\.15, 0\.4\] m"):
+    with pytest.raises(
+        ValidationError,
+        match=r"lengths=\[150\. +400\.\]: allowed side lengths up to 100 m; did you mean \[0\.15, 0\.4\] m",
+    ):
         validate_parameters(lengths=[150.0, 400.0])  # the hopper's 0.15 m x 0.4 m in mm
     with pytest.raises(ValidationError, match=r"positions\[1\]=\[0\.05 +0\.01\]: allowed grains inside the domain"):
         validate_parameters(dim=2, lengths=[0.04, 0.06], radius=1e-3, positions=[[0.01, 0.01], [0.05, 0.01]])
@@ -173,7 +282,10 @@ def test_raw_parameters_and_mesh_names():
         physical_groups = {name: type("Group", (), {"dim": 1})() for name in box_walls(2)}
 
     assert validate_mesh(MeshData, ["left", "right"], dim=1) == []
-    with pytest.raises(ValidationError, match=r"physical name=inlet: allowed one of the mesh's physical groups \['bottom', 'left', 'right', 'top'\]"):
+    with pytest.raises(
+        ValidationError,
+        match=r"physical name=inlet: allowed one of the mesh's physical groups \['bottom', 'left', 'right', 'top'\]",
+    ):
         validate_mesh(MeshData, ["left", "inlet"])
     with pytest.raises(ValidationError, match=r"mesh=.*nowhere\.msh: allowed an existing \.msh file"):
         validate_mesh(Path("/nowhere.msh"), ["left"])

@@ -114,4 +114,3 @@ __all__ = [
     "width_averaged_profile",
     "window_stats",
 ]
-

@@ -38,8 +38,9 @@ def _positive_array(name, value, *, allow_zero=False) -> np.ndarray:
     """``value`` as a finite array, > 0 everywhere (``allow_zero``: >= 0)."""
     arr = _array(name, value)
     if np.any(arr < 0) or (not allow_zero and np.any(arr == 0)):
-        raise invalid(name, value, f"real numbers {'>= 0' if allow_zero else '> 0'} everywhere",
-                      f"got min {float(arr.min())!r}")
+        raise invalid(
+            name, value, f"real numbers {'>= 0' if allow_zero else '> 0'} everywhere", f"got min {float(arr.min())!r}"
+        )
     return arr
 
 

@@ -108,8 +108,10 @@ def fit_fstar_gauss(mu_w, Fstar, A: float | None = None, p0=None):
     if mu.size < nfree:
         raise ValueError(f"need >= {nfree} points to fit Eq. 33, got {mu.size}")
     if A is None:
+
         def model(m, A_, B, C, D):
             return A_ * m + B * np.exp(-C * (m - D) ** 2)
+
         if p0 is None:
             slope = np.polyfit(mu, fs, 1)[0]
             p0 = [slope, float(np.ptp(fs)) or 1.0, 10.0, float(mu[np.argmax(fs - slope * mu)])]
@@ -118,6 +120,7 @@ def fit_fstar_gauss(mu_w, Fstar, A: float | None = None, p0=None):
 
         def model(m, B, C, D):
             return Afix * m + B * np.exp(-C * (m - D) ** 2)
+
         if p0 is None:
             res = fs - Afix * mu
             p0 = [float(np.max(res)) or 1.0, 10.0, float(mu[np.argmax(res)])]

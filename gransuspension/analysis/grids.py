@@ -91,7 +91,7 @@ def _sum_within(points: np.ndarray, loc: np.ndarray, values: np.ndarray, radius:
     h = max(radius, 1e-300)
     cap = 8 * P + 1024
     while True:
-        ncell = (np.floor(ext / h).astype(np.int64) + 1)
+        ncell = np.floor(ext / h).astype(np.int64) + 1
         if int(np.prod(ncell)) <= cap:
             break
         h *= 2.0
@@ -107,6 +107,7 @@ def _sum_within(points: np.ndarray, loc: np.ndarray, values: np.ndarray, radius:
 
 def _ball_volume(dim: int, radius: float) -> float:
     return math.pi * radius**2 if dim == 2 else 4.0 / 3.0 * math.pi * radius**3
+
 
 def _bin_index(c: np.ndarray, bins, range) -> tuple[np.ndarray, np.ndarray]:
     """Bin edges from ``bins`` (an int: equal bins over ``range``; or edges

@@ -37,8 +37,6 @@ def _y0_geometry(W, r, L):
     return (L - 2 * r) * (W - 2 * r) / (2.0 * (L + W - 4 * r))
 
 
-
-
 def janssen_y0(K, mu_w, W, r, L=None):
     """Janssen length of a rectangular container, Eq. 27 [m]:
     ``y0 = (L - 2r)(W - 2r) / (2 K mu_w (L + W - 4r))``.

@@ -73,8 +73,6 @@ class Profile(NamedTuple):
     count: np.ndarray
 
 
-
-
 def velocity_profile(x, u, bins, axis: int = 0, *, band=None, band_axis: int = 1, V: float | None = None,
                      range=None) -> Profile:  # fmt: skip
     """Grain velocity profile across the channel (Fig. 11, right).

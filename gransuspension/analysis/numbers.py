@@ -120,8 +120,9 @@ def fit_collapse(Fstar, P, gamma_dot, d: float, rho_p: float, eta, *, n=None, fi
     try:
         fs, P, gd, eta = np.broadcast_arrays(fs, P, gd, eta)
     except ValueError as exc:
-        raise ValueError(f"Fstar, P, gamma_dot, eta must broadcast, got {fs.shape}, {P.shape}, {gd.shape}, "
-                         f"{eta.shape}") from exc
+        raise ValueError(
+            f"Fstar, P, gamma_dot, eta must broadcast, got {fs.shape}, {P.shape}, {gd.shape}, {eta.shape}"
+        ) from exc
     lo, hi = (_positive("beta_bounds[0]", beta_bounds[0]), _positive("beta_bounds[1]", beta_bounds[1]))
 
     def number(beta, nn):

@@ -141,8 +141,10 @@ class BoundaryConditions:
         fdim = mesh.topology.dim - 1
         groups = {n: g for n, g in self.physical_groups.items() if g.dim == fdim}
         if not isinstance(boundaries, dict) or not boundaries:
-            raise ValueError(f"boundaries={boundaries!r}: allowed a dict "
-                             "{physical name: Wall() | Slip() | VelocityInlet(...) | Outlet(...)}")
+            raise ValueError(
+                f"boundaries={boundaries!r}: allowed a dict "
+                "{physical name: Wall() | Slip() | VelocityInlet(...) | Outlet(...)}"
+            )
         facets = {}
         for name, bc in boundaries.items():
             if name not in groups:
@@ -150,8 +152,9 @@ class BoundaryConditions:
                     f"boundaries: unknown physical name {name!r}; the mesh's facet groups are {sorted(groups)}"
                 )
             if not isinstance(bc, (Wall, Slip, VelocityInlet, Outlet)):
-                raise ValueError(f"boundaries[{name!r}]={bc!r}: allowed Wall(), Slip(), VelocityInlet(...) "
-                                 "or Outlet(...)")
+                raise ValueError(
+                    f"boundaries[{name!r}]={bc!r}: allowed Wall(), Slip(), VelocityInlet(...) or Outlet(...)"
+                )
             if isinstance(bc, Outlet) and not math.isfinite(float(bc.pressure)):
                 raise ValueError(f"boundaries[{name!r}].pressure={bc.pressure!r}: allowed a finite number [Pa]")
             facets[name] = ft.find(groups[name].tag)

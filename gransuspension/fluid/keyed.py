@@ -25,8 +25,15 @@ import numpy as np
 from gransuspension.checkpoint import CheckpointError
 from gransuspension.h5state import Keyed
 
-__all__ = ["dof_keys", "field_misfit", "gather_function", "keyed_function", "load_function", "mesh_fingerprint",
-           "set_fingerprint"]
+__all__ = [
+    "dof_keys",
+    "field_misfit",
+    "gather_function",
+    "keyed_function",
+    "load_function",
+    "mesh_fingerprint",
+    "set_fingerprint",
+]
 
 
 def dof_keys(V) -> tuple[np.ndarray, int]:

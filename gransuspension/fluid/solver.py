@@ -350,8 +350,11 @@ class FluidSolver:
         )  # fmt: skip
         if viscous_residual:
             v_old, _ = vans.split_velocity_pressure(self.w_old, gdim)
-            self._stress_form = self.compile(vans.viscous_stress_form(
-                self.viscous_stress.function_space, v_old, self.porosity, self.viscosity, quadrature_degree))
+            self._stress_form = self.compile(
+                vans.viscous_stress_form(
+                    self.viscous_stress.function_space, v_old, self.porosity, self.viscosity, quadrature_degree
+                )
+            )
             lumped = dolfinx.fem.petsc.assemble_vector(dolfinx.fem.form(ufl.TestFunction(self.Q) * ufl.dx))
             lumped.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
             lumped.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
@@ -647,8 +650,22 @@ class FluidSolver:
     # ---------------------------------------------------------- checkpoints
     #: the fields of a checkpoint (those the solver has), and those a restart
     #: may drop (the "lu" solver's initial guess: another solver kind ignores it)
-    STATE_FIELDS = ("w", "w_old", "w_prev", "v", "p", "subscale", "porosity", "porosity_old", "drag_coefficient",
-                    "pressure_drag", "force_density", "solid_flux", "solid_flux_drag", "solid_flux_pressure")
+    STATE_FIELDS = (
+        "w",
+        "w_old",
+        "w_prev",
+        "v",
+        "p",
+        "subscale",
+        "porosity",
+        "porosity_old",
+        "drag_coefficient",
+        "pressure_drag",
+        "force_density",
+        "solid_flux",
+        "solid_flux_drag",
+        "solid_flux_pressure",
+    )
     OPTIONAL_FIELDS = ("w_prev",)
 
     def geometry_fingerprint(self) -> str:

@@ -26,9 +26,21 @@ import numpy as np
 
 from gransuspension.grains.nscd import SWEEP_ABOVE, apply_one, gauss_seidel, contact_adjacency
 
-__all__ = ["ANDERSON_DEPTH", "ANDERSON_EVERY", "ANDERSON_RESTART", "ANDERSON_STALL", "REGION_ABOVE", "REGION_BELOW",
-           "REGION_HOPS", "solve_contacts_anderson", "new_history", "start_history", "residual_products",
-           "history_step", "combine"]
+__all__ = [
+    "ANDERSON_DEPTH",
+    "ANDERSON_EVERY",
+    "ANDERSON_RESTART",
+    "ANDERSON_STALL",
+    "REGION_ABOVE",
+    "REGION_BELOW",
+    "REGION_HOPS",
+    "solve_contacts_anderson",
+    "new_history",
+    "start_history",
+    "residual_products",
+    "history_step",
+    "combine",
+]
 
 
 #: differences kept by the Anderson solver (its depth): on flowing 2D channel states 3 to 30 gave the same
@@ -320,8 +332,9 @@ def combine(C, ends, G, order, x, g, dX, hist, what, gamma):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _anderson_pass(C, ends, G, zh, max_solves, order, off, adj_start, adj, few, depth, restart, every, stall,
-                   dX, dF, x, g, f):
+def _anderson_pass(
+    C, ends, G, zh, max_solves, order, off, adj_start, adj, few, depth, restart, every, stall, dX, dF, x, g, f
+):
     """Sweeps over the contacts ``order`` combined by Anderson's method (see
     :func:`solve_contacts_anderson`), the history started afresh. Ends when a
     sweep over them finds none off the tolerance (``_CONVERGED``), when one
@@ -354,9 +367,20 @@ def _anderson_pass(C, ends, G, zh, max_solves, order, off, adj_start, adj, few, 
 
 
 @nb.njit(cache=True, error_model="numpy")
-def solve_contacts_anderson(C, ends, G, zh, max_solves, depth=ANDERSON_DEPTH, restart=ANDERSON_RESTART,
-                            every=ANDERSON_EVERY, stall=ANDERSON_STALL, queue_below=0.1,
-                            region_below=0.0, hops=REGION_HOPS):
+def solve_contacts_anderson(
+    C,
+    ends,
+    G,
+    zh,
+    max_solves,
+    depth=ANDERSON_DEPTH,
+    restart=ANDERSON_RESTART,
+    every=ANDERSON_EVERY,
+    stall=ANDERSON_STALL,
+    queue_below=0.1,
+    region_below=0.0,
+    hops=REGION_HOPS,
+):
     """Gauss-Seidel sweeps with Anderson acceleration, over every contact and
     then over the region still off the tolerance; ``zh = zeta / h``. Same
     arguments, updates and return as :func:`solve_contacts`.

@@ -100,9 +100,7 @@ class Boundaries:
             raise ValueError(f"a boundary group needs a non-empty name, got {name!r}")
         if name in self.names:
             raise ValueError(f"boundary group {name!r} exists already")
-        self.groups.append(
-            _Group(name, _check_friction(name, friction), None, np.zeros(self.dim), np.zeros(self.dim))
-        )
+        self.groups.append(_Group(name, _check_friction(name, friction), None, np.zeros(self.dim), np.zeros(self.dim)))
         self._grid = None
         return len(self.groups) - 1
 
@@ -120,8 +118,9 @@ class Boundaries:
 
         v = real_array(f"velocity of boundary {name!r}", velocity, unit="m/s", finite=False)
         if v.shape != (self.dim,) or not np.all(np.isfinite(v)):
-            raise ValueError(f"velocity of boundary {name!r} must be a finite vector of length {self.dim}, "
-                             f"got {velocity!r}")
+            raise ValueError(
+                f"velocity of boundary {name!r} must be a finite vector of length {self.dim}, got {velocity!r}"
+            )
         g.velocity = v
 
     def velocity(self, t: float) -> np.ndarray:
@@ -132,11 +131,16 @@ class Boundaries:
                 continue
             from gransuspension.validation import real_array
 
-            v = real_array(f"velocity of boundary {g.name!r} at t={t:g} s",
-                           g.velocity(t) if callable(g.velocity) else g.velocity, unit="m/s", finite=False)
+            v = real_array(
+                f"velocity of boundary {g.name!r} at t={t:g} s",
+                g.velocity(t) if callable(g.velocity) else g.velocity,
+                unit="m/s",
+                finite=False,
+            )
             if v.shape != (self.dim,) or not np.all(np.isfinite(v)):
-                raise ValueError(f"velocity of boundary {g.name!r} at t={t} is {v!r}: need a finite vector of "
-                                 f"length {self.dim}")
+                raise ValueError(
+                    f"velocity of boundary {g.name!r} at t={t} is {v!r}: need a finite vector of length {self.dim}"
+                )
             out[i] = v
         return out
 
@@ -219,8 +223,7 @@ class Boundaries:
         cells = real_array(f"cells of boundary {name!r}", cells, integer=True)
         nv = self.dim  # nodes per cell: segment (2D) or triangle (3D)
         if points.ndim != 2 or points.shape[1] != self.dim or not np.all(np.isfinite(points)):
-            raise ValueError(f"boundary {name!r}: points must be a finite (n, {self.dim}) array, "
-                             f"got {points.shape}")
+            raise ValueError(f"boundary {name!r}: points must be a finite (n, {self.dim}) array, got {points.shape}")
         if cells.ndim != 2 or cells.shape[1] != nv or (cells.size and (cells.min() < 0 or cells.max() >= len(points))):
             raise ValueError(f"boundary {name!r}: cells must be ({'m'}, {nv}) indices into points")
         gid = self._new_group(name, friction)
@@ -288,8 +291,9 @@ class Boundaries:
             except Exception as e:  # noqa: BLE001 - gmsh raises a bare Exception
                 if own:
                     gmsh.finalize()
-                raise ValueError(f"source={str(source)!r}: allowed a gmsh .msh file; gmsh cannot read it: "
-                                 f"{e}") from None
+                raise ValueError(
+                    f"source={str(source)!r}: allowed a gmsh .msh file; gmsh cannot read it: {e}"
+                ) from None
         elif not gmsh.isInitialized():
             raise ValueError("source=None reads the current gmsh model, but gmsh is not initialized")
         try:
@@ -352,8 +356,15 @@ class Boundaries:
         impulse and last step, the contact grid's reach, and the geometry's
         fingerprint (checked by :meth:`load_state_dict`)."""
         return {
-            "groups": [{"name": g.name, "displacement": np.copy(g.displacement), "impulse": np.copy(g.impulse),
-                        "dt": float(g.dt)} for g in self.groups],  # fmt: skip
+            "groups": [
+                {
+                    "name": g.name,
+                    "displacement": np.copy(g.displacement),
+                    "impulse": np.copy(g.impulse),
+                    "dt": float(g.dt),
+                }
+                for g in self.groups
+            ],  # fmt: skip
             "grid_reach": float(self._grid_reach),
             "geometry": self.geometry_fingerprint(),
         }

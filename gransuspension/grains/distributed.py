@@ -299,8 +299,12 @@ class DistributedGrainSolver(GrainSolver):
         self.contacts = c
         self._local_ids = ids
         self._warm = (key, pn, pt, h)
-        self.exchange = {"ghosts": int(halo.n_ghosts), "sent": int(sum(len(q) for q in halo.send)), "sweeps": sweeps,
-                         "bytes_per_sweep": int(2 * 8 * gv * (halo.n_ghosts + sum(len(q) for q in halo.send)))}
+        self.exchange = {
+            "ghosts": int(halo.n_ghosts),
+            "sent": int(sum(len(q) for q in halo.send)),
+            "sweeps": sweeps,
+            "bytes_per_sweep": int(2 * 8 * gv * (halo.n_ghosts + sum(len(q) for q in halo.send))),
+        }
         self._part_bytes = int(rows.nbytes + G.nbytes + C.nbytes + ends.nbytes + self._solve_bytes
                                + key.nbytes + pn.nbytes + pt.nbytes + c.normal.nbytes + c.gap.nbytes)  # fmt: skip
 

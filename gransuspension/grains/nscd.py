@@ -105,8 +105,15 @@ import numpy as np
 from gransuspension.grains.boundaries import KIND_GRAIN
 
 __all__ = [
-    "grain_rows", "pack_contacts", "unpack_contacts", "apply_impulses", "solve_contacts",
-    "sweep_contacts", "contact_adjacency", "NCOL", "GCOL",
+    "grain_rows",
+    "pack_contacts",
+    "unpack_contacts",
+    "apply_impulses",
+    "solve_contacts",
+    "sweep_contacts",
+    "contact_adjacency",
+    "NCOL",
+    "GCOL",
 ]
 
 # contact row: normal (dim columns), then, from o = dim:
@@ -312,8 +319,20 @@ def solve_contacts(C, ends, G, zh, max_solves, verify=True, sweep_above=SWEEP_AB
         return 0, True
     dim = 2 if C.shape[1] == 8 else 3
     adj_start, adj = contact_adjacency(ends, G, dim)
-    solves, ok, _ = gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, adj_start, adj,
-                                 np.arange(m, dtype=np.int32), np.empty(m, dtype=np.int32))
+    solves, ok, _ = gauss_seidel(
+        C,
+        ends,
+        G,
+        zh,
+        max_solves,
+        verify,
+        sweep_above,
+        queue_below,
+        adj_start,
+        adj,
+        np.arange(m, dtype=np.int32),
+        np.empty(m, dtype=np.int32),
+    )
     return solves, ok
 
 
@@ -531,8 +550,9 @@ def sweep_contacts(C, ends, G, zh, adj_start, adj):
     if C.shape[0] == 0:
         return True
     m = C.shape[0]
-    _, ok, _ = gauss_seidel(C, ends, G, zh, m, True, 2.0, 0.0, adj_start, adj, np.arange(m, dtype=np.int32),
-                            np.empty(m, dtype=np.int32))
+    _, ok, _ = gauss_seidel(
+        C, ends, G, zh, m, True, 2.0, 0.0, adj_start, adj, np.arange(m, dtype=np.int32), np.empty(m, dtype=np.int32)
+    )
     return ok
 
 

@@ -181,8 +181,9 @@ class GrainSolver:
             raise ValueError(f"max_splits must be an integer >= 0, got {max_splits!r}")
         max_displacement = float(real_array("max_displacement", max_displacement, shape=()))
         if not (0 < max_displacement <= 1):
-            raise ValueError(f"max_displacement must lie in (0, 1] (a fraction of the radius), "
-                             f"got {max_displacement!r}")
+            raise ValueError(
+                f"max_displacement must lie in (0, 1] (a fraction of the radius), got {max_displacement!r}"
+            )
         overlap_recovery = float(real_array("overlap_recovery", overlap_recovery, shape=()))
         if not (0.0 <= overlap_recovery <= 1.0):
             raise ValueError(f"overlap_recovery must lie in [0, 1], got {overlap_recovery!r}")
@@ -333,8 +334,9 @@ class GrainSolver:
         if self.solver == "anderson":
             solves, ok = solve_contacts_anderson(C, ends, G, zeta / h, max_solves, queue_below=QUEUE_BELOW[self.dim])
         else:
-            solves, ok = solve_contacts(C, ends, G, zeta / h, max_solves, self.verify, SWEEP_ABOVE,
-                                        QUEUE_BELOW[self.dim])
+            solves, ok = solve_contacts(
+                C, ends, G, zeta / h, max_solves, self.verify, SWEEP_ABOVE, QUEUE_BELOW[self.dim]
+            )
         if self._split_unconverged(ok, solves, h, zeta, depth, accel, invm, stats, u0, w0):
             return
         unpack_contacts(C, pn, pt)
@@ -446,8 +448,9 @@ class GrainSolver:
             cap = int(1.5 * -out[-1]) + 64
         self._capacity = max(cap, int(1.25 * out[-1]) + 64)
         a, code, kind, group, normal, gap, _ = out
-        return ContactSet(a, code, kind, group, normal, gap, np.zeros(len(a)), np.zeros((len(a), self.dim)), 1.0,
-                          len(r))
+        return ContactSet(
+            a, code, kind, group, normal, gap, np.zeros(len(a)), np.zeros((len(a), self.dim)), 1.0, len(r)
+        )
 
     def _max_overlap(self) -> float:
         c = self.contacts

@@ -234,7 +234,6 @@ class ChannelScene(DragScene):
                 self.reloaded += len(row)
 
 
-
 def channel_scene(dim: int = 2, **parameters) -> ChannelScene:
     """The paper's channel with a cylinder (Sect. 3, Fig. 2 right; Sect. 4.2
     when immersed), ready to :meth:`~DragScene.run`: ``ChannelScene(ChannelParams(dim=dim,

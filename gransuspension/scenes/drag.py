@@ -119,8 +119,18 @@ class DragScene:
         (:func:`~gransuspension.scenes.packing.lattice_sites` with the scene's
         width, depth, largest radius and random generator)."""
         p = self.params
-        return packing.lattice_sites(self.rng, self.dim, p["width"], p["depth"] if self.dim == 3 else None,
-                                     self.parameters.r_max, y_start, n, inside, y_stop=y_stop, stagger=stagger)
+        return packing.lattice_sites(
+            self.rng,
+            self.dim,
+            p["width"],
+            p["depth"] if self.dim == 3 else None,
+            self.parameters.r_max,
+            y_start,
+            n,
+            inside,
+            y_stop=y_stop,
+            stagger=stagger,
+        )
 
     def _clear_of_cylinder(self, pts, margin):
         g = self.geometry
@@ -437,8 +447,11 @@ class DragScene:
         """The flowing window [s]: from ``t_rest + transient`` to the stop of the
         reloading (or the end of the run)."""
         p = self.params
-        end = p["t_rest"] + p["t_flow"] if p["reload_until"] is None else min(p["reload_until"],
-                                                                               p["t_rest"] + p["t_flow"])
+        end = (
+            p["t_rest"] + p["t_flow"]
+            if p["reload_until"] is None
+            else min(p["reload_until"], p["t_rest"] + p["t_flow"])
+        )
         return (p["t_rest"] + p["transient"], end)
 
     def summary(self, run: DragRun) -> dict:
@@ -459,4 +472,3 @@ class DragScene:
         gr = self.grains
         sel = (~gr.fixed) & (np.abs(gr.x[:, 1] - g["y_c"]) <= 0.5 * g["D"])
         return float(-gr.u[sel, 1].mean()) if sel.any() else float("nan")
-

@@ -88,8 +88,11 @@ def read_scene_file(path) -> SceneFile:
     bad = sorted(set(run) - set(_RUN_KEYS))
     if bad:
         raise invalid(", ".join(bad), "given", "the [run] keys " + ", ".join(_RUN_KEYS), f"unknown in {p}")
-    t_end = params.t_rest + params.t_flow if run.get("t_end") is None else number("t_end", run["t_end"], 0,
-                                                                                   lo_open=True, unit="s")
+    t_end = (
+        params.t_rest + params.t_flow
+        if run.get("t_end") is None
+        else number("t_end", run["t_end"], 0, lo_open=True, unit="s")
+    )
     results = check_path("results", run.get("results", Path("output") / p.stem))
     return SceneFile(p, name, params, float(t_end), results)
 

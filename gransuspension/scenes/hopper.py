@@ -42,7 +42,6 @@ def _inside_polygon(pts, poly):
     return inside
 
 
-
 class HopperScene(DragScene):
     """The hopper with a cylinder (built by :func:`hopper_scene`)."""
 
@@ -151,7 +150,6 @@ class HopperScene(DragScene):
                 gr.add(row, self._radii(len(row)), p["density"])
                 self.reloaded += len(row)
                 self._last_reload = t
-
 
 
 def hopper_scene(dim: int = 2, **parameters) -> HopperScene:

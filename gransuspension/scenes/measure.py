@@ -116,7 +116,7 @@ def drag_summary(scene, run: DragRun) -> dict:
         out["drag_mean"] = out["drag_std"] = out["drag_y_mean"] = nan
         out["window_samples"] = int(sel.sum())
     rest = t < p["t_rest"]
-    out["drag_static"] = float(norm[rest][-max(1, int(0.1 / p["dt"])):].mean()) if rest.any() else nan
+    out["drag_static"] = float(norm[rest][-max(1, int(0.1 / p["dt"])) :].mean()) if rest.any() else nan
     if run.fluid_force is not None and sel.sum() >= 2:
         # along the grains' mean drag: the mean and the fluctuation apart
         mean_drag = run.drag[sel].mean(axis=0)
@@ -130,8 +130,14 @@ def drag_summary(scene, run: DragRun) -> dict:
         out["buoyancy"] = float(p["fluid_density"] * p["gravity"] * g["cylinder_area"]
                                 * (p["depth"] if scene.dim == 3 else 1.0))  # fmt: skip
     else:
-        for key in ("fluid_force_mean", "fluid_force_std", "fluid_force_norm_mean", "fluid_force_y_mean",
-                    "fluid_ratio", "buoyancy"):
+        for key in (
+            "fluid_force_mean",
+            "fluid_force_std",
+            "fluid_force_norm_mean",
+            "fluid_force_y_mean",
+            "fluid_ratio",
+            "buoyancy",
+        ):
             out[key] = nan
     st = run.static
     for key in ("y0", "sigma0", "Q0"):
@@ -168,4 +174,3 @@ def drag_summary(scene, run: DragRun) -> dict:
     out["converged_fraction"] = float(run.converged.mean()) if len(run.converged) else nan
     out["wall_seconds"] = float(scene.wall_seconds)
     return out
-

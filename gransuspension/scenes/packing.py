@@ -11,8 +11,19 @@ import numpy as np
 __all__ = ["lattice_sites"]
 
 
-def lattice_sites(rng, dim: int, width: float, depth: float | None, rmax: float, y_start: float, n: int, inside,
-                  *, y_stop: float = np.inf, stagger: bool = False) -> np.ndarray:
+def lattice_sites(
+    rng,
+    dim: int,
+    width: float,
+    depth: float | None,
+    rmax: float,
+    y_start: float,
+    n: int,
+    inside,
+    *,
+    y_stop: float = np.inf,
+    stagger: bool = False,
+) -> np.ndarray:
     """Up to ``n`` loose lattice sites from ``y_start`` up (rows of spacing
     2.1 r_max; 2D square rows randomly shifted, 3D square layers staggered
     body-centred, 2.1 r_max / sqrt(2) apart), kept where
@@ -60,4 +71,3 @@ def lattice_sites(rng, dim: int, width: float, depth: float | None, rmax: float,
     sites = sites[:n]
     jitter = rng.uniform(-0.04, 0.04, sites.shape) * rmax
     return sites + jitter
-

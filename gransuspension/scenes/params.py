@@ -87,42 +87,42 @@ class SceneParams:
     ``checkpoint_dir``.
     """
 
-    dim: int = _p(2, '', '2 (disks) or 3 (spheres)')
-    width: float = _p(0.1, 'm', 'the column across (x)')
-    depth: float = _p(0.05, 'm', 'along the cylinder (z), 3D only')
-    radius: float = _p(3e-3, 'm', 'mean grain radius')
-    polydispersity: float = _p(0.05, '', 'radii uniform in radius (1 +- polydispersity)')
-    density: float = _p(2500.0, 'kg/m^3', 'grain density')
-    diameter: float = _p(PAPER_DIAMETER, 'm', 'the cylinder: diameter of the circle its polygon is inscribed in')
-    sides: int = _p(8, '', "the cylinder polygon's sides")
-    cylinder: bool = _p(True, '', 'a cylinder (false: the bare Janssen column)')
-    fill_height: float = _p(0.6, 'm', "height of the free grains' column")
-    cylinder_height: float = _p(0.15, 'm', "the cylinder's centre above the column's floor")
-    mu_p: float = _p(0.15, '', 'grain-grain friction')
-    mu_w: float = _p(0.3, '', 'grain-wall friction')
-    mu_c: float | None = _p(None, '', 'grain-cylinder friction (none: mu_w)')
-    t_rest: float = _p(5.0, 's', 'settling time before the flow')
-    t_flow: float = _p(5.0, 's', 'flowing time')
-    transient: float = _p(0.0, 's', 'left out of the drag average after t_rest')
-    reload_until: float | None = _p(None, 's', 'reloading stops then (none: never)')
-    dt: float = _p(1e-3, 's', 'time step')
-    tolerance: float = _p(1e-6, 'm', 'contact tolerance zeta (Eq. 15)')
-    gravity: float = _p(G_DEFAULT, 'm/s^2', 'gravity, downward (-y)')
-    cell_size: float = _p(0.0125, 'm', 'fluid mesh size')
-    seed: int = _p(0, '', 'random packing seed')
-    n_grains: int | None = _p(None, '', 'free grains (none: as many as the column holds)')
-    headroom: float = _p(0.03, 'm', 'space above the column')
-    output: str | None = _p(None, '', 'folder of the ParaView series (none: none)')
-    output_every: int = _p(0, '', 'steps between ParaView outputs (0: none)')
-    progress_every: int = _p(0, '', 'steps between progress lines (0: none)')
-    mesh_path: str | None = _p(None, '', 'a .msh file to keep the mesh (none: not kept)')
-    mass_source: str | None = _p(None, '', '"porosity" or "solid_flux" (none: solid_flux in 2D, porosity in 3D)')
-    fluid_volume_factor: float | None = _p(None, '', "grain volume share the fluid sees (none: 0.7 2D, 1 3D)")
-    fluid_walls: str = _p("slip", '', '"slip", "slip_walls" or "no_slip"')
-    checkpoint_every: int = _p(0, '', 'steps between checkpoints (0: none)')
-    checkpoint_dir: str | None = _p(None, '', 'folder of the checkpoints')
-    fluid_solver: str = _p("auto", '', '"auto", "lu", "direct" or "iterative"')
-    kernel: str = _p("smooth", '', 'the coupling\'s spreading kernel: "smooth", "cell" or (2D) "exact"')
+    dim: int = _p(2, "", "2 (disks) or 3 (spheres)")
+    width: float = _p(0.1, "m", "the column across (x)")
+    depth: float = _p(0.05, "m", "along the cylinder (z), 3D only")
+    radius: float = _p(3e-3, "m", "mean grain radius")
+    polydispersity: float = _p(0.05, "", "radii uniform in radius (1 +- polydispersity)")
+    density: float = _p(2500.0, "kg/m^3", "grain density")
+    diameter: float = _p(PAPER_DIAMETER, "m", "the cylinder: diameter of the circle its polygon is inscribed in")
+    sides: int = _p(8, "", "the cylinder polygon's sides")
+    cylinder: bool = _p(True, "", "a cylinder (false: the bare Janssen column)")
+    fill_height: float = _p(0.6, "m", "height of the free grains' column")
+    cylinder_height: float = _p(0.15, "m", "the cylinder's centre above the column's floor")
+    mu_p: float = _p(0.15, "", "grain-grain friction")
+    mu_w: float = _p(0.3, "", "grain-wall friction")
+    mu_c: float | None = _p(None, "", "grain-cylinder friction (none: mu_w)")
+    t_rest: float = _p(5.0, "s", "settling time before the flow")
+    t_flow: float = _p(5.0, "s", "flowing time")
+    transient: float = _p(0.0, "s", "left out of the drag average after t_rest")
+    reload_until: float | None = _p(None, "s", "reloading stops then (none: never)")
+    dt: float = _p(1e-3, "s", "time step")
+    tolerance: float = _p(1e-6, "m", "contact tolerance zeta (Eq. 15)")
+    gravity: float = _p(G_DEFAULT, "m/s^2", "gravity, downward (-y)")
+    cell_size: float = _p(0.0125, "m", "fluid mesh size")
+    seed: int = _p(0, "", "random packing seed")
+    n_grains: int | None = _p(None, "", "free grains (none: as many as the column holds)")
+    headroom: float = _p(0.03, "m", "space above the column")
+    output: str | None = _p(None, "", "folder of the ParaView series (none: none)")
+    output_every: int = _p(0, "", "steps between ParaView outputs (0: none)")
+    progress_every: int = _p(0, "", "steps between progress lines (0: none)")
+    mesh_path: str | None = _p(None, "", "a .msh file to keep the mesh (none: not kept)")
+    mass_source: str | None = _p(None, "", '"porosity" or "solid_flux" (none: solid_flux in 2D, porosity in 3D)')
+    fluid_volume_factor: float | None = _p(None, "", "grain volume share the fluid sees (none: 0.7 2D, 1 3D)")
+    fluid_walls: str = _p("slip", "", '"slip", "slip_walls" or "no_slip"')
+    checkpoint_every: int = _p(0, "", "steps between checkpoints (0: none)")
+    checkpoint_dir: str | None = _p(None, "", "folder of the checkpoints")
+    fluid_solver: str = _p("auto", "", '"auto", "lu", "direct" or "iterative"')
+    kernel: str = _p("smooth", "", 'the coupling\'s spreading kernel: "smooth", "cell" or (2D) "exact"')
 
     #: the scene's name in a parameter file and in ``summary.json``
     scene = "scene"
@@ -289,13 +289,13 @@ class ChannelParams(SceneParams):
     ``fluid_viscosity`` [Pa s], both or neither, fill the channel with fluid.
     """
 
-    V: float = _p(0.064, 'm/s', "the bed's downward speed")
-    fluid_density: float | None = _p(None, 'kg/m^3', 'fluid density (none: dry)')
-    fluid_viscosity: float | None = _p(None, 'Pa s', 'dynamic viscosity (none: dry)')
-    bed_thickness: float = _p(0.018, 'm', 'the bed of fixed grains')
-    bed_margin: float = _p(0.02, 'm', "the bed above the channel's bottom")
-    reload: bool | None = _p(None, '', 'put leaving grains back at the top (none: true when dry)')
-    ramp: float = _p(0.1, 's', 'time for the bed to reach V')
+    V: float = _p(0.064, "m/s", "the bed's downward speed")
+    fluid_density: float | None = _p(None, "kg/m^3", "fluid density (none: dry)")
+    fluid_viscosity: float | None = _p(None, "Pa s", "dynamic viscosity (none: dry)")
+    bed_thickness: float = _p(0.018, "m", "the bed of fixed grains")
+    bed_margin: float = _p(0.02, "m", "the bed above the channel's bottom")
+    reload: bool | None = _p(None, "", "put leaving grains back at the top (none: true when dry)")
+    ramp: float = _p(0.1, "s", "time for the bed to reach V")
 
     scene = "channel"
 
@@ -320,8 +320,12 @@ class ChannelParams(SceneParams):
             raise invalid("fluid_density" if self.fluid_density is None else "fluid_viscosity", None,
                           "both fluid_density and fluid_viscosity, or neither (a dry scene)")  # fmt: skip
         if self.reload and self.immersed:
-            raise invalid("reload", self.reload, "False (or None) in an immersed channel: a grain added inside "
-                          "the fluid expels its volume in one step (porosity jump); the column descends instead")
+            raise invalid(
+                "reload",
+                self.reload,
+                "False (or None) in an immersed channel: a grain added inside "
+                "the fluid expels its volume in one step (porosity jump); the column descends instead",
+            )
         if self.immersed:
             number("fluid_density", self.fluid_density, 0, self.density, lo_open=True, hi_open=True,
                    unit="kg/m^3 (below the grain density)")  # fmt: skip
@@ -347,12 +351,12 @@ class HopperParams(SceneParams):
     ``reload_interval`` [s] (None: every step).
     """
 
-    aperture: float = _p(0.03, 'm', "the funnel's opening")
-    funnel_angle: float = _p(60.0, 'degrees', "the funnel's slope from horizontal")
-    reload_level: float | None = _p(None, 'm', 'reload below this level above the funnel (none: fill_height - 4 r)')
-    reload_interval: float | None = _p(None, 's', 'at most one row per interval (none: every step)')
-    gate_speed: float = _p(1.0, 'm/s', "the gate's speed")
-    gate_drop: float = _p(0.1, 'm', "the gate's travel")
+    aperture: float = _p(0.03, "m", "the funnel's opening")
+    funnel_angle: float = _p(60.0, "degrees", "the funnel's slope from horizontal")
+    reload_level: float | None = _p(None, "m", "reload below this level above the funnel (none: fill_height - 4 r)")
+    reload_interval: float | None = _p(None, "s", "at most one row per interval (none: every step)")
+    gate_speed: float = _p(1.0, "m/s", "the gate's speed")
+    gate_drop: float = _p(0.1, "m", "the gate's travel")
 
     scene = "hopper"
 

@@ -195,4 +195,3 @@ def write_table(path, cols: dict) -> Path:
     np.savetxt(tmp, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
     os.replace(tmp, p)
     return p
-

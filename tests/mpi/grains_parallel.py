@@ -166,8 +166,14 @@ def restored(gs):
     if COMM.rank != 0:
         return None
     pn_all = np.concatenate(pn_all)
-    return {"x": rows["x"].tolist(), "u": rows["u"].tolist(), "omega": rows["omega"].tolist(),
-            "ids": rows["ids"].tolist(), "pn_count": int(np.count_nonzero(pn_all)), "pn_sum": math.fsum(pn_all)}
+    return {
+        "x": rows["x"].tolist(),
+        "u": rows["u"].tolist(),
+        "omega": rows["omega"].tolist(),
+        "ids": rows["ids"].tolist(),
+        "pn_count": int(np.count_nonzero(pn_all)),
+        "pn_sum": math.fsum(pn_all),
+    }
 
 
 def checkpoint(out, ckdir, n=20):
