@@ -70,18 +70,13 @@ def run_json(cmd: list[str], timeout: float) -> dict | None:
     return json.loads(lines[-1])
 
 
+def case_args(path: Path, dim: int, steps: int) -> list[str]:
+    """The command-line arguments of one case, the same for both codes."""
+    return [str(v) for v in (path, dim, steps, DT, RHO, ETA, U_IN)]
+
+
 def ours(path: Path, dim: int, steps: int, ranks: int = 1) -> dict | None:
-    cmd = [
-        str(PY),
-        str(HERE / "fluid_case.py"),
-        str(path),
-        str(dim),
-        str(steps),
-        str(DT),
-        str(RHO),
-        str(ETA),
-        str(U_IN),
-    ]
+    cmd = [str(PY), str(HERE / "fluid_case.py"), *case_args(path, dim, steps)]
     if ranks > 1:
         cmd = [str(MPIRUN), "-n", str(ranks)] + cmd
     return run_json(cmd, timeout=600)
@@ -90,17 +85,7 @@ def ours(path: Path, dim: int, steps: int, ranks: int = 1) -> dict | None:
 def migflow(path: Path, dim: int, steps: int) -> dict | None:
     if not MIGFLOW_PY.exists():
         return None
-    cmd = [
-        str(MIGFLOW_PY),
-        str(HERE / "migflow_fluid.py"),
-        str(path),
-        str(dim),
-        str(steps),
-        str(DT),
-        str(RHO),
-        str(ETA),
-        str(U_IN),
-    ]
+    cmd = [str(MIGFLOW_PY), str(HERE / "migflow_fluid.py"), *case_args(path, dim, steps)]
     return run_json(cmd, timeout=600)
 
 

@@ -176,6 +176,16 @@ def start_history(C, order, x, hist):
     hist[_STALLED] = 0.0
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _layout(C, order, dX, hist):
+    """(contacts ordered, dim, impulse columns per contact, iterate length,
+    depth, ring slot) of an Anderson solve over the contacts ``order``."""
+    ms = order.shape[0]
+    dim = 2 if C.shape[1] == 8 else 3
+    nr = 2 if dim == 2 else 4
+    return ms, dim, nr, ms * nr, dX.shape[0], int(hist[_SLOT])
+
+
 @nb.njit(cache=True, error_model="numpy")
 def residual_products(C, order, x, g, f, dX, dF, hist, products):
     """After the sweeps, the new residual ``GS(P) - P`` of the contacts
@@ -184,12 +194,7 @@ def residual_products(C, order, x, g, f, dX, dF, hist, products):
     gets the squared residual norm, the new row of the Gram matrix and the
     right-hand side. Sums over this rank's contacts only: over MPI ranks,
     add them up before :func:`history_step`."""
-    ms = order.shape[0]
-    dim = 2 if C.shape[1] == 8 else 3
-    nr = 2 if dim == 2 else 4
-    L = ms * nr
-    depth = dX.shape[0]
-    slot = int(hist[_SLOT])
+    ms, dim, nr, L, depth, slot = _layout(C, order, dX, hist)
     q = min(int(hist[_COUNT]), depth - 1)  # older differences kept beside the new one
     dXn = dX[slot]
     dFn = dF[slot]
@@ -279,12 +284,7 @@ def combine(C, ends, G, order, x, g, dX, hist, what, gamma):
     projected on the Coulomb cones, its change written into the impulses of
     the contacts ``order`` and added to the velocities ``G``; the history's
     ring moves on."""
-    ms = order.shape[0]
-    dim = 2 if C.shape[1] == 8 else 3
-    nr = 2 if dim == 2 else 4
-    L = ms * nr
-    depth = dX.shape[0]
-    slot = int(hist[_SLOT])
+    ms, dim, nr, L, depth, slot = _layout(C, order, dX, hist)
     if what == _AFRESH:
         for i in range(L):
             x[i] = g[i]
