@@ -38,6 +38,8 @@ def case(h, steps, repeat, folder):
 
     comm = MPI.COMM_WORLD
 
+    # the scene of tests/mpi/restart_parallel.py, written out here: that script imports modules a
+    # baseline commit's package may lack, and this case runs against it too
     def build():
         fluid = fluid_box([0.03, 0.04], h, density=1000.0, viscosity=5e-3, gravity=[0, -9.81], solver="direct")
         rng = np.random.default_rng(11)

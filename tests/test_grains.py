@@ -512,7 +512,10 @@ def test_the_region_meets_eq15_in_fewer_solves_on_a_flowing_3d_state():
     assert runs["region"][0] < 0.85 * runs["everywhere"][0]
     assert runs["everywhere"][0] < 0.5 * queue
     _, Cr, Gr = runs["region"]
-    assert nscd.sweep_contacts(Cr, ends, Gr, zh, *nscd.contact_adjacency(ends, Gr, 3))
+    every = np.arange(m, dtype=np.int32)
+    assert nscd.sweep_contacts(
+        Cr, ends, Gr, zh, *nscd.contact_adjacency(ends, Gr, 3), every, np.empty(m, dtype=np.int32)
+    )
 
 
 @pytest.mark.parametrize("dim", [2, 3])

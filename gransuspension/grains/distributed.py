@@ -322,20 +322,21 @@ class DistributedGrainSolver(GrainSolver):
         m = C.shape[0]
         dim = self.dim
         adj_start, adj = contact_adjacency(ends, G, dim)
+        order = np.arange(m, dtype=np.int32)  # every contact of this rank, in order (made once per part)
+        off = np.empty(m, dtype=np.int32)
         accelerate = self.solver == "anderson"
         if accelerate:
             L = m * (2 if dim == 2 else 4)
             dX = np.empty((ANDERSON_DEPTH, L), dtype=np.float32)
             dF = np.empty((ANDERSON_DEPTH, L), dtype=np.float32)
             x, g, f = np.empty(L), np.empty(L), np.empty(L)
-            order = np.arange(m, dtype=np.int32)
             hist, A, products = new_history(ANDERSON_DEPTH)
             start_history(C, order, x, hist)
         # the solve's own memory: the contacts of each grain, the Anderson history
         self._solve_bytes = adj_start.nbytes + adj.nbytes + (dX.nbytes + dF.nbytes + 3 * x.nbytes if accelerate else 0)
         sweeps = 0
         while sweeps < self.max_sweeps:
-            mine = sweep_contacts(C, ends, G, zh, adj_start, adj)
+            mine = sweep_contacts(C, ends, G, zh, adj_start, adj, order, off)
             sweeps += 1
             if glue(bool(mine)):  # every rank's sweep passed Eq. 15
                 return True, sweeps

@@ -541,18 +541,17 @@ def gauss_seidel(C, ends, G, zh, max_solves, verify, sweep_above, queue_below, a
 
 
 @nb.njit(cache=True, error_model="numpy")
-def sweep_contacts(C, ends, G, zh, adj_start, adj):
-    """One Gauss-Seidel sweep over every contact, in order (the solve of
-    :func:`solve_contacts`), given :func:`contact_adjacency`; ``zh = zeta / h``.
-    Returns True when no contact changed by more than zeta (Eq. 15). The
-    sub-domain sweep of the MPI solver (:mod:`gransuspension.grains.distributed`),
-    which exchanges the interface velocities between two sweeps."""
-    if C.shape[0] == 0:
+def sweep_contacts(C, ends, G, zh, adj_start, adj, order, off):
+    """One Gauss-Seidel sweep over the contacts ``order`` (the solve of
+    :func:`solve_contacts`), given :func:`contact_adjacency` and the work
+    array ``off`` (int32, ``len(C)``) of :func:`gauss_seidel`, both made once
+    by the caller; ``zh = zeta / h``. Returns True when no contact changed by
+    more than zeta (Eq. 15). The sub-domain sweep of the MPI solver
+    (:mod:`gransuspension.grains.distributed`), which exchanges the interface
+    velocities between two sweeps."""
+    if order.shape[0] == 0:
         return True
-    m = C.shape[0]
-    _, ok, _ = gauss_seidel(
-        C, ends, G, zh, m, True, 2.0, 0.0, adj_start, adj, np.arange(m, dtype=np.int32), np.empty(m, dtype=np.int32)
-    )
+    _, ok, _ = gauss_seidel(C, ends, G, zh, order.shape[0], True, 2.0, 0.0, adj_start, adj, order, off)
     return ok
 
 
