@@ -113,9 +113,11 @@ __all__ = [
     "checkpoint_step",
     "compare_fingerprints",
     "envelope",
+    "find_checkpoint",
     "is_checkpoint",
     "latest_checkpoint",
     "list_checkpoints",
+    "set_aside_after",
     "plain_record",
     "read_checkpoint",
     "write_checkpoint",
@@ -461,6 +463,38 @@ def latest_checkpoint(directory, comm=None) -> tuple[Path, dict] | None:
             if rank == 0:
                 logger.warning("%s: skipped, trying the previous checkpoint", e)
     return None
+
+
+def find_checkpoint(where, comm=None) -> tuple[Path, dict]:
+    """The checkpoint ``where`` names and its state: ``where`` is a checkpoint
+    folder, or a directory whose newest whole checkpoint is taken (damaged
+    ones skipped). :class:`CheckpointError` when there is none, saying why
+    the newest was skipped. Collective."""
+    where = Path(where)
+    if not (where.is_dir() and not is_checkpoint(where)):
+        return where, read_checkpoint(where, comm)
+    found = latest_checkpoint(where, comm)
+    if found is None:
+        err = f"restart: no whole checkpoint in {str(where)!r}"
+        files = list_checkpoints(where)
+        if files:
+            try:
+                read_checkpoint(files[-1], comm)
+            except CheckpointError as e:
+                err += f" (the newest, {files[-1].name}, skipped: {e})"
+        raise CheckpointError(err)
+    return found
+
+
+def set_aside_after(directory, step: int) -> list[Path]:
+    """Rename the checkpoints of ``directory`` after ``step`` to
+    ``<name>.abandoned`` (those of a continuation a restart from ``step``
+    abandons: they are then neither the latest nor kept over new ones).
+    Returns their old paths. Call on one rank."""
+    later = [p for p in list_checkpoints(directory) if (checkpoint_step(p) or -1) > step]
+    for p in later:
+        p.rename(p.with_name(p.name + ".abandoned"))
+    return later
 
 
 # -------------------------------------------------------- fingerprint

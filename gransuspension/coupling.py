@@ -41,11 +41,7 @@ coefficient), and the coefficient the displacement and pressure factors
 fluid and the grain use the same corrected numbers: momentum is still
 exchanged to round-off.
 
-**Drag (Eq. 19).** :math:`\gamma = \phi^{-1.8} A \frac{\rho_f}{2}(0.63\sqrt{|U|} +
-4.8\sqrt{\eta/(\rho_f d\phi)})^2` with :math:`U = u - v/\phi`, d the diameter and
-A the frontal area: :math:`\pi d^2/4` in 3D; in 2D a disk is a cylinder of unit
-depth, A = d per metre (MigFlow 1.4's convention, checked against it: the drag
-then is N per metre).
+**Drag (Eq. 19)**: :func:`gransuspension.drag_law.drag_coefficient`.
 
 **Patankar (Eq. 22-23).** Solving Eq. 22 for :math:`u^*` with the drag and the
 pressure of the new step implicit gives
@@ -88,63 +84,15 @@ import numpy as np
 from mpi4py import MPI
 
 import dolfinx
-import dolfinx.geometry
 import ufl
 
+from gransuspension.drag_law import drag_coefficient
 from gransuspension.kernels import KERNELS, SpreadingKernel
+from gransuspension.nodal import NodalMesh, partition_of_unity
 from gransuspension.selfinduced import OwnPart
+from gransuspension.validation import check_coupling
 
-__all__ = ["Coupling", "CouplingInfo", "drag_coefficient", "grain_contact_forces"]
-
-
-def drag_coefficient(d, slip, phi, rho, eta, dim: int) -> np.ndarray:
-    r"""Drag coefficient gamma of Eq. 19 (Dallavalle with the porosity correction).
-
-    Parameters
-    ----------
-    d
-        grain diameters [m] (N,).
-    slip
-        norms of the slip velocity :math:`|u - v/\phi|` [m/s] (N,).
-    phi
-        porosity at the grains (-) (N,).
-    rho
-        fluid density [kg/m^3]; eta: dynamic viscosity [Pa s].
-    dim
-        2 (disks: frontal area d per metre of depth) or 3 (spheres: pi d^2/4).
-
-    Returns
-    -------
-        gamma (N,) [kg/s] (2D: kg/(s m)): the drag force is gamma times the slip.
-    """
-    d = np.asarray(d, dtype=float)
-    area = np.pi * d**2 / 4.0 if dim == 3 else d
-    root = 0.63 * np.sqrt(slip) + 4.8 * np.sqrt(eta / (rho * d * phi))
-    return phi**-1.8 * area * 0.5 * rho * root**2
-
-
-def grain_contact_forces(solver) -> np.ndarray:
-    """(N, dim) mean contact force [N] (2D: N/m) on each grain over the last part
-    of the solver's last step (zeros before the first step or after grains were
-    added or removed)."""
-    gr = solver.grains
-    out = np.zeros((gr.n, gr.dim))
-    c = solver.contacts
-    if len(c) == 0 or c.n_grains != gr.n:
-        return out
-    f = c.force  # on the partner
-    for k in range(gr.dim):
-        out[:, k] -= np.bincount(c.a, weights=f[:, k], minlength=gr.n)
-        grain = c.code < c.n_grains
-        out[:, k] += np.bincount(c.code[grain], weights=f[grain, k], minlength=gr.n)
-    return out
-
-
-def _weights(lam: np.ndarray) -> np.ndarray:
-    """Barycentric coordinates of points inside a cell up to round-off:
-    clipped to [0, 1] and summing to 1 (the kernel stays a partition of unity)."""
-    lam = np.clip(lam, 0.0, None)
-    return lam / lam.sum(axis=1, keepdims=True)
+__all__ = ["Coupling", "CouplingInfo", "drag_coefficient"]
 
 
 class CouplingInfo(typing.NamedTuple):
@@ -178,11 +126,16 @@ class CouplingInfo(typing.NamedTuple):
 class Coupling:
     r"""Porosity, drag and force exchange between grains and a fluid (module docstring).
 
-    Why one class of ~500 lines: the location of the grains in the mesh, the
-    kernel weights, the Patankar prediction and the record of the last step
-    are one state shared by the spreading (before the fluid step) and the
-    sampling (after it), and its checkpoints keep it whole; the weights
-    themselves are :mod:`~gransuspension.kernels`', the forms the fluid's.
+    Why one class of ~470 lines (~80 of them this docstring): the location of
+    the grains in the mesh, the kernel weights, the Patankar prediction and
+    the record of the last step are one state shared by the spreading (before
+    the fluid step) and the sampling (after it), and its checkpoints keep it
+    whole; the mesh's cells and nodal sums are
+    :class:`~gransuspension.nodal.NodalMesh`', the weights
+    :mod:`~gransuspension.kernels`', the grain's own part
+    :mod:`~gransuspension.selfinduced`', the drag law
+    :mod:`~gransuspension.drag_law`'s, the argument checks
+    :mod:`~gransuspension.validation`'s and the forms the fluid's.
 
     Parameters
     ----------
@@ -232,32 +185,8 @@ class Coupling:
     def __init__(self, grains, fluid, *, min_porosity: float = 0.05, volume_factor: float = 1.0,
                  kernel: str = "smooth", kernel_length: float | None = None,
                  self_induced: bool | None = None):  # fmt: skip
-        from gransuspension.validation import real_array
-
-        real_array("min_porosity", min_porosity, shape=())
-        real_array("volume_factor", volume_factor, shape=())
-        if not (0.0 < float(min_porosity) < 1.0):
-            raise ValueError(f"min_porosity={min_porosity!r}: allowed a number in (0, 1)")
-        if not (0.0 < float(volume_factor) <= 1.0):
-            raise ValueError(f"volume_factor={volume_factor!r}: allowed a number in (0, 1]")
-        if kernel not in KERNELS:
-            raise ValueError(f"kernel={kernel!r}: allowed one of {KERNELS}")
-        if kernel_length is not None:
-            real_array("kernel_length", kernel_length, shape=(), unit="m")
-        if self_induced not in (None, True, False):
-            raise ValueError(f"self_induced={self_induced!r}: allowed None (on with the smooth kernel), True or False")
-        if fluid.porosity_old is None or fluid.drag_coefficient is None:
-            raise ValueError(
-                "fluid: the coupling needs a FluidSolver built with varying_porosity=True and interaction=True"
-            )
+        check_coupling(grains, fluid, min_porosity, volume_factor, kernel, kernel_length, self_induced, kernels=KERNELS)
         mesh = fluid.mesh
-        tdim = mesh.topology.dim
-        if grains.dim != fluid.gdim or tdim != fluid.gdim:
-            raise ValueError(f"grains are {grains.dim}D but the fluid mesh is {fluid.gdim}D")
-        if fluid.porosity.function_space.ufl_element().embedded_superdegree != 1:
-            raise ValueError("fluid: the coupling needs field_degree=1 (nodal DG1 fields)")
-        if mesh.topology.cell_type not in (dolfinx.mesh.CellType.triangle, dolfinx.mesh.CellType.tetrahedron):
-            raise ValueError(f"fluid mesh cells are {mesh.topology.cell_type.name}: the coupling needs simplices")
         self.grains, self.fluid = grains, fluid
         self.dim = dim = fluid.gdim
         self.comm = mesh.comm
@@ -265,60 +194,23 @@ class Coupling:
         self.volume_factor = float(volume_factor)
         self._warned = False
 
-        # cell geometry (owned cells): origin x0 and inverse Jacobian, so that
-        # lambda_{1..d} = Jinv (x - x0), lambda_0 = 1 - sum
-        self.n_cells = n_cells = mesh.topology.index_map(tdim).size_local
-        gdofs = mesh.geometry.dofmaps[0][:n_cells]
-        X = mesh.geometry.x[:, :dim][gdofs]  # (C, d+1, d)
-        self._x0 = X[:, 0].copy()
-        J = np.transpose(X[:, 1:] - X[:, :1], (0, 2, 1))  # columns are edges
-        self._Jinv = np.linalg.inv(J)
-        # dofs of each cell's vertices, in the cell's vertex order
-        self._nodes = fluid.Q.dofmap.list[:n_cells].astype(np.int64)
-        if not np.array_equal(fluid.V.dofmap.list[:n_cells], self._nodes):
-            raise RuntimeError("velocity and pressure P1 dofmaps differ")
-        self._dg = fluid.porosity.function_space.dofmap.list[:n_cells].astype(np.int64)
-        self._dg_blocked = bool(np.array_equal(self._dg.ravel(), np.arange(self._dg.size)))
-        # gradient of each barycentric function in each cell: (C, d+1, d)
-        grad = np.zeros((n_cells, dim + 1, dim))
-        grad[:, 1:, :] = self._Jinv
-        grad[:, 0, :] = -self._Jinv.sum(axis=1)
-        self._grad = grad
-        self._cell_volume = np.abs(np.linalg.det(J)) / math.factorial(dim)
+        #: the owned cells and the nodes (:class:`~gransuspension.nodal.NodalMesh`)
+        self.mesh_nodes = nm = NodalMesh(fluid.Q, fluid.porosity.function_space)
+        self.n_cells = nm.n_cells
+        self.nodal_volume = nm.nodal_volume
         self._grad_p_step = -1
         self._grad_p = None
-        # lumped nodal volumes m_i [m^3]
-        m = dolfinx.fem.Function(fluid.Q)
-        psi = ufl.TestFunction(fluid.Q)
-        dolfinx.fem.assemble_vector(m.x.array, dolfinx.fem.form(psi * ufl.dx))
-        m.x.scatter_reverse(dolfinx.la.InsertMode.add)
-        m.x.scatter_forward()
-        self.nodal_volume = m.x.array.copy()
-        self._scratch = dolfinx.fem.Function(fluid.Q)
-        self._tree = dolfinx.geometry.bb_tree(mesh, tdim, entities=np.arange(n_cells, dtype=np.int32))
-        # the local cell size at the nodes: lumped L2 projection of the cell diameters
-        diam = mesh.h(tdim, np.arange(n_cells, dtype=np.int32)) if n_cells else np.zeros(0)
-        share = np.repeat(diam * self._cell_volume / (dim + 1), dim + 1)
-        m.x.array[:] = np.bincount(self._nodes.ravel(), weights=share, minlength=m.x.array.size)
-        m.x.scatter_reverse(dolfinx.la.InsertMode.add)
-        m.x.scatter_forward()
         self.kernel = SpreadingKernel(
             kernel, comm=self.comm, dim=dim, node_x=fluid.Q.tabulate_dof_coordinates(),
-            n_owned=fluid.Q.dofmap.index_map.size_local, nodal_volume=self.nodal_volume,
-            node_cell_size=m.x.array / self.nodal_volume,
-            cell_nodes=self._nodes, x0=self._x0, Jinv=self._Jinv,
+            n_owned=nm.n_owned_nodes, nodal_volume=nm.nodal_volume, node_cell_size=nm.node_cell_size,
+            cell_nodes=nm.nodes, x0=nm.x0, Jinv=nm.Jinv,
             length=None if kernel_length is None else float(kernel_length),
         )  # fmt: skip
 
         on = kernel == "smooth" if self_induced is None else bool(self_induced)
         # the domain cuts the slowest modes (2D: the Stokes paradox): they decay at least at the rate of
         # the box's slowest viscous mode, nu sum_i (pi / L_i)^2
-        xg = mesh.geometry.x[:, :dim]
-        lo, hi = (xg.min(axis=0), xg.max(axis=0)) if xg.size else (np.full(dim, np.inf), np.full(dim, -np.inf))
-        if self.comm.size > 1:
-            lo, hi = lo.copy(), hi.copy()
-            self.comm.Allreduce(MPI.IN_PLACE, lo, op=MPI.MIN)
-            self.comm.Allreduce(MPI.IN_PLACE, hi, op=MPI.MAX)
+        lo, hi = nm.bounds()
         #: each grain's own part (:class:`~gransuspension.selfinduced.OwnPart`), None when off
         self.self_induced = OwnPart(dim, float(np.sum((math.pi / (hi - lo)) ** 2))) if on else None
         self._v_self = np.zeros((grains.grains.n, dim))
@@ -337,66 +229,14 @@ class Coupling:
         # the first step sees no porosity change
         self.locate()
         phi0 = self.porosity()[0]
-        self._to_dg(fluid.porosity, phi0)
-        self._to_dg(fluid.porosity_old, phi0)
+        self.mesh_nodes.to_dg(fluid.porosity, phi0)
+        self.mesh_nodes.to_dg(fluid.porosity_old, phi0)
 
     # ---------------------------------------------------------- location
-    def _barycentric(self, cells: np.ndarray, x: np.ndarray) -> np.ndarray:
-        lam = np.einsum("kij,kj->ki", self._Jinv[cells], x - self._x0[cells])
-        return np.column_stack([1.0 - lam.sum(axis=1), lam])
-
     def find_cells(self, x: np.ndarray, guess: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int]:
         """This rank's owned cell holding each point, without communication and
-        without touching the location cache.
-
-        Parameters
-        ----------
-        x
-            (n, dim) points [m].
-        guess
-            (n,) a cell per point to try first (-1: none), as last step's cells;
-            kept where it still holds the point, else the bounding-box tree is searched.
-
-        Returns
-        -------
-        cell : (n,) int64
-            The local cell holding each point (the first candidate that does), -1 where none.
-        lam : (n, dim + 1)
-            The point's barycentric coordinates in ``cell`` (rows of -1 cells: 0).
-        searched : int
-            How many points the tree was searched for (their guess failed or was -1).
-        """
-        n, eps = x.shape[0], 1e-12
-        cell = np.full(n, -1, dtype=np.int64) if guess is None else np.array(guess, dtype=np.int64)
-        lam_all = np.zeros((n, self.dim + 1))
-        have = np.flatnonzero(cell >= 0)
-        ok = np.zeros(n, dtype=bool)
-        if have.size:
-            lam = self._barycentric(cell[have], x[have])
-            inside = lam.min(axis=1) >= -eps
-            ok[have[inside]] = True
-            lam_all[have[inside]] = lam[inside]
-        todo = np.flatnonzero(~ok)
-        cell[todo] = -1
-        if todo.size:
-            pts = np.zeros((todo.size, 3))
-            pts[:, : self.dim] = x[todo]
-            hits = dolfinx.geometry.compute_collisions_points(self._tree, pts)
-            # exact containment from the candidate cells (barycentric test)
-            offs, links = hits.offsets, hits.array.astype(np.int64)
-            counts = np.diff(offs)
-            owner = np.repeat(np.arange(todo.size), counts)
-            if links.size:
-                lam = self._barycentric(links, x[todo][owner])
-                good = lam.min(axis=1) >= -eps
-                # first containing candidate of each point
-                first = np.full(todo.size, -1, dtype=np.int64)
-                idx = np.flatnonzero(good)[::-1]
-                first[owner[idx]] = idx
-                found = first >= 0
-                cell[todo[found]] = links[first[found]]
-                lam_all[todo[found]] = lam[first[found]]
-        return cell, lam_all, int(todo.size)
+        without touching the location cache (:meth:`~gransuspension.nodal.NodalMesh.find_cells`)."""
+        return self.mesh_nodes.find_cells(x, guess)
 
     def outside(self, x: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Indices of the points ``x`` (n, dim) [m], the same on every rank, that
@@ -425,7 +265,7 @@ class Coupling:
         cell, lam, searched = self.find_cells(x, self.cell)
         found = cell >= 0
         self.cell = cell
-        self.bary[found] = _weights(lam[found])
+        self.bary[found] = partition_of_unity(lam[found])
         # one owner per grain: the lowest rank that found it
         size = self.comm.size
         if size > 1:
@@ -440,31 +280,15 @@ class Coupling:
         return int(self.comm.allreduce(searched, op=MPI.SUM)) if size > 1 else searched
 
     # ------------------------------------------------------------ spreading
-    def _spread(self, values: np.ndarray) -> np.ndarray:
-        """Nodal densities sum_k values_k w_ki / m_i (with the MPI reverse
-        scatter, collective); values (N,) or (N, k) over all grains -> local
-        nodal array (n_nodes,) or (n_nodes, k), in one pass over the weights."""
-        f = self._scratch
-        sums = self.node_weights.spread(values, f.x.array.size)
-        for c in range(sums.shape[1]):
-            f.x.array[:] = sums[:, c]
-            f.x.scatter_reverse(dolfinx.la.InsertMode.add)
-            f.x.scatter_forward()
-            sums[:, c] = f.x.array / self.nodal_volume
+    def spread(self, values: np.ndarray) -> np.ndarray:
+        """Nodal densities sum_k values_k w_ki / m_i (summed over the ranks,
+        collective): ``values`` (N,) or (N, k) over all grains [unit of the
+        values] -> local nodal array (n_nodes,) or (n_nodes, k) [unit / m^3]
+        (2D: / m^2), in one pass over the kernel's weights."""
+        sums = self.mesh_nodes.nodal_density(self.node_weights.spread(values, self.nodal_volume.size))
         return sums[:, 0] if values.ndim == 1 else sums
 
-    def _to_dg(self, target, nodal: np.ndarray) -> None:
-        """Write nodal (P1) values into a DG1 Function (scalar or vector)."""
-        bs = target.function_space.dofmap.index_map_bs
-        arr = target.x.array.reshape(-1, bs)
-        vals = nodal.reshape(nodal.shape[0], -1)
-        if self._dg_blocked:  # cell c's DG dofs are (d+1)c ... (d+1)c + d: one gather
-            np.take(vals, self._nodes, axis=0, out=arr[: self._dg.size].reshape(self._nodes.shape + (bs,)))
-        else:
-            arr[self._dg.ravel()] = vals[self._nodes.ravel()]
-        target.x.scatter_forward()
-
-    def _sample(self, nodal: np.ndarray) -> np.ndarray:
+    def sample(self, nodal: np.ndarray) -> np.ndarray:
         """(N, bs) the kernel's samples sum_i w_ki f_i of a local nodal field
         (n_nodes,) or (n_nodes, bs) at every grain, the same on every rank
         (collective; 0 for the grains no rank holds)."""
@@ -479,7 +303,7 @@ class Coupling:
     def porosity(self) -> tuple[np.ndarray, float, int]:
         """Nodal porosity of the grains' present positions (local array, with
         ghosts), its unclamped minimum and the number of clamped nodes."""
-        solid = self._spread(self.fluid_volume())
+        solid = self.spread(self.fluid_volume())
         phi = 1.0 - solid
         low = float(self.comm.allreduce(float(phi.min()) if phi.size else 1.0, op=MPI.MIN))
         n_own = self.fluid.Q.dofmap.index_map.size_local
@@ -512,10 +336,10 @@ class Coupling:
         act = np.flatnonzero(self.active)  # every rank: the grains' weights may reach its nodes
         phi_nodal, low, clamped = self.porosity()
         fl.advance_porosity()
-        self._to_dg(fl.porosity, phi_nodal)
+        self.mesh_nodes.to_dg(fl.porosity, phi_nodal)
 
         v = fl.v.x.array.reshape(-1, self.dim)
-        sampled = self._sample(np.column_stack([phi_nodal, v]))[act]
+        sampled = self.sample(np.column_stack([phi_nodal, v]))[act]
         phi_k, v_k = sampled[:, 0], sampled[:, 1:]
         n = gr.n
         self._v_self = np.zeros((n, self.dim))
@@ -553,13 +377,13 @@ class Coupling:
         self._dt_v_m = np.zeros(n)
         self._dt_v_m[act] = dt_v_m
         explicit = self._uhat + self._v_self / self._phi_k[:, None]  # the undisturbed fluid's part: explicit
-        nodal = self._spread(np.column_stack([self._gamma * self._dt_v_m, self._gamma / self._phi_k,
+        nodal = self.spread(np.column_stack([self._gamma * self._dt_v_m, self._gamma / self._phi_k,
                                               self._gamma[:, None] * explicit]))  # fmt: skip
-        self._to_dg(fl.pressure_drag, nodal[:, 0])
-        self._to_dg(fl.drag_coefficient, nodal[:, 1])
+        self.mesh_nodes.to_dg(fl.pressure_drag, nodal[:, 0])
+        self.mesh_nodes.to_dg(fl.drag_coefficient, nodal[:, 1])
         if si is not None:  # the others' drag at each grain, for the next step's screening
-            si.screen(self._sample(nodal[:, 1])[:, 0], self._gamma / self._phi_k * si.overlap, rho)
-        self._to_dg(fl.force_density, np.ascontiguousarray(nodal[:, 2:]))
+            si.screen(self.sample(nodal[:, 1])[:, 0], self._gamma / self._phi_k * si.overlap, rho)
+        self.mesh_nodes.to_dg(fl.force_density, np.ascontiguousarray(nodal[:, 2:]))
         if fl.solid_flux is not None:
             b = np.zeros(n)
             b[act] = dt * gamma_p * invm
@@ -586,10 +410,10 @@ class Coupling:
         vol = self.fluid_volume()
         keep = vol * (1.0 - b)
         base = keep[:, None] * self._uhat + (vol * b / self._phi_k)[:, None] * self._v_self
-        nodal = self._spread(np.column_stack([vol * b / self._phi_k, keep * self._dt_v_m, base]))
-        self._to_dg(fl.solid_flux, np.ascontiguousarray(nodal[:, 2:]))
-        self._to_dg(fl.solid_flux_drag, nodal[:, 0])
-        self._to_dg(fl.solid_flux_pressure, nodal[:, 1])
+        nodal = self.spread(np.column_stack([vol * b / self._phi_k, keep * self._dt_v_m, base]))
+        self.mesh_nodes.to_dg(fl.solid_flux, np.ascontiguousarray(nodal[:, 2:]))
+        self.mesh_nodes.to_dg(fl.solid_flux_drag, nodal[:, 0])
+        self.mesh_nodes.to_dg(fl.solid_flux_pressure, nodal[:, 1])
 
     def record_step(self, dt: float, u_before: np.ndarray, forces: np.ndarray | None) -> None:
         """After the grain step: keep the mean contact force of the whole step
@@ -611,7 +435,7 @@ class Coupling:
         rec = getattr(self, "_contact", None)
         if rec is not None and rec[0] == gr.revision and rec[1].shape[0] == gr.n:
             return rec[1]
-        return grain_contact_forces(self.grains)
+        return self.grains.contacts.grain_forces(gr.n)
 
     def _samples_after_step(self) -> tuple[np.ndarray, np.ndarray]:
         """(N, dim) fluid velocity and (N, dim) pressure gradient [Pa/m] sampled
@@ -626,24 +450,9 @@ class Coupling:
         """
         if self._grad_p_step != self.fluid.steps:
             self._grad_p_step = self.fluid.steps
-            self._grad_p = self._nodal_pressure_gradient()
-        both = self._sample(np.column_stack([self.fluid.v.x.array.reshape(-1, self.dim), self._grad_p]))
+            self._grad_p = self.mesh_nodes.nodal_gradient(self.fluid.p.x.array)
+        both = self.sample(np.column_stack([self.fluid.v.x.array.reshape(-1, self.dim), self._grad_p]))
         return both[:, : self.dim], both[:, self.dim :]
-
-    def _nodal_pressure_gradient(self) -> np.ndarray:
-        """(nodes, dim) lumped L2 projection of grad p onto P1 (local, with ghosts)."""
-        p = self.fluid.p.x.array[self._nodes]  # (C, d+1)
-        cell_grad = np.einsum("ci,cij->cj", p, self._grad) * (self._cell_volume / (self.dim + 1))[:, None]
-        f = self._scratch
-        out = np.empty((self.nodal_volume.size, self.dim))
-        nodes = self._nodes.ravel()
-        for k in range(self.dim):
-            weights = np.repeat(cell_grad[:, k], self.dim + 1)
-            f.x.array[:] = np.bincount(nodes, weights=weights, minlength=f.x.array.size)
-            f.x.scatter_reverse(dolfinx.la.InsertMode.add)
-            f.x.scatter_forward()
-            out[:, k] = f.x.array / self.nodal_volume
-        return out
 
     def grain_forces(self) -> np.ndarray:
         r"""After the fluid step: the fluid force on every grain (Eq. 23) [N]
@@ -692,18 +501,13 @@ class Coupling:
         recovered dynamic-pressure gradient (what the vertex rule integrates)."""
         fl = self.fluid
         n_own = fl.Q.dofmap.index_map.size_local
-        nodal = lambda f, bs: self._from_dg(f, bs)[:n_own]  # noqa: E731
+        nodal = lambda f, bs: self.mesh_nodes.from_dg(f, bs)[:n_own]  # noqa: E731
         G, F = nodal(fl.drag_coefficient, 1)[:, 0], nodal(fl.force_density, self.dim)
         C = nodal(fl.pressure_drag, 1)
         self._samples_after_step()
         grad_pd = self._grad_p[:n_own] - float(fl.density.value) * fl.gravity
         v = fl.v.x.array.reshape(-1, self.dim)[:n_own]
         return (self.nodal_volume[:n_own, None] * (F - G[:, None] * v - C * grad_pd)).sum(axis=0)
-
-    def _from_dg(self, f, bs: int) -> np.ndarray:
-        out = np.zeros((self.nodal_volume.size, bs))
-        out[self._nodes.ravel()] = f.x.array.reshape(-1, bs)[self._dg.ravel()]
-        return out
 
     def fluid_volume(self, which=slice(None)) -> np.ndarray:
         """The grains' volumes as the fluid sees them [m^3] (2D: m^2):
@@ -720,11 +524,8 @@ class Coupling:
     def _original_cells(self) -> tuple[np.ndarray, np.ndarray]:
         """Each grain's cell as its input index (-1: none) and barycentric
         coordinates, the same on every rank (collective)."""
-        n = self.cell.shape[0]
-        orig_all = np.asarray(self.fluid.mesh.topology.original_cell_index, dtype=np.int64)
-        orig = np.full(n, -1, dtype=np.int64)
+        orig = self.mesh_nodes.input_cells(self.cell)
         own = self.cell >= 0
-        orig[own] = orig_all[self.cell[own]]
         bary = np.where(own[:, None], self.bary, 0.0)
         if self.comm.size > 1:
             o, b = np.empty_like(orig), np.empty_like(bary)
@@ -775,15 +576,7 @@ class Coupling:
             info = None if state["last_info"] is None else CouplingInfo(**state["last_info"])
         except TypeError as e:
             raise ValueError(f"coupling state: last info of another layout ({e})") from None
-        n = state["cell"].shape[0]
-        orig_all = np.asarray(self.fluid.mesh.topology.original_cell_index, dtype=np.int64)[: self.n_cells]
-        order = np.argsort(orig_all)
-        cell = np.full(n, -1, dtype=np.int64)
-        have = np.flatnonzero(state["cell"] >= 0)
-        if have.size and order.size:
-            pos = np.minimum(np.searchsorted(orig_all[order], state["cell"][have]), order.size - 1)
-            hit = orig_all[order][pos] == state["cell"][have]
-            cell[have[hit]] = order[pos[hit]]
+        cell = self.mesh_nodes.local_cells(state["cell"])
         self.cell = cell
         self.bary = np.array(state["bary"], copy=True)
         self._revision = state["revision"]

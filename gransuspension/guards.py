@@ -215,6 +215,21 @@ def outside_mesh(coupling) -> np.ndarray:
     return coupling.outside(gr.x, guess)
 
 
+def fluid_failure(fluid, comm, error: BaseException) -> tuple[str, str]:
+    """The guard and its words for a fluid step that raised ``error``
+    (collective): ``"nan"`` when the solution, the coupling fields or the
+    parameters are not finite on some rank, ``"ksp"`` for a linear solver
+    that diverged on finite values, ``"fluid"`` for an input it refused."""
+    arrays = [fluid.w.x.array] + [f.x.array for f in (fluid.porosity, fluid.drag_coefficient, fluid.force_density)]
+    arrays.append(np.array([float(fluid.viscosity.value), float(fluid.density.value)]))
+    finite = comm.allreduce(int(all(np.all(np.isfinite(a)) for a in arrays))) == comm.size
+    if not finite:
+        return "nan", "non-finite fluid values (solution, coupling fields or parameters)"
+    if isinstance(error, RuntimeError):
+        return "ksp", "the fluid's linear solver diverged"
+    return "fluid", "the fluid step refused its input"
+
+
 class WarningCounter:
     """Counts suspicious events per kind; says when to report one (1st, 10th, 100th...)."""
 

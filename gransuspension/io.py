@@ -252,3 +252,15 @@ def progress_line(info, k: int, n: int, elapsed: float) -> str:
     if info.fluid is not None:
         line += f"  fluid its {info.fluid.iterations} phi_min {info.coupling.min_porosity:.3f}"
     return line
+
+
+def print_progress(line: str, log=None) -> None:
+    """Print a progress line to ``log``: a ``logging.Logger`` (at level INFO),
+    a text stream, or None (standard output). The caller prints on one rank."""
+    import logging
+    import sys
+
+    if isinstance(log, logging.Logger):
+        log.info(line)
+    else:
+        print(line, file=log or sys.stdout, flush=True)

@@ -23,10 +23,71 @@ from gransuspension.validation import (
     Problem,
     ValidationError,
     check_path,
+    check_coupling_options,
     check_time_step,
+    shown,
 )
 
-__all__ = ["fingerprint", "fluid_cell_size", "validate_in_mesh", "validate_simulation", "validate_time_step"]
+__all__ = [
+    "check_arguments",
+    "fingerprint",
+    "fluid_cell_size",
+    "validate_in_mesh",
+    "validate_simulation",
+    "validate_time_step",
+]
+
+
+def check_arguments(
+    grains,
+    fluid,
+    *,
+    guards,
+    seed,
+    log,
+    validate,
+    handle_signals,
+    fluid_volume_factor,
+    kernel,
+    kernel_length,
+    self_induced,
+    **counts,
+) -> None:
+    """The arguments of :class:`~gransuspension.simulation.Simulation` one by
+    one, before anything is built: the objects' types, the counts (``counts``:
+    ``output_every``, ``grain_substeps``... integers >= 0, ``grain_substeps``
+    >= 1), the seed, the log, the flags and the coupling's options
+    (:func:`~gransuspension.validation.check_coupling_options`; ``min_porosity``
+    is :func:`validate_simulation`'s, with the scene).
+    :class:`TypeError` or :class:`~gransuspension.validation.ValidationError`."""
+    import logging
+
+    from gransuspension.grains import GrainSolver
+    from gransuspension.guards import Guards
+    from gransuspension.kernels import KERNELS
+
+    if not isinstance(grains, GrainSolver):
+        raise TypeError(f"grains must be a GrainSolver, got {type(grains).__name__}")
+    for name, value in counts.items():
+        low = 1 if name == "grain_substeps" else 0
+        if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= low):
+            raise ValidationError([Problem(name, value, f"an integer >= {low}")])
+    if seed is not None and not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
+        raise ValidationError([Problem("seed", seed, "None or an integer >= 0")])
+    if guards is not None and not isinstance(guards, Guards):
+        raise TypeError(f"guards must be a gransuspension.guards.Guards, got {type(guards).__name__}")
+    if fluid is not None and getattr(grains, "partition", None) is not None:
+        raise ValidationError([Problem("grains", "a DistributedGrainSolver with a fluid", "a GrainSolver",
+                                       "immersed scenes keep the grains replicated on the ranks")])  # fmt: skip
+    if not isinstance(handle_signals, (bool, np.bool_)):
+        raise ValidationError([Problem("handle_signals", handle_signals, "True or False")])
+    if log is not None and not (isinstance(log, logging.Logger) or callable(getattr(log, "write", None))):
+        raise ValidationError([Problem("log", shown(log), "None, a logging.Logger or a text stream (an object with "
+                                       "write())")])  # fmt: skip
+    check_coupling_options(grains.grains.dim, None, fluid_volume_factor, kernel, kernel_length, self_induced,
+                           kernels=KERNELS, volume_name="fluid_volume_factor")  # fmt: skip
+    if validate not in (True, False, "strict"):
+        raise ValidationError([Problem("validate", validate, "True, False or 'strict'")])
 
 
 def _overlaps(gs, tolerance: float):

@@ -44,9 +44,6 @@ from __future__ import annotations
 
 import logging
 import math
-import signal
-import sys
-import threading
 import time
 import typing
 from collections.abc import Callable
@@ -57,48 +54,15 @@ import numpy as np
 from gransuspension import checkpoint as _ckpt
 from gransuspension import preflight
 from gransuspension import validation as _val
-from gransuspension.grains import GrainSolver, StepReport
-from gransuspension.guards import Guards, RunGuards, SimulationError, first_nonfinite, outside_mesh
-from gransuspension.io import RunOutputs, progress_line
+from gransuspension.grains import GrainSolver
+from gransuspension.guards import Guards, RunGuards, SimulationError, first_nonfinite, fluid_failure, outside_mesh
+from gransuspension.io import RunOutputs, print_progress, progress_line
+from gransuspension.runinfo import RestartInfo, StepInfo, step_info_from_plain, step_info_to_plain
+from gransuspension.stopsignals import StopSignals
 
 __all__ = ["RestartInfo", "Simulation", "SimulationError", "StepInfo"]
 
 logger = logging.getLogger("gransuspension")
-
-
-class StepInfo(typing.NamedTuple):
-    """One step of :class:`Simulation`.
-
-    Attributes
-    ----------
-    step
-        step number (1 for the first); time: time at its end [s].
-    grains
-        the grain solver's report of its last part.
-    fluid
-        the fluid step's info (None when dry); coupling: the coupling's
-        info (None when dry).
-    seconds
-        wall time of the step [s].
-    """
-
-    step: int
-    time: float
-    grains: StepReport
-    fluid: typing.Any
-    coupling: typing.Any
-    seconds: float
-
-
-class RestartInfo(typing.NamedTuple):
-    """What :meth:`Simulation.restart` loaded: the checkpoint's ``path``, its
-    ``step`` and ``time`` [s], and the parameters that ``changed`` since it
-    was written (``"name: old -> new"``)."""
-
-    path: Path
-    step: int
-    time: float
-    changed: list
 
 
 class Simulation:
@@ -174,13 +138,13 @@ class Simulation:
     warnings
         validation warnings of the scene.
 
-    Why one class of ~590 lines: the time loop, the restart and the checkpoint
-    share the run's state (step count, time step, attached objects, signals),
-    so they stay together; the checks around a step are
-    :class:`~gransuspension.guards.RunGuards`', the files
-    :class:`~gransuspension.io.RunOutputs`', the scene checks
-    :mod:`~gransuspension.preflight`'s, the file format
-    :mod:`~gransuspension.checkpoint`'s.
+    Why one class of ~530 lines (~80 of them this docstring): the time loop,
+    the restart and the checkpoint share the run's state (step count, time
+    step, attached objects); the checks around a step are
+    :class:`~gransuspension.guards.RunGuards`', the files :class:`~gransuspension.io.RunOutputs`',
+    the argument and scene checks :mod:`~gransuspension.preflight`'s, the stop signals
+    :class:`~gransuspension.stopsignals.StopSignals`', the records :mod:`~gransuspension.runinfo`'s,
+    the file format :mod:`~gransuspension.checkpoint`'s.
     """
 
     def __init__(
@@ -207,23 +171,15 @@ class Simulation:
         handle_signals: bool = True,
         seed=None,
     ):
-        if not isinstance(grains, GrainSolver):
-            raise TypeError(f"grains must be a GrainSolver, got {type(grains).__name__}")
-        for name, value, low in (("output_every", output_every, 0), ("progress_every", progress_every, 0),
-                                 ("grain_substeps", grain_substeps, 1), ("checkpoint_every", checkpoint_every, 0),
-                                 ("checkpoint_keep", checkpoint_keep, 0)):  # fmt: skip
-            if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= low):
-                raise _val.ValidationError([_val.Problem(name, value, f"an integer >= {low}")])
-        if seed is not None and not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
-            raise _val.ValidationError([_val.Problem("seed", seed, "None or an integer >= 0")])
-        if guards is not None and not isinstance(guards, Guards):
-            raise TypeError(f"guards must be a gransuspension.guards.Guards, got {type(guards).__name__}")
+        preflight.check_arguments(grains, fluid, guards=guards, seed=seed, log=log, validate=validate,
+                                  handle_signals=handle_signals, output_every=output_every,
+                                  progress_every=progress_every, grain_substeps=grain_substeps,
+                                  checkpoint_every=checkpoint_every, checkpoint_keep=checkpoint_keep,
+                                  fluid_volume_factor=fluid_volume_factor, kernel=kernel,
+                                  kernel_length=kernel_length, self_induced=self_induced)  # fmt: skip
         self.grains = grains
         self.fluid = fluid
         self.coupling = None
-        if fluid is not None and getattr(grains, "partition", None) is not None:
-            raise ValueError("grains: a DistributedGrainSolver with a fluid; allowed: a GrainSolver (immersed "
-                             "scenes keep the grains replicated on every rank for now)")  # fmt: skip
         # the ranks: the fluid's, or those a distributed grain solver spreads its grains over
         self.comm = getattr(fluid, "comm", None) if fluid is not None else getattr(grains, "comm", None)
         self.rank = 0 if self.comm is None else self.comm.rank
@@ -240,31 +196,8 @@ class Simulation:
         self.checkpoint_dir = _val.check_path("checkpoint_dir", checkpoint_dir)
         self.checkpoint_keep = int(checkpoint_keep)
         self.guards = guards or Guards()
-        if not isinstance(handle_signals, (bool, np.bool_)):
-            raise _val.ValidationError([_val.Problem("handle_signals", handle_signals, "True or False")])
-        if log is not None and not (isinstance(log, logging.Logger) or callable(getattr(log, "write", None))):
-            raise _val.ValidationError([_val.Problem("log", _val.shown(log), "None, a logging.Logger or a text "
-                                                     "stream (an object with write())")])  # fmt: skip
-        _val.real_array("fluid_volume_factor", fluid_volume_factor, shape=())
-        if not 0.0 < float(fluid_volume_factor) <= 1.0:
-            raise _val.ValidationError([_val.Problem("fluid_volume_factor", fluid_volume_factor, "a number in (0, 1]")])
-        from gransuspension.kernels import KERNELS
-
-        if kernel not in KERNELS:
-            raise _val.ValidationError([_val.Problem("kernel", kernel, f"one of {KERNELS}")])
-        if kernel == "exact" and getattr(grains.grains, "dim", 2) != 2:
-            raise _val.ValidationError([_val.Problem("kernel", kernel, "'smooth' or 'cell' in 3D (the exact "
-                                                     "overlap is 2D only)")])  # fmt: skip
-        if kernel_length is not None:
-            _val.real_array("kernel_length", kernel_length, shape=(), unit="m")
-            if not float(kernel_length) > 0:
-                raise _val.ValidationError([_val.Problem("kernel_length", kernel_length, "None or a length > 0 [m]")])
         self.kernel, self.kernel_length = kernel, kernel_length
-        if self_induced not in (None, True, False):
-            raise _val.ValidationError([_val.Problem("self_induced", self_induced, "None, True or False")])
         self.self_induced = self_induced
-        if validate not in (True, False, "strict"):
-            raise _val.ValidationError([_val.Problem("validate", validate, "True, False or 'strict'")])
         self.validate = validate
         self.handle_signals = bool(handle_signals)
         self.step_count = 0
@@ -276,7 +209,7 @@ class Simulation:
         self.warnings: list[str] = []
         self.watch = RunGuards(self.guards, self.rank)  # the guards' checks and memory
         self.outputs = RunOutputs(self.output, self.rank) if self.output is not None else None
-        self._stop_signal = None
+        self.signals = StopSignals()  # SIGTERM / SIGINT during run: stop after the step
         self._consistent = True
         self._checked_dt = None
         self._last_dt = None
@@ -298,14 +231,7 @@ class Simulation:
                 raise ValueError(f"fluid time {fluid.t!r} s and grain time {grains.time!r} s differ")
             if self.validate:
                 preflight.validate_in_mesh(self)
-            from mpi4py import MPI
-
-            x = fluid.mesh.geometry.x[:, : fluid.gdim]
-            lo = np.array(x.min(axis=0) if len(x) else np.full(fluid.gdim, np.inf))
-            hi = np.array(x.max(axis=0) if len(x) else np.full(fluid.gdim, -np.inf))
-            self.comm.Allreduce(MPI.IN_PLACE, lo, op=MPI.MIN)
-            self.comm.Allreduce(MPI.IN_PLACE, hi, op=MPI.MAX)
-            self._mesh_box = (lo, hi)
+            self._mesh_box = self.coupling.mesh_nodes.bounds()
         for w in self.warnings:
             self._warn(w)
         self.watch.reference_speed(grains, fluid, self._mesh_box, self.comm)
@@ -331,8 +257,7 @@ class Simulation:
     # ----------------------------------------------------------------- steps
     def step(self, dt: float) -> StepInfo:
         """Advance the scene by ``dt`` [s] > 0 (one fluid step)."""
-        if isinstance(dt, bool) or not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt={dt!r}: allowed a finite number > 0 [s]")
+        _val.number("dt", dt, 0, lo_open=True, unit="s")
         if self.grains.total_grains() == 0:
             raise ValueError(f"grains=Grains({self.grains.dim}) with 0 grains: allowed at least one grain (the grain "
                              "solver cannot step an empty scene)")  # fmt: skip
@@ -387,16 +312,7 @@ class Simulation:
             try:
                 fluid_info = self.fluid.step(dt)
             except (RuntimeError, ValueError) as e:
-                fl = self.fluid
-                arrays = [fl.w.x.array] + [f.x.array for f in (fl.porosity, fl.drag_coefficient, fl.force_density)]
-                arrays.append(np.array([float(fl.viscosity.value), float(fl.density.value)]))
-                finite = self.comm.allreduce(int(all(np.all(np.isfinite(a)) for a in arrays))) == self.comm.size
-                if finite and isinstance(e, RuntimeError):
-                    guard, what = "ksp", "the fluid's linear solver diverged"
-                elif not finite:
-                    guard, what = "nan", "non-finite fluid values (solution, coupling fields or parameters)"
-                else:
-                    guard, what = "fluid", "the fluid step refused its input"
+                guard, what = fluid_failure(self.fluid, self.comm, e)
                 self._fail(guard, f"{what}: {e}", step_no, dt, reason=str(e))
             if self._clear_fluid_options:  # a restarted solver read its options in this first solve
                 self.fluid.clear_options()
@@ -463,8 +379,7 @@ class Simulation:
         if isinstance(t_end, bool) or not (isinstance(t_end, (int, float, np.floating)) and math.isfinite(t_end)
                                            and t_end > self.time):  # fmt: skip
             raise ValueError(f"t_end={t_end!r}: allowed a time after the present one ({self.time:g} s)")
-        if isinstance(dt, bool) or not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt={dt!r}: allowed a finite number > 0 [s]")
+        _val.number("dt", dt, 0, lo_open=True, unit="s")
         if callback is not None and not callable(callback):
             raise _val.ValidationError([_val.Problem("callback", _val.shown(callback),
                                                      "a callable callback(simulation, info) or None")])  # fmt: skip
@@ -481,7 +396,9 @@ class Simulation:
         if self.output is not None and self.step_count == 0:
             self.write()
         info = None
-        handlers = self._install_handlers()
+        catch = self.handle_signals and self.checkpoint_dir is not None
+        if catch:
+            self.signals.install()
         failed = completed = False
         try:
             for k in range(1, n_steps + 1):
@@ -502,10 +419,10 @@ class Simulation:
                     self.write()
                 if ckpt_now:
                     self.checkpoint()
-                if self.progress_every and (k % self.progress_every == 0 or k == n_steps):
-                    self._progress(progress_line(info, k, n_steps, time.perf_counter() - start))
-                if self._stop_requested():
-                    name = signal.Signals(self._stop_signal).name if self._stop_signal else "signal"
+                if self.progress_every and self.rank == 0 and (k % self.progress_every == 0 or k == n_steps):
+                    print_progress(progress_line(info, k, n_steps, time.perf_counter() - start), self.log)
+                if self.signals.requested(self.comm):
+                    name = self.signals.name
                     self.interrupted = name
                     where = "" if self.checkpoint_dir is None else f"; checkpoint in {self.checkpoint_dir}"
                     self._warn(f"{name} received: stopping at t={self.time:.6g} s (step {self.step_count}){where}")
@@ -518,7 +435,8 @@ class Simulation:
             failed = not self._consistent
             raise
         finally:
-            self._restore_handlers(handlers)
+            if catch:
+                self.signals.restore()
             if not failed and self._consistent and info is not None:
                 if self.output is not None and not (self.output_every and self.step_count % self.output_every == 0):
                     self.write()
@@ -527,43 +445,6 @@ class Simulation:
                 if completed and self.checkpoint_dir is not None and self._last_checkpoint_step != self.step_count:
                     self.checkpoint()
         return info
-
-    # ------------------------------------------------------------ signals
-    def _install_handlers(self):
-        if not (self.handle_signals and self.checkpoint_dir is not None):
-            return None
-        if threading.current_thread() is not threading.main_thread():
-            return None
-        self._stop_signal = None
-
-        def handler(signum, frame):
-            if self._stop_signal is not None:  # a second signal: stop now
-                raise KeyboardInterrupt(f"second {signal.Signals(signum).name}")
-            self._stop_signal = signum
-
-        old = {}
-        for s in (signal.SIGTERM, signal.SIGINT):
-            try:
-                old[s] = signal.signal(s, handler)
-            except (ValueError, OSError):  # pragma: no cover
-                pass
-        return old
-
-    def _restore_handlers(self, old) -> None:
-        if old:
-            for s, h in old.items():
-                signal.signal(s, h)
-
-    def _stop_requested(self) -> bool:
-        flag = self._stop_signal is not None
-        if self.comm is not None and self.comm.size > 1:
-            from mpi4py import MPI
-
-            got = self.comm.allreduce(int(self._stop_signal or 0), op=MPI.MAX)
-            if got and self._stop_signal is None:
-                self._stop_signal = got
-            flag = bool(got)
-        return flag
 
     # ---------------------------------------------------------- checkpoints
     def _driver_state(self) -> dict:
@@ -587,26 +468,6 @@ class Simulation:
             raise TypeError(f"attach({name!r}, ...): allowed an object with state_dict() and load_state_dict()")
         self._attached[str(name)] = obj
 
-    @staticmethod
-    def _plain_info(info: StepInfo | None) -> dict | None:
-        if info is None:
-            return None
-        return {"step": int(info.step), "time": float(info.time),
-                "grains": _ckpt.plain_record(info.grains), "fluid": _ckpt.plain_record(info.fluid),
-                "coupling": _ckpt.plain_record(info.coupling),
-                "seconds": float(info.seconds)}  # fmt: skip
-
-    @staticmethod
-    def _info_from_plain(d: dict | None) -> StepInfo | None:
-        if d is None:
-            return None
-        from gransuspension.coupling import CouplingInfo
-        from gransuspension.fluid.solver import FluidStepInfo
-
-        return StepInfo(d["step"], d["time"], None if d["grains"] is None else StepReport(**d["grains"]),
-                        None if d["fluid"] is None else FluidStepInfo(**d["fluid"]),
-                        None if d["coupling"] is None else CouplingInfo(**d["coupling"]), d["seconds"])  # fmt: skip
-
     def state_dict(self) -> dict:
         """The whole state of the run, this rank's view (collective under
         MPI): the ``state_dict()`` of the grain solver (with its grains and
@@ -621,7 +482,7 @@ class Simulation:
         attached = {name: obj.state_dict() for name, obj in self._attached.items()}
         grain_solver = self.grains.state_dict()  # collective when the grains are distributed
         driver = self._driver_state()
-        driver["last"] = self._plain_info(driver["last"])
+        driver["last"] = step_info_to_plain(driver["last"])
         return {"grain_solver": grain_solver, "fluid": fluid, "coupling": coupling,
                 "driver": driver, "attached": attached, "fingerprint": self._fingerprint}  # fmt: skip
 
@@ -645,7 +506,7 @@ class Simulation:
             raise ValueError(f"attached objects {sorted(state['attached'])} in the checkpoint, the simulation has "
                              f"{sorted(self._attached)}")  # fmt: skip
         d = state["driver"]
-        last = self._info_from_plain(d["last"])
+        last = step_info_from_plain(d["last"])
         gs.load_state_dict(sg)
         if self.fluid is not None:
             self.fluid.load_state_dict(state["fluid"])
@@ -698,20 +559,7 @@ class Simulation:
         if where is None:
             raise ValueError("restart: no path given and no checkpoint_dir set")
         comm = self.comm if self.comm is not None and self.comm.size > 1 else None
-        if where.is_dir() and not _ckpt.is_checkpoint(where):
-            found = _ckpt.latest_checkpoint(where, comm)
-            if found is None:
-                err = f"restart: no whole checkpoint in {str(where)!r}"
-                files = _ckpt.list_checkpoints(where)
-                if files:
-                    try:
-                        _ckpt.read_checkpoint(files[-1], comm)
-                    except _ckpt.CheckpointError as e:
-                        err += f" (the newest, {files[-1].name}, skipped: {e})"
-                raise _ckpt.CheckpointError(err)
-        else:
-            found = (where, _ckpt.read_checkpoint(where, comm))
-        ck_path, state = found
+        ck_path, state = _ckpt.find_checkpoint(where, comm)
         changed = _ckpt.compare_fingerprints(state["fingerprint"], self._fingerprint)
         if changed and on_change == "raise":
             raise _ckpt.CheckpointError(
@@ -724,12 +572,9 @@ class Simulation:
         if self.rank == 0 and self.checkpoint_dir is not None:
             # checkpoints after this one belong to the abandoned continuation:
             # set them aside so that they are neither the "latest" nor kept over new ones
-            for p in _ckpt.list_checkpoints(self.checkpoint_dir):
-                k = _ckpt.checkpoint_step(p)
-                if k is not None and k > state["step"]:
-                    p.rename(p.with_name(p.name + ".abandoned"))
-                    self._warn(f"restart from step {state['step']}: the later checkpoint {p.name} is set aside "
-                               f"as {p.name}.abandoned")  # fmt: skip
+            for p in _ckpt.set_aside_after(self.checkpoint_dir, state["step"]):
+                self._warn(f"restart from step {state['step']}: the later checkpoint {p.name} is set aside "
+                           f"as {p.name}.abandoned")  # fmt: skip
         self._last_checkpoint_step = self.step_count
         self._clear_fluid_options = self.fluid is not None
         info = RestartInfo(ck_path, state["step"], state["time"], changed)
@@ -752,11 +597,3 @@ class Simulation:
         """Close the output files."""
         if self.outputs is not None:
             self.outputs.close()
-
-    def _progress(self, line: str) -> None:
-        if self.rank != 0:
-            return
-        if isinstance(self.log, logging.Logger):
-            self.log.info(line)
-        else:
-            print(line, file=self.log or sys.stdout, flush=True)

@@ -45,6 +45,8 @@ __all__ = [
     "Checks",
     "Problem",
     "ValidationError",
+    "check_coupling",
+    "check_coupling_options",
     "check_time_step",
     "shown",
     "check_path",
@@ -507,6 +509,53 @@ def check_time_step(ck: Checks, dt: float, vmax: float, g: float, r_min: float) 
 
 
 # --------------------------------------------------------------- mesh names
+
+
+def check_coupling_options(
+    dim, min_porosity, volume_factor, kernel, kernel_length, self_induced, *, kernels, volume_name="volume_factor"
+) -> None:
+    """The coupling's options (:class:`~gransuspension.coupling.Coupling`,
+    passed on by :class:`~gransuspension.simulation.Simulation`, which calls
+    the volume factor ``volume_name``) for grains of ``dim`` dimensions, or a
+    :class:`ValidationError` naming the bad one. ``kernels``: the kernel names
+    allowed (:data:`gransuspension.kernels.KERNELS`, passed in: this module
+    imports no other layer)."""
+    if min_porosity is not None:  # None: checked elsewhere (the Simulation's preflight, with the scene)
+        real_array("min_porosity", min_porosity, shape=())
+        if not (0.0 < float(min_porosity) < 1.0):
+            raise invalid("min_porosity", min_porosity, "a number in (0, 1)")
+    real_array(volume_name, volume_factor, shape=())
+    if not (0.0 < float(volume_factor) <= 1.0):
+        raise invalid(volume_name, volume_factor, "a number in (0, 1]")
+    if kernel not in kernels:
+        raise invalid("kernel", kernel, f"one of {tuple(kernels)}")
+    if kernel == "exact" and dim != 2:
+        raise invalid("kernel", kernel, "'smooth' or 'cell' in 3D (the exact overlap is 2D only)")
+    if kernel_length is not None:
+        real_array("kernel_length", kernel_length, shape=(), unit="m")
+        if not float(kernel_length) > 0:
+            raise invalid("kernel_length", kernel_length, "None or a length > 0 [m]")
+    if self_induced not in (None, True, False):
+        raise invalid("self_induced", self_induced, "None (on with the smooth kernel), True or False")
+
+
+def check_coupling(grains, fluid, min_porosity, volume_factor, kernel, kernel_length, self_induced, *, kernels):
+    """The arguments of :class:`~gransuspension.coupling.Coupling`, or a :class:`ValidationError` naming the bad one."""
+    check_coupling_options(
+        grains.dim, min_porosity, volume_factor, kernel, kernel_length, self_induced, kernels=kernels
+    )
+    needs = "a FluidSolver built with varying_porosity=True, interaction=True and field_degree=1 on simplices"
+    if fluid.porosity_old is None or fluid.drag_coefficient is None:
+        raise invalid("fluid", type(fluid).__name__, needs, "it has no varying porosity or no interaction terms")
+    mesh = fluid.mesh
+    if grains.dim != fluid.gdim or mesh.topology.dim != fluid.gdim:
+        raise invalid("fluid", f"a {fluid.gdim}D mesh", f"a mesh of the grains' dimension ({grains.dim}D)")
+    if fluid.porosity.function_space.ufl_element().embedded_superdegree != 1:
+        raise invalid("fluid", "field_degree != 1", needs, "the coupling writes nodal DG1 fields")
+    if mesh.topology.cell_type.name not in ("triangle", "tetrahedron"):
+        raise invalid("fluid", f"{mesh.topology.cell_type.name} cells", needs)
+    if not np.array_equal(fluid.V.dofmap.list, fluid.Q.dofmap.list):
+        raise RuntimeError("velocity and pressure P1 dofmaps differ")
 
 
 def validate_mesh(source, names, *, dim: int | None = None) -> list[str]:

@@ -249,7 +249,7 @@ def test_homogeneous_suspension_settles_at_eq19(mass_source):
     cp = sim.coupling
     mid = np.flatnonzero(np.abs(grains.x[:, 1] - 0.5 * lengths[1]) < 0.2 * lengths[1])
     mid = mid[np.abs(grains.x[mid, 0] - 0.5 * lengths[0]) < 0.3 * lengths[0]]
-    v = cp._sample(fluid.v.x.array.reshape(-1, dim))[mid]
+    v = cp.sample(fluid.v.x.array.reshape(-1, dim))[mid]
     phi = cp._phi_k[mid]
     slip = -(grains.u[mid, 1] - v[:, 1] / phi)
     phi_mean = float(phi.mean())

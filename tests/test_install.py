@@ -74,9 +74,9 @@ def test_imports_without_the_solver_extra():
 #: the layers, bottom up: a module may import its own layer's and the ones below, never one above
 LAYERS = [
     {"validation", "forms", "meshes", "checkpoint", "h5state"},
-    {"grains", "fluid", "kernels", "selfinduced"},
-    {"guards", "coupling", "io", "preflight", "provenance"},
-    {"simulation", "analysis", "plots", "sweeps"},
+    {"grains", "fluid", "kernels", "selfinduced", "nodal", "drag_law"},
+    {"guards", "coupling", "io", "preflight", "provenance", "stopsignals"},
+    {"simulation", "runinfo", "analysis", "plots", "sweeps"},
     {"scenes", "cli", "__main__"},
 ]
 

@@ -26,12 +26,10 @@ Coupling interface (all dolfinx Functions, updated in place):
 
 from __future__ import annotations
 
-import math
 import time
 import typing
 from collections.abc import Callable, Sequence
 
-import basix.ufl
 import numpy as np
 import ufl
 from mpi4py import MPI
@@ -39,9 +37,12 @@ from petsc4py import PETSc
 
 import dolfinx
 import dolfinx.fem.petsc
+from gransuspension.fluid import diagnostics
 from gransuspension.fluid.boundaries import BoundaryConditions
+from gransuspension.fluid.checks import check_arguments, check_fields, positive
 from gransuspension.fluid.linear import LINEAR_SOLVERS, LinearSolver, make_linear_solver
 from gransuspension.fluid.output import FluidOutput
+from gransuspension.fluid.stepforms import JIT_OPTIONS, StepForms, compile_form
 from gransuspension.forms import vans
 
 __all__ = ["JIT_OPTIONS", "FluidSolver", "FluidStepInfo"]
@@ -58,58 +59,22 @@ class FluidStepInfo(typing.NamedTuple):
     solve_seconds: float
 
 
-# ---------------------------------------------------------------- validation
-
-
-def _positive(name: str, value) -> float:
-    if isinstance(value, (bool, str, bytes)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}={value!r}: allowed a positive finite number (not text)")
-    x = float(value)
-    if not (math.isfinite(x) and x > 0):
-        raise ValueError(f"{name}={value!r}: allowed a positive finite number")
-    return x
-
-
-def _check_porosity(name: str, f: dolfinx.fem.Function) -> None:
-    comm = f.function_space.mesh.comm
-    a = f.x.array
-    lo = comm.allreduce(float(a.min()) if a.size else 1.0, op=MPI.MIN)
-    hi = comm.allreduce(float(a.max()) if a.size else 1.0, op=MPI.MAX)
-    if not (lo > 0.0 and hi <= 1.0):
-        raise ValueError(f"{name}: values in [{lo:g}, {hi:g}]; allowed (0, 1]")
-
-
-def _check_nonnegative(name: str, f: dolfinx.fem.Function) -> None:
-    comm = f.function_space.mesh.comm
-    a = f.x.array
-    lo = comm.allreduce(float(a.min()) if a.size else 0.0, op=MPI.MIN)
-    if not lo >= 0.0:
-        raise ValueError(f"{name}: minimum {lo:g}; allowed finite values >= 0 [kg/(m^3 s)]")
-
-
 # -------------------------------------------------------------------- solver
-
-#: compiler flags of the step's kernels: -O3 and the fast-math flags short of
-#: -ffinite-math-only (NaN and inf keep their meaning, so the NaN guards still
-#: see them). Measured on the drop scene's matrix (13k cells): 12.2 ms with
-#: dolfinx's default -O2, 8.5 ms with these; round-off level differences only.
-JIT_OPTIONS = {
-    "cffi_extra_compile_args": [
-        "-O3", "-g0", "-fno-math-errno", "-fno-trapping-math", "-fassociative-math",
-        "-fno-signed-zeros", "-freciprocal-math",
-    ]
-}  # fmt: skip
 
 
 class FluidSolver:
     r"""Implicit VANS step (Eq. 20-21) on a gmsh mesh, P1-P1 PSPG/SUPG/LSIC.
 
-    Why one class of ~500 lines: the compiled forms, the fields they read, the
-    assembled operator and the subscales are one state that every step, the
-    diagnostics and the checkpoints use together; the boundary conditions
+    Why one class of ~530 lines (~140 of them this docstring): the fields, the
+    assembled operator and the clock are one state that every step and the
+    checkpoints use together; the boundary conditions
     (:mod:`~gransuspension.fluid.boundaries`), the linear solvers
-    (:mod:`~gransuspension.fluid.linear`), the mesh reading and the output are
-    modules of their own, the forms pure UFL in :mod:`gransuspension.forms`.
+    (:mod:`~gransuspension.fluid.linear`), the compiled forms with their
+    subscale and stress recovery (:mod:`~gransuspension.fluid.stepforms`),
+    the argument checks (:mod:`~gransuspension.fluid.checks`), the
+    diagnostics (:mod:`~gransuspension.fluid.diagnostics`), the mesh reading
+    and the output are modules of their own, the forms pure UFL in
+    :mod:`gransuspension.forms`.
 
     Changeable between steps without recompiling: ``viscosity.value`` [Pa s],
     ``outlet_pressure[name].value`` [Pa], the coefficient Functions, dt (an
@@ -231,27 +196,14 @@ class FluidSolver:
     ):
         self.mesh = mesh = mesh_data.mesh
         self.facet_tags = mesh_data.facet_tags
-        self.comm = comm = mesh.comm
+        self.comm = mesh.comm
         gdim = self.gdim = mesh.geometry.dim
-        rho = _positive("density", density)
-        eta = _positive("viscosity", viscosity)
-        if field_degree not in (0, 1):
-            raise ValueError(f"field_degree={field_degree!r}: allowed 0 or 1")
-        if solver != "auto" and solver not in LINEAR_SOLVERS:
-            raise ValueError(f"solver={solver!r}: allowed 'auto', 'lu', 'direct' or 'iterative'")
-        if time_scheme not in vans.TIME_SCHEMES:
-            raise ValueError(f"time_scheme={time_scheme!r}: allowed {' or '.join(map(repr, vans.TIME_SCHEMES))}")
-        if mass_source not in ("porosity", "solid_flux"):
-            raise ValueError(f"mass_source={mass_source!r}: allowed 'porosity' or 'solid_flux'")
-        if mass_source == "solid_flux" and not (interaction and varying_porosity):
-            raise ValueError("mass_source='solid_flux' needs interaction=True and varying_porosity=True")
-        if not (int(refactor_iterations) == refactor_iterations and refactor_iterations >= 1):
-            raise ValueError(f"refactor_iterations={refactor_iterations!r}: allowed an integer >= 1")
-        from gransuspension.validation import real_array
-
-        g = np.zeros(gdim) if gravity is None else real_array("gravity", gravity, unit="m/s^2", finite=False)
-        if g.shape != (gdim,) or not np.all(np.isfinite(g)):
-            raise ValueError(f"gravity={gravity!r}: allowed {gdim} finite values [m/s^2]")
+        rho, eta, g = check_arguments(
+            gdim, density=density, viscosity=viscosity, gravity=gravity, field_degree=field_degree, solver=solver,
+            solvers=tuple(LINEAR_SOLVERS), time_scheme=time_scheme, time_schemes=vans.TIME_SCHEMES,
+            mass_source=mass_source, interaction=interaction, varying_porosity=varying_porosity,
+            refactor_iterations=refactor_iterations,
+        )  # fmt: skip
         self.bcs = BoundaryConditions(mesh_data, boundaries)
 
         # spaces and fields
@@ -310,64 +262,14 @@ class FluidSolver:
         self._hydrostatic = rho * ((xq[:, :gdim] - x_ref[:gdim]) @ g)
         self.mean_pressure = float(mean_pressure)
 
-        # forms
-        # one facet tagging for the forms' boundary integrals (dolfinx wants a
-        # single one): the mesh's, with the slip facets normal to no axis (the
-        # weak condition) under a tag of their own
-        form_tags, slip_tag = self.bcs.weak_slip_tags()
-        ds = ufl.Measure("ds", domain=mesh, subdomain_data=form_tags)
-        outlets, self.outlet_pressure = [], {}
-        for name, tag, pressure in self.bcs.outlets():
-            pc = const(pressure)
-            self.outlet_pressure[name] = pc
-            outlets.append(vans.Outlet(ds(tag, metadata={"quadrature_degree": quadrature_degree}), pc))
+        # forms, compiled once, with the quadrature fields they carry
         self.closed = self.bcs.closed
-        weak_slip = None if slip_tag is None else ds(slip_tag, metadata={"quadrature_degree": quadrature_degree})
-        source = None
-        if body_force is not None:
-            source = body_force(ufl.SpatialCoordinate(mesh), self.time, self.dt)
-        ncells = mesh.topology.index_map(mesh.topology.dim).size_global
-        volume = comm.allreduce(
-            dolfinx.fem.assemble_scalar(dolfinx.fem.form(dolfinx.fem.Constant(mesh, 1.0) * ufl.dx)), op=MPI.SUM
-        )
-        cell_size = const((volume / ncells) ** (1.0 / gdim))
-        # the velocity subscale v' at the quadrature points of the forms (dynamic
-        # subscales: steady states independent of dt), updated after each solve
-        qe = basix.ufl.quadrature_element(mesh.basix_cell(), value_shape=(gdim,), degree=quadrature_degree)
-        self.subscale = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, qe), name="subscale")
-        # the recovered viscous stress of the last step (the residual's viscous term)
-        self.viscous_stress = None
-        if viscous_residual:
-            T = dolfinx.fem.functionspace(mesh, ("Lagrange", 1, (gdim, gdim)))
-            self.viscous_stress = dolfinx.fem.Function(T, name="viscous_stress")
-        self.forms = vans.vans_step(
-            W, self.w_old, self.porosity, self.density, self.viscosity, self.dt,
-            phi_old=self.porosity_old, drag=self.drag_coefficient, force=self.force_density, source=source,
-            pressure_drag=self.pressure_drag, solid_flux=solid_flux,
-            outlets=outlets, weak_slip=weak_slip, quadrature_degree=quadrature_degree, pressure_space=self.Q,
-            continuity_scale=self.density * cell_size / self.dt, subscale=self.subscale, solution=self.w,
-            viscous_stress=self.viscous_stress, u_older=self.w_older, time_coefficients=self._time_coefficients,
-        )  # fmt: skip
-        if viscous_residual:
-            v_old, _ = vans.split_velocity_pressure(self.w_old, gdim)
-            self._stress_form = self.compile(
-                vans.viscous_stress_form(
-                    self.viscous_stress.function_space, v_old, self.porosity, self.viscosity, quadrature_degree
-                )
-            )
-            lumped = dolfinx.fem.petsc.assemble_vector(dolfinx.fem.form(ufl.TestFunction(self.Q) * ufl.dx))
-            lumped.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-            lumped.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-            with lumped.localForm() as loc:
-                self._lumped = loc.array.copy()
-            lumped.destroy()
-            self._stress_vec = dolfinx.fem.petsc.create_vector(self.viscous_stress.function_space)
-        self.matrix_form = self.compile(self.forms.a)
-        self.rhs_form = self.compile(self.forms.L)
-        self._subscale_expr = dolfinx.fem.Expression(
-            self.forms.subscale, self.subscale.function_space.element.interpolation_points, jit_options=JIT_OPTIONS
-        )
-        self._subscale_cells = np.arange(self.subscale.function_space.dofmap.list.shape[0], dtype=np.int32)
+        self.step_forms = sf = StepForms(self, body_force=body_force, quadrature_degree=quadrature_degree,
+                                         viscous_residual=viscous_residual,
+                                         time_coefficients=self._time_coefficients, solid_flux=solid_flux)  # fmt: skip
+        self.forms, self.matrix_form, self.rhs_form = sf.forms, sf.matrix, sf.rhs
+        self.subscale, self.viscous_stress, self.outlet_pressure = sf.subscale, sf.viscous_stress, sf.outlet_pressure
+        volume = sf.volume
 
         # Dirichlet rows, pressure pin
         self.bcs.setup_rows(self.Q, xq)
@@ -385,15 +287,15 @@ class FluidSolver:
 
         self._mean_form = dolfinx.fem.form(self.p * ufl.dx)
         self._volume = volume
-        self._balance_forms = None
+        self._cached_forms: dict = {}
         self._steps = 0
         self._update_views()
 
     # ------------------------------------------------------------ accessors
 
     def compile(self, form) -> dolfinx.fem.Form:
-        """A UFL form of this solver compiled with :data:`JIT_OPTIONS`."""
-        return dolfinx.fem.form(form, jit_options=JIT_OPTIONS)
+        """A UFL form of this solver compiled with :data:`~gransuspension.fluid.stepforms.JIT_OPTIONS`."""
+        return compile_form(form)
 
     @property
     def solver_kind(self) -> str:
@@ -424,17 +326,15 @@ class FluidSolver:
         return tuple(float(c.value) for c in self._time_coefficients)
 
     def velocity_rate(self) -> np.ndarray:
-        r"""The last step's discrete time derivative of the superficial velocity
-        at the P1 nodes [m/s^2], (N, gdim) (local, with ghosts): the scheme's
-        :math:`(c_0 v^{n+1} - c_1 v^n + c_2 v^{n-1})/\Delta t`."""
-        bs, d = self.gdim + 1, self.gdim
-        v = self.w.x.array.reshape(-1, bs)[:, :d]
-        v_old = self.w_old.x.array.reshape(-1, bs)[:, :d]
-        dt = float(self.dt.value)
-        if self._time_coefficients is None:
-            return (v - v_old) / dt
-        c0, c1, c2, _ = self.time_coefficients
-        return (c0 * v - c1 * v_old + c2 * self.w_older.x.array.reshape(-1, bs)[:, :d]) / dt
+        """(N, gdim) the last step's time derivative of v at the nodes [m/s^2]
+        (:func:`~gransuspension.fluid.diagnostics.velocity_rate`)."""
+        return diagnostics.velocity_rate(self)
+
+    def cached_form(self, name: str, build: Callable) -> dolfinx.fem.Form:
+        """The form ``build()`` compiled (dolfinx's default flags) at the first call for ``name``, kept after."""
+        if name not in self._cached_forms:
+            self._cached_forms[name] = dolfinx.fem.form(build())
+        return self._cached_forms[name]
 
     @property
     def steps(self) -> int:
@@ -471,12 +371,8 @@ class FluidSolver:
         Raises ValueError on a bad dt or porosity (before assembly) and
         RuntimeError when the linear solver does not converge.
         """
-        dt = _positive("dt", dt)
-        _check_porosity("porosity", self.porosity)
-        if self.porosity_old is not None:
-            _check_porosity("porosity_old", self.porosity_old)
-        if self.drag_coefficient is not None:
-            _check_nonnegative("drag_coefficient", self.drag_coefficient)
+        dt = positive("dt", dt)
+        check_fields(self)
         self.dt.value = dt
         t_new = self.t + dt
         self.time.value = t_new
@@ -490,7 +386,7 @@ class FluidSolver:
                     c.value = value
             self.w_older.x.array[:] = self.w_old.x.array
         self.w_old.x.array[:] = self.w.x.array
-        self._recover_viscous_stress()
+        self.step_forms.recover_viscous_stress()
         self.linear.initial_guess(dt)
 
         tic = time.perf_counter()
@@ -509,7 +405,7 @@ class FluidSolver:
             )
         self.t = t_new
         self._dt_last = dt
-        self._update_subscale()
+        self.step_forms.update_subscale()
         if self._steps == 0:
             self.clear_options()
         self._steps += 1
@@ -554,27 +450,6 @@ class FluidSolver:
         barr[rows] = vals
         xarr[rows] = vals
 
-    def _recover_viscous_stress(self) -> None:
-        """The nodal viscous stress of v^n: lumped L2 projection (one vector assembly)."""
-        if self.viscous_stress is None:
-            return
-        b = self._stress_vec
-        with b.localForm() as loc:
-            loc.set(0.0)
-        dolfinx.fem.petsc.assemble_vector(b, self._stress_form)
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-        n2 = self.gdim * self.gdim
-        with b.localForm() as loc:
-            self.viscous_stress.x.array.reshape(-1, n2)[:] = loc.array.reshape(-1, n2) / self._lumped[:, None]
-
-    def _update_subscale(self) -> None:
-        """v'^{n+1} at the quadrature points from the new solution (evaluated
-        before it is written: the expression reads v'^n)."""
-        V = self.subscale.function_space
-        values = self._subscale_expr.eval(self.mesh, self._subscale_cells)
-        self.subscale.x.array.reshape(-1, self.gdim)[V.dofmap.list.ravel()] = values.reshape(-1, self.gdim)
-
     def _update_views(self) -> None:
         """v and total p from the blocked solution (pressure shifted when closed)."""
         bs = self.gdim + 1
@@ -595,24 +470,9 @@ class FluidSolver:
         return self.p.x.array - self._hydrostatic
 
     def mass_balance(self) -> tuple[float, float]:
-        """Global mass balance of the last step: (integral of (phi^n - phi^{n-1})/dt
-        [m^3/s], boundary flux of v [m^3/s]); their sum vanishes to solver
-        tolerance with ``mass_source="porosity"``. With ``"solid_flux"`` the flux
-        is that of the grains' volume flux instead (0 in a closed domain) and the
-        sum is what the porosity change and the grains' flux differ by."""
-        if self._balance_forms is None:
-            n = ufl.FacetNormal(self.mesh)
-            src = 0 if self.porosity_old is None else (self.porosity - self.porosity_old) / self.dt
-            self._balance_forms = (
-                dolfinx.fem.form(src * ufl.dx(domain=self.mesh)) if self.porosity_old is not None else None,
-                dolfinx.fem.form(ufl.dot(self.v, n) * ufl.ds),
-            )
-        fs, fb = self._balance_forms
-        s = 0.0 if fs is None else dolfinx.fem.assemble_scalar(fs)
-        return (
-            self.comm.allreduce(s, op=MPI.SUM),
-            self.comm.allreduce(dolfinx.fem.assemble_scalar(fb), op=MPI.SUM),
-        )
+        """The last step's (porosity change, boundary flux) [m^3/s], whose sum
+        vanishes (:func:`~gransuspension.fluid.diagnostics.mass_balance`). Collective."""
+        return diagnostics.mass_balance(self)
 
     def advance_porosity(self, values: np.ndarray | None = None) -> None:
         """porosity_old <- porosity, then porosity <- values (DG dof array, local
@@ -635,9 +495,9 @@ class FluidSolver:
         if getattr(self, "_destroyed", False):
             return
         self.linear.destroy()
-        for obj in (self._A_block, self.b, getattr(self, "_stress_vec", None)):
-            if obj is not None:
-                obj.destroy()
+        self._A_block.destroy()
+        self.b.destroy()
+        self.step_forms.destroy()
         self._destroyed = True
 
     def __enter__(self) -> FluidSolver:
@@ -650,22 +510,9 @@ class FluidSolver:
     # ---------------------------------------------------------- checkpoints
     #: the fields of a checkpoint (those the solver has), and those a restart
     #: may drop (the "lu" solver's initial guess: another solver kind ignores it)
-    STATE_FIELDS = (
-        "w",
-        "w_old",
-        "w_prev",
-        "v",
-        "p",
-        "subscale",
-        "porosity",
-        "porosity_old",
-        "drag_coefficient",
-        "pressure_drag",
-        "force_density",
-        "solid_flux",
-        "solid_flux_drag",
-        "solid_flux_pressure",
-    )
+    STATE_FIELDS = ("w", "w_old", "w_prev", "v", "p", "subscale", "porosity", "porosity_old",
+                    "drag_coefficient", "pressure_drag", "force_density",
+                    "solid_flux", "solid_flux_drag", "solid_flux_pressure")  # fmt: skip
     OPTIONAL_FIELDS = ("w_prev",)
 
     def geometry_fingerprint(self) -> str:

@@ -138,6 +138,13 @@ class _OutputView:
 class DistributedGrainSolver(GrainSolver):
     """A :class:`GrainSolver` over the grains of this MPI rank (module docstring).
 
+    Why one class of ~360 lines: the ownership, the ghosts, the migration and
+    the solve across ranks all read and write the one partition of the grains
+    and their warm-start impulses by key, which its checkpoints keep; the
+    boxes are :mod:`~gransuspension.grains.partition`'s, the sweeps
+    :mod:`~gransuspension.grains.nscd`'s and Anderson's combination
+    :mod:`~gransuspension.grains.anderson`'s.
+
     Parameters
     ----------
     grains: every grain of the scene, the same on every rank (as a scene

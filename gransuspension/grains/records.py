@@ -80,6 +80,22 @@ class ContactSet:
         """(M, dim) mean contact force on the partner over the part [N]."""
         return self.impulse / self.h
 
+    def grain_forces(self, n: int) -> np.ndarray:
+        """(n, dim) the mean contact force [N] (2D: N/m) on each of the ``n``
+        grains over the part: minus its contacts' forces as grain ``a``, plus
+        them as partner. Zeros when the set was made for another number of
+        grains (grains added or removed since)."""
+        dim = self.normal.shape[1]
+        out = np.zeros((n, dim))
+        if len(self) == 0 or self.n_grains != n:
+            return out
+        f = self.force  # on the partner
+        grain = self.code < self.n_grains
+        for k in range(dim):
+            out[:, k] -= np.bincount(self.a, weights=f[:, k], minlength=n)
+            out[:, k] += np.bincount(self.code[grain], weights=f[grain, k], minlength=n)
+        return out
+
     def __len__(self) -> int:
         return len(self.a)
 

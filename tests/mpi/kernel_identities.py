@@ -36,7 +36,7 @@ def run(kernel: str) -> dict:
     cp.prepare(1e-3)
     fluid.step(1e-3)
     n_own = fluid.Q.dofmap.index_map.size_local
-    solid = cp._spread(cp.fluid_volume())  # unclamped nodal solid fraction
+    solid = cp.spread(cp.fluid_volume())  # unclamped nodal solid fraction
     spread = comm.allreduce(float((cp.nodal_volume[:n_own] * solid[:n_own]).sum()), op=MPI.SUM)
     on_fluid = comm.allreduce(cp.fluid_drag(), op=MPI.SUM)
     on_grains = comm.allreduce(cp.drag_forces().sum(axis=0), op=MPI.SUM)

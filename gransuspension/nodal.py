@@ -1,0 +1,232 @@
+"""The fluid mesh as the coupling sees it: cells, nodes and their sums.
+
+One job: the geometry and the nodal arithmetic that spreading grains onto a
+simplex mesh needs, apart from what is spread (:mod:`gransuspension.coupling`)
+and with which weights (:mod:`gransuspension.kernels`):
+
+- each owned cell's affine map, as an origin x0 and the inverse Jacobian, so
+  that the barycentric coordinates of a point x are
+  ``lambda_{1..d} = Jinv (x - x0)``, ``lambda_0 = 1 - sum``; the gradients of
+  the barycentric functions and the cells' volumes [m^3] (2D: m^2);
+- the lumped nodal volumes ``m_i = int psi_i`` [m^3] of the P1 space and the
+  local cell size at the nodes [m];
+- :meth:`NodalMesh.find_cells`: the owned cell holding each point (last step's
+  cell first, the bounding-box tree for the others);
+- :meth:`NodalMesh.nodal_density`: nodal sums summed over the ranks (reverse
+  scatter) and divided by ``m_i``; :meth:`NodalMesh.to_dg` /
+  :meth:`NodalMesh.from_dg`: nodal values into and out of a DG1 field;
+  :meth:`NodalMesh.nodal_gradient`: the lumped L2 projection of a P1 field's
+  cell gradients onto the nodes;
+- cells by their input index (:meth:`NodalMesh.input_cells`,
+  :meth:`NodalMesh.local_cells`), which do not depend on the partition, for
+  checkpoints.
+
+Every array is this rank's: owned cells, local nodes with ghosts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from mpi4py import MPI
+
+import dolfinx
+import dolfinx.geometry
+import ufl
+
+__all__ = ["NodalMesh", "partition_of_unity"]
+
+
+def partition_of_unity(lam: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates (n, d+1) of points inside a cell up to round-off:
+    clipped to [0, 1] and summing to 1 (a kernel built on them stays a partition of unity)."""
+    lam = np.clip(lam, 0.0, None)
+    return lam / lam.sum(axis=1, keepdims=True)
+
+
+class NodalMesh:
+    """The owned cells and the P1 nodes of a fluid's mesh (module docstring).
+
+    Parameters
+    ----------
+    Q
+        the fluid's scalar P1 space (its velocity space must share the dofmap).
+    dg
+        a DG1 space of the same mesh (the fluid's porosity field's), whose
+        cell dofs the coupling's fields are written into.
+    """
+
+    def __init__(self, Q, dg):
+        mesh = Q.mesh
+        self.dim = dim = mesh.geometry.dim
+        tdim = mesh.topology.dim
+        self.mesh = mesh
+        self.n_cells = n_cells = mesh.topology.index_map(tdim).size_local
+        self.n_owned_nodes = Q.dofmap.index_map.size_local
+        gdofs = mesh.geometry.dofmaps[0][:n_cells]
+        X = mesh.geometry.x[:, :dim][gdofs]  # (C, d+1, d)
+        self.x0 = X[:, 0].copy()
+        J = np.transpose(X[:, 1:] - X[:, :1], (0, 2, 1))  # columns are edges
+        self.Jinv = np.linalg.inv(J)
+        #: dofs of each cell's vertices, in the cell's vertex order (C, d+1)
+        self.nodes = Q.dofmap.list[:n_cells].astype(np.int64)
+        self._dg = dg.dofmap.list[:n_cells].astype(np.int64)
+        self._dg_blocked = bool(np.array_equal(self._dg.ravel(), np.arange(self._dg.size)))
+        # gradient of each barycentric function in each cell: (C, d+1, d)
+        grad = np.zeros((n_cells, dim + 1, dim))
+        grad[:, 1:, :] = self.Jinv
+        grad[:, 0, :] = -self.Jinv.sum(axis=1)
+        self.barycentric_gradient = grad
+        #: the owned cells' volumes [m^3] (2D: m^2)
+        self.cell_volume = np.abs(np.linalg.det(J)) / math.factorial(dim)
+        self._scratch = dolfinx.fem.Function(Q)
+        m = self._scratch
+        psi = ufl.TestFunction(Q)
+        m.x.array[:] = 0.0
+        dolfinx.fem.assemble_vector(m.x.array, dolfinx.fem.form(psi * ufl.dx))
+        m.x.scatter_reverse(dolfinx.la.InsertMode.add)
+        m.x.scatter_forward()
+        #: lumped nodal volumes m_i [m^3] (2D: m^2), local nodes with ghosts
+        self.nodal_volume = m.x.array.copy()
+        self._tree = dolfinx.geometry.bb_tree(mesh, tdim, entities=np.arange(n_cells, dtype=np.int32))
+        # the local cell size at the nodes: lumped L2 projection of the cell diameters
+        diam = mesh.h(tdim, np.arange(n_cells, dtype=np.int32)) if n_cells else np.zeros(0)
+        share = np.repeat(diam * self.cell_volume / (dim + 1), dim + 1)
+        #: the local cell diameter at each node [m]
+        sums = np.bincount(self.nodes.ravel(), weights=share, minlength=self.nodal_volume.size)
+        self.node_cell_size = self.nodal_density(sums[:, None])[:, 0]
+        self._input_index = np.asarray(mesh.topology.original_cell_index, dtype=np.int64)[:n_cells]
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(dim,), (dim,): the lowest and highest coordinates of the whole mesh [m] (collective)."""
+        xg = self.mesh.geometry.x[:, : self.dim]
+        lo = xg.min(axis=0) if xg.size else np.full(self.dim, np.inf)
+        hi = xg.max(axis=0) if xg.size else np.full(self.dim, -np.inf)
+        comm = self.mesh.comm
+        if comm.size > 1:
+            lo, hi = lo.copy(), hi.copy()
+            comm.Allreduce(MPI.IN_PLACE, lo, op=MPI.MIN)
+            comm.Allreduce(MPI.IN_PLACE, hi, op=MPI.MAX)
+        return lo, hi
+
+    # ----------------------------------------------------------- location
+    def barycentric(self, cells: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """(n, d+1) barycentric coordinates of the points ``x`` (n, dim) [m] in the local ``cells`` (n,)."""
+        lam = np.einsum("kij,kj->ki", self.Jinv[cells], x - self.x0[cells])
+        return np.column_stack([1.0 - lam.sum(axis=1), lam])
+
+    def find_cells(self, x: np.ndarray, guess: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+        """This rank's owned cell holding each point, without communication.
+
+        Parameters
+        ----------
+        x
+            (n, dim) points [m].
+        guess
+            (n,) a cell per point to try first (-1: none), as last step's cells;
+            kept where it still holds the point, else the bounding-box tree is searched.
+
+        Returns
+        -------
+        cell : (n,) int64
+            The local cell holding each point (the first candidate that does), -1 where none.
+        lam : (n, dim + 1)
+            The point's barycentric coordinates in ``cell`` (rows of -1 cells: 0).
+        searched : int
+            How many points the tree was searched for (their guess failed or was -1).
+        """
+        n, eps = x.shape[0], 1e-12
+        cell = np.full(n, -1, dtype=np.int64) if guess is None else np.array(guess, dtype=np.int64)
+        lam_all = np.zeros((n, self.dim + 1))
+        have = np.flatnonzero(cell >= 0)
+        ok = np.zeros(n, dtype=bool)
+        if have.size:
+            lam = self.barycentric(cell[have], x[have])
+            inside = lam.min(axis=1) >= -eps
+            ok[have[inside]] = True
+            lam_all[have[inside]] = lam[inside]
+        todo = np.flatnonzero(~ok)
+        cell[todo] = -1
+        if todo.size:
+            pts = np.zeros((todo.size, 3))
+            pts[:, : self.dim] = x[todo]
+            hits = dolfinx.geometry.compute_collisions_points(self._tree, pts)
+            # exact containment from the candidate cells (barycentric test)
+            offs, links = hits.offsets, hits.array.astype(np.int64)
+            counts = np.diff(offs)
+            owner = np.repeat(np.arange(todo.size), counts)
+            if links.size:
+                lam = self.barycentric(links, x[todo][owner])
+                good = lam.min(axis=1) >= -eps
+                # first containing candidate of each point
+                first = np.full(todo.size, -1, dtype=np.int64)
+                idx = np.flatnonzero(good)[::-1]
+                first[owner[idx]] = idx
+                found = first >= 0
+                cell[todo[found]] = links[first[found]]
+                lam_all[todo[found]] = lam[first[found]]
+        return cell, lam_all, int(todo.size)
+
+    # ------------------------------------------------------- nodal fields
+    def nodal_density(self, sums: np.ndarray) -> np.ndarray:
+        """Local nodal sums (n_nodes, k) summed over the ranks that share each
+        node (reverse scatter, collective) and divided by the nodal volume:
+        a density per m^3 (2D: m^2). Overwrites and returns ``sums``."""
+        f = self._scratch
+        for c in range(sums.shape[1]):
+            f.x.array[:] = sums[:, c]
+            f.x.scatter_reverse(dolfinx.la.InsertMode.add)
+            f.x.scatter_forward()
+            sums[:, c] = f.x.array / self.nodal_volume
+        return sums
+
+    def to_dg(self, target, nodal: np.ndarray) -> None:
+        """Write nodal (P1) values (n_nodes,) or (n_nodes, bs) into a DG1 Function (scalar or vector)."""
+        bs = target.function_space.dofmap.index_map_bs
+        arr = target.x.array.reshape(-1, bs)
+        vals = nodal.reshape(nodal.shape[0], -1)
+        if self._dg_blocked:  # cell c's DG dofs are (d+1)c ... (d+1)c + d: one gather
+            np.take(vals, self.nodes, axis=0, out=arr[: self._dg.size].reshape(self.nodes.shape + (bs,)))
+        else:
+            arr[self._dg.ravel()] = vals[self.nodes.ravel()]
+        target.x.scatter_forward()
+
+    def from_dg(self, f, bs: int) -> np.ndarray:
+        """(n_nodes, bs) the nodal values of a DG1 Function written by :meth:`to_dg`."""
+        out = np.zeros((self.nodal_volume.size, bs))
+        out[self.nodes.ravel()] = f.x.array.reshape(-1, bs)[self._dg.ravel()]
+        return out
+
+    def nodal_gradient(self, p: np.ndarray) -> np.ndarray:
+        """(n_nodes, dim) lumped L2 projection onto P1 of the cell gradients of
+        the P1 field whose local nodal values are ``p`` (n_nodes,): at each node
+        the volume-weighted mean of the gradients of the cells around it [unit of p / m]."""
+        pc = p[self.nodes]  # (C, d+1)
+        cell_grad = np.einsum("ci,cij->cj", pc, self.barycentric_gradient)
+        cell_grad *= (self.cell_volume / (self.dim + 1))[:, None]
+        nodes = self.nodes.ravel()
+        out = np.empty((self.nodal_volume.size, self.dim))
+        for k in range(self.dim):
+            out[:, k] = np.bincount(nodes, weights=np.repeat(cell_grad[:, k], self.dim + 1),
+                                    minlength=self.nodal_volume.size)  # fmt: skip
+        return self.nodal_density(out)
+
+    # ------------------------------------------------ partition-free cells
+    def input_cells(self, cell: np.ndarray) -> np.ndarray:
+        """The input (mesh file) index of each local cell in ``cell`` (-1 stays -1)."""
+        out = np.full(cell.shape[0], -1, dtype=np.int64)
+        own = cell >= 0
+        out[own] = self._input_index[cell[own]]
+        return out
+
+    def local_cells(self, input_cell: np.ndarray) -> np.ndarray:
+        """The local owned cell of each input index (-1 where this rank does not own it)."""
+        order = np.argsort(self._input_index)
+        cell = np.full(input_cell.shape[0], -1, dtype=np.int64)
+        have = np.flatnonzero(input_cell >= 0)
+        if have.size and order.size:
+            pos = np.minimum(np.searchsorted(self._input_index[order], input_cell[have]), order.size - 1)
+            hit = self._input_index[order][pos] == input_cell[have]
+            cell[have[hit]] = order[pos[hit]]
+        return cell
