@@ -7,6 +7,7 @@ import pytest
 
 from gransuspension import Boundaries, GrainSolver, Grains
 from gransuspension import analysis as an
+from gransuspension.validation import ValidationError
 
 G = 9.81
 
@@ -36,12 +37,24 @@ def test_window_stats():
     f = np.where(t % 2 == 0, 1.0, 3.0)
     mean, std = an.window_stats(t, f, 2.0, 7.0)  # samples 2..7: 1,3,1,3,1,3
     assert mean == 2.0 and std == 1.0
-    with pytest.raises(ValueError, match="t0 <= t1"):
+    with pytest.raises(ValueError, match=r"t1=1\.0: allowed a time >= t0=5\.0 \[s\]"):
         an.window_stats(t, f, 5.0, 1.0)
     with pytest.raises(ValueError, match="strictly increasing"):
         an.moving_average([0.0, 0.0], [1.0, 2.0])
     with pytest.raises(ValueError, match="span"):
         an.moving_average(t, f, span=-1.0)
+    # a window with no sample is what the data give, not a bad argument: a FitError (still a ValueError)
+    with pytest.raises(an.FitError, match=r"holds 0 samples"):
+        an.window_stats(t, f, 20.0, 30.0)
+
+
+def test_bad_series_input_names_the_parameter():
+    with pytest.raises(
+        ValidationError, match=r"t=\[0\.0, 2\.0, 1\.0\]: allowed strictly increasing times \[s\]; t\[1\]=2\.0"
+    ):
+        an.moving_average([0.0, 2.0, 1.0], [1.0, 2.0, 3.0])
+    with pytest.raises(ValidationError, match=r"f=.*: allowed an array of len\(t\)=3 rows; got shape \(2,\)"):
+        an.window_stats([0.0, 1.0, 2.0], [1.0, 2.0], 0.0, 1.0)
 
 
 # ------------------------------------------------------------------ stress
@@ -123,7 +136,9 @@ def test_principal_stresses_of_a_known_tensor():
     np.testing.assert_allclose(w2, [3.0, 1.0], rtol=1e-14)
     w3, _ = an.principal_stresses(np.diag([1.0, 5.0, 2.0]))
     np.testing.assert_allclose(w3, [5.0, 2.0, 1.0])
-    with pytest.raises(ValueError, match="sigma must have shape"):
+    with pytest.raises(
+        ValidationError, match=r"(?s)sigma=.*: allowed an array of shape \(dim, dim\) .*; got shape \(2, 3\)"
+    ):
         an.principal_stresses(np.zeros((2, 3)))
 
 
@@ -178,7 +193,7 @@ def test_regular_grid_and_width_average():
     vals[0] = np.nan  # excluded point
     _, mean2, cnt2 = an.width_averaged_profile(grid.points, vals, bins=np.array([0.0, 0.05, 0.1]))
     assert cnt2.sum() == grid.points.shape[0] - 1
-    with pytest.raises(ValueError, match="axis"):
+    with pytest.raises(ValidationError, match=r"axis=2: allowed an integer in \[0, 2\)"):
         an.width_averaged_profile(grid.points, vals, axis=2)
 
 
@@ -203,7 +218,7 @@ def test_janssen_K_and_y0():
     assert an.janssen_wall_friction(y0, K, W, r, L) == pytest.approx(mu_w, rel=1e-14)
     assert an.janssen_K_from_y0(y0, mu_w, W, r, L) == pytest.approx(K, rel=1e-14)
     assert an.janssen_sigma0(0.1, 0.64, 2500.0, rho_f=1000.0) == pytest.approx(0.64 * 1500 * G * 0.1, rel=1e-15)
-    with pytest.raises(ValueError, match="W must exceed 2 r"):
+    with pytest.raises(ValidationError, match=r"W=.*0\.005.*: allowed a length > 2 r \[m\].*; r=.*0\.003"):
         an.janssen_y0(K, mu_w, 0.005, r)
 
 
@@ -277,6 +292,23 @@ def test_friction_sweep_fits_recover_eq_31_to_33():
     np.testing.assert_allclose(est_fixed, p, rtol=1e-6)
 
 
+def test_bad_drag_input_names_the_parameter_and_data_failures_are_fit_errors():
+    with pytest.raises(
+        ValidationError, match=r"Fstar=\[1\.0, 2\.0\]: allowed an array of the shape of mu_w \(3,\); got shape \(2,\)"
+    ):
+        an.fit_fstar_linear([0.3, 0.4, 0.5], [1.0, 2.0])
+    with pytest.raises(
+        ValidationError, match=r"mu_w=.*: allowed >= 4 points \(the 4 free parameters of Eq\. 33\); got 3"
+    ):
+        an.fit_fstar_gauss([0.1, 0.2, 0.3], [1.0, 2.0, 3.0])
+    with pytest.raises(ValidationError, match=r"p0=\[1\.0\]: allowed 4 initial values \(A, B, C, D\); got 1"):
+        an.fit_fstar_gauss([0.1, 0.2, 0.3, 0.4], [1.0, 2.0, 3.0, 4.0], p0=[1.0])
+    # A = a / (b + mu_p) needs 1/A increasing in mu_p: A increasing is the data's verdict, not a bad argument
+    with pytest.raises(an.FitError, match=r"1/A does not increase with mu_p") as err:
+        an.fit_A_of_mu_p([0.1, 0.2, 0.4], [1.0, 2.0, 4.0])
+    assert isinstance(err.value, ValueError) and not isinstance(err.value, ValidationError)
+
+
 # ------------------------------------------------ dimensionless numbers
 def test_dimensionless_numbers_hand_values():
     V, D, d, rho_p = 0.064, 0.0381, 0.006, 2500.0
@@ -295,7 +327,7 @@ def test_dimensionless_numbers_hand_values():
     assert Is == pytest.approx(math.sqrt((2500 * (0.006 * gd) ** 2 + 39.9 * eta_s * gd) / 300), rel=1e-15)
     # dry: beta eta term vanishes, I = d gamma_dot sqrt(rho_p / P)
     assert an.modified_inertial_number(P, 2.0, d, rho_p, 0.0) == pytest.approx(d * 2 * math.sqrt(2500 / 300))
-    with pytest.raises(ValueError, match="rho_f must be < rho_p"):
+    with pytest.raises(ValidationError, match=r"rho_f=1000\.0: allowed a density < rho_p=1000\.0 \[kg/m\^3\]"):
         an.froude(V, D, rho_p=1000.0, rho_f=1000.0)
     with pytest.raises(ValueError, match="eta=0.0: allowed real numbers > 0 everywhere"):
         an.reynolds(V, D, 1000.0, 0.0)
@@ -342,6 +374,21 @@ def test_grain_velocity_grid_and_profile():
     np.testing.assert_allclose(prof.speed, [1.0, 2.0, np.nan])  # (1 + 3)/2/2, 4/2
     np.testing.assert_allclose(prof.velocity[0], [2.0, 0.0])
     assert prof.count.tolist() == [2, 1, 0]
+
+
+def test_bad_profile_input_names_the_parameter():
+    x = np.array([[0.0, 0.0], [1.0, 0.0]])
+    u = np.zeros((2, 2))
+    with pytest.raises(ValidationError, match=r"band_axis=2: allowed an integer in \[0, 2\)"):
+        an.velocity_profile(x, u, 4, band_axis=2)
+    with pytest.raises(ValidationError, match=r"band=\(1\.0, 0\.0\): allowed \(lo, hi\) with lo <= hi \[m\]"):
+        an.velocity_profile(x, u, 4, band=(1.0, 0.0))
+    with pytest.raises(an.FitError, match=r"no grain in the band"):
+        an.velocity_profile(x, u, 4, band=(5.0, 6.0))
+    with pytest.raises(ValidationError, match=r"bins=0: allowed an integer >= 1"):
+        an.velocity_profile(x, u, 0)
+    with pytest.raises(ValidationError, match=r"shape=\(4, 1\): allowed 2 or 3 grid sizes, each >= 2"):
+        an.shear_rate_grid(np.zeros((4, 2)), (4, 1), 0.1)
 
 
 # ------------------------------------------------------------------- plots

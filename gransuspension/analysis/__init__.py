@@ -31,11 +31,17 @@ kinematics (Eq. 37, Fig. 11)
     :func:`grain_velocity_grid`, :func:`shear_rate_grid`,
     :func:`velocity_profile`.
 
+Errors: a bad argument raises :class:`~gransuspension.validation.ValidationError`
+naming it, its value and what is allowed; what the data do not allow (a fit
+that does not converge, no sample in the window) raises :class:`FitError`.
+Both are ``ValueError``.
+
 Sign convention of the stress: compression positive. For a contact between
 grains ``a`` and ``b``, ``f`` is the force on ``b`` and ``l = x_b - x_a``;
 pushing grains give ``f . l > 0``.
 """
 
+from gransuspension.analysis._checks import FitError
 from gransuspension.analysis.series import moving_average, window_stats
 from gransuspension.analysis.grids import Grid, regular_grid
 from gransuspension.analysis.stress import principal_stresses, stress_from_solver, stress_grid, width_averaged_profile
@@ -75,6 +81,7 @@ from gransuspension.analysis.numbers import (
 from gransuspension.analysis.kinematics import Profile, grain_velocity_grid, shear_rate_grid, velocity_profile
 
 __all__ = [
+    "FitError",
     "Grid",
     "JanssenFit",
     "Profile",

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gransuspension.analysis._checks import _array, _positive, _positive_array, _scalar
+from gransuspension.analysis._checks import FitError, _array, _enough, _like, _positive, _positive_array, _scalar
+from gransuspension.validation import invalid
 from gransuspension.analysis.janssen import G, janssen_profile
 
 
@@ -55,12 +56,15 @@ def fit_fstar_linear(mu_w, Fstar, mu_w_min: float = 0.3):
     ``mu_w >= mu_w_min`` (0.3 in the paper). Returns ``(A, B)``
     (dimensionless)."""
     mu = _array("mu_w", mu_w, ndim=1)
-    fs = _array("Fstar", Fstar, ndim=1)
-    if fs.shape != mu.shape:
-        raise ValueError(f"Fstar must have the shape of mu_w {mu.shape}, got {fs.shape}")
+    fs = _like("Fstar", Fstar, "mu_w", mu)
     sel = mu >= mu_w_min
     if np.unique(mu[sel]).size < 2:
-        raise ValueError(f"need >= 2 distinct mu_w >= mu_w_min={mu_w_min!r} to fit Eq. 31, got {mu[sel].tolist()}")
+        raise invalid(
+            "mu_w",
+            mu_w,
+            f">= 2 distinct values >= mu_w_min={mu_w_min!r} (to fit the line of Eq. 31)",
+            f"got {np.unique(mu[sel]).size}",
+        )
     A, B = np.polyfit(mu[sel], fs[sel], 1)
     return float(A), float(B)
 
@@ -77,14 +81,14 @@ def fit_A_of_mu_p(mu_p, A):
     mu_p / a + b / a`` (least squares on 1/A; exact for exact data). Returns
     ``(a, b)``."""
     mu = _array("mu_p", mu_p, ndim=1)
-    A = _array("A", A, ndim=1)
-    if A.shape != mu.shape or mu.size < 2:
-        raise ValueError(f"A and mu_p must have the same length >= 2, got {A.shape}, {mu.shape}")
-    if np.any(A <= 0):
-        raise ValueError(f"A must be > 0 for Eq. 32, got min {float(A.min())!r}")
+    _enough("mu_p", mu_p, mu.size, 2, "the line 1/A(mu_p) of Eq. 32")
+    A = _positive_array("A", _like("A", A, "mu_p", mu))
     slope, icpt = np.polyfit(mu, 1.0 / A, 1)
     if slope <= 0:
-        raise ValueError(f"1/A does not increase with mu_p (slope {slope!r}): Eq. 32 does not apply")
+        raise FitError(
+            f"fit_A_of_mu_p: 1/A does not increase with mu_p (least-squares slope {float(slope)!r}), "
+            f"so Eq. 32 (A = a / (b + mu_p), a > 0) does not describe these data: mu_p={mu.tolist()}, A={A.tolist()}"
+        )
     return float(1.0 / slope), float(icpt / slope)
 
 
@@ -101,12 +105,9 @@ def fit_fstar_gauss(mu_w, Fstar, A: float | None = None, p0=None):
     from scipy.optimize import curve_fit
 
     mu = _array("mu_w", mu_w, ndim=1)
-    fs = _array("Fstar", Fstar, ndim=1)
-    if fs.shape != mu.shape:
-        raise ValueError(f"Fstar must have the shape of mu_w {mu.shape}, got {fs.shape}")
+    fs = _like("Fstar", Fstar, "mu_w", mu)
     nfree = 3 if A is not None else 4
-    if mu.size < nfree:
-        raise ValueError(f"need >= {nfree} points to fit Eq. 33, got {mu.size}")
+    _enough("mu_w", mu_w, mu.size, nfree, f"the {nfree} free parameters of Eq. 33")
     if A is None:
 
         def model(m, A_, B, C, D):
@@ -125,11 +126,12 @@ def fit_fstar_gauss(mu_w, Fstar, A: float | None = None, p0=None):
             res = fs - Afix * mu
             p0 = [float(np.max(res)) or 1.0, 10.0, float(mu[np.argmax(res)])]
     if len(p0) != nfree:
-        raise ValueError(f"p0 must have {nfree} entries, got {p0!r}")
+        names = "(A, B, C, D)" if A is None else "(B, C, D), A held fixed"
+        raise invalid("p0", p0, f"{nfree} initial values {names}", f"got {len(p0)}")
     try:
         popt, _ = curve_fit(model, mu, fs, p0=p0, maxfev=20000)
     except RuntimeError as exc:
-        raise ValueError(f"the Eq. 33 fit did not converge from p0={p0}: {exc}") from exc
+        raise FitError(f"fit_fstar_gauss: the Eq. 33 fit did not converge from p0={p0}: {exc}") from exc
     if A is None:
         return tuple(float(v) for v in popt)
     return (float(A),) + tuple(float(v) for v in popt)
@@ -145,10 +147,8 @@ def fit_friction_sweep(mu_p, mu_w, Fstar, mu_w_min: float = 0.3) -> dict:
     (k,), "B": (k,), "a": float | None, "b": float | None}``.
     """
     mp = _array("mu_p", mu_p, ndim=1)
-    mw = _array("mu_w", mu_w, ndim=1)
-    fs = _array("Fstar", Fstar, ndim=1)
-    if not (mp.shape == mw.shape == fs.shape):
-        raise ValueError(f"mu_p, mu_w, Fstar must have one shape, got {mp.shape}, {mw.shape}, {fs.shape}")
+    mw = _like("mu_w", mu_w, "mu_p", mp)
+    fs = _like("Fstar", Fstar, "mu_p", mp)
     keys, inv = np.unique(mp, return_inverse=True)
     sel = mw >= mu_w_min
     ok = np.array([np.unique(mw[(inv == k) & sel]).size >= 2 for k in range(keys.size)], dtype=bool)

@@ -5,12 +5,14 @@ SI units; see :mod:`gransuspension.analysis`."""
 from __future__ import annotations
 
 import math
+import numbers
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from gransuspension.analysis._checks import _array, _positive
+from gransuspension.analysis._checks import _array, _like, _positive
+from gransuspension.validation import invalid
 
 
 class Grid(NamedTuple):
@@ -29,14 +31,15 @@ def regular_grid(lo, hi, d: float, spacing: float | None = None) -> Grid:
     apart (``d`` the grain diameter [m]) filling the box ``[lo, hi]`` [m],
     centred in it. ``spacing`` [m] overrides ``sqrt(2) d``. Returns a
     :class:`Grid` (points in C order of its shape, first axis = x)."""
-    lo = _array("lo", lo, ndim=1)
-    hi = _array("hi", hi, ndim=1)
-    if lo.shape != hi.shape or lo.size not in (2, 3):
-        raise ValueError(f"lo and hi must be two points of the same dimension 2 or 3, got {lo.shape}, {hi.shape}")
-    if np.any(hi < lo):
-        raise ValueError(f"hi must be >= lo on every axis, got lo={lo.tolist()}, hi={hi.tolist()}")
-    d = _positive("d", d)
-    s = math.sqrt(2.0) * d if spacing is None else _positive("spacing", spacing)
+    lo_ = _array("lo", lo, ndim=1)
+    if lo_.size not in (2, 3):
+        raise invalid("lo", lo, "a point of 2 or 3 coordinates [m]", f"got shape {lo_.shape}")
+    hi_ = _like("hi", hi, "lo", lo_)
+    if np.any(hi_ < lo_):
+        raise invalid("hi", hi, f"a point >= lo={lo_.tolist()} on every axis [m]")
+    lo, hi = lo_, hi_
+    d = _positive("d", d, unit="m")
+    s = math.sqrt(2.0) * d if spacing is None else _positive("spacing", spacing, unit="m")
     axes = []
     for k in range(lo.size):
         n = int(math.floor((hi[k] - lo[k]) / s * (1 + 1e-12))) + 1
@@ -114,13 +117,26 @@ def _bin_index(c: np.ndarray, bins, range) -> tuple[np.ndarray, np.ndarray]:
     [m]) and the bin of each coordinate in ``c`` (``len(edges) - 1`` for those
     outside: an extra bin the callers drop)."""
     if np.ndim(bins) == 0:
-        if not (int(bins) == bins and bins >= 1):
-            raise ValueError(f"bins must be an integer >= 1 or an array of edges, got {bins!r}")
-        edges = np.linspace(float(range[0]), float(range[1]), int(bins) + 1)
+        nbin = bins.item() if isinstance(bins, np.ndarray) else bins
+        if isinstance(nbin, bool) or not isinstance(nbin, numbers.Real) or not (math.isfinite(nbin) and nbin >= 1):
+            nbin = 0.5  # refused below
+        if nbin != int(nbin):
+            raise invalid("bins", bins, "an integer >= 1 (equal bins over range) or an array of >= 2 edges [m]")
+        lo, hi = _array("range", range, shape=(2,))
+        if not lo < hi:
+            raise invalid(
+                "range",
+                range,
+                "(lo, hi) with lo < hi [m] (the extent of the equal bins)",
+                "where range is not given: the extent of the data",
+            )
+        edges = np.linspace(lo, hi, int(nbin) + 1)
     else:
         edges = _array("bins", bins, ndim=1)
-    if edges.size < 2 or np.any(np.diff(edges) <= 0):
-        raise ValueError(f"bin edges must be strictly increasing (>= 2 entries), got {edges.tolist()}")
+        if edges.size < 2 or np.any(np.diff(edges) <= 0):
+            raise invalid(
+                "bins", bins, "an array of >= 2 strictly increasing bin edges [m]", f"got shape {edges.shape}"
+            )
     nb = edges.size - 1
     k = np.clip(np.searchsorted(edges, c, side="right") - 1, 0, nb - 1)
     return edges, np.where((c >= edges[0]) & (c <= edges[-1]), k, nb)

@@ -8,7 +8,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gransuspension.analysis._checks import _array, _positive, _positive_array, _scalar
+from gransuspension.analysis._checks import (
+    FitError,
+    _array,
+    _enough,
+    _like,
+    _positive,
+    _positive_array,
+    _real,
+    _scalar,
+    _sinking,
+)
+from gransuspension.validation import invalid
 
 
 G = 9.81  # m/s^2, default norm of gravity
@@ -24,16 +35,20 @@ def janssen_K(mu_p):
     return float(out) if out.ndim == 0 else out
 
 
+def _wider(name, value, r):
+    """``value`` [m] as an array > ``2 r`` everywhere (Eq. 27's finite-size correction)."""
+    arr = _positive_array(name, value, unit="m")
+    if np.any(arr <= 2 * r):
+        raise invalid(name, value, "a length > 2 r [m] (the finite-size correction of Eq. 27)", f"r={r.tolist()!r} m")
+    return arr
+
+
 def _y0_geometry(W, r, L):
-    W = _positive_array("W", W)
-    r = _positive_array("r", r, allow_zero=True)
-    if np.any(W <= 2 * r):
-        raise ValueError(f"W must exceed 2 r (the finite-size correction of Eq. 27), got W={W!r}, r={r!r}")
+    r = _positive_array("r", r, allow_zero=True, unit="m")
+    W = _wider("W", W, r)
     if L is None:  # 2D per unit depth: the L -> infinity limit of Eq. 27
         return 0.5 * (W - 2 * r)
-    L = _positive_array("L", L)
-    if np.any(L <= 2 * r):
-        raise ValueError(f"L must exceed 2 r (Eq. 27), got L={L!r}, r={r!r}")
+    L = _wider("L", L, r)
     return (L - 2 * r) * (W - 2 * r) / (2.0 * (L + W - 4 * r))
 
 
@@ -76,15 +91,14 @@ def janssen_sigma0(y0, phi_p, rho_p, g: float = G, rho_f: float = 0.0):
     (buoyant) weight of immersed grains (Sect. 4.2). In 2D the same formula
     holds per unit depth, with ``phi_p`` the area fraction.
     """
-    y0 = _positive_array("y0", y0)
-    phi = _positive("phi_p", phi_p)
+    y0 = _positive_array("y0", y0, unit="m")
+    phi = _real("phi_p", phi_p, 0, lo_open=True)
     if phi > 1:
-        raise ValueError(f"phi_p must lie in (0, 1], got {phi_p!r}")
-    rho_p = _positive("rho_p", rho_p)
-    rho_f = _positive("rho_f", rho_f, allow_zero=True)
-    if rho_f >= rho_p:
-        raise ValueError(f"rho_f must be < rho_p (grains that sink), got rho_f={rho_f!r}, rho_p={rho_p!r}")
-    g = _positive("g", g)
+        raise invalid("phi_p", phi_p, "a packing fraction in (0, 1]")
+    rho_p = _positive("rho_p", rho_p, unit="kg/m^3")
+    rho_f = _positive("rho_f", rho_f, allow_zero=True, unit="kg/m^3")
+    _sinking(rho_f, rho_p)
+    g = _positive("g", g, unit="m/s^2")
     return _scalar(phi * (rho_p - rho_f) * g * y0)
 
 
@@ -104,7 +118,12 @@ def janssen_profile(y, H: float, y0: float, sigma0: float | None = None, *, Q0: 
     y0 = _positive("y0", y0)
     if sigma0 is None:
         if phi_p is None or rho_p is None:
-            raise ValueError("janssen_profile needs sigma0 [Pa], or phi_p and rho_p [kg/m^3] for Eq. 26")
+            raise invalid(
+                "sigma0",
+                sigma0,
+                "a saturating stress [Pa], or None with phi_p and rho_p [kg/m^3] given (Eq. 26)",
+                f"got phi_p={phi_p!r}, rho_p={rho_p!r}",
+            )
         sigma0 = janssen_sigma0(y0, phi_p, rho_p, g, rho_f)
     sigma0 = float(_array("sigma0", sigma0, ndim=0))
     Q0 = float(_array("Q0", Q0, ndim=0))
@@ -147,14 +166,11 @@ def fit_janssen(y, sigma_yy, H: float, *, phi_p=None, rho_p=None, g: float = G, 
     Uses :func:`scipy.optimize.curve_fit` (scipy imported here).
     """
     y = _array("y", y, ndim=1)
-    s = _array("sigma_yy", sigma_yy, ndim=1)
-    if s.shape != y.shape:
-        raise ValueError(f"sigma_yy must have the shape of y {y.shape}, got {s.shape}")
+    s = _like("sigma_yy", sigma_yy, "y", y)
     H = float(_array("H", H, ndim=0))
     tied = phi_p is not None and rho_p is not None
     npar = 1 + (0 if tied else 1) + (1 if fit_Q0 else 0)
-    if y.size < npar:
-        raise ValueError(f"need at least {npar} points to fit, got {y.size}")
+    _enough("y", y, y.size, npar, f"the {npar} free parameters (y0, [sigma0], [Q0]) of the fit")
     if tied:
         coef = janssen_sigma0(1.0, phi_p, rho_p, g, rho_f)  # sigma0 per metre of y0 [Pa/m]
     from scipy.optimize import curve_fit
@@ -187,17 +203,16 @@ def fit_janssen(y, sigma_yy, H: float, *, phi_p=None, rho_p=None, g: float = G, 
         if fit_Q0:
             guess.append(float(s[np.argmin(depth)]))
     else:
-        guess = [float(v) for v in np.atleast_1d(p0)]
+        guess = [float(v) for v in _array("p0", p0, ndim=(0, 1)).reshape(-1)]
         if len(guess) != npar:
-            raise ValueError(f"p0 must have {npar} entries (y0, [sigma0], [Q0]), got {p0!r}")
-        if not guess[0] > 0:
-            raise ValueError(f"p0[0] (y0 guess) must be > 0 [m], got {guess[0]!r}")
+            raise invalid("p0", p0, f"{npar} initial values (y0 [m], [sigma0 [Pa]], [Q0 [Pa]])", f"got {len(guess)}")
+        _positive("p0[0]", guess[0], unit="m")  # the y0 guess
     lower = [1e-12 * max(float(np.ptp(depth)), 1.0)] + [-np.inf] * (npar - 1)
     try:
         popt, pcov = curve_fit(model, y, s, p0=guess, bounds=(lower, [np.inf] * npar), method="trf",
                                x_scale="jac", ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=10000)  # fmt: skip
     except RuntimeError as exc:
-        raise ValueError(f"the Janssen fit did not converge from p0={guess}: {exc}") from exc
+        raise FitError(f"fit_janssen: the fit of Eq. 26 + 29 did not converge from p0={guess}: {exc}") from exc
     err = np.sqrt(np.clip(np.diag(pcov), 0, None)) if np.all(np.isfinite(pcov)) else np.full(npar, np.nan)
     y0, sig0, q0 = unpack(popt)
     k = 1
@@ -215,5 +230,11 @@ def fit_janssen(y, sigma_yy, H: float, *, phi_p=None, rho_p=None, g: float = G, 
         if K is not None:
             out.mu_w = float(janssen_wall_friction(y0, K, W, r, L))
     elif mu_w is not None or K is not None:
-        raise ValueError("K or mu_w need the container geometry W and r [m] (and L in 3D) for Eq. 27")
+        given = "mu_w" if mu_w is not None else "K"
+        raise invalid(
+            "W, r",
+            (W, r),
+            f"the container width and grain radius [m] (and L [m] in 3D) when {given} is given",
+            "Eq. 27 needs the geometry",
+        )
     return out

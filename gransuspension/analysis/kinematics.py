@@ -8,7 +8,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from gransuspension.analysis._checks import _array, _positive
+from gransuspension.analysis._checks import FitError, _array, _axis, _positive
+from gransuspension.validation import invalid
 from gransuspension.analysis.grids import _bin_index, _sum_within
 
 
@@ -43,16 +44,13 @@ def shear_rate_grid(velocity, shape, spacing: float):
     the edges (:func:`numpy.gradient`); NaN velocities propagate. Returns
     (P,) [1/s].
     """
-    shape = tuple(int(s) for s in np.atleast_1d(shape))
+    sizes = _array("shape", shape, ndim=(0, 1), dtype=np.int64).reshape(-1)
+    if sizes.size not in (2, 3) or sizes.min() < 2:
+        raise invalid("shape", shape, "2 or 3 grid sizes, each >= 2 (differences along every axis)")
+    shape = tuple(int(s) for s in sizes)
     dim = len(shape)
-    if dim not in (2, 3):
-        raise ValueError(f"shape must have 2 or 3 entries, got {shape!r}")
-    v = _array("velocity", velocity, ndim=2, finite=False)
-    if v.shape != (int(np.prod(shape)), dim):
-        raise ValueError(f"velocity must have shape ({int(np.prod(shape))}, {dim}) for grid {shape}, got {v.shape}")
-    if min(shape) < 2:
-        raise ValueError(f"shape needs >= 2 points on every axis for differences, got {shape!r}")
-    h = _positive("spacing", spacing)
+    v = _array("velocity", velocity, ndim=2, shape=(int(np.prod(shape)), dim), finite=False)
+    h = _positive("spacing", spacing, unit="m")
     field = v.reshape(shape + (dim,))
     grad = np.empty(shape + (dim, dim))
     for i in range(dim):  # velocity components x axes: 4 or 9 array operations
@@ -87,20 +85,22 @@ def velocity_profile(x, u, bins, axis: int = 0, *, band=None, band_axis: int = 1
     x = _array("x", x, ndim=2)
     dim = x.shape[1]
     u = _array("u", u, ndim=2, shape=(x.shape[0], dim))
-    for nm, ax in (("axis", axis), ("band_axis", band_axis)):
-        if not (isinstance(ax, (int, np.integer)) and 0 <= ax < dim):
-            raise ValueError(f"{nm} must be an integer in [0, {dim}), got {ax!r}")
+    axis = _axis("axis", axis, dim)
+    band_axis = _axis("band_axis", band_axis, dim)
     sel = np.ones(x.shape[0], dtype=bool)
     if band is not None:
-        blo, bhi = (float(v) for v in band)
+        blo, bhi = _array("band", band, shape=(2,))
         if not blo <= bhi:
-            raise ValueError(f"band must be (lo, hi) with lo <= hi [m], got {band!r}")
+            raise invalid("band", band, "(lo, hi) with lo <= hi [m]")
         sel = (x[:, band_axis] >= blo) & (x[:, band_axis] <= bhi)
     c = x[sel, axis]
     us = u[sel]
     if np.ndim(bins) == 0 and range is None:
         if c.size == 0:
-            raise ValueError("no grain in the band: give range=(lo, hi) [m] for the bins")
+            raise FitError(
+                f"velocity_profile: no grain in the band {band!r} m along axis {band_axis}, so the bins have no "
+                "extent: give range=(lo, hi) [m]"
+            )
         range = (c.min(), c.max())
     edges, k = _bin_index(c, bins, range)
     nb = edges.size - 1

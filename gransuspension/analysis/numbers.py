@@ -8,7 +8,8 @@ import math
 
 import numpy as np
 
-from gransuspension.analysis._checks import _array, _positive, _positive_array, _scalar
+from gransuspension.analysis._checks import _array, _enough, _like, _positive, _positive_array, _real, _scalar, _sinking
+from gransuspension.validation import invalid
 from gransuspension.analysis.janssen import G
 
 
@@ -23,12 +24,16 @@ def froude(V, L: float, g: float = G, rho_p: float | None = None, rho_f: float =
     rho_f = _positive("rho_f", rho_f, allow_zero=True)
     if rho_p is None:
         if rho_f > 0:
-            raise ValueError("froude: rho_f > 0 needs rho_p for the buoyancy correction")
+            raise invalid(
+                "rho_p",
+                rho_p,
+                f"a grain density > 0 [kg/m^3] when rho_f={rho_f!r} > 0",
+                "the apparent gravity (1 - rho_f/rho_p) g needs it",
+            )
         gp = g
     else:
-        rho_p = _positive("rho_p", rho_p)
-        if rho_f >= rho_p:
-            raise ValueError(f"rho_f must be < rho_p, got rho_f={rho_f!r}, rho_p={rho_p!r}")
+        rho_p = _positive("rho_p", rho_p, unit="kg/m^3")
+        _sinking(rho_f, rho_p)
         gp = (1.0 - rho_f / rho_p) * g
     return _scalar(V / np.sqrt(gp * L))
 
@@ -55,9 +60,7 @@ def shear_thickening_viscosity(gamma_dot, H, n: float = 0.7):
     ``eta_s`` equals the fluid viscosity ``eta`` at 1/s."""
     gd = _positive_array("gamma_dot", gamma_dot, allow_zero=True)
     H = _positive_array("H", H)
-    n = float(n)
-    if not math.isfinite(n):
-        raise ValueError(f"n must be finite, got {n!r}")
+    n = _real("n", n)
     return _scalar(H * gd**n)
 
 
@@ -90,10 +93,9 @@ def shear_thickening_number(P, gamma_dot, d: float, rho_p: float, H, n: float = 
 def fit_power_law(x, y):
     """Least-squares fit of ``y = c x^e`` in log-log (the power laws of
     Fig. 10c-d). ``x``, ``y`` > 0 arrays. Returns ``(c, e)``."""
-    x = _positive_array("x", x)
-    y = _positive_array("y", y)
-    if x.shape != y.shape or x.ndim != 1 or x.size < 2:
-        raise ValueError(f"x and y must be 1D of the same length >= 2, got {x.shape}, {y.shape}")
+    x = _positive_array("x", x, ndim=1)
+    _enough("x", x, x.size, 2, "a power law has 2 parameters")
+    y = _positive_array("y", _like("y", y, "x", x))
     e, lc = np.polyfit(np.log(x), np.log(y), 1)
     return float(np.exp(lc)), float(e)
 
@@ -120,8 +122,9 @@ def fit_collapse(Fstar, P, gamma_dot, d: float, rho_p: float, eta, *, n=None, fi
     try:
         fs, P, gd, eta = np.broadcast_arrays(fs, P, gd, eta)
     except ValueError as exc:
-        raise ValueError(
-            f"Fstar, P, gamma_dot, eta must broadcast, got {fs.shape}, {P.shape}, {gd.shape}, {eta.shape}"
+        shapes = {"Fstar": fs.shape, "P": P.shape, "gamma_dot": gd.shape, "eta": eta.shape}
+        raise invalid(
+            "(Fstar, P, gamma_dot, eta)", shapes, "arrays whose shapes broadcast together (one entry per run)"
         ) from exc
     lo, hi = (_positive("beta_bounds[0]", beta_bounds[0]), _positive("beta_bounds[1]", beta_bounds[1]))
 

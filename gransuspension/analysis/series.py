@@ -4,19 +4,21 @@ SI units; see :mod:`gransuspension.analysis`."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from gransuspension.analysis._checks import _array, _positive
+from gransuspension.analysis._checks import FitError, _array, _positive, _real, _rows
+from gransuspension.validation import invalid, number
 
 
-def _time(t) -> np.ndarray:
-    t = _array("t", t, ndim=1)
-    if t.size and np.any(np.diff(t) <= 0):
-        k = int(np.flatnonzero(np.diff(t) <= 0)[0])
-        raise ValueError(f"t must be strictly increasing [s], but t[{k}]={t[k]!r} >= t[{k + 1}]={t[k + 1]!r}")
-    return t
+def _series(t, f) -> tuple[np.ndarray, np.ndarray]:
+    """``t`` as strictly increasing times [s] and ``f`` as samples, one row per time."""
+    tt = _array("t", t, ndim=1)
+    if tt.size and np.any(np.diff(tt) <= 0):
+        k = int(np.flatnonzero(np.diff(tt) <= 0)[0])
+        raise invalid(
+            "t", t, "strictly increasing times [s]", f"t[{k}]={float(tt[k])!r} >= t[{k + 1}]={float(tt[k + 1])!r}"
+        )
+    return tt, _rows("f", f, "t", tt.shape[0])
 
 
 def moving_average(t, f, span: float = 0.5) -> np.ndarray:
@@ -32,11 +34,8 @@ def moving_average(t, f, span: float = 0.5) -> np.ndarray:
     samples (any unit, e.g. the drag of Eq. 24 [N]); ``span`` [s] > 0.
     Returns an array of the shape of ``f``, in its unit.
     """
-    t = _time(t)
-    f = _array("f", f)
-    if f.ndim == 0 or f.shape[0] != t.shape[0]:
-        raise ValueError(f"f must have len(t)={t.shape[0]} rows, got shape {f.shape}")
-    span = _positive("span", span)
+    t, f = _series(t, f)
+    span = _positive("span", span, unit="s")
     if t.size == 0:
         return f.copy()
     f0 = f[0]  # sums of f - f[0]: a constant comes out exact, round-off stays small
@@ -56,18 +55,16 @@ def window_stats(t, f, t0: float, t1: float, ddof: int = 0):
     ``ddof`` as in :func:`numpy.std` (0: population). Returns ``(mean, std)``
     in the unit of ``f`` (arrays of shape (k,) for 2D ``f``).
     """
-    t = _time(t)
-    f = _array("f", f)
-    if f.ndim == 0 or f.shape[0] != t.shape[0]:
-        raise ValueError(f"f must have len(t)={t.shape[0]} rows, got shape {f.shape}")
-    t0 = float(t0)
-    t1 = float(t1)
-    if not (math.isfinite(t0) and math.isfinite(t1) and t1 >= t0):
-        raise ValueError(f"the window must satisfy t0 <= t1 (finite, s), got t0={t0!r}, t1={t1!r}")
+    t, f = _series(t, f)
+    t0 = _real("t0", t0, unit="s")
+    t1 = _real("t1", t1, unit="s")
+    if not t1 >= t0:
+        raise invalid("t1", t1, f"a time >= t0={t0!r} [s] (the window [t0, t1])")
+    ddof = int(number("ddof", ddof, 0, integer=True))
     sel = (t >= t0) & (t <= t1)
     if sel.sum() <= ddof:
-        raise ValueError(
-            f"the window [t0, t1]=[{t0}, {t1}] s holds {int(sel.sum())} samples; need more than ddof={ddof} "
-            f"(t spans [{t[0] if t.size else None}, {t[-1] if t.size else None}])"
+        raise FitError(
+            f"window_stats: the window [t0, t1]=[{t0}, {t1}] s holds {int(sel.sum())} samples; need more than "
+            f"ddof={ddof} (t spans [{t[0] if t.size else None}, {t[-1] if t.size else None}] s)"
         )
     return f[sel].mean(axis=0), f[sel].std(axis=0, ddof=ddof)

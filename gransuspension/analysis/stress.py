@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gransuspension.analysis._checks import _array, _index, _positive
+from gransuspension.analysis._checks import _array, _axis, _index, _positive, _rows
+from gransuspension.validation import invalid
 from gransuspension.analysis.grids import _ball_volume, _bin_index, _sum_within
 
 
@@ -65,14 +66,14 @@ def stress_grid(
     pts = _array("points", points, ndim=2)
     dim = pts.shape[1]
     if dim not in (2, 3):
-        raise ValueError(f"points must have 2 or 3 columns, got shape {pts.shape}")
+        raise invalid("points", points, "an array of shape (P, 2) or (P, 3) [m]", f"got shape {pts.shape}")
     x = _array("x", x, ndim=2, shape=(None, dim))
     n = x.shape[0]
     a = _index("a", a, n)
     b = _index("b", b, n)
     m = a.shape[0]
     if b.shape != (m,):
-        raise ValueError(f"a and b must have the same length, got {a.shape[0]} and {b.shape[0]}")
+        raise invalid("b", b, f"as many grain indices as a ({m})", f"got {b.shape[0]}")
     f = _array("f", f, ndim=2, shape=(m, dim)) if m else np.zeros((0, dim))
     d = _positive("d", d)
     R = 0.5 * d if radius is None else _positive("radius", radius)
@@ -89,7 +90,9 @@ def stress_grid(
         try:
             aw, pw, fw = boundary
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"boundary must be a tuple (a_w, point_w, f_w), got {type(boundary).__name__}") from exc
+            raise invalid(
+                "boundary", boundary, "a tuple (a_w, point_w, f_w)", f"got type {type(boundary).__name__}"
+            ) from exc
         aw = _index("boundary a_w", aw, n)
         mw = aw.shape[0]
         pw = _array("boundary point_w", pw, ndim=2, shape=(mw, dim)) if mw else np.zeros((0, dim))
@@ -120,7 +123,7 @@ def stress_from_solver(solver, points, d: float | None = None, *, radius=None, v
     c = solver.contacts
     if d is None:
         if gr.n == 0:
-            raise ValueError("d must be given when the solver has no grains")
+            raise invalid("d", d, "a grain diameter > 0 [m] when the solver has no grains (else the mean 2 r)")
         d = 2.0 * float(np.mean(gr.r))
     act = c.pn > 0
     gg = act & (c.kind == 0)
@@ -153,7 +156,9 @@ def principal_stresses(sigma):
     """
     s = _array("sigma", sigma)
     if s.ndim < 2 or s.shape[-1] != s.shape[-2] or s.shape[-1] not in (2, 3):
-        raise ValueError(f"sigma must have shape (dim, dim) or (P, dim, dim) with dim 2 or 3, got {s.shape}")
+        raise invalid(
+            "sigma", sigma, "an array of shape (dim, dim) or (P, dim, dim), dim 2 or 3 [Pa]", f"got shape {s.shape}"
+        )
     sym = 0.5 * (s + np.swapaxes(s, -1, -2))
     w, v = np.linalg.eigh(sym)
     return w[..., ::-1], v[..., ::-1]
@@ -173,14 +178,10 @@ def width_averaged_profile(points, values, axis: int = 1, bins=None):
     empty bins), counts of non-NaN values.
     """
     pts = _array("points", points, ndim=2)
-    vals = _array("values", values, finite=False)
-    if vals.ndim == 0 or vals.shape[0] != pts.shape[0]:
-        raise ValueError(f"values must have len(points)={pts.shape[0]} rows, got shape {vals.shape}")
-    if not (isinstance(axis, (int, np.integer)) and 0 <= axis < pts.shape[1]):
-        raise ValueError(f"axis must be an integer in [0, {pts.shape[1]}), got {axis!r}")
-    y = pts[:, axis]
+    vals = _rows("values", values, "points", pts.shape[0], finite=False)
+    y = pts[:, _axis("axis", axis, pts.shape[1])]
     if y.size == 0:
-        raise ValueError("points must not be empty")
+        raise invalid("points", points, "at least one point (P >= 1) [m]", f"got shape {pts.shape}")
     if bins is None:
         scale = max(float(np.ptp(y)), 1e-300)
         key = np.round((y - y.min()) / scale * 1e9).astype(np.int64)
