@@ -65,6 +65,11 @@ __all__ = ["RestartInfo", "Simulation", "SimulationError", "StepInfo"]
 logger = logging.getLogger("gransuspension")
 
 
+def _described(name: str, what: str, allowed: str, hint: str = "") -> _val.ValidationError:
+    """The ValidationError of a parameter whose value is described in words (``what``), not shown by repr."""
+    return _val.ValidationError([_val.Problem(name, what, allowed, hint)])
+
+
 class Simulation:
     """Run grains (and a fluid) through time.
 
@@ -228,12 +233,12 @@ class Simulation:
                                      kernel=kernel, kernel_length=kernel_length,
                                      self_induced=self_induced)  # fmt: skip
             if abs(fluid.t - grains.time) > 1e-12 * max(1.0, abs(grains.time)):
-                raise ValueError(f"fluid time {fluid.t!r} s and grain time {grains.time!r} s differ")
+                raise _described("fluid", f"at t={fluid.t!r} s", f"a fluid at the grains' time {grains.time!r} s")
             if self.validate:
                 preflight.validate_in_mesh(self)
             self._mesh_box = self.coupling.mesh_nodes.bounds()
         for w in self.warnings:
-            self._warn(w)
+            self.watch.warn(w)
         self.watch.reference_speed(grains, fluid, self._mesh_box, self.comm)
         self._fingerprint = preflight.fingerprint(self)
 
@@ -243,12 +248,6 @@ class Simulation:
         return self.grains.time
 
     # --------------------------------------------------------------- logging
-    def _warn(self, message: str) -> None:
-        self.watch.warn(message)
-
-    def _count(self, kind: str, message: str) -> None:
-        self.watch.count(kind, message)
-
     def _fail(self, guard: str, message: str, step: int, during: float | None = None, **where) -> typing.NoReturn:
         """Raise the guard's SimulationError; ``during``: the step's length when
         it failed inside the step (the time then is the step's start)."""
@@ -259,15 +258,15 @@ class Simulation:
         """Advance the scene by ``dt`` [s] > 0 (one fluid step)."""
         _val.number("dt", dt, 0, lo_open=True, unit="s")
         if self.grains.total_grains() == 0:
-            raise ValueError(f"grains=Grains({self.grains.dim}) with 0 grains: allowed at least one grain (the grain "
-                             "solver cannot step an empty scene)")  # fmt: skip
+            raise _described("grains", f"Grains({self.grains.dim}) with 0 grains", "at least one grain",
+                               "the grain solver cannot step an empty scene")  # fmt: skip
         if self.validate and self._checked_dt is None:  # the first step; later, the guards watch
             for w in preflight.validate_time_step(self, dt):
-                self._warn(w)
+                self.watch.warn(w)
             self._checked_dt = dt
         if self._restart_dt is not None:
             if not math.isclose(dt, self._restart_dt, rel_tol=1e-12):
-                self._warn(f"restart: the time step changed, dt {self._restart_dt:g} s -> {dt:g} s")
+                self.watch.warn(f"restart: the time step changed, dt {self._restart_dt:g} s -> {dt:g} s")
             self._restart_dt = None
         tic = time.perf_counter()
         gs = self.grains
@@ -288,7 +287,8 @@ class Simulation:
         if self.extra_forces is not None:
             extra = _val.real_array("extra_forces(simulation)", self.extra_forces(self), unit="N", finite=False)
             if extra.shape != (n, dim):
-                raise ValueError(f"extra_forces returned shape {extra.shape}: allowed ({n}, {dim}) [N]")
+                raise _described("extra_forces(simulation)", f"an array of shape {extra.shape}",
+                                   f"an array of shape ({n}, {dim}) [N]")  # fmt: skip
         self._consistent = False
         fluid_info = coupling_info = None
         forces = extra
@@ -304,9 +304,9 @@ class Simulation:
                     if self.guards.escape == "stop":
                         self._consistent = True  # nothing changed the grains yet
                         self._fail("outside", msg, step_no, dt, grain=k, position=gs.grains.x[k].tolist())
-                    self._count("outside", msg)
+                    self.watch.count("outside", msg)
             if coupling_info.clamped:
-                self._count("clamped", f"porosity clamped to min_porosity={self.coupling.min_porosity:g} at "
+                self.watch.count("clamped", f"porosity clamped to min_porosity={self.coupling.min_porosity:g} at "
                             f"{coupling_info.clamped} nodes (step {step_no}): cells too small for the "
                             "grains")  # fmt: skip
             try:
@@ -378,19 +378,19 @@ class Simulation:
         (module docstring)."""
         if isinstance(t_end, bool) or not (isinstance(t_end, (int, float, np.floating)) and math.isfinite(t_end)
                                            and t_end > self.time):  # fmt: skip
-            raise ValueError(f"t_end={t_end!r}: allowed a time after the present one ({self.time:g} s)")
+            raise _val.invalid("t_end", t_end, f"a time after the present one ({self.time:g} s)")
         _val.number("dt", dt, 0, lo_open=True, unit="s")
         if callback is not None and not callable(callback):
             raise _val.ValidationError([_val.Problem("callback", _val.shown(callback),
                                                      "a callable callback(simulation, info) or None")])  # fmt: skip
         if self.validate:
             for w in preflight.validate_time_step(self, dt, t_end):
-                self._warn(w)
+                self.watch.warn(w)
             self._checked_dt = dt
         n_steps = self.steps_until(t_end, dt)
         if n_steps < 1:
-            raise ValueError(f"t_end={t_end!r}: allowed a time at least one whole step dt={dt:g} s after the present "
-                             f"one ({self.time:g} s)")  # fmt: skip
+            raise _val.invalid("t_end", t_end, f"a time at least one whole step dt={dt:g} s after the present "
+                               f"one ({self.time:g} s)")  # fmt: skip
         start = time.perf_counter()
         self.interrupted = None
         if self.output is not None and self.step_count == 0:
@@ -425,7 +425,7 @@ class Simulation:
                     name = self.signals.name
                     self.interrupted = name
                     where = "" if self.checkpoint_dir is None else f"; checkpoint in {self.checkpoint_dir}"
-                    self._warn(f"{name} received: stopping at t={self.time:.6g} s (step {self.step_count}){where}")
+                    self.watch.warn(f"{name} received: stopping at t={self.time:.6g} s (step {self.step_count}){where}")
                     break
             completed = True
         except SimulationError:
@@ -530,7 +530,7 @@ class Simulation:
         Returns the path (on every rank)."""
         if path is None:
             if self.checkpoint_dir is None:
-                raise ValueError("checkpoint: no path given and no checkpoint_dir set")
+                raise _val.invalid("path", None, "a checkpoint folder when the Simulation has no checkpoint_dir")
             path = self.checkpoint_dir / _ckpt.checkpoint_name(self.step_count)
         path = _val.check_path("path", path)
         state = _ckpt.envelope(self.state_dict())
@@ -554,10 +554,11 @@ class Simulation:
         :class:`~gransuspension.checkpoint.CheckpointError`); a changed time step
         is reported at the first step. Returns a :class:`RestartInfo`."""
         if on_change not in ("warn", "raise", "ignore"):
-            raise ValueError(f"on_change={on_change!r}: allowed 'warn', 'raise' or 'ignore'")
+            raise _val.invalid("on_change", on_change, "'warn', 'raise' or 'ignore'")
         where = Path(path) if path is not None else self.checkpoint_dir
         if where is None:
-            raise ValueError("restart: no path given and no checkpoint_dir set")
+            raise _val.invalid("path", None, "a checkpoint (or a folder of them) when the Simulation has no "
+                               "checkpoint_dir")  # fmt: skip
         comm = self.comm if self.comm is not None and self.comm.size > 1 else None
         ck_path, state = _ckpt.find_checkpoint(where, comm)
         changed = _ckpt.compare_fingerprints(state["fingerprint"], self._fingerprint)
@@ -573,7 +574,7 @@ class Simulation:
             # checkpoints after this one belong to the abandoned continuation:
             # set them aside so that they are neither the "latest" nor kept over new ones
             for p in _ckpt.set_aside_after(self.checkpoint_dir, state["step"]):
-                self._warn(f"restart from step {state['step']}: the later checkpoint {p.name} is set aside "
+                self.watch.warn(f"restart from step {state['step']}: the later checkpoint {p.name} is set aside "
                            f"as {p.name}.abandoned")  # fmt: skip
         self._last_checkpoint_step = self.step_count
         self._clear_fluid_options = self.fluid is not None
@@ -582,7 +583,7 @@ class Simulation:
         if self.rank == 0:
             logger.info("restarted from %s (step %d, t=%.6g s)", ck_path, info.step, info.time)
         if changed and on_change == "warn":
-            self._warn(f"restart from {ck_path}: parameters changed since the checkpoint: " + "; ".join(changed))
+            self.watch.warn(f"restart from {ck_path}: parameters changed since the checkpoint: " + "; ".join(changed))
         return info
 
     # --------------------------------------------------------------- outputs
