@@ -42,6 +42,8 @@ import typing
 
 import numpy as np
 
+from gransuspension.validation import invalid, number, optional_number
+
 __all__ = ["GUARDS", "Guards", "RunGuards", "SimulationError", "escaped_grains", "first_nonfinite", "outside_mesh"]
 
 logger = logging.getLogger("gransuspension")
@@ -114,23 +116,19 @@ class Guards:
     escape_margin: float | None = None
 
     def __post_init__(self):
-        if not (isinstance(self.max_unconverged, (int, np.integer)) and self.max_unconverged >= 0):
-            raise ValueError(f"Guards.max_unconverged={self.max_unconverged!r}: allowed an integer >= 0")
-        if self.max_overlap is not None and not (math.isfinite(self.max_overlap) and self.max_overlap >= 0):
-            raise ValueError(
-                f"Guards.max_overlap={self.max_overlap!r}: allowed a number >= 0 (fraction of r_min) or None"
-            )
-        factor = self.max_speed_factor
-        if factor is not None and not (math.isfinite(factor) and factor >= 0):
-            raise ValueError(f"Guards.max_speed_factor={self.max_speed_factor!r}: allowed a number >= 0 or None")
-        if not (math.isfinite(self.overlap_warning) and self.overlap_warning > 0):
-            raise ValueError(f"Guards.overlap_warning={self.overlap_warning!r}: allowed a number > 0")
-        if not (isinstance(self.substeps_warning, (int, np.integer)) and self.substeps_warning >= 1):
-            raise ValueError(f"Guards.substeps_warning={self.substeps_warning!r}: allowed an integer >= 1")
-        if self.escape not in ("stop", "warn", "off"):
-            raise ValueError(f"Guards.escape={self.escape!r}: allowed 'stop', 'warn' or 'off'")
-        if self.escape_margin is not None and not (math.isfinite(self.escape_margin) and self.escape_margin >= 0):
-            raise ValueError(f"Guards.escape_margin={self.escape_margin!r}: allowed a length >= 0 [m] or None")
+        """Check (and normalise: integers as ``int``) every threshold; a
+        :class:`~gransuspension.validation.ValidationError` names the bad one."""
+        self.max_unconverged = number("Guards.max_unconverged", self.max_unconverged, 0, integer=True, unit="steps")
+        self.max_overlap = optional_number("Guards.max_overlap", self.max_overlap, 0, unit="fraction of r_min")
+        self.max_speed_factor = optional_number("Guards.max_speed_factor", self.max_speed_factor, 0,
+                                                unit="times the scene's speed scale")  # fmt: skip
+        self.overlap_warning = number("Guards.overlap_warning", self.overlap_warning, 0, lo_open=True,
+                                      unit="fraction of r_min")  # fmt: skip
+        self.substeps_warning = number("Guards.substeps_warning", self.substeps_warning, 1, integer=True,
+                                       unit="sub-steps")  # fmt: skip
+        if not isinstance(self.escape, str) or self.escape not in ("stop", "warn", "off"):
+            raise invalid("Guards.escape", self.escape, "'stop', 'warn' or 'off'")
+        self.escape_margin = optional_number("Guards.escape_margin", self.escape_margin, 0, unit="m")
 
 
 def first_nonfinite(*arrays) -> int | None:

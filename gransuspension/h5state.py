@@ -39,8 +39,11 @@ from __future__ import annotations
 import hashlib
 import json
 import pickle
+from collections.abc import Mapping
 
 import numpy as np
+
+from gransuspension.validation import invalid, real_array
 
 __all__ = ["Keyed", "read_tree", "table_info", "write_keyed", "write_tree"]
 
@@ -67,12 +70,16 @@ class Keyed:
     """
 
     def __init__(self, key, columns: dict, comm=None, order=None):
-        key = np.asarray(key, dtype=np.int64)
-        order = np.argsort(key, kind="stable") if order is None else order
-        cols = {str(k): np.asarray(v)[order] for k, v in columns.items()}
+        key = real_array("key", key, shape=(-1,), integer=True)
+        if not isinstance(columns, Mapping):
+            raise invalid("columns", columns, "a dict name -> array with one row per key")
+        cols = {str(k): np.asarray(v) for k, v in columns.items()}
         for k, v in cols.items():
             if v.shape[:1] != key.shape:
-                raise ValueError(f"Keyed: column {k!r} has {v.shape[:1]} rows, the key {key.shape}")
+                raise invalid(f"columns[{k!r}]", v, f"an array with one row per key ({key.size} rows)",
+                              f"got shape {v.shape}")  # fmt: skip
+        order = np.argsort(key, kind="stable") if order is None else order
+        cols = {k: v[order] for k, v in cols.items()}
         self.columns = tuple(cols)
         self._pieces = [_MemoryPiece(key[order], cols)]
         self._comm = comm if comm is not None and comm.size > 1 else None
@@ -233,7 +240,8 @@ def write_tree(group, tree, keys_group) -> None:
 def _put_keyed(group, table: Keyed, keys_group) -> None:
     local = table.local
     if local is None:
-        raise ValueError("write_tree: a Keyed table read from files cannot be written again")
+        raise invalid("tree", "a Keyed table read from files", "Keyed tables held in memory",
+                      "one read from a checkpoint cannot be written again: build one of its whole() rows")  # fmt: skip
     key, cols = local
     key = np.ascontiguousarray(key, dtype=np.int64)
     digest = hashlib.sha1(key.tobytes()).hexdigest()

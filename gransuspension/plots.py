@@ -11,6 +11,7 @@ says otherwise (drag in N; N/m for 2D runs).
 
 from __future__ import annotations
 
+from os import PathLike
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ from matplotlib import colormaps
 from matplotlib.figure import Figure
 
 from gransuspension import analysis
+from gransuspension.validation import check_path, invalid, real_array
 
 __all__ = [
     "plot_drag_friction",
@@ -39,26 +41,38 @@ def _figure(nrows: int = 1, ncols: int = 1, *, figsize, squeeze: bool = True):
 
 def _save(fig: Figure, path) -> tuple[Path, Path]:
     """Write ``fig`` to ``<path>.png`` (150 dpi) and ``<path>.pdf``; return both paths."""
+    if isinstance(path, bytes) or not isinstance(path, (str, PathLike)) or str(path) in ("", "."):
+        raise invalid("path", path, "a path (str or pathlib.Path) of the figure's files, without or with .png/.pdf")
     p = Path(path)
     if p.suffix.lower() in (".png", ".pdf"):
         p = p.with_suffix("")
-    p.parent.mkdir(parents=True, exist_ok=True)
     png, pdf = p.with_name(p.name + ".png"), p.with_name(p.name + ".pdf")
+    for f in (png, pdf):  # writable, before any folder is made
+        check_path("path", f, file=True)
+    p.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(png, dpi=150, bbox_inches="tight")
     fig.savefig(pdf, bbox_inches="tight")
     return png, pdf
 
 
 def _series(name, data) -> dict:
+    """``data``, a non-empty dict label -> arrays, or a ValidationError naming ``name``."""
     if not isinstance(data, dict) or not data:
-        raise ValueError(f"{name} must be a non-empty dict label -> arrays, got {type(data).__name__}")
+        raise invalid(name, data, "a non-empty dict label -> arrays", f"got a {type(data).__name__}")
     return data
 
 
-def _1d(name, value) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim != 1:
-        raise ValueError(f"{name} must be a 1D array, got shape {arr.shape}")
+def _1d(name, value, unit: str = "") -> np.ndarray:
+    """``value`` as a 1D array of real numbers (NaN allowed; never read from text) in ``unit``."""
+    return real_array(name, value, shape=(-1,), unit=unit, finite=False)
+
+
+def _same(name, value, ref_name, ref: np.ndarray, unit: str = "") -> np.ndarray:
+    """:func:`_1d` of ``value``, of the length of the array ``ref`` (the argument ``ref_name``)."""
+    arr = _1d(name, value, unit)
+    if arr.shape != ref.shape:
+        u = f" [{unit}]" if unit else ""
+        raise invalid(name, value, f"an array of the shape of {ref_name} {ref.shape}{u}", f"got shape {arr.shape}")
     return arr
 
 
@@ -70,12 +84,12 @@ def plot_drag_time(t, F, path, *, span: float = 0.5, window=None, unit: str = "N
 
     ``t`` (T,) [s]; ``F`` (T,) drag norm or (T, dim) drag vectors (Eq. 24,
     [N], 2D [N/m]: set ``unit``)."""
-    t = _1d("t", t)
-    F = np.asarray(F, dtype=float)
+    t = _1d("t", t, "s")
+    F_in, F = F, real_array("F", F, unit=unit, finite=False)
+    if F.ndim not in (1, 2) or F.shape[0] != t.size:
+        raise invalid("F", F_in, f"an array of len(t)={t.size} entries or rows [{unit}]", f"got shape {F.shape}")
     if F.ndim == 2:
         F = np.linalg.norm(F, axis=1)
-    if F.shape != t.shape:
-        raise ValueError(f"F must have len(t)={t.size} entries (or rows), got shape {F.shape}")
     avg = analysis.moving_average(t, F, span)
     fig, ax = _figure(figsize=(6, 3.5))
     ax.plot(t, F, color="0.75", lw=0.5, label="per step")
@@ -158,12 +172,10 @@ def plot_stress_field(points, sigma, path, *, cylinder=None, style: str = "ellip
     from matplotlib.collections import EllipseCollection, LineCollection
     from matplotlib.patches import Circle
 
-    pts = np.asarray(points, dtype=float)
-    sig = np.asarray(sigma, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] != 2 or sig.shape != (pts.shape[0], 2, 2):
-        raise ValueError(f"points must be (P, 2) and sigma (P, 2, 2), got {pts.shape} and {sig.shape}")
+    pts = real_array("points", points, shape=(-1, 2), unit="m", finite=False)
+    sig = real_array("sigma", sigma, shape=(pts.shape[0], 2, 2), unit="Pa", finite=False)
     if style not in ("ellipse", "cross"):
-        raise ValueError(f"style must be 'ellipse' or 'cross', got {style!r}")
+        raise invalid("style", style, "'ellipse' or 'cross'")
     w, v = analysis.principal_stresses(sig)
     mag = np.abs(w)
     if scale is None:
@@ -212,9 +224,8 @@ def plot_drag_friction(mu_p, mu_w, F, path, *, mu_p_line: float = 0.45, unit: st
 
     ``mu_p``, ``mu_w``, ``F`` flat arrays, one entry per run [-, -, N];
     repeated pairs are averaged."""
-    mp, mw, F = _1d("mu_p", mu_p), _1d("mu_w", mu_w), _1d("F", F)
-    if not (mp.shape == mw.shape == F.shape):
-        raise ValueError(f"mu_p, mu_w, F must have one shape, got {mp.shape}, {mw.shape}, {F.shape}")
+    mp = _1d("mu_p", mu_p)
+    mw, F = _same("mu_w", mu_w, "mu_p", mp), _same("F", F, "mu_p", mp, unit)
     kp, ip = np.unique(np.round(mp, 10), return_inverse=True)
     kw, iw = np.unique(np.round(mw, 10), return_inverse=True)
     cell = ip * kw.size + iw
@@ -244,9 +255,8 @@ def plot_fstar_friction(mu_p, mu_w, Fstar, path, *, fits: dict | None = None):
     (mu_p -> (A, B)) as solid lines.
 
     ``mu_p``, ``mu_w``, ``Fstar`` flat arrays, one entry per run."""
-    mp, mw, fs = _1d("mu_p", mu_p), _1d("mu_w", mu_w), _1d("Fstar", Fstar)
-    if not (mp.shape == mw.shape == fs.shape):
-        raise ValueError(f"mu_p, mu_w, Fstar must have one shape, got {mp.shape}, {mw.shape}, {fs.shape}")
+    mp = _1d("mu_p", mu_p)
+    mw, fs = _same("mu_w", mu_w, "mu_p", mp), _same("Fstar", Fstar, "mu_p", mp)
     fig, ax = _figure(figsize=(5, 3.8))
     keys = np.unique(mp)
     cmap = colormaps["plasma"]
@@ -277,15 +287,24 @@ def plot_fstar_dimensionless(series: dict, path, *, power_laws: dict | None = No
     drawn as dashed lines. Re, I_m, I_s on log axes."""
     series = _series("series", series)
     keys = [("V", "V [m/s]"), ("Re", "Re"), ("I_m", "I_m"), ("I_s", "I_s")]
+    known = tuple(k for k, _ in keys)
+    for label, d in series.items():
+        if not isinstance(d, dict) or "Fstar" not in d:
+            raise invalid(f"series[{label!r}]", d, f"a dict with 'Fstar' and any of {known}", "no 'Fstar'")
+        for q in d:
+            if q != "Fstar" and q not in known:
+                raise invalid(f"series[{label!r}] quantity", q, f"'Fstar' or one of {known}")
+    for q in power_laws or {}:
+        if q not in known:
+            raise invalid("power_laws quantity", q, f"one of {known}")
     fig, axes = _figure(2, 2, figsize=(9, 7))
     for (key, xl), ax, tag in zip(keys, axes.ravel(), "abcd"):
         lo, hi = np.inf, -np.inf
         for label, d in series.items():
             if key not in d:
                 continue
-            x, y = _1d(f"series[{label!r}][{key!r}]", d[key]), _1d(f"series[{label!r}]['Fstar']", d["Fstar"])
-            if x.shape != y.shape:
-                raise ValueError(f"series[{label!r}][{key!r}] and Fstar must have one length, got {x.shape}, {y.shape}")
+            x = _1d(f"series[{label!r}][{key!r}]", d[key], "m/s" if key == "V" else "")
+            y = _same(f"series[{label!r}]['Fstar']", d["Fstar"], f"series[{label!r}][{key!r}]", x)
             o = np.argsort(x)
             ax.plot(x[o], y[o], "o-", ms=3, label=label)
             if x.size:
@@ -317,10 +336,12 @@ def plot_shear_velocity(axes_xy, shear_rate, path, *, profiles: dict | None = No
     ``smooth`` points (the black line); ``cylinder`` ``(xc, yc, D)`` [m]."""
     from matplotlib.patches import Circle
 
-    xa, ya = _1d("x axis", axes_xy[0]), _1d("y axis", axes_xy[1])
-    g = np.asarray(shear_rate, dtype=float).reshape(-1)
+    xa, ya = _1d("axes_xy[0]", axes_xy[0], "m"), _1d("axes_xy[1]", axes_xy[1], "m")
+    g = real_array("shear_rate", shear_rate, unit="1/s", finite=False)
     if g.size != xa.size * ya.size:
-        raise ValueError(f"shear_rate must have {xa.size}*{ya.size}={xa.size * ya.size} entries, got {g.size}")
+        n = xa.size * ya.size
+        raise invalid("shear_rate", shear_rate, f"nx*ny={xa.size}*{ya.size}={n} entries, (n,) or (nx, ny) [1/s]",
+                      f"got shape {g.shape}")  # fmt: skip
     g = g.reshape(xa.size, ya.size)
     npan = 2 if profiles else 1
     fig, axs = _figure(1, npan, figsize=(4.5 * npan, 5), squeeze=False)

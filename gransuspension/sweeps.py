@@ -53,6 +53,8 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
+from gransuspension.validation import check_path, invalid, number, optional_number
+
 __all__ = ["Case", "SweepResult", "case_id", "load_function", "run_case", "run_sweep", "sweep_cases", "write_table"]
 
 
@@ -101,7 +103,7 @@ def _json_value(name, v):
         return v
     if isinstance(v, float):
         if not math.isfinite(v):
-            raise ValueError(f"{name}={v!r}: allowed a finite number (the parameters go to JSON)")
+            raise invalid(name, v, "a finite number", "the parameters go to JSON")
         return v
     try:  # numpy scalars
         import numpy as np
@@ -112,31 +114,33 @@ def _json_value(name, v):
         pass
     if isinstance(v, (list, tuple)):
         return [_json_value(name, x) for x in v]
-    raise ValueError(f"{name}={v!r}: allowed numbers, strings, bools, None or lists of them")
+    raise invalid(name, v, "a number, string, bool, None or a list of them", "the parameters go to JSON")
 
 
 def sweep_cases(grid: Mapping[str, Sequence], seeds: Sequence[int] = (0,), fixed: Mapping | None = None) -> list[Case]:
     """The cases of ``grid`` (name -> list of values, all combinations, in the
     order of the dict) times ``seeds``, each with the ``fixed`` parameters
-    added. Raises ValueError on an empty grid axis, a repeated name or a
+    added. Raises :class:`~gransuspension.validation.ValidationError` (a
+    ``ValueError``) on an empty grid axis, a repeated name or value, or a
     value JSON cannot hold."""
     if not isinstance(grid, Mapping):
-        raise ValueError(f"grid={grid!r}: allowed a dict name -> list of values")
+        raise invalid("grid", grid, "a dict name -> list of values")
     fixed = dict(fixed or {})
     names = list(grid)
     for n in names:
         vals = grid[n]
         if isinstance(vals, (str, bytes)) or not isinstance(vals, Sequence) or len(vals) == 0:
-            raise ValueError(f"grid[{n!r}]={vals!r}: allowed a non-empty list of values")
+            raise invalid(f"grid[{n!r}]", vals, "a non-empty list of values")
         if n in fixed:
-            raise ValueError(f"grid[{n!r}]: {n!r} is also in fixed; allowed in one of them")
+            raise invalid(f"grid[{n!r}]", vals, "a name in grid or in fixed, not both",
+                          f"{n!r} is also in fixed (={fixed[n]!r})")  # fmt: skip
         if n == "seed":
-            raise ValueError("grid['seed']: give the seeds with seeds=[...]")
+            raise invalid("grid['seed']", vals, "no 'seed' in grid", "give the seeds with seeds=[...]")
     if "seed" in fixed:
-        raise ValueError("fixed['seed']: give the seeds with seeds=[...]")
+        raise invalid("fixed['seed']", fixed["seed"], "no 'seed' in fixed", "give the seeds with seeds=[...]")
     seeds = list(seeds)
     if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds):
-        raise ValueError(f"seeds={seeds!r}: allowed a non-empty list of integers >= 0")
+        raise invalid("seeds", seeds, "a non-empty list of integers >= 0")
     fixed = {k: _json_value(f"fixed[{k!r}]", v) for k, v in fixed.items()}
     cases = []
     for combo in itertools.product(*(grid[n] for n in names)):
@@ -148,7 +152,10 @@ def sweep_cases(grid: Mapping[str, Sequence], seeds: Sequence[int] = (0,), fixed
             cases.append(Case(id=case_id(key, fixed), params=full, key=key))
     ids = [c.id for c in cases]
     if len(set(ids)) != len(ids):
-        raise ValueError("grid: repeated values give the same case twice; allowed distinct values per axis")
+        texts = {n: [json.dumps(_json_value(n, v), sort_keys=True) for v in grid[n]] for n in names}
+        n = next((n for n in names if len(set(texts[n])) < len(texts[n])), None)
+        raise invalid("grid" if n is None else f"grid[{n!r}]", grid if n is None else grid[n],
+                      "distinct values on each axis", "repeated values give the same case twice")  # fmt: skip
     return cases
 
 
@@ -159,7 +166,7 @@ def load_function(target: str | Callable) -> Callable:
     if mod_name.endswith(".py"):
         path = Path(mod_name)
         if not path.is_file():
-            raise ValueError(f"target={spec!r}: file {path} does not exist")
+            raise invalid("target", spec, "'file.py:function' of an existing file", f"no file {str(path)!r}")
         s = importlib.util.spec_from_file_location(f"_sweep_case_{abs(hash(str(path)))}", path)
         module = importlib.util.module_from_spec(s)
         s.loader.exec_module(module)
@@ -168,7 +175,7 @@ def load_function(target: str | Callable) -> Callable:
     try:
         return getattr(module, fn)
     except AttributeError:
-        raise ValueError(f"target={spec!r}: {mod_name} has no function {fn!r}") from None
+        raise invalid("target", spec, f"a function of {mod_name}", f"{mod_name} has no {fn!r}") from None
 
 
 def _target_string(target) -> str:
@@ -176,18 +183,43 @@ def _target_string(target) -> str:
         mod = getattr(target, "__module__", None)
         name = getattr(target, "__qualname__", "")
         if mod is None or "<" in name or "." in name:
-            raise ValueError(f"target={target!r}: allowed a function defined at a module's top level")
+            raise invalid("target", target, "a function defined at a module's top level")
         if mod.split(".")[0] == "gransuspension":
             return f"{mod}:{name}"
         # elsewhere (a test, a script, __main__): by file, which a fresh process
         # finds whatever its sys.path
         path = getattr(sys.modules.get(mod), "__file__", None)
         if path is None:
-            raise ValueError(f"target={target!r}: its module cannot be found again from another process")
+            raise invalid("target", target, "a function of a module with a file",
+                          "its module cannot be found again from another process")  # fmt: skip
         return f"{Path(path).resolve()}:{name}"
     if not isinstance(target, str) or ":" not in target:
-        raise ValueError(f"target={target!r}: allowed 'module:function', 'file.py:function' or a function")
+        raise invalid("target", target, "'module:function', 'file.py:function' or a function")
     return target
+
+
+def _check_names(fn: Callable, grid: Mapping, fixed: Mapping | None, output_dirs: bool) -> None:
+    """Refuse a name of ``grid`` or ``fixed`` that the case function ``fn``
+    does not take, and a function that takes no ``seed`` (or no ``output``
+    with ``output_dirs``); a function with ``**kwargs`` takes any name."""
+    import inspect
+
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):  # no signature to read (a builtin): the workers will tell
+        return
+    ps = sig.parameters.values()
+    if any(p.kind is p.VAR_KEYWORD for p in ps):
+        return
+    takes = tuple(p.name for p in ps if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY))
+    allowed = f"a parameter of the case function {fn.__name__}: one of {takes}"
+    for where, names in (("grid", grid), ("fixed", fixed or {})):
+        for n in names:
+            if n not in takes:
+                raise invalid(f"{where} key", n, allowed)
+    for n, why in (("seed", True), ("output", output_dirs)):
+        if why and n not in takes:
+            raise invalid("target", fn.__name__, f"a case function that takes {n}=... (its parameters: {takes})")
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -283,15 +315,17 @@ def run_sweep(
         a :class:`SweepResult` (the table's rows).
     """
     spec = _target_string(target)
-    load_function(spec)  # fail here, not in every worker
+    fn = load_function(spec)  # fail here, not in every worker
     cases = sweep_cases(grid, seeds, fixed)
+    _check_names(fn, grid, fixed, output_dirs)
     if processes is None:
         processes = os.cpu_count() or 1
-    if not (isinstance(processes, int) and not isinstance(processes, bool) and processes >= 1):
-        raise ValueError(f"processes={processes!r}: allowed an integer >= 1")
-    if timeout is not None and not (isinstance(timeout, (int, float)) and timeout > 0):
-        raise ValueError(f"timeout={timeout!r}: allowed a number of seconds > 0 or None")
-    root = Path(directory)
+    processes = number("processes", processes, 1, integer=True)
+    timeout = optional_number("timeout", timeout, 0, lo_open=True, unit="s")
+    threads_per_case = number("threads_per_case", threads_per_case, 1, integer=True)
+    if directory is None:
+        raise invalid("directory", directory, "a path (str or pathlib.Path) of a folder to write into")
+    root = check_path("directory", directory)
     cdir = root / "cases"
     cdir.mkdir(parents=True, exist_ok=True)
     todo, skipped = [], []

@@ -207,8 +207,14 @@ def number(
 
 
 def optional_number(name: str, value, *args, **kwargs) -> float | int | None:
-    """None, or :func:`number` of ``value``."""
-    return None if value is None else number(name, value, *args, **kwargs)
+    """None, or :func:`number` of ``value`` (its error says that None is allowed too)."""
+    if value is None:
+        return None
+    try:
+        return number(name, value, *args, **kwargs)
+    except ValidationError as e:
+        p = e.problems[0]
+        raise ValidationError([Problem(p.parameter, p.value, f"None or {p.allowed}", p.hint)]) from None
 
 
 def check_path(name: str, path, *, file: bool = False) -> Path | None:

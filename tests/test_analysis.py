@@ -429,6 +429,46 @@ def test_every_plot_writes_png_and_pdf(tmp_path):
         assert png.stat().st_size > 1000 and pdf.stat().st_size > 1000
 
 
+def test_a_bad_plot_argument_is_named_with_its_value(tmp_path):
+    """A plot asked for an unknown quantity, arrays of mismatched shapes, text for numbers or an unknown style:
+    a ValidationError naming the argument, its value (or shape) and what is allowed; no file written."""
+    from gransuspension import plots
+    from gransuspension.validation import ValidationError
+
+    good = {"Fstar": [1.0, 2.0], "V": [0.01, 0.02]}
+    with pytest.raises(ValidationError, match=r"series\['water'\] quantity='I_x': allowed 'Fstar' or one of "
+                                              r"\('V', 'Re', 'I_m', 'I_s'\)"):  # fmt: skip
+        plots.plot_fstar_dimensionless({"water": {**good, "I_x": [1, 2]}}, tmp_path / "f10")
+    with pytest.raises(ValidationError, match=r"power_laws quantity='Fstar': allowed one of \('V', 'Re'"):
+        plots.plot_fstar_dimensionless({"water": good}, tmp_path / "f10", power_laws={"Fstar": (1.0, 1.0)})
+    with pytest.raises(ValidationError, match=r"series\['water'\]\['Fstar'\]=\[1\.0\]: allowed an array of the "
+                                              r"shape of series\['water'\]\['V'\] \(2,\); got shape \(1,\)"):  # fmt: skip
+        plots.plot_fstar_dimensionless({"water": {"Fstar": [1.0], "V": [0.01, 0.02]}}, tmp_path / "f10")
+    with pytest.raises(ValidationError, match=r"F=\[1\.0, 2\.0\]: allowed an array of the shape of mu_p \(3,\) \[N\]; "
+                                              r"got shape \(2,\)"):  # fmt: skip
+        plots.plot_drag_friction([0.1, 0.2, 0.3], [0.1, 0.2, 0.3], [1.0, 2.0], tmp_path / "f8")
+    with pytest.raises(
+        ValidationError, match=r"t=\['0', '1'\]: allowed real numbers of shape .* \[s\]; .*not read from"
+    ):
+        plots.plot_drag_time(["0", "1"], [1.0, 2.0], tmp_path / "f3")
+    with pytest.raises(
+        ValidationError, match=r"(?s)F=.*: allowed an array of len\(t\)=3 entries or rows \[N\]; got shape \(2,\)"
+    ):
+        plots.plot_drag_time([0.0, 1.0, 2.0], [1.0, 2.0], tmp_path / "f3")
+    pts, sig = np.zeros((2, 2)), np.zeros((2, 2, 2))
+    with pytest.raises(ValidationError, match=r"style='dots': allowed 'ellipse' or 'cross'"):
+        plots.plot_stress_field(pts, sig, tmp_path / "f7", style="dots")
+    with pytest.raises(
+        ValidationError, match=r"(?s)sigma=.*: allowed real numbers of shape \(2, 2, 2\) \[Pa\]; got shape"
+    ):
+        plots.plot_stress_field(pts, sig[:1], tmp_path / "f7")
+    with pytest.raises(ValidationError, match=r"(?s)shear_rate=.*: allowed nx\*ny=2\*3=6 entries.*; got shape \(5,\)"):
+        plots.plot_shear_velocity(([0.0, 1.0], [0.0, 1.0, 2.0]), np.zeros(5), tmp_path / "f11")
+    with pytest.raises(ValidationError, match=r"series=\{\}: allowed a non-empty dict label -> arrays"):
+        plots.plot_drag_velocity({}, tmp_path / "f6")
+    assert list(tmp_path.iterdir()) == []
+
+
 PLOT_KEEPS_BACKEND = """
 import sys, matplotlib
 import numpy as np

@@ -405,3 +405,15 @@ def test_immersed_restart_reports_a_changed_viscosity_and_mesh(tmp_path):
     with pytest.raises(ckpt.CheckpointError, match="mesh vertices"):
         Simulation(immersed_parts()[0], fluid_box([0.02, 0.03], 0.003, density=1000.0, viscosity=1e-2,
                                                   gravity=G)).restart(tmp_path, on_change="raise")  # fmt: skip
+
+
+def test_a_keyed_table_refuses_columns_that_do_not_fit_its_key():
+    """A bad Keyed argument is a ValidationError naming the column, its shape and the rows wanted."""
+    from gransuspension.h5state import Keyed
+    from gransuspension.validation import ValidationError
+
+    with pytest.raises(ValidationError, match=r"columns\['v'\]=.*: allowed an array with one row per key \(3 rows\); "
+                                              r"got shape \(2,\)"):  # fmt: skip
+        Keyed([3, 1, 2], {"v": np.array([1.0, 2.0])})
+    with pytest.raises(ValidationError, match=r"key=\['1', '2'\]: allowed integers of shape .*not read from text"):
+        Keyed(["1", "2"], {"v": np.zeros(2)})

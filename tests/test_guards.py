@@ -174,6 +174,24 @@ def test_guards_parameters_are_checked():
         Guards(escape="maybe")
 
 
+def test_a_bad_guard_threshold_is_named_with_its_value_and_what_is_allowed():
+    """Each refusal is a ValidationError naming the threshold, its value and the range (with its unit)."""
+    from gransuspension.validation import ValidationError
+
+    with pytest.raises(ValidationError, match=r"Guards\.overlap_warning=-0\.1: allowed a finite number > 0 \[fraction"):
+        Guards(overlap_warning=-0.1)
+    with pytest.raises(
+        ValidationError, match=r"Guards\.escape_margin=-1\.0: allowed None or a finite number >= 0 \[m\]"
+    ):
+        Guards(escape_margin=-1.0)
+    with pytest.raises(ValidationError, match=r"Guards\.max_speed_factor='10': allowed None or .*not read from text"):
+        Guards(max_speed_factor="10")
+    with pytest.raises(ValidationError, match=r"Guards\.escape='maybe': allowed 'stop', 'warn' or 'off'"):
+        Guards(escape="maybe")
+    g = Guards(max_unconverged=np.int64(3), substeps_warning=8.0)
+    assert type(g.max_unconverged) is int and g.max_unconverged == 3 and type(g.substeps_warning) is int
+
+
 def test_speed_blow_up_is_stopped_while_finite():
     """A force that runs away (here an extra force of 1000 g on one grain) is
     caught as a speed far above the scene's scale before it turns into NaN."""

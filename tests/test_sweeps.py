@@ -80,6 +80,32 @@ def test_case_ids_and_grid_checks():
         run_sweep("no_colon_here", {"a": [1]}, directory="/nonexistent-not-used")
 
 
+def test_a_bad_sweep_argument_is_named_with_its_value(tmp_path):
+    """Refused before any case runs (nothing written), naming the argument, its value and what is allowed."""
+    from gransuspension.validation import ValidationError
+
+    with pytest.raises(ValidationError, match=r"grid key='c': allowed a parameter of the case function toy_case: "
+                                              r"one of \('a', 'b', 'seed', 'output'\)"):  # fmt: skip
+        run_sweep(toy_case, {"a": [1], "c": [2]}, directory=tmp_path, processes=1, verbose=False)
+    with pytest.raises(ValidationError, match=r"fixed key='B': allowed a parameter of the case function toy_case"):
+        run_sweep(toy_case, {"a": [1]}, fixed={"B": 2.0}, directory=tmp_path, processes=1, verbose=False)
+    with pytest.raises(ValidationError, match=r"timeout=-5: allowed None or a finite number > 0 \[s\]"):
+        run_sweep(toy_case, {"a": [1]}, directory=tmp_path, timeout=-5, verbose=False)
+    with pytest.raises(ValidationError, match=r"fixed\['b'\]=nan: allowed a finite number; the parameters go to JSON"):
+        sweep_cases({"a": [1]}, fixed={"b": float("nan")})
+    with pytest.raises(ValidationError, match=r"grid\['a'\]=\[1, 2, 1\]: allowed distinct values on each axis"):
+        sweep_cases({"a": [1, 2, 1]})
+    with pytest.raises(ValidationError, match=r"seeds=\[-1\]: allowed a non-empty list of integers >= 0"):
+        sweep_cases({"a": [1]}, seeds=[-1])
+    with pytest.raises(ValidationError, match=r"target='.*toy_case_missing': allowed a function of"):
+        run_sweep(f"{__file__}:toy_case_missing", {"a": [1]}, directory=tmp_path, verbose=False)
+    file = tmp_path / "a_file"
+    file.write_text("")
+    with pytest.raises(ValidationError, match=r"directory=.*a_file: allowed a directory \(an existing file"):
+        run_sweep(toy_case, {"a": [1]}, directory=file, processes=1, verbose=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
 def test_friction_sweep_demo_tiny(tmp_path):
     demo = runpy.run_path(str(DEMOS / "friction_sweep.py"))
     rows = demo["main"](mu_p=(0.3,), mu_w=(0.1, 0.5), output=tmp_path, processes=2, t_rest=0.3, t_flow=0.3,
