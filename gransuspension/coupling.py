@@ -90,7 +90,7 @@ from gransuspension.drag_law import drag_coefficient
 from gransuspension.kernels import KERNELS, SpreadingKernel
 from gransuspension.nodal import NodalMesh, partition_of_unity
 from gransuspension.selfinduced import OwnPart
-from gransuspension.validation import check_coupling
+from gransuspension.preflight import check_coupling
 
 __all__ = ["Coupling", "CouplingInfo", "drag_coefficient"]
 

@@ -45,7 +45,6 @@ __all__ = [
     "Checks",
     "Problem",
     "ValidationError",
-    "check_coupling",
     "check_coupling_options",
     "check_time_step",
     "shown",
@@ -543,25 +542,6 @@ def check_coupling_options(
             raise invalid("kernel_length", kernel_length, "None or a length > 0 [m]")
     if self_induced not in (None, True, False):
         raise invalid("self_induced", self_induced, "None (on with the smooth kernel), True or False")
-
-
-def check_coupling(grains, fluid, min_porosity, volume_factor, kernel, kernel_length, self_induced, *, kernels):
-    """The arguments of :class:`~gransuspension.coupling.Coupling`, or a :class:`ValidationError` naming the bad one."""
-    check_coupling_options(
-        grains.dim, min_porosity, volume_factor, kernel, kernel_length, self_induced, kernels=kernels
-    )
-    needs = "a FluidSolver built with varying_porosity=True, interaction=True and field_degree=1 on simplices"
-    if fluid.porosity_old is None or fluid.drag_coefficient is None:
-        raise invalid("fluid", type(fluid).__name__, needs, "it has no varying porosity or no interaction terms")
-    mesh = fluid.mesh
-    if grains.dim != fluid.gdim or mesh.topology.dim != fluid.gdim:
-        raise invalid("fluid", f"a {fluid.gdim}D mesh", f"a mesh of the grains' dimension ({grains.dim}D)")
-    if fluid.porosity.function_space.ufl_element().embedded_superdegree != 1:
-        raise invalid("fluid", "field_degree != 1", needs, "the coupling writes nodal DG1 fields")
-    if mesh.topology.cell_type.name not in ("triangle", "tetrahedron"):
-        raise invalid("fluid", f"{mesh.topology.cell_type.name} cells", needs)
-    if not np.array_equal(fluid.V.dofmap.list, fluid.Q.dofmap.list):
-        raise RuntimeError("velocity and pressure P1 dofmaps differ")
 
 
 def validate_mesh(source, names, *, dim: int | None = None) -> list[str]:
