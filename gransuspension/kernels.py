@@ -86,6 +86,8 @@ import numba as nb
 import numpy as np
 from mpi4py import MPI
 
+from gransuspension.validation import invalid, number, optional_number
+
 __all__ = ["KERNELS", "NodeWeights", "SpreadingKernel", "smooth_peak_solid_fraction"]
 
 #: The kernels a user can choose (module docstring).
@@ -181,20 +183,14 @@ class SpreadingKernel:
     def __init__(self, kind: str, *, comm, dim, node_x, n_owned, nodal_volume, node_cell_size, cell_nodes, x0, Jinv,
                  length: float | None = None, grain_factor: float = 3.0, cell_factor: float = 2.0):  # fmt: skip
         if kind not in KERNELS:
-            raise ValueError(f"kernel={kind!r}: allowed one of {KERNELS}")
+            raise invalid("kernel", kind, f"one of {KERNELS}")
         if kind == "exact" and dim != 2:
-            raise ValueError(
-                "kernel='exact' is implemented in 2D only (disk-triangle overlap; the sphere-tetrahedron "
-                "overlap is not): use kernel='smooth' in 3D"
-            )
-        if length is not None and not (np.isfinite(length) and length > 0):
-            raise ValueError(f"kernel_length={length!r}: allowed None or a positive length [m]")
-        for name, v in (("grain_factor", grain_factor), ("cell_factor", cell_factor)):
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"kernel {name}={v!r}: allowed a positive number")
+            why = "'exact' is 2D only (disk-triangle overlap; the sphere-tetrahedron overlap is not)"
+            raise invalid("kernel", kind, "'smooth' or 'cell' in 3D", why)
         self.kind, self.comm, self.dim = kind, comm, dim
-        self.length = None if length is None else float(length)
-        self.grain_factor, self.cell_factor = float(grain_factor), float(cell_factor)
+        self.length = optional_number("kernel_length", length, 0, lo_open=True, unit="m")
+        self.grain_factor = number("grain_factor", grain_factor, 0, lo_open=True)
+        self.cell_factor = number("cell_factor", cell_factor, 0, lo_open=True)
         self.n_nodes = node_x.shape[0]
         self._cell_nodes = np.ascontiguousarray(cell_nodes, dtype=np.int64)
         self._x0, self._Jinv = np.ascontiguousarray(x0), np.ascontiguousarray(Jinv)

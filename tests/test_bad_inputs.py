@@ -419,7 +419,8 @@ CASES = [
         "walls friction of an unknown group",
         walls_friction_unknown_group,
         ValueError,
-        r"friction=\{'wall': 0\.3\}: allowed keys among the groups read, \['walls'\] \(unknown: \['wall'\]\)",
+        r"friction=\{'wall': 0\.3\}: allowed a coefficient >= 0 \[-\] or a dict keyed by the groups read, "
+        r"\['walls'\]; unknown keys: \['wall'\]",
         ["named.msh"],
     ),
     ("empty scene stepped", empty_step, ValueError, r"grains=Grains\(2\) with 0 grains: allowed at least one grain"),
@@ -435,7 +436,7 @@ CASES = [
         VE,
         r"checkpoint_every=2\.5: allowed an integer",
     ),
-    ("Grains dim float", lambda out: Grains(2.0), ValueError, r"dim must be 2 or 3, got 2\.0"),
+    ("Grains dim float", lambda out: Grains(2.0), VE, r"dim=2\.0: allowed 2 or 3 \(an int\)"),
     (
         "remove mask string",
         lambda out: grains().remove("all"),

@@ -289,8 +289,32 @@ def make(md, **kw):
         (dict(density=-1.0), "density"),
         (dict(viscosity=0.0), "viscosity"),
         (dict(viscosity=float("nan")), "viscosity"),
-        (dict(boundaries={"inlet": fluid.Wall()}), "unknown physical name 'inlet'"),
-        (dict(boundaries={"left": fluid.Wall()}), "exterior facets have no condition"),
+        (
+            dict(boundaries={"inlet": fluid.Wall()}),
+            r"boundaries key='inlet': allowed a physical name of the mesh's facet groups, \['bottom', 'left', 'right', "
+            r"'top'\]; unknown physical name",
+        ),
+        (
+            dict(boundaries={"left": fluid.Wall()}),
+            r"boundaries=\['left'\]: allowed conditions on every exterior facet; \d+ exterior facets have none",
+        ),
+        (dict(boundaries="walls"), r"boundaries='walls': allowed a non-empty dict \{physical name: Wall\(\)"),
+        (
+            dict(boundaries={"left": "wall", "right": fluid.Outlet(), "bottom": fluid.Wall(), "top": fluid.Wall()}),
+            r"boundaries\['left'\]='wall': allowed Wall\(\), Slip\(\), VelocityInlet\(\.\.\.\) or Outlet\(\.\.\.\); "
+            r"got a str",
+        ),
+        (
+            dict(
+                boundaries={
+                    "left": fluid.VelocityInlet((0.1, 0.0, 0.0)),
+                    "right": fluid.Outlet(),
+                    "bottom": fluid.Wall(),
+                    "top": fluid.Wall(),
+                }
+            ),
+            r"boundaries\['left'\]\.velocity=\(0\.1, 0\.0, 0\.0\): allowed real numbers of shape \(2,\) \[m/s\]",
+        ),
         (dict(gravity=(0.0, 0.0, -9.81)), "gravity"),
     ],
 )

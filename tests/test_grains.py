@@ -10,6 +10,7 @@ import pytest
 from gransuspension import Boundaries, GrainSolver, Grains
 from gransuspension.grains import nscd
 from gransuspension.grains.anderson import REGION_BELOW
+from gransuspension.validation import ValidationError
 
 G = 9.81
 
@@ -413,7 +414,10 @@ def test_bad_solver_and_boundary_input(tmp_path):
     gmsh.model.mesh.generate(1)
     gmsh.write(str(tmp_path / "sq.msh"))
     gmsh.finalize()
-    with pytest.raises(ValueError, match=r"unknown physical group.*'cylinder'.*walls"):
+    with pytest.raises(
+        ValueError,
+        match=r"names=\['cylinder'\]: allowed names of 1D physical groups of mesh file .*sq\.msh': \['walls'\]; unknown",
+    ):
         Boundaries(2).add_gmsh(["walls", "cylinder"], source=tmp_path / "sq.msh")
     assert b.names == []  # nothing half-added
 
@@ -459,6 +463,86 @@ def test_overlap_limit_pushes_back_by_at_most_zeta_per_step():
     np.testing.assert_allclose(g.momentum(), 0.0, atol=1e-18)
     with pytest.raises(ValueError, match="overlap_limit"):
         GrainSolver(g, overlap_limit=-1.0)
+
+
+@pytest.mark.parametrize(
+    "call,match",
+    [
+        (
+            lambda: Boundaries(2).add_plane("floor", (0, 0), (0, 1), friction=-0.2),
+            r"friction of boundary 'floor'=-0\.2: allowed a Coulomb coefficient >= 0 \[-\]",
+        ),
+        (
+            lambda: Boundaries(2).add_plane("floor", (0, 0), (0, 0)),
+            r"normal of plane 'floor'=\(0, 0\): allowed 2 finite numbers, not all zero",
+        ),
+        (
+            lambda: Boundaries(2).add_box((0, 0), (0.1, -0.1)),
+            r"hi=\[0\.1, -0\.1\]: allowed 2 finite numbers, each > lo=\[0\.0, 0\.0\] \[m\]",
+        ),
+        (lambda: Boundaries(4), r"dim=4: allowed 2 or 3"),
+        (
+            lambda: Boundaries(3).add_segments("s", [[0, 0, 0], [1, 0, 0]], [[0, 1]]),
+            r"dim=3: allowed 2 for add_segments; use add_triangles in 3D",
+        ),
+        (
+            lambda: Boundaries(2).add_segments("s", [[0, 0], [1, 0]], [[0, 2]]),
+            r"cells of boundary 's'=.*: allowed indices in \[0, 2\) \(into points\)",
+        ),
+        (lambda: GrainSolver(_one_grain(), tolerance=0), r"tolerance=0\.0: allowed a length > 0 \[m\]"),
+        (lambda: GrainSolver(_one_grain(), tolerance=-1e-6), r"tolerance=-1e-06: allowed a length > 0 \[m\]"),
+        (lambda: GrainSolver(_one_grain(), max_sweeps=0), r"max_sweeps=0: allowed an integer >= 1"),
+        (lambda: GrainSolver(_one_grain(), solver="fast"), r"solver='fast': allowed one of \('anderson', 'queue'\)"),
+        (
+            lambda: GrainSolver(_one_grain(), friction=[[0.1, 0.2], [0.3, 0.1]]),
+            r"friction=\[\[0\.1, 0\.2\], \[0\.3, 0\.1\]\]: allowed a symmetric",
+        ),
+        (
+            lambda: GrainSolver(_one_grain(), Boundaries(3)),
+            r"boundaries='Boundaries\(3\)': allowed boundaries of the "
+            r"grains' dimension, 2",
+        ),
+        (lambda: GrainSolver(_one_grain()).step(0.0), r"dt=0\.0: allowed a finite number > 0 \[s\]"),
+        (
+            lambda: GrainSolver(_one_grain()).step(1e-3, forces=np.zeros((2, 2))),
+            r"forces=array\([\s\S]*\): allowed real numbers of shape \(1, 2\) \[N\]; got shape \(2, 2\)",
+        ),
+        (
+            lambda: Grains(2).add([[0.0, 0.0], [1.0, 0.0]], [1e-3, -1e-3], 2500),
+            r"radii\[1\]=-0\.001: allowed a finite radius > 0 \[m\]",
+        ),
+        (
+            lambda: Grains(2).add([[0.0, 0.0]], 1e-3, 0.0),
+            r"density\[0\]=0\.0: allowed a finite density > 0 \[kg/m\^3\]",
+        ),
+        (
+            lambda: Grains(2).add([[0.0, 0.0]], [1e-3, 2e-3], 2500),
+            r"radii=\[0\.001, 0\.002\]: allowed one value or one per grain, shape \(1,\); got shape \(2,\)",
+        ),
+        (
+            lambda: Grains(2).add([[0.0, np.inf]], 1e-3, 2500),
+            r"positions\[0\]=\[0\.0, inf\]: allowed finite numbers \[m\]",
+        ),
+        (lambda: Grains(2).add([[0.0, 0.0]], 1e-3, 2500, material=-1), r"material\[0\]=-1: allowed an integer >= 0"),
+        (
+            lambda: Grains(2).add([[0.0, 0.0]], 1e-3, 2500, inertia_factor=1.5),
+            r"inertia_factor\[0\]=1\.5: allowed a number in \(0, 1\]",
+        ),
+        (lambda: _one_grain().remove([3]), r"mask=.*: allowed booleans of shape \(1,\) or grain indices in \[-1, 1\)"),
+    ],
+)
+def test_a_bad_argument_is_refused_naming_the_parameter_and_value(call, match):
+    """Every layer refuses a bad argument through gransuspension.validation: a
+    ValidationError (a ValueError) naming the parameter, its value and what is
+    allowed, with its unit."""
+    with pytest.raises(ValidationError, match=r"^invalid input: " + match):
+        call()
+
+
+def _one_grain():
+    g = Grains(2)
+    g.add([[0.0, 0.0]], 1e-3, 2500)
+    return g
 
 
 # ------------------------------------------------------------ contact solvers

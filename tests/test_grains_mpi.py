@@ -189,8 +189,10 @@ def test_partition_owner_and_bad_slabs():
     p = Partition.slabs(2, 0, [0.01, 0.02])
     assert p.size == 3
     assert p.owner(np.array([[-5.0, 0.0], [0.015, 1.0], [0.02, 0.0], [7.0, 0.0]])).tolist() == [0, 1, 2, 2]
-    with pytest.raises(ValueError, match="cuts increasing"):
+    with pytest.raises(ValueError, match=r"cuts=\[0\.02, 0\.01\]: allowed increasing positions \[m\]"):
         Partition.slabs(2, 0, [0.02, 0.01])
+    with pytest.raises(ValueError, match=r"axis=2: allowed a finite integer >= 0 and < 2"):
+        Partition.slabs(2, 2, [0.01])
     from mpi4py import MPI
 
     one = Partition.rcb(MPI.COMM_SELF, np.random.default_rng(0).uniform(size=(50, 3)))
@@ -218,7 +220,7 @@ def test_a_distributed_solver_refuses_a_fluid_and_a_partition_of_other_ranks():
 
     g = Grains(2)
     g.add([[0.0, 0.0], [1.0, 0.0]], 0.1, density=1.0)
-    with pytest.raises(ValueError, match="partition: 2 boxes"):
+    with pytest.raises(ValueError, match=r"partition='2 boxes in 2D': allowed 1 boxes \(one per rank\) in 2D"):
         DistributedGrainSolver(g, Boundaries(2), comm=MPI.COMM_SELF, partition=Partition.slabs(2, 0, [0.5]))
-    with pytest.raises(ValueError, match="rebalance must be >= 1"):
+    with pytest.raises(ValueError, match=r"rebalance=0\.5: allowed a number >= 1 \[-\] \(inf: never\)"):
         DistributedGrainSolver(g, Boundaries(2), comm=MPI.COMM_SELF, rebalance=0.5)

@@ -11,13 +11,14 @@ time, and the pressure pin of a closed domain.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
 from mpi4py import MPI
 
 import dolfinx
+
+from gransuspension.validation import invalid, real_array
 
 __all__ = ["BoundaryConditions", "Outlet", "Slip", "VelocityInlet", "Wall"]
 
@@ -59,8 +60,6 @@ class VelocityInlet:
 
     def __post_init__(self):
         if not callable(self.velocity):
-            from gransuspension.validation import real_array
-
             real_array("VelocityInlet velocity", self.velocity, unit="m/s")
 
 
@@ -79,8 +78,6 @@ class Outlet:
     pressure: float = 0.0
 
     def __post_init__(self):
-        from gransuspension.validation import real_array
-
         real_array("Outlet pressure", self.pressure, shape=(), unit="Pa")
 
 
@@ -141,22 +138,20 @@ class BoundaryConditions:
         fdim = mesh.topology.dim - 1
         groups = {n: g for n, g in self.physical_groups.items() if g.dim == fdim}
         if not isinstance(boundaries, dict) or not boundaries:
-            raise ValueError(
-                f"boundaries={boundaries!r}: allowed a dict "
-                "{physical name: Wall() | Slip() | VelocityInlet(...) | Outlet(...)}"
-            )
+            allowed = "a non-empty dict {physical name: Wall() | Slip() | VelocityInlet(...) | Outlet(...)}"
+            raise invalid("boundaries", boundaries, allowed)
         facets = {}
         for name, bc in boundaries.items():
             if name not in groups:
-                raise ValueError(
-                    f"boundaries: unknown physical name {name!r}; the mesh's facet groups are {sorted(groups)}"
-                )
+                raise invalid("boundaries key", name, f"a physical name of the mesh's facet groups, {sorted(groups)}",
+                              f"unknown physical name (of dimension {fdim})")  # fmt: skip
             if not isinstance(bc, (Wall, Slip, VelocityInlet, Outlet)):
-                raise ValueError(
-                    f"boundaries[{name!r}]={bc!r}: allowed Wall(), Slip(), VelocityInlet(...) or Outlet(...)"
-                )
-            if isinstance(bc, Outlet) and not math.isfinite(float(bc.pressure)):
-                raise ValueError(f"boundaries[{name!r}].pressure={bc.pressure!r}: allowed a finite number [Pa]")
+                raise invalid(f"boundaries[{name!r}]", bc, "Wall(), Slip(), VelocityInlet(...) or Outlet(...)",
+                              f"got a {type(bc).__name__}")  # fmt: skip
+            if isinstance(bc, Outlet):
+                real_array(f"boundaries[{name!r}].pressure", bc.pressure, shape=(), unit="Pa")
+            if isinstance(bc, VelocityInlet) and not callable(bc.velocity):
+                real_array(f"boundaries[{name!r}].velocity", bc.velocity, shape=(self.gdim,), unit="m/s")
             facets[name] = ft.find(groups[name].tag)
         mesh.topology.create_connectivity(fdim, fdim + 1)
         exterior = dolfinx.mesh.exterior_facet_indices(mesh.topology)
@@ -164,10 +159,8 @@ class BoundaryConditions:
         missing = self.comm.allreduce(int(np.setdiff1d(exterior, covered).size), op=MPI.SUM)
         if missing:
             unused = sorted(set(groups) - set(boundaries))
-            raise ValueError(
-                f"boundaries: {missing} exterior facets have no condition; "
-                f"given {sorted(boundaries)}, facet groups not given: {unused}"
-            )
+            raise invalid("boundaries", sorted(boundaries), "conditions on every exterior facet",
+                          f"{missing} exterior facets have none; facet groups not given: {unused}")  # fmt: skip
         return facets
 
     # ------------------------------------------------------------ forms
@@ -253,9 +246,7 @@ class BoundaryConditions:
             where = np.searchsorted(all_nodes, nodes)
             vel = bc.velocity
             if not callable(vel):
-                c = np.asarray(vel, dtype=float)
-                if c.shape != (gdim,):
-                    raise ValueError(f"VelocityInlet velocity={vel!r}: allowed {gdim} values [m/s] or a callable")
+                c = real_array("VelocityInlet velocity", vel, shape=(gdim,), unit="m/s")
                 vel = _uniform_velocity(c)
             self._inlets.append((where, xq[nodes].T.copy(), vel))
         wall_nodes = np.concatenate([n for n, _ in walls] + [np.zeros(0, np.int32)])

@@ -29,6 +29,8 @@ from petsc4py import PETSc
 import dolfinx
 import dolfinx.fem.petsc
 
+from gransuspension.validation import invalid
+
 __all__ = [
     "AUTO_DIRECT_VERTICES",
     "AUTO_LU_VERTICES",
@@ -473,5 +475,6 @@ def make_linear_solver(name: str, fluid, options: dict | None = None) -> LinearS
         else:
             name = "direct" if nverts <= AUTO_DIRECT_VERTICES else "iterative"
     if name not in LINEAR_SOLVERS:
-        raise ValueError(f"solver={name!r}: allowed 'auto', {', '.join(repr(k) for k in LINEAR_SOLVERS)}")
+        names = ["'auto'", *map(repr, LINEAR_SOLVERS)]
+        raise invalid("solver", name, ", ".join(names[:-1]) + f" or {names[-1]}")
     return LINEAR_SOLVERS[name](fluid, options)

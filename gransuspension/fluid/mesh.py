@@ -33,11 +33,11 @@ def read_mesh(source, comm: MPI.Comm = MPI.COMM_WORLD, gdim: int | None = None, 
     """
     import gmsh
 
-    from gransuspension.validation import Problem, ValidationError
+    from gransuspension.validation import Problem, ValidationError, invalid
 
     is_file = isinstance(source, (str, Path))
     if gdim is not None and gdim not in (2, 3):
-        raise ValueError(f"gdim={gdim!r}: allowed 2 or 3")
+        raise invalid("gdim", gdim, "None (the gmsh model's dimension), 2 or 3")
     # probe on the reading rank: the file exists, is a gmsh mesh, and has
     # physical groups of cells (dolfinx reads only those), named in the error
     problem = dim = None
@@ -77,9 +77,10 @@ def read_mesh(source, comm: MPI.Comm = MPI.COMM_WORLD, gdim: int | None = None, 
     problem, dim = comm.bcast((problem, dim), root=rank)
     if problem is not None:
         raise ValidationError([problem])
+    if dim not in (2, 3):
+        raise invalid("gdim", gdim, "None (the gmsh model's dimension), 2 or 3",
+                      f"the dimension of {'the mesh file' if is_file else 'the gmsh model'} is {dim}")  # fmt: skip
     gdim = dim
-    if gdim not in (2, 3):
-        raise ValueError(f"gdim={gdim!r}: allowed 2 or 3")
     if is_file:
         return dolfinx.io.gmsh.read_from_msh(str(source), comm, rank, gdim=gdim)
     return dolfinx.io.gmsh.model_to_mesh(gmsh.model, comm, rank, gdim=gdim)

@@ -30,6 +30,8 @@ from collections.abc import Callable
 import numba as nb
 import numpy as np
 
+from gransuspension.validation import invalid, real_array
+
 __all__ = ["Boundaries", "KIND_GRAIN", "KIND_PLANE", "KIND_SEGMENT", "KIND_VERTEX", "KIND_TRIANGLE"]
 
 #: Contact kinds (the ``kind`` column of a contact list).
@@ -47,11 +49,10 @@ class _Group:
 
 
 def _check_friction(name: str, friction) -> np.ndarray:
-    from gransuspension.validation import real_array
-
     mu = np.atleast_1d(real_array(f"friction of boundary {name!r}", friction, finite=False))
     if mu.ndim != 1 or not np.all(np.isfinite(mu)) or np.any(mu < 0):
-        raise ValueError(f"friction of boundary {name!r} must be >= 0 (scalar or one per material), got {friction!r}")
+        raise invalid(f"friction of boundary {name!r}", friction,
+                      "a Coulomb coefficient >= 0 [-], or a 1D array of them (one per grain material)")  # fmt: skip
     return mu
 
 
@@ -69,7 +70,7 @@ class Boundaries:
 
     def __init__(self, dim: int):
         if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim not in (2, 3):
-            raise ValueError(f"dim must be 2 or 3, got {dim!r}")
+            raise invalid("dim", dim, "2 or 3 (an int)")
         self.dim = dim
         self.groups: list[_Group] = []
         self.points = np.zeros((0, dim))  # reference coordinates of mesh nodes [m]
@@ -97,9 +98,9 @@ class Boundaries:
 
     def _new_group(self, name: str, friction) -> int:
         if not isinstance(name, str) or not name:
-            raise ValueError(f"a boundary group needs a non-empty name, got {name!r}")
+            raise invalid("name", name, "a non-empty str (the boundary group's name)")
         if name in self.names:
-            raise ValueError(f"boundary group {name!r} exists already")
+            raise invalid("name", name, f"a name not yet used by a boundary group (used: {self.names})")
         self.groups.append(_Group(name, _check_friction(name, friction), None, np.zeros(self.dim), np.zeros(self.dim)))
         self._grid = None
         return len(self.groups) - 1
@@ -114,13 +115,11 @@ class Boundaries:
         if velocity is None or callable(velocity):
             g.velocity = velocity
             return
-        from gransuspension.validation import real_array
-
         v = real_array(f"velocity of boundary {name!r}", velocity, unit="m/s", finite=False)
         if v.shape != (self.dim,) or not np.all(np.isfinite(v)):
-            raise ValueError(
-                f"velocity of boundary {name!r} must be a finite vector of length {self.dim}, got {velocity!r}"
-            )
+            raise invalid(f"velocity of boundary {name!r}", velocity,
+                          f"{self.dim} finite numbers [m/s], a function t [s] -> velocity, or None",
+                          f"got shape {v.shape}")  # fmt: skip
         g.velocity = v
 
     def velocity(self, t: float) -> np.ndarray:
@@ -129,8 +128,6 @@ class Boundaries:
         for i, g in enumerate(self.groups):
             if g.velocity is None:
                 continue
-            from gransuspension.validation import real_array
-
             v = real_array(
                 f"velocity of boundary {g.name!r} at t={t:g} s",
                 g.velocity(t) if callable(g.velocity) else g.velocity,
@@ -138,8 +135,9 @@ class Boundaries:
                 finite=False,
             )
             if v.shape != (self.dim,) or not np.all(np.isfinite(v)):
-                raise ValueError(
-                    f"velocity of boundary {g.name!r} at t={t} is {v!r}: need a finite vector of length {self.dim}"
+                why = f"its velocity function returned shape {v.shape}"
+                raise invalid(
+                    f"velocity of boundary {g.name!r} at t={t:g} s", v.tolist(), f"{self.dim} finite numbers [m/s]", why
                 )
             out[i] = v
         return out
@@ -164,10 +162,9 @@ class Boundaries:
             elif g.friction.size >= n_materials:
                 out[i] = g.friction[:n_materials]
             else:
-                raise ValueError(
-                    f"boundary {g.name!r} gives {g.friction.size} friction coefficients for {n_materials} "
-                    "grain materials"
-                )
+                raise invalid(f"friction of boundary {g.name!r}", g.friction.tolist(),
+                              f"one Coulomb coefficient [-] or at least {n_materials} (one per grain material)",
+                              f"it gives {g.friction.size} for {n_materials} grain materials")  # fmt: skip
         return out
 
     # ------------------------------------------------------------ impulses
@@ -187,13 +184,13 @@ class Boundaries:
     def add_plane(self, name: str, point, normal, friction=0.0) -> None:
         """An analytic plane through ``point`` [m]; grains stay on the side
         ``normal`` points to (it need not be unit length)."""
-        from gransuspension.validation import real_array
-
         p = real_array(f"point of plane {name!r}", point, shape=(self.dim,), unit="m", finite=False)
         nrm = real_array(f"normal of plane {name!r}", normal, shape=(self.dim,), finite=False)
         length = np.linalg.norm(nrm)
-        if not np.all(np.isfinite(p)) or not np.isfinite(length) or length == 0:
-            raise ValueError(f"plane {name!r} needs a finite point and a non-zero normal, got {point!r}, {normal!r}")
+        if not np.all(np.isfinite(p)):
+            raise invalid(f"point of plane {name!r}", point, f"{self.dim} finite numbers [m]")
+        if not np.isfinite(length) or length == 0:
+            raise invalid(f"normal of plane {name!r}", normal, f"{self.dim} finite numbers, not all zero")
         gid = self._new_group(name, friction)
         self.plane_point = np.vstack([self.plane_point, p])
         self.plane_normal = np.vstack([self.plane_normal, nrm / length])
@@ -202,12 +199,12 @@ class Boundaries:
     def add_box(self, lo, hi, friction=0.0, prefix="wall", open_top=False) -> None:
         """The 2*dim walls of the box [lo, hi] as planes facing inward, named
         ``{prefix}_xmin``, ``{prefix}_xmax``, ... (``open_top``: no ymax/zmax)."""
-        from gransuspension.validation import real_array
-
-        lo = real_array("lo", lo, unit="m", finite=False)
-        hi = real_array("hi", hi, unit="m", finite=False)
-        if lo.shape != (self.dim,) or hi.shape != (self.dim,) or np.any(hi <= lo):
-            raise ValueError(f"box needs lo < hi, each of length {self.dim}; got lo={lo}, hi={hi}")
+        lo = real_array("lo", lo, shape=(self.dim,), unit="m", finite=False)
+        hi = real_array("hi", hi, shape=(self.dim,), unit="m", finite=False)
+        if not np.all(np.isfinite(lo)):
+            raise invalid("lo", lo.tolist(), f"{self.dim} finite numbers [m]")
+        if not np.all(np.isfinite(hi)) or np.any(hi <= lo):
+            raise invalid("hi", hi.tolist(), f"{self.dim} finite numbers, each > lo={lo.tolist()} [m]")
         axes = "xyz"
         for d in range(self.dim):
             e = np.zeros(self.dim)
@@ -217,15 +214,18 @@ class Boundaries:
                 self.add_plane(f"{prefix}_{axes[d]}max", hi, -e, friction)
 
     def _add_mesh(self, name, points, cells, friction) -> None:
-        from gransuspension.validation import real_array
-
         points = real_array(f"points of boundary {name!r}", points, unit="m", finite=False)
         cells = real_array(f"cells of boundary {name!r}", cells, integer=True)
         nv = self.dim  # nodes per cell: segment (2D) or triangle (3D)
         if points.ndim != 2 or points.shape[1] != self.dim or not np.all(np.isfinite(points)):
-            raise ValueError(f"boundary {name!r}: points must be a finite (n, {self.dim}) array, got {points.shape}")
-        if cells.ndim != 2 or cells.shape[1] != nv or (cells.size and (cells.min() < 0 or cells.max() >= len(points))):
-            raise ValueError(f"boundary {name!r}: cells must be ({'m'}, {nv}) indices into points")
+            raise invalid(f"points of boundary {name!r}", points, f"a finite (n, {self.dim}) array [m]",
+                          f"got shape {points.shape}")  # fmt: skip
+        if cells.ndim != 2 or cells.shape[1] != nv:
+            raise invalid(f"cells of boundary {name!r}", cells, f"an (m, {nv}) array of indices into points",
+                          f"got shape {cells.shape}")  # fmt: skip
+        if cells.size and (cells.min() < 0 or cells.max() >= len(points)):
+            raise invalid(f"cells of boundary {name!r}", cells, f"indices in [0, {len(points)}) (into points)",
+                          f"got indices in [{cells.min()}, {cells.max()}]")  # fmt: skip
         gid = self._new_group(name, friction)
         used, inverse = np.unique(cells, return_inverse=True)
         cells = inverse.reshape(cells.shape) + len(self.points)
@@ -252,13 +252,13 @@ class Boundaries:
     def add_segments(self, name: str, points, segments, friction=0.0) -> None:
         """2D: a group of segments (pairs of indices into ``points`` [m]) with their vertices."""
         if self.dim != 2:
-            raise ValueError("add_segments is for 2D boundaries; use add_triangles in 3D")
+            raise invalid("dim", self.dim, "2 for add_segments", "use add_triangles in 3D")
         self._add_mesh(name, points, segments, friction)
 
     def add_triangles(self, name: str, points, triangles, friction=0.0) -> None:
         """3D: a group of triangles (triples of indices into ``points`` [m]) with their edges and vertices."""
         if self.dim != 3:
-            raise ValueError("add_triangles is for 3D boundaries; use add_segments in 2D")
+            raise invalid("dim", self.dim, "3 for add_triangles", "use add_segments in 2D")
         self._add_mesh(name, points, triangles, friction)
 
     def add_gmsh(self, names, source=None, friction=0.0) -> None:
@@ -291,24 +291,21 @@ class Boundaries:
             except Exception as e:  # noqa: BLE001 - gmsh raises a bare Exception
                 if own:
                     gmsh.finalize()
-                raise ValueError(
-                    f"source={str(source)!r}: allowed a gmsh .msh file; gmsh cannot read it: {e}"
-                ) from None
+                raise invalid("source", str(source), "a gmsh .msh file", f"gmsh cannot read it: {e}") from None
         elif not gmsh.isInitialized():
-            raise ValueError("source=None reads the current gmsh model, but gmsh is not initialized")
+            raise invalid("source", None, "a .msh path, or None when gmsh is initialized with a mesh generated",
+                          "gmsh is not initialized")  # fmt: skip
         try:
             gdim = self.dim - 1
             available = {gmsh.model.getPhysicalName(d, t): (d, t) for d, t in gmsh.model.getPhysicalGroups(gdim)}
             if isinstance(friction, dict) and set(friction) - set(names):
-                raise ValueError(f"friction={friction!r}: allowed keys among the groups read, {list(names)} "
-                                 f"(unknown: {sorted(set(friction) - set(names))})")  # fmt: skip
+                raise invalid("friction", friction, f"a coefficient >= 0 [-] or a dict keyed by the groups read, "
+                              f"{list(names)}", f"unknown keys: {sorted(set(friction) - set(names))}")  # fmt: skip
             missing = [n for n in names if n not in available]
             if missing:
                 where = f"mesh file {str(source)!r}" if source is not None else "the gmsh model"
-                raise ValueError(
-                    f"unknown physical group name(s) {missing} in {where}: its {gdim}D physical groups are "
-                    f"{sorted(available)}"
-                )
+                raise invalid("names", missing, f"names of {gdim}D physical groups of {where}: {sorted(available)}",
+                              "unknown physical group name(s)")  # fmt: skip
             tags, coords, _ = gmsh.model.mesh.getNodes()
             coords = coords.reshape(-1, 3)[:, : self.dim]
             index = np.full(int(tags.max()) + 1 if len(tags) else 1, -1, dtype=np.int64)
@@ -328,7 +325,8 @@ class Boundaries:
                         else:  # high-order elements: keep the corner nodes
                             cells.append(nodes[:, : self.dim])
                 if not cells:
-                    raise ValueError(f"physical group {n!r} has no {gdim}D elements: was the mesh generated?")
+                    raise invalid("names", n, f"a physical group with {gdim}D elements",
+                                  "it has none: was the mesh generated?")  # fmt: skip
                 mu = friction.get(n, 0.0) if isinstance(friction, dict) else friction
                 self._add_mesh(n, coords, np.vstack(cells), mu)
         finally:

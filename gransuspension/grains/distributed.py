@@ -83,6 +83,7 @@ from gransuspension.grains.nscd import (
 from gransuspension.grains.partition import Partition
 from gransuspension.grains.records import ContactSet, empty_contacts
 from gransuspension.grains.solver import GrainSolver
+from gransuspension.validation import invalid, real_array
 
 __all__ = ["DistributedGrainSolver"]
 
@@ -164,20 +165,22 @@ class DistributedGrainSolver(GrainSolver):
         from mpi4py import MPI
 
         self.comm = MPI.COMM_WORLD if comm is None else comm
-        if not (float(rebalance) >= 1.0):
-            raise ValueError(f"rebalance must be >= 1 (a ratio of grains per rank to the mean), got {rebalance!r}")
-        self.rebalance = float(rebalance)
+        rebalance = float(real_array("rebalance", rebalance, shape=(), finite=False))
+        if not rebalance >= 1.0:
+            raise invalid("rebalance", rebalance, "a number >= 1 [-] (inf: never)",
+                          "the largest rank's grains over the mean number per rank")  # fmt: skip
+        self.rebalance = rebalance
         super().__init__(grains, boundaries, **kwargs)
         n_all = allreduce(self.comm, grains.n, "max")
         n_min = allreduce(self.comm, grains.n, "min")
         if n_min != n_all:
-            raise ValueError("grains: every rank must hold the same grains when the solver is built "
-                             f"(from {n_min} to {n_all} grains)")  # fmt: skip
+            raise invalid("grains", f"from {n_min} to {n_all} grains on the ranks",
+                          "the same grains on every rank when the solver is built")  # fmt: skip
         if partition is None:
             partition = Partition.rcb(self.comm, grains.x[self.comm.rank :: self.comm.size])
         if partition.size != self.comm.size or partition.dim != self.dim:
-            raise ValueError(f"partition: {partition.size} boxes in {partition.dim}D, the solver has "
-                             f"{self.comm.size} ranks in {self.dim}D")  # fmt: skip
+            raise invalid("partition", f"{partition.size} boxes in {partition.dim}D",
+                          f"{self.comm.size} boxes (one per rank) in {self.dim}D")  # fmt: skip
         self.partition = partition
         self._warm = None  # (key, pn, pt, h): the last part's impulses by (smaller id, partner) key
         #: the last part's exchange on this rank: ghosts received, own grains sent as ghosts, sweeps, and the

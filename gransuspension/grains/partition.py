@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from gransuspension.validation import invalid, number, real_array
+
 __all__ = ["Partition"]
 
 #: bisection steps on a cut's coordinate: the cut is placed within 2^-BISECTIONS of the region's extent
@@ -95,9 +97,10 @@ class Partition:
     def slabs(cls, dim: int, axis: int, cuts) -> Partition:
         """Slabs normal to ``axis``: rank k owns ``cuts[k-1] <= x[axis] < cuts[k]``
         (len(cuts) + 1 ranks; ``cuts`` increasing [m])."""
-        cuts = np.asarray(cuts, dtype=float).reshape(-1)
-        if not (0 <= axis < dim) or np.any(np.diff(cuts) <= 0):
-            raise ValueError(f"slabs: axis must be in [0, {dim}) and cuts increasing, got axis={axis}, cuts={cuts}")
+        axis = number("axis", axis, 0, dim, hi_open=True, integer=True)
+        cuts = real_array("cuts", cuts, unit="m").reshape(-1)
+        if np.any(np.diff(cuts) <= 0):
+            raise invalid("cuts", cuts.tolist(), "increasing positions [m] along the axis")
         nodes = []
         for k in range(len(cuts)):  # a chain: node k splits rank k from the ranks above
             right = k + 1 if k + 1 < len(cuts) else -1 - (k + 1)

@@ -40,7 +40,7 @@ from gransuspension.grains.nscd import (
 )
 from gransuspension.grains.records import ContactSet, StepReport, empty_contacts
 from gransuspension.grains.state import Grains
-from gransuspension.validation import real_array
+from gransuspension.validation import invalid, number, real_array
 
 #: the contact solvers :class:`GrainSolver` takes by name
 CONTACT_SOLVERS = ("anderson", "queue")
@@ -70,11 +70,11 @@ def _speed_bound(u0: np.ndarray, u1: np.ndarray, relative: bool, reduce=None) ->
 def _friction_matrix(friction) -> np.ndarray:
     mu = np.atleast_2d(real_array("friction", friction))
     if mu.shape[0] != mu.shape[1] or not np.all(np.isfinite(mu)) or np.any(mu < 0):
-        raise ValueError(
-            f"friction must be >= 0: a scalar or a symmetric (materials x materials) table, got {friction!r}"
-        )
+        raise invalid("friction", friction,
+                      "Coulomb coefficients >= 0 [-]: one number or a (materials x materials) table",
+                      f"got shape {np.shape(friction)}")  # fmt: skip
     if not np.allclose(mu, mu.T):
-        raise ValueError(f"friction table must be symmetric, got {mu.tolist()}")
+        raise invalid("friction", mu.tolist(), "a symmetric (materials x materials) table of coefficients >= 0 [-]")
     return mu
 
 
@@ -167,32 +167,30 @@ class GrainSolver:
         if boundaries is None:
             boundaries = Boundaries(dim)
         if boundaries.dim != dim:
-            raise ValueError(f"boundaries are {boundaries.dim}D but grains are {dim}D")
+            raise invalid("boundaries", f"Boundaries({boundaries.dim})", f"boundaries of the grains' dimension, {dim}")
         # numbers are numbers: text, booleans and None where a number is due are refused (real_array)
         g = np.zeros(dim) if gravity is None else real_array("gravity", gravity, shape=(dim,), unit="m/s^2")
         tolerance = float(real_array("tolerance", tolerance, shape=(), unit="m"))
         if not tolerance > 0:
-            raise ValueError(f"tolerance (zeta, Eq. 15) must be > 0 [m], got {tolerance!r}")
+            raise invalid("tolerance", tolerance, "a length > 0 [m]", "zeta of Eq. 15, e.g. 1e-6 m")
         max_sweeps = int(real_array("max_sweeps", max_sweeps, shape=(), integer=True))
         if max_sweeps < 1:
-            raise ValueError(f"max_sweeps must be an integer >= 1, got {max_sweeps!r}")
+            raise invalid("max_sweeps", max_sweeps, "an integer >= 1")
         max_splits = int(real_array("max_splits", max_splits, shape=(), integer=True))
         if max_splits < 0:
-            raise ValueError(f"max_splits must be an integer >= 0, got {max_splits!r}")
+            raise invalid("max_splits", max_splits, "an integer >= 0")
         max_displacement = float(real_array("max_displacement", max_displacement, shape=()))
         if not (0 < max_displacement <= 1):
-            raise ValueError(
-                f"max_displacement must lie in (0, 1] (a fraction of the radius), got {max_displacement!r}"
-            )
+            raise invalid("max_displacement", max_displacement, "a number in (0, 1] (a fraction of the radius)")
         overlap_recovery = float(real_array("overlap_recovery", overlap_recovery, shape=()))
         if not (0.0 <= overlap_recovery <= 1.0):
-            raise ValueError(f"overlap_recovery must lie in [0, 1], got {overlap_recovery!r}")
+            raise invalid("overlap_recovery", overlap_recovery, "a number in [0, 1]")
         if alert is not None:
             alert = float(real_array("alert", alert, shape=(), unit="m"))
             if not alert > 0:
-                raise ValueError(f"alert must be > 0 [m], got {alert!r}")
+                raise invalid("alert", alert, "None or a distance > 0 [m]")
         if solver not in CONTACT_SOLVERS:
-            raise ValueError(f"solver must be one of {CONTACT_SOLVERS}, got {solver!r}")
+            raise invalid("solver", solver, f"one of {CONTACT_SOLVERS}")
         self.grains = grains
         self.boundaries = boundaries
         self.dim = dim
@@ -236,18 +234,13 @@ class GrainSolver:
 
         Returns the :class:`StepReport` of the step.
         """
-        if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be > 0 [s], got {dt!r}")
+        dt = number("dt", dt, 0, lo_open=True, unit="s")
         gr = self.grains
         n = gr.n
         if forces is None:
             f = np.zeros((n, self.dim))
         else:
-            f = np.asarray(forces, dtype=float)
-            if f.shape != (n, self.dim):
-                raise ValueError(f"forces must have shape ({n}, {self.dim}) [N], got {f.shape}")
-            if not np.all(np.isfinite(f)):
-                raise ValueError("forces contain NaN or infinite values")
+            f = real_array("forces", forces, shape=(n, self.dim), unit="N")
         self._remap_warm_start()
         for grp in self.boundaries.groups:
             grp.impulse[:] = 0.0
@@ -390,7 +383,7 @@ class GrainSolver:
         if limit is not None:
             limit = float(real_array("overlap_limit", limit, shape=(), unit="m", finite=False))
             if not limit > 0:
-                raise ValueError(f"overlap_limit must be > 0 [m] (inf: no limit) or None, got {limit!r}")
+                raise invalid("overlap_limit", limit, "None, a length > 0 [m] or inf (no limit)")
         self._overlap_limit = limit
 
     def _effective_gap(self, gap: np.ndarray, zeta: float) -> np.ndarray:
@@ -414,7 +407,8 @@ class GrainSolver:
         if table.shape[0] == 1 and nmat > 1:
             table = np.full((nmat, nmat), table[0, 0])
         elif table.shape[0] < nmat:
-            raise ValueError(f"friction table is {table.shape[0]}x{table.shape[0]} but grains use material {nmat - 1}")
+            raise invalid("friction", f"a {table.shape[0]}x{table.shape[0]} table",
+                          f"a table with a row and column for each grain material, 0 to {nmat - 1}")  # fmt: skip
         mu = np.empty(len(c))
         gg = c.kind == KIND_GRAIN
         ma = mat[c.a]

@@ -31,23 +31,24 @@ from __future__ import annotations
 
 import numpy as np
 
+from gransuspension.validation import invalid, real_array
+
 __all__ = ["Grains"]
 
 
-def _require_finite(name: str, value: np.ndarray) -> None:
+def _require_finite(name: str, value: np.ndarray, unit: str) -> None:
     if not np.all(np.isfinite(value)):
         bad = np.flatnonzero(~np.isfinite(np.asarray(value).reshape(len(value), -1)).all(axis=1))
-        raise ValueError(f"{name} must be finite; entries {bad[:5].tolist()} are not (e.g. {value[bad[0]]})")
+        raise invalid(f"{name}[{bad[0]}]", value[bad[0]].tolist(), f"finite numbers [{unit}]",
+                      f"{bad.size} row(s) are not, e.g. {bad[:5].tolist()}")  # fmt: skip
 
 
 def _broadcast(name: str, value, n: int, dtype=float) -> np.ndarray:
-    from gransuspension.validation import real_array
-
     arr = real_array(name, value, finite=False, integer=dtype is np.int64, logical=dtype is bool)
     if arr.ndim == 0:
         arr = np.full(n, arr, dtype=dtype)
     if arr.shape != (n,):
-        raise ValueError(f"{name} must be a scalar or an array of shape ({n},), got shape {arr.shape}")
+        raise invalid(name, value, f"one value or one per grain, shape ({n},)", f"got shape {arr.shape}")
     return arr
 
 
@@ -66,7 +67,7 @@ class Grains:
 
     def __init__(self, dim: int):
         if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim not in (2, 3):
-            raise ValueError(f"dim must be 2 or 3, got {dim!r}")
+            raise invalid("dim", dim, "2 or 3 (an int)")
         self.dim = dim
         self.x = np.zeros((0, dim))
         self.u = np.zeros((0, dim))
@@ -148,26 +149,25 @@ class Grains:
         material: scalar or (n,) int >= 0, index into the solver's friction table.
         inertia_factor: ``a`` in ``I = a m r^2`` (2/5: solid sphere), in (0, 1].
         """
-        from gransuspension.validation import real_array
-
         x = real_array("positions", positions, unit="m", finite=False)
         if x.ndim == 1 and x.size == self.dim:
             x = x.reshape(1, self.dim)
         if x.ndim != 2 or x.shape[1] != self.dim:
-            raise ValueError(f"positions must have shape (n, {self.dim}), got {x.shape}")
+            raise invalid("positions", positions, f"an (n, {self.dim}) array [m]", f"got shape {x.shape}")
         n = len(x)
-        _require_finite("positions", x)
+        _require_finite("positions", x, "m")
         r = _broadcast("radii", radii, n)
         if not np.all(np.isfinite(r)) or np.any(r <= 0):
             i = int(np.flatnonzero(~(np.isfinite(r) & (r > 0)))[0])
-            raise ValueError(f"radii must be finite and > 0 [m]; radii[{i}] = {r[i]}")
+            raise invalid(f"radii[{i}]", float(r[i]), "a finite radius > 0 [m]")
         rho = _broadcast("density", density, n)
         if not np.all(np.isfinite(rho)) or np.any(rho <= 0):
             i = int(np.flatnonzero(~(np.isfinite(rho) & (rho > 0)))[0])
-            raise ValueError(f"density must be finite and > 0 [kg/m^3]; density[{i}] = {rho[i]}")
+            raise invalid(f"density[{i}]", float(rho[i]), "a finite density > 0 [kg/m^3]")
         a = _broadcast("inertia_factor", inertia_factor, n)
         if np.any(~(a > 0) | (a > 1)):
-            raise ValueError(f"inertia_factor must lie in (0, 1], got {a[~(a > 0) | (a > 1)][0]}")
+            i = int(np.flatnonzero(~(a > 0) | (a > 1))[0])
+            raise invalid(f"inertia_factor[{i}]", float(a[i]), "a number in (0, 1] [-] (2/5: a solid sphere)")
         if velocities is None:
             v = np.zeros((n, self.dim))
         else:
@@ -175,12 +175,14 @@ class Grains:
             if v.ndim == 1 and v.size == self.dim:
                 v = np.tile(v, (n, 1))
             if v.shape != (n, self.dim):
-                raise ValueError(f"velocities must have shape ({n}, {self.dim}), got {v.shape}")
-            _require_finite("velocities", v)
+                raise invalid("velocities", velocities, f"None, {self.dim} numbers or an ({n}, {self.dim}) array [m/s]",
+                              f"got shape {v.shape}")  # fmt: skip
+            _require_finite("velocities", v, "m/s")
         fx = _broadcast("fixed", fixed, n, dtype=bool)
         mat = _broadcast("material", material, n, dtype=np.int64)
         if np.any(mat < 0):
-            raise ValueError(f"material must be >= 0, got {mat[mat < 0][0]}")
+            i = int(np.flatnonzero(mat < 0)[0])
+            raise invalid(f"material[{i}]", int(mat[i]), "an integer >= 0 (a row of the friction table)")
         vol = np.pi * r**2 if self.dim == 2 else 4.0 / 3.0 * np.pi * r**3
         m = rho * vol
         start = self.n
@@ -204,15 +206,15 @@ class Grains:
         Returns the map from old to new indices (-1 for removed grains), which
         the solver uses to keep the warm start of the remaining contacts.
         """
-        from gransuspension.validation import real_array
-
         mask = np.asarray(mask)
         if mask.dtype != bool:
             idx = real_array("mask", mask, integer=True)
+            if idx.size and (idx.min() < -self.n or idx.max() >= self.n):
+                raise invalid("mask", mask, f"booleans of shape ({self.n},) or grain indices in [-{self.n}, {self.n})")
             mask = np.zeros(self.n, dtype=bool)
             mask[idx] = True
         if mask.shape != (self.n,):
-            raise ValueError(f"mask must have shape ({self.n},), got {mask.shape}")
+            raise invalid("mask", mask, f"booleans of shape ({self.n},) or grain indices", f"got shape {mask.shape}")
         keep = ~mask
         new_index = np.full(self.n, -1, dtype=np.int64)
         new_index[keep] = np.arange(int(keep.sum()))

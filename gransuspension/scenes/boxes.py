@@ -60,17 +60,15 @@ def fluid_box(
 
     from gransuspension.fluid import FluidSolver, Wall, read_mesh
 
-    from gransuspension.validation import real_array
+    from gransuspension.validation import invalid, number, real_array
 
     lengths = [float(v) for v in real_array("lengths", lengths, shape=(-1,), unit="m", finite=False)]
     dim = len(lengths)
     if dim not in (2, 3):
-        raise ValueError(f"lengths={lengths!r}: allowed 2 (2D) or 3 (3D) side lengths [m]")
+        raise invalid("lengths", lengths, "2 (2D) or 3 (3D) side lengths [m]", f"got {dim}")
     if not all(np.isfinite(lengths)) or min(lengths) <= 0:
-        raise ValueError(f"lengths={lengths!r}: allowed positive side lengths [m]")
-    cell_size = float(real_array("cell_size", cell_size, shape=(), unit="m", finite=False))
-    if not (np.isfinite(cell_size) and 0 < cell_size <= max(lengths)):
-        raise ValueError(f"cell_size={cell_size!r}: allowed a size in (0, {max(lengths)}] [m]")
+        raise invalid("lengths", lengths, "finite side lengths > 0 [m]")
+    cell_size = number("cell_size", cell_size, 0, max(lengths), lo_open=True, unit="m")
     if comm.rank == 0:
         _meshes.box(cell_size, dim, tuple(lengths) + (1.0,) * (3 - dim), structured=structured, size=size)
     md = read_mesh(gmsh, comm, gdim=dim)

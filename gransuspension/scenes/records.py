@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gransuspension.validation import check_path, invalid
+
 __all__ = ["DragRun", "StressSnapshot", "json_ready", "write_json", "write_table"]
 
 
@@ -115,8 +117,6 @@ class DragRun:
         """Write ``drag.csv`` (:meth:`write_csv`), ``stress_static.csv`` and
         ``stress_flowing.csv`` (:meth:`write_stress`, the snapshots there are)
         and ``summary.json`` (the summary and the provenance) into ``directory``; returns the paths."""
-        from gransuspension.validation import check_path
-
         d = check_path("directory", directory)
         d.mkdir(parents=True, exist_ok=True)
         paths = [self.write_csv(d / "drag.csv")]
@@ -130,9 +130,11 @@ class DragRun:
         principal stresses [Pa] with the angle of the first [rad] (Fig. 7)."""
         from gransuspension import analysis
 
+        have = [w for w in ("static", "flowing") if getattr(self, w) is not None]
+        if which not in have:
+            raise invalid("which", which, f"a snapshot this run has, one of {have}",
+                          "'static' or 'flowing', when the run recorded it")  # fmt: skip
         snap = getattr(self, which)
-        if snap is None:
-            raise ValueError(f"which={which!r}: this run has no {which} snapshot")
         dim = snap.points.shape[1]
         cols = {ax: snap.points[:, k] for k, ax in enumerate("xyz"[:dim])}
         for i in range(dim):
@@ -184,8 +186,6 @@ def write_json(path, data: dict) -> Path:
 def write_table(path, cols: dict) -> Path:
     """CSV of equal-length columns, written to a temporary name then renamed."""
     import os
-
-    from gransuspension.validation import check_path
 
     p = check_path("path", path, file=True)
     p.parent.mkdir(parents=True, exist_ok=True)
