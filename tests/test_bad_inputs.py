@@ -346,8 +346,8 @@ CASES = [
         "walls from a mesh without groups",
         walls_from_groupless,
         ValueError,
-        r"unknown physical group name\(s\) "
-        r"\['walls'\] in mesh file '.*plain\.msh'",
+        r"names=\['walls'\]: allowed names of 1D physical groups of mesh file '.*plain\.msh': \[\]; "
+        r"unknown physical group name\(s\)",
         ["plain.msh"],
     ),
     # scenes: before any mesh is built or file written
@@ -412,7 +412,19 @@ CASES = [
         "fluid_box cell_size string",
         fluid_bc(lambda: fluid_box([0.02, 0.02], "0.005", density=1000.0, viscosity=1e-3)),
         VE,
-        r"cell_size='0\.005': allowed a real number \[m\]",
+        r"cell_size='0\.005': allowed a finite number > 0 and <= 0\.02 \[m\]; numbers are not read from text",
+    ),
+    (
+        "fluid_box cell_size beyond the box",
+        fluid_bc(lambda: fluid_box([0.02, 0.01], 0.05, density=1000.0, viscosity=1e-3)),
+        VE,
+        r"cell_size=0\.05: allowed a finite number > 0 and <= 0\.02 \[m\]",
+    ),
+    (
+        "fluid_box four lengths",
+        fluid_bc(lambda: fluid_box([0.02] * 4, 0.005, density=1000.0, viscosity=1e-3)),
+        VE,
+        r"lengths=\[0\.02, 0\.02, 0\.02, 0\.02\]: allowed 2 \(2D\) or 3 \(3D\) side lengths \[m\]; got 4",
     ),
     ("fluid gravity string", fluid(gravity="9.81"), VE, r"gravity='9\.81': allowed real numbers"),
     (
