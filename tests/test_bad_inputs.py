@@ -346,8 +346,8 @@ CASES = [
         "walls from a mesh without groups",
         walls_from_groupless,
         ValueError,
-        r"unknown physical group name\(s\) "
-        r"\['walls'\] in mesh file '.*plain\.msh'",
+        r"names=\['walls'\]: allowed names of 1D physical groups of mesh file '.*plain\.msh': \[\]; "
+        r"unknown physical group name\(s\)",
         ["plain.msh"],
     ),
     # scenes: before any mesh is built or file written
@@ -412,14 +412,27 @@ CASES = [
         "fluid_box cell_size string",
         fluid_bc(lambda: fluid_box([0.02, 0.02], "0.005", density=1000.0, viscosity=1e-3)),
         VE,
-        r"cell_size='0\.005': allowed a real number \[m\]",
+        r"cell_size='0\.005': allowed a finite number > 0 and <= 0\.02 \[m\]; numbers are not read from text",
+    ),
+    (
+        "fluid_box cell_size beyond the box",
+        fluid_bc(lambda: fluid_box([0.02, 0.01], 0.05, density=1000.0, viscosity=1e-3)),
+        VE,
+        r"cell_size=0\.05: allowed a finite number > 0 and <= 0\.02 \[m\]",
+    ),
+    (
+        "fluid_box four lengths",
+        fluid_bc(lambda: fluid_box([0.02] * 4, 0.005, density=1000.0, viscosity=1e-3)),
+        VE,
+        r"lengths=\[0\.02, 0\.02, 0\.02, 0\.02\]: allowed 2 \(2D\) or 3 \(3D\) side lengths \[m\]; got 4",
     ),
     ("fluid gravity string", fluid(gravity="9.81"), VE, r"gravity='9\.81': allowed real numbers"),
     (
         "walls friction of an unknown group",
         walls_friction_unknown_group,
         ValueError,
-        r"friction=\{'wall': 0\.3\}: allowed keys among the groups read, \['walls'\] \(unknown: \['wall'\]\)",
+        r"friction=\{'wall': 0\.3\}: allowed a coefficient >= 0 \[-\] or a dict keyed by the groups read, "
+        r"\['walls'\]; unknown keys: \['wall'\]",
         ["named.msh"],
     ),
     ("empty scene stepped", empty_step, ValueError, r"grains=Grains\(2\) with 0 grains: allowed at least one grain"),
@@ -435,7 +448,7 @@ CASES = [
         VE,
         r"checkpoint_every=2\.5: allowed an integer",
     ),
-    ("Grains dim float", lambda out: Grains(2.0), ValueError, r"dim must be 2 or 3, got 2\.0"),
+    ("Grains dim float", lambda out: Grains(2.0), VE, r"dim=2\.0: allowed 2 or 3 \(an int\)"),
     (
         "remove mask string",
         lambda out: grains().remove("all"),
