@@ -166,25 +166,33 @@ def _inverse(dt, nu, q, R, W, mu, beta):
 
 
 @nb.njit(cache=True)
-def _modes(amp, old, f0, dt0, R0, W0, b0, f1, dt1, R1, W1, b1, nu, q, mu, c, dim):
+def _modes(amp, fac, old, cached, f0, dt0, R0, W0, b0, f1, dt1, R1, W1, b1, nu, q, mu, c, dim):
     """With ``old``: advance the amplitudes over the last step (force f0, dt0,
     R0, W0, b0), in place; then return (N, dim) the velocity sum_j c_j
     Re[(a_j + dt1 f1) / (1 + dt1 (nu q^2/R1^2 + b1 + i q W1 mu/R1))] / R1^dim
     of the new step (times 1/rho by the caller), in one pass; the last column:
-    the response to the new step's own force, sum_j c_j dt1 Re[1/(...)] / R1^dim."""
+    the response to the new step's own force, sum_j c_j dt1 Re[1/(...)] / R1^dim.
+    ``fac`` (N, M, 2) keeps the new step's factors 1/(...): with ``cached``
+    (the last step's inputs are those of the last call's new step) the
+    advance reads them instead of computing them again."""
     n, m, nd = amp.shape
     out = np.zeros((n, nd + 1))
     for k in range(n):
+        Rd = R1[k] ** dim if R1[k] > 0.0 else 1.0
         for j in range(m):
             if old and R0[k] > 0.0:
-                fr, fi = _inverse(dt0, nu, q[j], R0[k], W0[k], mu[j], b0[k])
+                if cached:
+                    fr, fi = fac[k, j, 0], fac[k, j, 1]
+                else:
+                    fr, fi = _inverse(dt0, nu, q[j], R0[k], W0[k], mu[j], b0[k])
                 for b in range(nd):
                     ar = amp[k, j, b].real + dt0 * f0[k, b]
                     ai = amp[k, j, b].imag
                     amp[k, j, b] = complex(ar * fr - ai * fi, ar * fi + ai * fr)
             if R1[k] > 0.0:
                 fr, fi = _inverse(dt1, nu, q[j], R1[k], W1[k], mu[j], b1[k])
-                w = c[j] / R1[k] ** dim
+                fac[k, j, 0], fac[k, j, 1] = fr, fi
+                w = c[j] / Rd
                 for b in range(nd):
                     ar = amp[k, j, b].real + dt1 * f1[k, b]
                     out[k, b] += w * (ar * fr - amp[k, j, b].imag * fi)
@@ -210,11 +218,15 @@ class SelfInduced:
         self.dim = dim
         self.q, self.mu, self.c = _mode_weights(dim)
         self.amplitudes = np.zeros((0, self.q.size, dim), dtype=np.complex128)
+        self._factors = np.zeros((0, self.q.size, 2))
+        self._last_new = None  # the last call's new-step inputs (dt, R, W, beta), whose factors _factors holds
 
     def resize(self, n: int) -> None:
         """Start afresh for ``n`` grains (no disturbance yet) if the count changed."""
         if self.amplitudes.shape[0] != n:
             self.amplitudes = np.zeros((n, self.q.size, self.dim), dtype=np.complex128)
+            self._factors = np.zeros((n, self.q.size, 2))
+            self._last_new = None
 
     def velocity(self, force, dt, radius, slip, beta, rho, nu, *, last=None) -> tuple[np.ndarray, np.ndarray]:
         """(N, dim) the grains' own velocity [m/s] after a step ``dt`` [s] with the force
@@ -228,7 +240,14 @@ class SelfInduced:
         f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
         new = (f64(force), float(dt), f64(radius), f64(slip), f64(beta))
         old = new if last is None else (f64(last[0]), float(last[1]), f64(last[2]), f64(last[3]), f64(last[4]))
-        u = _modes(self.amplitudes, last is not None, *old, *new, float(nu), self.q, self.mu, self.c, self.dim)
+        if self._factors.shape[:2] != self.amplitudes.shape[:2]:  # amplitudes set from a checkpoint
+            self._factors, self._last_new = np.zeros(self.amplitudes.shape[:2] + (2,)), None
+        prev = self._last_new
+        cached = last is not None and prev is not None and prev[0] == old[1] and prev[4] == float(nu)
+        cached = cached and all(np.array_equal(a, b) for a, b in zip(prev[1:4], old[2:]))
+        u = _modes(self.amplitudes, self._factors, last is not None, cached, *old, *new, float(nu), self.q, self.mu,
+                   self.c, self.dim)  # fmt: skip
+        self._last_new = (new[1], new[2], new[3], new[4], float(nu))
         return u[:, :-1] / rho, u[:, -1] / rho
 
 
@@ -347,6 +366,7 @@ class OwnPart:
         if state is None:
             self.revision = None
             return
+        self.modes.resize(0)  # forget the kept factors
         self.modes.amplitudes = np.array(state["amplitudes"], copy=True)
         self.pending, self.drag = state["pending"], state["drag"]
         self.overlap = np.array(state["overlap"], copy=True)
