@@ -3,7 +3,8 @@
 - 2N steps in one run, or N steps then a restart from the checkpoint and N
   more: bit for bit the same grains (positions, velocities, contact impulses),
   boundary impulses, fluid fields and user accumulators, dry and immersed;
-  the same to round-off under ``mpirun -n 2`` (tests/mpi/restart_parallel.py);
+  bit for bit too under ``mpirun -n 2`` (tests/mpi/restart_parallel.py: dry,
+  and immersed with the direct and the reused-LU fluid solvers);
 - a SIGTERM stops the run cleanly with a checkpoint, from which the run goes on;
 - a process killed while writing a checkpoint (after the temporary folder, before
   the rename) leaves the previous checkpoint, which the restart takes; a
@@ -329,24 +330,42 @@ def test_restart_with_changed_parameters_says_what_changed(tmp_path, caplog):
         Simulation(gs, fluid).restart(ck, on_change="ignore")
 
 
-def test_restart_parallel_two_ranks(tmp_path):
+def run_restart_parallel(tmp_path, kind):
+    """tests/mpi/restart_parallel.py on 2 ranks with the scene ``kind``: its JSON."""
     mpirun = Path(sys.executable).parent / "mpirun"
     out = tmp_path / "r.json"
     proc = subprocess.run(
-        [str(mpirun), "-n", "2", sys.executable, str(ROOT / "tests" / "mpi" / "restart_parallel.py"), str(out), str(tmp_path / "ck")],
+        [str(mpirun), "-n", "2", sys.executable, str(ROOT / "tests" / "mpi" / "restart_parallel.py"), str(out), str(tmp_path / "ck"), kind],
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr
     r = json.loads(out.read_text())
-    assert r["ranks"] == 2
+    assert (r["ranks"], r["kind"], r["steps"]) == (2, kind, [16, 16])
     assert r["moved"] > 1e-5
-    # to round-off (one rank is bit for bit: the tests above). On 2 ranks two
-    # identical uninterrupted runs already differ as much (measured: 3.5e-18 m in
-    # the positions, 1e-12 to 4e-12 in the fluid fields, run to run, MUMPS's
-    # parallel factorisation and the assembly of off-process entries adding in
-    # arrival order), so a restart cannot be closer than a rerun; measured: 0 to
-    # 1.4e-12 (the fields), on 1.4e-3 m of motion
-    assert r["max_difference"] <= 1e-8 * r["moved"], {k: v for k, v in r.items() if k != "x"}
+    # bit for bit: the fluid's LU is the sequential factorisation of the matrix
+    # gathered on each rank (fluid.linear.redundant_lu_options). MUMPS's parallel
+    # one is not reproducible (its fronts add the other rank's contributions in
+    # the order the messages arrive): with it, two identical uninterrupted 2-rank
+    # runs parted at the sixth solve (the assembled matrix and right-hand side
+    # still bit for bit, the solution not; the same matrix factorised afresh 20
+    # times gave 2 to 9 different solutions, up to 1.2e-12 apart), so a restart
+    # could only be as close as round-off
+    assert r["max_difference"] == 0.0, {k: v for k, v in r.items() if k != "x"}
+    return r
+
+
+@pytest.mark.parametrize("kind", ["dry", "lu"])
+def test_restart_parallel_two_ranks_is_bit_for_bit(tmp_path, kind):
+    """Dry (the grains distributed over the ranks) and immersed with the reused LU."""
+    r = run_restart_parallel(tmp_path, kind)
+    assert r["located"] == (None if kind == "dry" else 60)
+
+
+def test_restart_parallel_two_ranks(tmp_path):
+    """Immersed with the direct solver: bit for bit; a SIGTERM on rank 0 only; per-rank
+    files; the checkpoint restarted on 1 and 3 ranks."""
+    mpirun = Path(sys.executable).parent / "mpirun"
+    r = run_restart_parallel(tmp_path, "direct")
     assert r["stops"] == [[5, "SIGTERM"], [5, "SIGTERM"]]  # the signal reached rank 0 only
     assert r["signal_checkpoints"] == ["checkpoint_000000005.gsck"]
     # each rank wrote its own file, with the rows it owns: rank 1's holds only its tables
@@ -356,7 +375,8 @@ def test_restart_parallel_two_ranks(tmp_path):
     assert other["rank1.h5"] == [] and "state/driver" in other["rank0.h5"]
     assert {p.rsplit("/", 1)[-1] for p in two} >= {"w", "p", "porosity", "force_density"}
     # the 2-rank checkpoint restarts on one rank and on three (partition-independent keys):
-    # the same trajectory up to the parallel round-off of the fluid solve
+    # the same trajectory up to round-off (another partition: the entries of the
+    # matrix and of the sums add in another order)
     tables = {}
     for n in (1, 3):
         (tmp_path / f"on{n}").mkdir()

@@ -22,6 +22,7 @@ from gransuspension.fluid.linear import (
     direct_options,
     iterative_options,
     make_linear_solver,
+    redundant_lu_options,
     reused_lu_options,
 )
 from gransuspension.fluid.mesh import read_mesh
@@ -49,5 +50,6 @@ __all__ = [
     "iterative_options",
     "make_linear_solver",
     "read_mesh",
+    "redundant_lu_options",
     "reused_lu_options",
 ]

@@ -8,7 +8,8 @@ Each strategy owns its PETSc objects and what it keeps between steps; the
 :meth:`~LinearSolver.solve`; :meth:`~LinearSolver.refactor` rebuilds a kept
 factorisation (a restart) and :meth:`~LinearSolver.destroy` frees everything.
 
-- ``"direct"`` (:class:`DirectSolver`): a fresh MUMPS LU every step;
+- ``"direct"`` (:class:`DirectSolver`): a fresh MUMPS LU every step (in
+  parallel of the matrix gathered on each rank: reproducible bit for bit);
 - ``"lu"`` (:class:`ReusedLUSolver`): GMRES on an LU factorisation kept over
   steps, with a linear extrapolation in time as initial guess;
 - ``"iterative"`` (:class:`IterativeSolver`): FGMRES + Schur FieldSplit on an
@@ -40,6 +41,7 @@ __all__ = [
     "direct_options",
     "iterative_options",
     "make_linear_solver",
+    "redundant_lu_options",
     "reused_lu_options",
 ]
 
@@ -65,12 +67,42 @@ ROUNDOFF_RTOL = 1e-12
 # ------------------------------------------------------------ PETSc options
 
 
-def direct_options() -> dict:
-    """PETSc options of the direct solver (MUMPS LU): robust, for small problems."""
+def redundant_lu_options(package: str) -> dict:
+    """The preconditioner options of an LU factorisation reproducible bit for bit
+    in parallel: PETSc's ``redundant`` PC gathers the whole matrix on each rank,
+    where the sequential ``package`` (``"mumps"`` or ``"petsc"``) factorises it.
+
+    MUMPS's parallel factorisation is not reproducible: its fronts add the
+    contributions of the other rank's subtrees in the order the messages arrive
+    (the same matrix and right-hand side, factorised 20 times afresh on 2 ranks,
+    gave 2 to 9 different solutions, up to 1.2e-12 apart; measured on the
+    immersed box of tests/mpi/restart_parallel.py at 117 to 7069 vertices), so
+    two identical runs drifted apart and a restart could not be bit for bit.
+    Gathered, every rank computes the sequential factorisation of the same
+    matrix: 1 solution in 20, and the cost measured against the parallel MUMPS,
+    2 ranks, fresh LU and solve: 1.1 times at 1.9k vertices, 1.4 times at 7k
+    (SuperLU_DIST, also reproducible: 2 times).
+    """
+    return {
+        "pc_type": "redundant",
+        "redundant_ksp_type": "preonly",
+        "redundant_pc_type": "lu",
+        "redundant_pc_factor_mat_solver_type": package,
+    }
+
+
+def direct_options(parallel: bool = False) -> dict:
+    """PETSc options of the direct solver (a fresh LU every step by MUMPS):
+    robust, for small problems. ``parallel``: the gathered sequential LU of
+    :func:`redundant_lu_options`, reproducible bit for bit (pass ``pc_type``
+    ``lu`` and ``pc_factor_mat_solver_type`` ``mumps`` in the solver's options for
+    MUMPS's parallel factorisation: faster on large meshes, not reproducible)."""
+    if parallel:
+        return {"ksp_type": "preonly", **redundant_lu_options("mumps")}
     return {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
 
 
-def reused_lu_options(rtol: float = 1e-7, package: str = "petsc") -> dict:
+def reused_lu_options(rtol: float = 1e-7, package: str = "petsc", parallel: bool = False) -> dict:
     """PETSc options of the reused-LU solver: GMRES preconditioned by an LU
     factorisation that is kept over steps (:attr:`FluidSolver.refactor_iterations`
     decides when it is redone), relative tolerance ``rtol`` on the
@@ -81,8 +113,10 @@ def reused_lu_options(rtol: float = 1e-7, package: str = "petsc") -> dict:
     ``package``: ``"petsc"`` (serial; factorises the blocked BAIJ matrix with
     the quotient minimum-degree ordering: on the 2D drop mesh, 20k unknowns,
     83 ms to factor and 1.5 ms per triangular solve, against 200 ms / 2.7 ms
-    with nested dissection and 50 ms / 4.6 ms for MUMPS) or ``"mumps"``
-    (parallel). A factorisation kept over 40 steps of the drop scene still
+    with nested dissection and 50 ms / 4.6 ms for MUMPS) or ``"mumps"``.
+    ``parallel``: the factorisation gathered on each rank
+    (:func:`redundant_lu_options`, reproducible bit for bit) by ``package``.
+    A factorisation kept over 40 steps of the drop scene still
     converges in 3-4 iterations: the operator changes slowly from one step to
     the next.
     """
@@ -104,11 +138,15 @@ def reused_lu_options(rtol: float = 1e-7, package: str = "petsc") -> dict:
         # 3-5 iterations a solve the extra dots cost nothing measurable
         "ksp_gmres_modifiedgramschmidt": "",
         "ksp_initial_guess_nonzero": True,
-        "pc_type": "lu",
-        "pc_factor_mat_solver_type": package,
     }
+    if parallel:
+        opts.update(redundant_lu_options(package))
+        prefix = "redundant_"
+    else:
+        opts.update({"pc_type": "lu", "pc_factor_mat_solver_type": package})
+        prefix = ""
     if package == "petsc":
-        opts["pc_factor_mat_ordering_type"] = "qmd"
+        opts[prefix + "pc_factor_mat_ordering_type"] = "qmd"
     return opts
 
 
@@ -333,7 +371,7 @@ class DirectSolver(LinearSolver):
     name = "direct"
 
     def default_options(self) -> dict:
-        return direct_options()
+        return direct_options(parallel=self.fluid.comm.size > 1)
 
 
 class IterativeSolver(LinearSolver):
@@ -358,7 +396,8 @@ class IterativeSolver(LinearSolver):
 
 class ReusedLUSolver(LinearSolver):
     """GMRES on an LU factorisation kept over steps (:func:`reused_lu_options`,
-    PETSc's LU on one process, MUMPS in parallel).
+    PETSc's LU on one process; in parallel MUMPS on the matrix gathered on each
+    rank, :func:`redundant_lu_options`).
 
     The factorisation is kept while solves take at most the fluid's
     ``refactor_iterations`` iterations and dt is unchanged; a solve that fails
@@ -374,7 +413,8 @@ class ReusedLUSolver(LinearSolver):
         self.factor_dt = None  # dt of the factorisation
 
     def default_options(self) -> dict:
-        return reused_lu_options(package="petsc" if self.fluid.comm.size == 1 else "mumps")
+        parallel = self.fluid.comm.size > 1
+        return reused_lu_options(package="mumps" if parallel else "petsc", parallel=parallel)
 
     def setup(self, A_block: PETSc.Mat) -> None:
         super().setup(A_block)

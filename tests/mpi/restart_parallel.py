@@ -1,12 +1,15 @@
-"""Restart under MPI: ``mpirun -n N python tests/mpi/restart_parallel.py out.json ckdir``.
+"""Restart under MPI: ``mpirun -n N python tests/mpi/restart_parallel.py out.json ckdir [kind]``.
 
 Grains settling in a closed 2D box of fluid distributed over the ranks (a
-column of grains across the middle, where the partition cuts): 2N steps in
-one run, then N steps, a checkpoint, a fresh scene restarted from it and N
-more. Rank 0 writes the largest difference between the two (grain positions,
-velocities, the gathered fluid solution, porosity and force density, the
-user's random draws), which tests/test_checkpoint.py requires to be round-off. ``--resume out.json file``
-restarts a checkpoint written on another number of ranks.
+column of grains across the middle, where the partition cuts), the fluid
+solved by ``kind`` ``"direct"`` (default) or ``"lu"``; ``"dry"``: the same
+grains without fluid, distributed over the ranks. 2N steps in one run, then N
+steps, a checkpoint, a fresh scene restarted from it and N more. Rank 0 writes
+the largest difference between the two (grain positions, velocities, the
+gathered fluid solution, porosity and force density, the user's random
+draws), which tests/test_checkpoint.py requires to be zero. With the default
+kind, also a SIGTERM on rank 0 only. ``--resume out.json file`` restarts a
+checkpoint written on another number of ranks.
 """
 
 from __future__ import annotations
@@ -23,14 +26,14 @@ from mpi4py import MPI
 from gransuspension import Boundaries, Grains, GrainSolver
 from gransuspension.checkpoint import checkpoint_name
 from gransuspension.fluid.keyed import gather_function
+from gransuspension.grains import DistributedGrainSolver
 from gransuspension.scenes import fluid_box
 from gransuspension.simulation import Simulation
 
 N, DT = 8, 2e-3
 
 
-def build(ckdir):
-    fluid = fluid_box([0.03, 0.04], 0.004, density=1000.0, viscosity=5e-3, gravity=[0, -9.81], solver="direct")
+def build(ckdir, kind="direct"):
     rng = np.random.default_rng(11)
     n = 60
     i, j = np.divmod(np.arange(n), 10)
@@ -39,6 +42,10 @@ def build(ckdir):
     grains.add(x, np.full(n, 5e-4), density=2500.0)
     walls = Boundaries(2)
     walls.add_box((0.0, 0.0), (0.03, 0.04), friction=0.3)
+    if kind == "dry":
+        gs = DistributedGrainSolver(grains, walls, gravity=[0, -9.81], friction=0.3, tolerance=1e-8)
+        return Simulation(gs, checkpoint_dir=ckdir, checkpoint_every=N, seed=4)
+    fluid = fluid_box([0.03, 0.04], 0.004, density=1000.0, viscosity=5e-3, gravity=[0, -9.81], solver=kind)
     gs = GrainSolver(grains, walls, gravity=[0, -9.81], friction=0.3, tolerance=1e-8)
     return Simulation(gs, fluid, checkpoint_dir=ckdir, checkpoint_every=N, seed=4)
 
@@ -48,22 +55,41 @@ def record(sim, info):
 
 
 def snapshot(sim):
+    """Positions, velocities (by grain id when distributed: on rank 0, None on
+    the others), the gathered fluid fields and the draws."""
+    if sim.fluid is None:
+        rows = sim.grains.gather_grains()
+        x, u = (None, None) if rows is None else (rows["x"], rows["u"])
+        return x, u, [], list(sim.data.get("draws", []))
     g = sim.grains.grains
     fields = [gather_function(getattr(sim.fluid, name)) for name in ("w", "porosity", "force_density")]
-    return g.x.copy(), g.u.copy(), fields, list(sim.data["draws"])
+    return g.x.copy(), g.u.copy(), fields, list(sim.data.get("draws", []))
 
 
-def main(out, ckdir):
+def main(out, ckdir, kind="direct"):
     comm = MPI.COMM_WORLD
     ckdir = Path(ckdir)
-    full = build(ckdir / "full")
-    x0 = full.grains.grains.x.copy()
+    full = build(ckdir / "full", kind)
+    x0 = snapshot(full)[0]
     full.run(2 * N * DT, DT, callback=record)
     a = snapshot(full)
-    again = build(ckdir / "again")
+    again = build(ckdir / "again", kind)
     again.restart(ckdir / "full" / checkpoint_name(N))
     again.run(2 * N * DT, DT, callback=record)
     b = snapshot(again)
+    located = int(full.coupling.last_info.located) if full.fluid is not None else None
+    if kind != "direct":
+        if comm.rank == 0:
+            diff = max(float(np.abs(p - q).max()) for p, q in zip(a[:2], b[:2]))
+            for (ka, va), (kb, vb) in zip(a[2], b[2]):
+                assert np.array_equal(ka, kb)
+                diff = max(diff, float(np.abs(va - vb).max()))
+            diff = max(diff, float(np.abs(np.array(a[3]) - np.array(b[3])).max()))
+            Path(out).write_text(json.dumps({
+                "ranks": comm.size, "kind": kind, "max_difference": diff, "moved": float(np.abs(a[0] - x0).max()),
+                "located": located, "x": a[0].tolist(), "steps": [full.step_count, again.step_count],
+            }))  # fmt: skip
+        return
     diff = max(float(np.abs(a[0] - b[0]).max()), float(np.abs(a[1] - b[1]).max()))
     # a SIGTERM that reaches rank 0 only: every rank stops after the same step
     # with one checkpoint (the stop flag is reduced over the ranks)
@@ -82,8 +108,8 @@ def main(out, ckdir):
             diff = max(diff, float(np.abs(va - vb).max()))
         diff = max(diff, float(np.abs(np.array(a[3]) - np.array(b[3])).max()))
         Path(out).write_text(json.dumps({
-            "ranks": comm.size, "max_difference": diff, "moved": float(np.abs(a[0] - x0).max()),
-            "located": int(full.coupling.last_info.located), "x": a[0].tolist(), "stops": stops,
+            "ranks": comm.size, "kind": kind, "max_difference": diff, "moved": float(np.abs(a[0] - x0).max()),
+            "located": located, "x": a[0].tolist(), "stops": stops, "steps": [full.step_count, again.step_count],
             "signal_checkpoints": sorted(p.name for p in (ckdir / "signal").glob("checkpoint_*")),
         }))  # fmt: skip
 
@@ -102,4 +128,4 @@ if __name__ == "__main__":
     if sys.argv[1] == "--resume":
         resume(sys.argv[2], sys.argv[3])
     else:
-        main(sys.argv[1], sys.argv[2])
+        main(*sys.argv[1:4])
