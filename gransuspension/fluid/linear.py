@@ -73,15 +73,17 @@ def redundant_lu_options(package: str) -> dict:
     where the sequential ``package`` (``"mumps"`` or ``"petsc"``) factorises it.
 
     MUMPS's parallel factorisation is not reproducible: its fronts add the
-    contributions of the other rank's subtrees in the order the messages arrive
-    (the same matrix and right-hand side, factorised 20 times afresh on 2 ranks,
-    gave 2 to 9 different solutions, up to 1.2e-12 apart; measured on the
-    immersed box of tests/mpi/restart_parallel.py at 117 to 7069 vertices), so
-    two identical runs drifted apart and a restart could not be bit for bit.
-    Gathered, every rank computes the sequential factorisation of the same
-    matrix: 1 solution in 20, and the cost measured against the parallel MUMPS,
-    2 ranks, fresh LU and solve: 1.1 times at 1.9k vertices, 1.4 times at 7k
-    (SuperLU_DIST, also reproducible: 2 times).
+    contributions of the other rank's subtrees in the order the messages arrive.
+    The same assembled system (the immersed box of tests/mpi/restart_parallel.py,
+    bit for bit the same matrix and right-hand side), factorised and solved 20
+    times afresh on 2 ranks, gave 2, 6 and 8 different solutions at 117, 1.9k and
+    7k vertices, up to 2.5e-14 apart; so two identical runs drifted apart and a
+    restart could not be bit for bit. Gathered, each rank factorises the same
+    matrix sequentially: 1 solution in 20. Its cost, the linear solves of the
+    box's 16 steps against MUMPS's parallel LU, 2 ranks: 0.65, 1.2 and 1.7 times
+    (``"direct"``), 0.53, 1.2 and 1.4 times (``"lu"``) at those sizes
+    (benchmarks/results/parallel_lu.json); SuperLU_DIST, also reproducible,
+    took 2 times (its fresh LU and solve at 1.9k vertices).
     """
     return {
         "pc_type": "redundant",
