@@ -8,7 +8,8 @@ Each strategy owns its PETSc objects and what it keeps between steps; the
 :meth:`~LinearSolver.solve`; :meth:`~LinearSolver.refactor` rebuilds a kept
 factorisation (a restart) and :meth:`~LinearSolver.destroy` frees everything.
 
-- ``"direct"`` (:class:`DirectSolver`): a fresh MUMPS LU every step;
+- ``"direct"`` (:class:`DirectSolver`): a fresh MUMPS LU every step (in
+  parallel of the matrix gathered on each rank: reproducible bit for bit);
 - ``"lu"`` (:class:`ReusedLUSolver`): GMRES on an LU factorisation kept over
   steps, with a linear extrapolation in time as initial guess;
 - ``"iterative"`` (:class:`IterativeSolver`): FGMRES + Schur FieldSplit on an
@@ -42,6 +43,7 @@ __all__ = [
     "direct_options",
     "iterative_options",
     "make_linear_solver",
+    "redundant_lu_options",
     "reused_lu_options",
 ]
 
@@ -67,12 +69,44 @@ ROUNDOFF_RTOL = 1e-12
 # ------------------------------------------------------------ PETSc options
 
 
-def direct_options() -> dict:
-    """PETSc options of the direct solver (MUMPS LU): robust, for small problems."""
+def redundant_lu_options(package: str) -> dict:
+    """The preconditioner options of an LU factorisation reproducible bit for bit
+    in parallel: PETSc's ``redundant`` PC gathers the whole matrix on each rank,
+    where the sequential ``package`` (``"mumps"`` or ``"petsc"``) factorises it.
+
+    MUMPS's parallel factorisation is not reproducible: its fronts add the
+    contributions of the other rank's subtrees in the order the messages arrive.
+    The same assembled system (the immersed box of tests/mpi/restart_parallel.py,
+    bit for bit the same matrix and right-hand side), factorised and solved 20
+    times afresh on 2 ranks, gave 2, 6 and 8 different solutions at 117, 1.9k and
+    7k vertices, up to 2.5e-14 apart; so two identical runs drifted apart and a
+    restart could not be bit for bit. Gathered, each rank factorises the same
+    matrix sequentially: 1 solution in 20. Its cost, the linear solves of the
+    box's 16 steps against MUMPS's parallel LU, 2 ranks: 0.65, 1.2 and 1.7 times
+    (``"direct"``), 0.53, 1.2 and 1.4 times (``"lu"``) at those sizes
+    (benchmarks/results/parallel_lu.json); SuperLU_DIST, also reproducible,
+    took 2 times (its fresh LU and solve at 1.9k vertices).
+    """
+    return {
+        "pc_type": "redundant",
+        "redundant_ksp_type": "preonly",
+        "redundant_pc_type": "lu",
+        "redundant_pc_factor_mat_solver_type": package,
+    }
+
+
+def direct_options(parallel: bool = False) -> dict:
+    """PETSc options of the direct solver (a fresh LU every step by MUMPS):
+    robust, for small problems. ``parallel``: the gathered sequential LU of
+    :func:`redundant_lu_options`, reproducible bit for bit (pass ``pc_type``
+    ``lu`` and ``pc_factor_mat_solver_type`` ``mumps`` in the solver's options for
+    MUMPS's parallel factorisation: faster on large meshes, not reproducible)."""
+    if parallel:
+        return {"ksp_type": "preonly", **redundant_lu_options("mumps")}
     return {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
 
 
-def reused_lu_options(rtol: float = 1e-7, package: str = "petsc") -> dict:
+def reused_lu_options(rtol: float = 1e-7, package: str = "petsc", parallel: bool = False) -> dict:
     """PETSc options of the reused-LU solver: GMRES preconditioned by an LU
     factorisation that is kept over steps (:attr:`FluidSolver.refactor_iterations`
     decides when it is redone), relative tolerance ``rtol`` on the
@@ -83,8 +117,10 @@ def reused_lu_options(rtol: float = 1e-7, package: str = "petsc") -> dict:
     ``package``: ``"petsc"`` (serial; factorises the blocked BAIJ matrix with
     the quotient minimum-degree ordering: on the 2D drop mesh, 20k unknowns,
     83 ms to factor and 1.5 ms per triangular solve, against 200 ms / 2.7 ms
-    with nested dissection and 50 ms / 4.6 ms for MUMPS) or ``"mumps"``
-    (parallel). A factorisation kept over 40 steps of the drop scene still
+    with nested dissection and 50 ms / 4.6 ms for MUMPS) or ``"mumps"``.
+    ``parallel``: the factorisation gathered on each rank
+    (:func:`redundant_lu_options`, reproducible bit for bit) by ``package``.
+    A factorisation kept over 40 steps of the drop scene still
     converges in 3-4 iterations: the operator changes slowly from one step to
     the next.
     """
@@ -106,11 +142,15 @@ def reused_lu_options(rtol: float = 1e-7, package: str = "petsc") -> dict:
         # 3-5 iterations a solve the extra dots cost nothing measurable
         "ksp_gmres_modifiedgramschmidt": "",
         "ksp_initial_guess_nonzero": True,
-        "pc_type": "lu",
-        "pc_factor_mat_solver_type": package,
     }
+    if parallel:
+        opts.update(redundant_lu_options(package))
+        prefix = "redundant_"
+    else:
+        opts.update({"pc_type": "lu", "pc_factor_mat_solver_type": package})
+        prefix = ""
     if package == "petsc":
-        opts["pc_factor_mat_ordering_type"] = "qmd"
+        opts[prefix + "pc_factor_mat_ordering_type"] = "qmd"
     return opts
 
 
@@ -335,7 +375,7 @@ class DirectSolver(LinearSolver):
     name = "direct"
 
     def default_options(self) -> dict:
-        return direct_options()
+        return direct_options(parallel=self.fluid.comm.size > 1)
 
 
 class IterativeSolver(LinearSolver):
@@ -360,7 +400,8 @@ class IterativeSolver(LinearSolver):
 
 class ReusedLUSolver(LinearSolver):
     """GMRES on an LU factorisation kept over steps (:func:`reused_lu_options`,
-    PETSc's LU on one process, MUMPS in parallel).
+    PETSc's LU on one process; in parallel MUMPS on the matrix gathered on each
+    rank, :func:`redundant_lu_options`).
 
     The factorisation is kept while solves take at most the fluid's
     ``refactor_iterations`` iterations and dt is unchanged; a solve that fails
@@ -376,7 +417,8 @@ class ReusedLUSolver(LinearSolver):
         self.factor_dt = None  # dt of the factorisation
 
     def default_options(self) -> dict:
-        return reused_lu_options(package="petsc" if self.fluid.comm.size == 1 else "mumps")
+        parallel = self.fluid.comm.size > 1
+        return reused_lu_options(package="mumps" if parallel else "petsc", parallel=parallel)
 
     def setup(self, A_block: PETSc.Mat) -> None:
         super().setup(A_block)
