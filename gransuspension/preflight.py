@@ -119,7 +119,7 @@ def _overlaps(gs, tolerance: float):
     gr = gs.grains
     if gr.n == 0:
         return []
-    c = gs._detect()
+    c = gs.detect_contacts()
     if len(c) == 0:
         return []
     grain = c.kind == KIND_GRAIN

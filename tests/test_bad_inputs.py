@@ -537,7 +537,7 @@ def test_a_grain_with_more_partners_than_the_initial_buffer_keeps_them_all():
     th = np.linspace(0.0, 2.0 * np.pi, 1000, endpoint=False)
     ring = np.column_stack([np.cos(th), np.sin(th)]) * 0.010011
     g.add(np.vstack([[0.0, 0.0], ring]), np.r_[0.01, np.full(1000, 1e-5)], 2500.0)
-    c = GrainSolver(g, tolerance=1e-7)._detect()
+    c = GrainSolver(g, tolerance=1e-7).detect_contacts()
     assert np.count_nonzero(c.a == 0) == 1000
     assert np.all(np.isfinite(c.normal))
 
@@ -546,7 +546,7 @@ def test_coincident_grains_get_a_finite_normal_in_the_kernel():
     """Refused up front (CASES); the kernel itself still makes no NaN."""
     g = Grains(3)
     g.add([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]], 1e-3, 2500.0)
-    c = GrainSolver(g)._detect()
+    c = GrainSolver(g).detect_contacts()
     assert len(c) == 1 and np.all(np.isfinite(c.normal)) and np.isclose(np.linalg.norm(c.normal), 1.0)
 
 

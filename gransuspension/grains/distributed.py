@@ -248,7 +248,7 @@ class DistributedGrainSolver(GrainSolver):
         FIX, MAT = rows[:, gv + dim + 3] > 0, rows[:, gv + dim + 4].astype(np.int64)
         ids = rows[:, -1].astype(np.int64)
         # this rank's contacts: those whose first grain (the smaller id) it owns
-        c = self._detect(np.ascontiguousarray(X), np.ascontiguousarray(R), FIX)
+        c = self.detect_contacts(np.ascontiguousarray(X), np.ascontiguousarray(R), FIX)
         keep = is_own[c.a]
         c = ContactSet(c.a[keep], c.code[keep], c.kind[keep], c.group[keep], c.normal[keep], c.gap[keep],
                        c.pn[keep], c.pt[keep], h, nl)  # fmt: skip

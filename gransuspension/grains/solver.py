@@ -301,7 +301,7 @@ class GrainSolver:
         bd = self.boundaries
         u0 = gr.u.copy()
         w0 = gr.omega.copy()
-        c = self._detect()
+        c = self.detect_contacts()
         m = len(c)
         # warm start: last step's impulses, scaled to this part's length
         if self._prev is not None and m:
@@ -418,9 +418,11 @@ class GrainSolver:
             mu[~gg] = wall[c.group[~gg], ma[~gg]]
         return mu
 
-    def _detect(self, x=None, r=None, fixed=None) -> ContactSet:
-        """Contacts within the alert distance among grains at ``x`` of radii
-        ``r`` (default: this solver's grains) and the boundaries."""
+    def detect_contacts(self, x=None, r=None, fixed=None) -> ContactSet:
+        """The potential contacts (a :class:`ContactSet`, gaps [m]) within the
+        alert distance among grains at ``x`` (n, dim) [m] of radii ``r`` (n,)
+        [m], ``fixed`` (n,) (default: this solver's grains, now) and with the
+        boundaries; collective when the grains are distributed."""
         gr = self.grains
         if x is None:
             x, r, fixed = gr.x, gr.r, gr.fixed
