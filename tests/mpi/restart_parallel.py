@@ -66,6 +66,16 @@ def snapshot(sim):
     return g.x.copy(), g.u.copy(), fields, list(sim.data.get("draws", []))
 
 
+def largest_difference(a, b) -> float:
+    """The largest difference between two :func:`snapshot` s (on rank 0, where the fields are gathered):
+    grain positions and velocities, each fluid field (their keys must agree), the user's draws."""
+    diff = max(float(np.abs(p - q).max()) for p, q in zip(a[:2], b[:2]))
+    for (ka, va), (kb, vb) in zip(a[2], b[2]):
+        assert np.array_equal(ka, kb)
+        diff = max(diff, float(np.abs(va - vb).max()))
+    return max(diff, float(np.abs(np.array(a[3]) - np.array(b[3])).max()))
+
+
 def main(out, ckdir, kind="direct"):
     comm = MPI.COMM_WORLD
     ckdir = Path(ckdir)
@@ -80,17 +90,12 @@ def main(out, ckdir, kind="direct"):
     located = int(full.coupling.last_info.located) if full.fluid is not None else None
     if kind != "direct":
         if comm.rank == 0:
-            diff = max(float(np.abs(p - q).max()) for p, q in zip(a[:2], b[:2]))
-            for (ka, va), (kb, vb) in zip(a[2], b[2]):
-                assert np.array_equal(ka, kb)
-                diff = max(diff, float(np.abs(va - vb).max()))
-            diff = max(diff, float(np.abs(np.array(a[3]) - np.array(b[3])).max()))
+            diff = largest_difference(a, b)
             Path(out).write_text(json.dumps({
                 "ranks": comm.size, "kind": kind, "max_difference": diff, "moved": float(np.abs(a[0] - x0).max()),
                 "located": located, "x": a[0].tolist(), "steps": [full.step_count, again.step_count],
             }))  # fmt: skip
         return
-    diff = max(float(np.abs(a[0] - b[0]).max()), float(np.abs(a[1] - b[1]).max()))
     # a SIGTERM that reaches rank 0 only: every rank stops after the same step
     # with one checkpoint (the stop flag is reduced over the ranks)
     stopped = build(ckdir / "signal")
@@ -103,10 +108,7 @@ def main(out, ckdir, kind="direct"):
     stopped.run(2 * N * DT, DT, callback=term_at_5)
     stops = comm.gather((stopped.step_count, stopped.interrupted), root=0)
     if comm.rank == 0:
-        for (ka, va), (kb, vb) in zip(a[2], b[2]):
-            assert np.array_equal(ka, kb)
-            diff = max(diff, float(np.abs(va - vb).max()))
-        diff = max(diff, float(np.abs(np.array(a[3]) - np.array(b[3])).max()))
+        diff = largest_difference(a, b)
         Path(out).write_text(json.dumps({
             "ranks": comm.size, "kind": kind, "max_difference": diff, "moved": float(np.abs(a[0] - x0).max()),
             "located": located, "x": a[0].tolist(), "stops": stops, "steps": [full.step_count, again.step_count],
