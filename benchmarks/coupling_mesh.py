@@ -25,6 +25,19 @@ from it to 8 d (so that the finest 3D meshes stay small). Per case:
     python benchmarks/coupling_mesh.py                   # all: 2D and 3D
     python benchmarks/coupling_mesh.py --dims 2 --quick  # a smoke run
     python benchmarks/coupling_mesh.py --drop            # the drop scene instead
+    python benchmarks/coupling_mesh.py --bed             # the flushed bed instead
+
+``--bed``: fluid (1000 kg/m^3, 0.01 Pa s) entering a 2D box (W = 20 mm, slip
+side walls) at 1 mm/s through a 30 mm slab of 321 fixed disks of d = 1 mm,
+placed at random to a solid fraction of 0.42, on cells of 2 d, d and d/2, 60
+steps of 0.01 s (steady within round-off): ``pressure_drop`` (inlet minus
+outlet) against Eq. 19 at the bed's porosity (``pressure_drop_eq19``: in plug
+flow Eq. 21 gives phi dp/dy = -n gamma(U, phi) U with U = v/phi), and the
+pressure gradient of the bed's core (its middle half, a kernel length and
+more from its ends) against the same balance at the core's own porosity
+(``pressure_gradient_rel_error``). The ends of the bed are smoothed over a
+kernel length, where the drag law (convex in phi) gives less: the whole drop
+falls below the balance by what the ends take, the core's gradient does not.
 
 ``--drop``: the drop scene of ``benchmarks/coupled.py`` (demos/drop.py, 3485
 grains of 50 um, cells along the path ``fine`` = 1.5 and 0.75 mm, 100 steps of
@@ -51,7 +64,8 @@ from scipy.optimize import brentq
 
 from gransuspension import Grains, GrainSolver
 from gransuspension.coupling import drag_coefficient
-from gransuspension.scenes import fluid_box
+from gransuspension.scenes import fluid_box, flushed_bed
+from gransuspension.guards import SimulationError
 from gransuspension.simulation import Simulation
 
 from flow import stamp  # noqa: E402  (benchmarks/ is the script's directory)
@@ -197,6 +211,24 @@ def drop_case(kernel, fine, kernel_length=None, steps=100):
     }  # fmt: skip
 
 
+def bed_case(kernel, h, self_induced=None):
+    """The flushed bed of :func:`gransuspension.scenes.flushed_bed` (its defaults) on cells ``h`` [m]."""
+    tic = time.process_time()
+    run = flushed_bed(h, kernel=kernel, self_induced=self_induced)
+    si = kernel == "smooth" if self_induced is None else bool(self_induced)
+    return {
+        "case": "bed", "kernel": kernel, "dim": 2, "reynolds": run.reynolds, "cell_over_diameter": h / D,
+        "self_induced": si, "n_grains": run.n_grains, "bed_porosity": run.porosity,
+        "core_porosity": run.core_porosity, "pressure_drop": run.pressure_drop,
+        "pressure_drop_eq19": run.pressure_drop_eq19, "pressure_drop_rel_error": run.pressure_drop / run.pressure_drop_eq19 - 1,
+        "pressure_gradient": run.gradient, "pressure_gradient_eq19": run.gradient_eq19,
+        "pressure_gradient_rel_error": run.gradient / run.gradient_eq19 - 1,
+        "steady_change": abs(run.history[-1] - run.history[-11]) / abs(run.history[-1]),
+        "clamped_nodes": run.clamped, "min_porosity": run.min_porosity,
+        "seconds_per_step": (time.process_time() - tic) / len(run.history), "vertices": run.vertices,
+    }  # fmt: skip
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dims", default="2,3")
@@ -205,6 +237,7 @@ def main():
     ap.add_argument("--kernels", default=None, help="comma list (default: all for the dimension)")
     ap.add_argument("--quick", action="store_true", help="Re 10, cells 2 d and d/2 only")
     ap.add_argument("--drop", action="store_true", help="the drop scene on two meshes (module docstring)")
+    ap.add_argument("--bed", action="store_true", help="the flushed bed of fixed grains on three meshes")
     ap.add_argument(
         "--self-induced",
         choices=("default", "on", "off"),
@@ -225,7 +258,7 @@ def main():
             r["case"],
             r["kernel"],
             r["dim"],
-            r["reynolds"],
+            -1.0 if r["reynolds"] is None else r["reynolds"],  # None: the drop rows and a stopped bed row
             r["cell_over_diameter"],
             bool(r.get("self_induced", False)),
         )
@@ -242,6 +275,21 @@ def main():
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(doc, indent=1) + "\n")
 
+    if args.bed:
+        for h in (2 * D, D, D / 2):
+            for kernel, si in (("smooth", None), ("smooth", False), ("cell", None)):
+                try:
+                    row = bed_case(kernel, h, si)
+                except SimulationError as e:  # the cell kernel on cells finer than its grains: the guards stop it
+                    write([{"case": "bed", "kernel": kernel, "dim": 2, "reynolds": None, "cell_over_diameter": h / D,
+                            "self_induced": False, "stopped": str(e)}])  # fmt: skip
+                    print(f"bed h/d {h / D:g} {kernel:6s} stopped: {e}", flush=True)
+                    continue
+                write([row])
+                print(f"bed h/d {h / D:g} {kernel:6s} si {row['self_induced']:d} drop {row['pressure_drop']:.3f} Pa "
+                      f"({row['pressure_drop_rel_error']:+.4f} of Eq. 19) core gradient "
+                      f"{row['pressure_gradient_rel_error']:+.4f} clamped {row['clamped_nodes']}", flush=True)  # fmt: skip
+        return
     if args.drop:
         for fine in (0.0015, 0.00075):
             for kernel, length in (("cell", None), ("smooth", None), ("smooth", 0.003)):

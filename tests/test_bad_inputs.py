@@ -195,12 +195,11 @@ def tables_under_a_file(out):
 
 
 def scene_run(**kw):
-    def case(out):
-        channel_scene(width=0.06, fill_height=0.1, cylinder=False, t_rest=0.01, t_flow=0.01, output=out / "out").run(
-            **kw
-        )
-
-    return case
+    return refused_after(
+        lambda out: channel_scene(width=0.06, fill_height=0.1, cylinder=False, t_rest=0.01, t_flow=0.01,
+                                  output=out / "out"),
+        lambda scene: scene.run(**kw),
+    )  # fmt: skip
 
 
 def channel(**kw):
@@ -425,6 +424,12 @@ CASES = [
         fluid_bc(lambda: fluid_box([0.02] * 4, 0.005, density=1000.0, viscosity=1e-3)),
         VE,
         r"lengths=\[0\.02, 0\.02, 0\.02, 0\.02\]: allowed 2 \(2D\) or 3 \(3D\) side lengths \[m\]; got 4",
+    ),
+    (
+        "fluid_box a side it does not have",
+        fluid_bc(lambda: fluid_box([0.02, 0.02], 0.005, density=1000.0, viscosity=1e-3, sides={"front": None})),
+        VE,
+        r"sides=\{'front': None\}: allowed a dict of conditions by side name, from \['left', 'right', 'bottom', 'top'\]",
     ),
     ("fluid gravity string", fluid(gravity="9.81"), VE, r"gravity='9\.81': allowed real numbers"),
     (

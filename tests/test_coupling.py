@@ -467,3 +467,20 @@ def test_disk_triangle_overlap_is_exact():
     tri = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
     assert disk_triangle(0.25, 0.25, 0.1, tri)[0] == pytest.approx(np.pi * 0.01, rel=1e-14)
     assert disk_triangle(0.3, 0.3, 5.0, tri)[0] == pytest.approx(0.5, rel=1e-14)
+
+
+def test_a_bed_flushed_by_fluid_has_the_pressure_gradient_of_the_drag_law():
+    """Fluid through a random bed of fixed disks (solid fraction 0.42, cells of
+    one diameter, the default coupling): in the steady plug flow Eq. 21 gives
+    phi dp/dy = -n gamma(U, phi) U (Eq. 19, U = v/phi). The bed's core meets it
+    within 3 % (measured +1.3 %; +3.8 % on cells of 2 d, +0.9 % on d/2: what the
+    kernel and the own-part correction leave, which falls with the cells)."""
+    from gransuspension.scenes import flushed_bed
+
+    run = flushed_bed(1e-3, steps=20)
+    assert run.clamped == 0
+    assert abs(run.history[-1] - run.history[-5]) < 1e-5 * abs(run.history[-1])  # steady (the % checks below)
+    assert abs(run.gradient / run.gradient_eq19 - 1.0) < 0.03, (run.gradient, run.gradient_eq19)
+    # the bed's ends are smoothed over a kernel length, where the convex drag law gives less: the whole drop
+    # falls below the balance of the mean porosity, never above it
+    assert 0.8 * run.pressure_drop_eq19 < run.pressure_drop < run.pressure_drop_eq19

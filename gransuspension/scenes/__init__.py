@@ -17,10 +17,13 @@ scripts are :mod:`gransuspension.meshes` (gmsh API).
   :class:`DragRun` (:mod:`.records`);
 - :func:`channel_drag_case`, :func:`hopper_drag_case`: one run as a flat
   dict, the case functions of :mod:`gransuspension.sweeps`;
+- :func:`flushed_bed` (:mod:`.bed`): fluid through a fixed bed of grains, the
+  pressure drop against the drag law (Eq. 19), the coupling's permeability check;
 - :func:`scene_from_file` (:mod:`.files`): a scene from a TOML parameter file,
   what ``python -m gransuspension run scene.toml`` runs.
 """
 
+from gransuspension.scenes.bed import BedRun, flushed_bed
 from gransuspension.scenes.boxes import box_walls, fluid_box
 from gransuspension.scenes.channel import ChannelScene, channel_drag_case, channel_scene
 from gransuspension.scenes.drag import DragScene
@@ -29,6 +32,7 @@ from gransuspension.scenes.params import ChannelParams, HopperParams, SceneParam
 from gransuspension.scenes.records import DragRun, StressSnapshot
 
 __all__ = [
+    "BedRun",
     "ChannelParams",
     "ChannelScene",
     "DragRun",
@@ -41,6 +45,7 @@ __all__ = [
     "channel_drag_case",
     "channel_scene",
     "fluid_box",
+    "flushed_bed",
     "hopper_drag_case",
     "hopper_scene",
 ]

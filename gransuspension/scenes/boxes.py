@@ -27,6 +27,7 @@ def fluid_box(
     comm: MPI.Comm = MPI.COMM_WORLD,
     structured: bool = False,
     size=None,
+    sides: dict | None = None,
     **fluid_options,
 ):
     """A closed box [0, Lx] x [0, Ly] (x [0, Lz]) of fluid with no-slip walls,
@@ -49,6 +50,10 @@ def fluid_box(
         a transfinite (structured simplex) mesh.
     size
         optional ``f(x, y, z)`` [m], the local size of a graded mesh (at most ``cell_size``).
+    sides
+        the condition of each side by name (:func:`box_walls`: ``"left"``,
+        ``"bottom"``...; e.g. ``{"bottom": VelocityInlet((0, 0.01)), "top":
+        Outlet()}``); the sides not named are :class:`~gransuspension.fluid.Wall`.
     fluid_options
         other :class:`~gransuspension.fluid.FluidSolver` arguments.
 
@@ -69,6 +74,9 @@ def fluid_box(
     if not all(np.isfinite(lengths)) or min(lengths) <= 0:
         raise invalid("lengths", lengths, "finite side lengths > 0 [m]")
     cell_size = number("cell_size", cell_size, 0, max(lengths), lo_open=True, unit="m")
+    names = box_walls(dim)
+    if sides is not None and (not isinstance(sides, dict) or not set(sides) <= set(names)):
+        raise invalid("sides", sides, f"a dict of conditions by side name, from {names}")
     if comm.rank == 0:
         _meshes.box(cell_size, dim, tuple(lengths) + (1.0,) * (3 - dim), structured=structured, size=size)
     md = read_mesh(gmsh, comm, gdim=dim)
@@ -79,7 +87,7 @@ def fluid_box(
         md,
         density=density,
         viscosity=viscosity,
-        boundaries={name: Wall() for name in box_walls(dim)},
+        boundaries={name: (sides or {}).get(name, Wall()) for name in names},
         gravity=gravity,
         **opts,
     )
