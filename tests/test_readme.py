@@ -83,8 +83,11 @@ def test_every_number_of_the_performance_section_is_in_the_file_it_names():
         if not values:
             problems.append(f"{group}: no key {keys!r} in {name}")
             continue
-        for token in re.split(r"(?<!e)-(?=\d)| \+- | against ", group):
-            scale = 100.0 if percent else 1.0
+        # a minus sign just before the group is the first number's (``drop -8.8 %``): quoted as read
+        before = whole[max(0, m.start(1) - 2) : m.start(1)]
+        sign = -1.0 if before in (" -", "(-", "\n-") else 1.0  # not a range's dash (``0.295<!---->-0.305``)
+        for i, token in enumerate(re.split(r"(?<!e)-(?=\d)| \+- | against ", group)):
+            scale = (100.0 if percent else 1.0) * (sign if i == 0 else 1.0)
             if not any(quoted(token, v * scale if not isinstance(v, str) else v) for v in values):
                 problems.append(f"{token} (in {group!r}): no {keys!r} value of {name} rounds to it")
     stripped = re.sub(r"<!--.*?-->", lambda c: " " * len(c.group(0)), text, flags=re.S)
