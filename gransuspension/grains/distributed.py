@@ -103,6 +103,7 @@ class _Glue:
         self.G, self.gv, self.halo, self.ghost_l = G, gv, halo, ghost_l
         self.n_own = len(own_l)
         self.shared = np.unique(np.concatenate([np.zeros(0, dtype=np.int64), *halo.send]))  # own, with copies
+        self.pos = [np.searchsorted(self.shared, q) for q in halo.send]  # each rank's grains in ``shared``
         self.rows = own_l[self.shared]
         self.inv = (1.0 / share_own[self.shared])[:, None]
         self.own0 = G[self.rows, :gv]
@@ -112,14 +113,11 @@ class _Glue:
         """Glue; ``converged``: this rank's last sweep passed Eq. 15. Returns
         whether every rank's did (voted in the same messages)."""
         G, gv = self.G, self.gv
-        change = np.zeros((self.n_own, gv))
-        change[self.shared] = G[self.rows, :gv] - self.own0
-        every = self.halo.reverse_add(G[self.ghost_l, :gv] - self.ghost0, change, converged)
-        new = self.own0 + change[self.shared] * self.inv
+        change = G[self.rows, :gv] - self.own0  # the shared grains' rows only
+        every = self.halo.reverse_add(G[self.ghost_l, :gv] - self.ghost0, change, converged, rows=self.pos)
+        new = self.own0 + change * self.inv
         G[self.rows, :gv] = new
-        full = np.empty((self.n_own, gv))
-        full[self.shared] = new
-        ghost = self.halo.forward(full)
+        ghost = self.halo.forward(new, rows=self.pos)
         G[self.ghost_l, :gv] = ghost
         self.own0, self.ghost0 = new, ghost
         return every

@@ -19,6 +19,8 @@ both sides know (no pickling: measured 165 us per pickled ``alltoall`` of
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["Halo", "allreduce", "exchange_rows"]
@@ -75,43 +77,67 @@ class Halo:
         self.recv_counts = np.array(comm.alltoall([len(s) for s in self.send]), dtype=np.int64)
         self.n_ghosts = int(self.recv_counts.sum())
         self._offsets = np.concatenate([[0], np.cumsum(self.recv_counts)])
+        self._plans: dict = {}
 
-    def _alltoallv(self, parts: list[np.ndarray], recv_sizes: list[int]) -> list[np.ndarray]:
-        """Send the float64 vector ``parts[q]`` to each rank q; receive
-        ``recv_sizes[q]`` floats from each (known: no counts are exchanged)."""
+    def _plan(self, send_sizes, recv_sizes) -> tuple:
+        """Counts and displacements of an ``Alltoallv`` of float64 vectors of
+        the given sizes per rank (kept: every sweep exchanges the same sizes)."""
+        key = (tuple(send_sizes), tuple(recv_sizes))
+        plan = self._plans.get(key)
+        if plan is None:
+            sc, rc = np.array(key[0], dtype=np.int64), np.array(key[1], dtype=np.int64)
+            sd = np.concatenate([[0], np.cumsum(sc)[:-1]]).astype(np.int64)
+            rd = np.concatenate([[0], np.cumsum(rc)[:-1]]).astype(np.int64)
+            plan = self._plans[key] = (sc, sd, rc, rd, int(sc.sum()), int(rc.sum()))
+        return plan
+
+    def _alltoallv(self, sendbuf: np.ndarray, plan: tuple) -> np.ndarray:
+        """Send the slices of the float64 ``sendbuf`` of ``plan`` to each rank;
+        the received floats, by source rank (the sizes both sides know: no
+        counts are exchanged)."""
         from mpi4py import MPI
 
-        scounts = np.array([p.size for p in parts], dtype=np.int64)
-        rcounts = np.array(recv_sizes, dtype=np.int64)
-        sendbuf = np.concatenate(parts) if parts else np.zeros(0)
-        recvbuf = np.empty(int(rcounts.sum()))
-        sdispl = np.concatenate([[0], np.cumsum(scounts)[:-1]])
-        rdispl = np.concatenate([[0], np.cumsum(rcounts)[:-1]])
-        self.comm.Alltoallv([sendbuf, (scounts, sdispl), MPI.DOUBLE], [recvbuf, (rcounts, rdispl), MPI.DOUBLE])
-        return [recvbuf[d : d + c] for d, c in zip(rdispl, rcounts)]
+        sc, sd, rc, rd, _, n_recv = plan
+        recvbuf = np.empty(n_recv)
+        self.comm.Alltoallv([sendbuf, (sc, sd), MPI.DOUBLE], [recvbuf, (rc, rd), MPI.DOUBLE])
+        return recvbuf
 
-    def forward(self, values: np.ndarray) -> np.ndarray:
-        """The ghosts' copies of ``values`` (float rows, one per own grain): (n_ghosts, ...)."""
+    def forward(self, values: np.ndarray, rows: list | None = None) -> np.ndarray:
+        """The ghosts' copies of ``values`` (float rows, one per own grain, or
+        with ``rows``: ``rows[q]`` the rows of ``values`` that ``send[q]`` names,
+        for a compact array of the sent grains only): (n_ghosts, ...)."""
         values = np.asarray(values, dtype=float)
-        width = int(np.prod(values.shape[1:], dtype=np.int64))
-        parts = [np.ascontiguousarray(values[s]).ravel() for s in self.send]
-        got = self._alltoallv(parts, [int(c) * width for c in self.recv_counts])
-        return np.concatenate(got).reshape(self.n_ghosts, *values.shape[1:])
+        rows = self.send if rows is None else rows
+        width = math.prod(values.shape[1:])
+        plan = self._plan([len(r) * width for r in rows], [int(c) * width for c in self.recv_counts])
+        sendbuf = np.ascontiguousarray(values[np.concatenate(rows)] if len(rows) else values[:0]).ravel()
+        return self._alltoallv(sendbuf, plan).reshape(self.n_ghosts, *values.shape[1:])
 
-    def reverse_add(self, ghost_values: np.ndarray, out: np.ndarray, flag: bool = True) -> bool:
+    def reverse_add(self, ghost_values: np.ndarray, out: np.ndarray, flag: bool = True, rows=None) -> bool:
         """Add each ghost's row of ``ghost_values`` (n_ghosts, ...) to its
-        owner's row of ``out``. ``flag``: this rank's vote, carried by the same
-        messages; returns whether every rank voted True (an allreduce saved)."""
+        owner's row of ``out`` (``rows[q]``: the rows of ``out`` that
+        ``send[q]`` names, as in :meth:`forward`). ``flag``: this rank's vote,
+        carried by the same messages; returns whether every rank voted True
+        (an allreduce saved)."""
         o = self._offsets
+        rows = self.send if rows is None else rows
         ghost_values = np.asarray(ghost_values, dtype=float)
-        width = int(np.prod(ghost_values.shape[1:], dtype=np.int64))
-        vote = np.array([1.0 if flag else 0.0])
-        parts = [np.concatenate([vote, ghost_values[o[q] : o[q + 1]].ravel()]) for q in range(self.comm.size)]
-        back = self._alltoallv(parts, [1 + len(s) * width for s in self.send])
-        for q, msg in enumerate(back):
-            if len(self.send[q]):
-                np.add.at(out, self.send[q], msg[1:].reshape(len(self.send[q]), *ghost_values.shape[1:]))
-        return all(msg[0] > 0 for msg in back)
+        width = math.prod(ghost_values.shape[1:])
+        sc, sd, rc, rd, n_send, _ = plan = self._plan([1 + int(c) * width for c in self.recv_counts],
+                                                      [1 + len(r) * width for r in rows])  # fmt: skip
+        sendbuf = np.empty(n_send)
+        flat = ghost_values.reshape(self.n_ghosts, width)
+        for q in range(self.comm.size):
+            sendbuf[sd[q]] = 1.0 if flag else 0.0
+            sendbuf[sd[q] + 1 : sd[q] + sc[q]] = flat[o[q] : o[q + 1]].ravel()
+        back = self._alltoallv(sendbuf, plan)
+        every = True
+        for q in range(self.comm.size):
+            msg = back[rd[q] : rd[q] + rc[q]]
+            every = every and msg[0] > 0
+            if len(rows[q]):  # the rows of one rank are distinct: a plain += is add.at's sum
+                out[rows[q]] += msg[1:].reshape(len(rows[q]), *ghost_values.shape[1:])
+        return bool(every)
 
 
 def exchange_rows(comm, dest: np.ndarray, rows: dict) -> dict:
