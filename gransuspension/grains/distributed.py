@@ -55,6 +55,7 @@ Reductions and the ghost exchange are collective: every rank calls
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 from gransuspension.grains.anderson import (
@@ -91,36 +92,105 @@ __all__ = ["DistributedGrainSolver"]
 _BOUNDARY = 1 << 31
 
 
+@nb.njit(cache=True)
+def _glue_send(G, gv, rows, own0, ghost_l, ghost0, change, sendbuf, sd, offsets, vote):
+    """The glue's first half: ``change`` (n_shared, gv) = the shared grains' rows
+    of ``G`` minus their start, and the reverse message to each rank q at
+    ``sd[q]``: the vote, then its ghosts' changes (rows ``offsets[q]`` to
+    ``offsets[q + 1]``)."""
+    for i in range(rows.shape[0]):
+        for d in range(gv):
+            change[i, d] = G[rows[i], d] - own0[i, d]
+    for q in range(sd.shape[0]):
+        k = sd[q]
+        sendbuf[k] = vote
+        k += 1
+        for j in range(offsets[q], offsets[q + 1]):
+            for d in range(gv):
+                sendbuf[k] = G[ghost_l[j], d] - ghost0[j, d]
+                k += 1
+
+
+@nb.njit(cache=True)
+def _glue_apply(G, gv, rows, own0, change, inv, recv, rd, pos, pos_start, fwd):
+    """The glue's second half: add each rank's message (its vote first) to the
+    shared grains it names, rank by rank; ``own0`` becomes the new rows
+    ``own0 + change inv``, written into ``G``; ``fwd`` the forward message (the
+    new rows of ``pos``, rank by rank). Returns whether every rank voted converged."""
+    every = True
+    for q in range(rd.shape[0]):
+        k = rd[q]
+        if recv[k] <= 0.0:
+            every = False
+        k += 1
+        for m in range(pos_start[q], pos_start[q + 1]):
+            i = pos[m]
+            for d in range(gv):
+                change[i, d] = change[i, d] + recv[k]
+                k += 1
+    for i in range(rows.shape[0]):
+        for d in range(gv):
+            v = own0[i, d] + change[i, d] * inv[i, 0]
+            own0[i, d] = v
+            G[rows[i], d] = v
+    k = 0
+    for m in range(pos.shape[0]):
+        for d in range(gv):
+            fwd[k] = own0[pos[m], d]
+            k += 1
+    return every
+
+
+@nb.njit(cache=True)
+def _glue_receive(G, gv, ghost_l, ghost0, recv):
+    """The ghosts get their owners' new rows (``recv``, by source rank), also their new start."""
+    k = 0
+    for j in range(ghost_l.shape[0]):
+        for d in range(gv):
+            ghost0[j, d] = recv[k]
+            G[ghost_l[j], d] = recv[k]
+            k += 1
+
+
 class _Glue:
     """After a sweep, the velocity row ``G[:, :gv]`` (u, r omega) of each grain
     that has copies on other ranks becomes its start value plus the mean of
     the changes its copies made (``share`` copies touched it; the ghosts'
     changes summed on the owner), and the ghosts get the owner's row again.
     Only the interface rows are touched (a grain without copies keeps what
-    its one rank made of it)."""
+    its one rank made of it). The packing and unpacking are Numba kernels
+    over buffers and plans made once per part: a sweep's glue is two
+    ``Alltoallv`` and three passes over the interface rows."""
 
     def __init__(self, G, gv, halo, own_l, ghost_l, share_own):
-        self.G, self.gv, self.halo, self.ghost_l = G, gv, halo, ghost_l
+        self.G, self.gv, self.halo, self.ghost_l = G, gv, halo, np.ascontiguousarray(ghost_l, dtype=np.int64)
         self.n_own = len(own_l)
         self.shared = np.unique(np.concatenate([np.zeros(0, dtype=np.int64), *halo.send]))  # own, with copies
-        self.pos = [np.searchsorted(self.shared, q) for q in halo.send]  # each rank's grains in ``shared``
-        self.rows = own_l[self.shared]
-        self.inv = (1.0 / share_own[self.shared])[:, None]
-        self.own0 = G[self.rows, :gv]
-        self.ghost0 = G[ghost_l, :gv]
+        pos = [np.searchsorted(self.shared, q) for q in halo.send]  # each rank's grains in ``shared``
+        self.pos = np.concatenate([np.zeros(0, dtype=np.int64), *pos]).astype(np.int64)
+        self.pos_start = np.concatenate([[0], np.cumsum([len(p) for p in pos])]).astype(np.int64)
+        self.rows = np.ascontiguousarray(own_l[self.shared], dtype=np.int64)
+        self.inv = np.ascontiguousarray((1.0 / share_own[self.shared])[:, None])
+        self.own0 = np.ascontiguousarray(G[self.rows, :gv])
+        self.ghost0 = np.ascontiguousarray(G[self.ghost_l, :gv])
+        self.change = np.empty((len(self.rows), gv))
+        self.reverse = halo.reverse_plan(gv, pos)
+        self.forward = halo.forward_plan(gv, pos)
+        self.offsets = np.ascontiguousarray(halo.offsets, dtype=np.int64)
+        self.sendbuf = np.empty(self.reverse[4])
+        self.fwd = np.empty(self.forward[4])
 
     def __call__(self, converged: bool = True) -> bool:
         """Glue; ``converged``: this rank's last sweep passed Eq. 15. Returns
         whether every rank's did (voted in the same messages)."""
-        G, gv = self.G, self.gv
-        change = G[self.rows, :gv] - self.own0  # the shared grains' rows only
-        every = self.halo.reverse_add(G[self.ghost_l, :gv] - self.ghost0, change, converged, rows=self.pos)
-        new = self.own0 + change * self.inv
-        G[self.rows, :gv] = new
-        ghost = self.halo.forward(new, rows=self.pos)
-        G[self.ghost_l, :gv] = ghost
-        self.own0, self.ghost0 = new, ghost
-        return every
+        G, gv, rev = self.G, self.gv, self.reverse
+        _glue_send(G, gv, self.rows, self.own0, self.ghost_l, self.ghost0, self.change, self.sendbuf, rev[1],
+                   self.offsets, 1.0 if converged else 0.0)  # fmt: skip
+        back = self.halo.exchange(self.sendbuf, rev)
+        every = _glue_apply(G, gv, self.rows, self.own0, self.change, self.inv, back, rev[3], self.pos,
+                            self.pos_start, self.fwd)  # fmt: skip
+        _glue_receive(G, gv, self.ghost_l, self.ghost0, self.halo.exchange(self.fwd, self.forward))
+        return bool(every)
 
 
 class _OutputView:

@@ -57,7 +57,7 @@ class Halo:
 
     Attributes: ``send[q]`` indices of the own grains ghosted on rank q;
     ``recv_counts[q]`` ghosts received from rank q (ghost rows are ordered by
-    source rank); ``n_ghosts``.
+    source rank; those of rank q are rows ``offsets[q]`` to ``offsets[q + 1]``); ``n_ghosts``.
     """
 
     def __init__(self, comm, x: np.ndarray, width: float):
@@ -76,7 +76,7 @@ class Halo:
             self.send.append(np.flatnonzero(near))
         self.recv_counts = np.array(comm.alltoall([len(s) for s in self.send]), dtype=np.int64)
         self.n_ghosts = int(self.recv_counts.sum())
-        self._offsets = np.concatenate([[0], np.cumsum(self.recv_counts)])
+        self.offsets = np.concatenate([[0], np.cumsum(self.recv_counts)])
         self._plans: dict = {}
 
     def _plan(self, send_sizes, recv_sizes) -> tuple:
@@ -90,6 +90,21 @@ class Halo:
             rd = np.concatenate([[0], np.cumsum(rc)[:-1]]).astype(np.int64)
             plan = self._plans[key] = (sc, sd, rc, rd, int(sc.sum()), int(rc.sum()))
         return plan
+
+    def forward_plan(self, width: int, rows=None) -> tuple:
+        """The plan of :meth:`forward` for rows of ``width`` floats (``rows`` as there):
+        ``(send counts, send displacements, receive counts, receive displacements, n_send, n_receive)``."""
+        rows = self.send if rows is None else rows
+        return self._plan([len(r) * width for r in rows], [int(c) * width for c in self.recv_counts])
+
+    def reverse_plan(self, width: int, rows=None) -> tuple:
+        """The plan of :meth:`reverse_add` (each message: the vote, then the rows)."""
+        rows = self.send if rows is None else rows
+        return self._plan([1 + int(c) * width for c in self.recv_counts], [1 + len(r) * width for r in rows])
+
+    def exchange(self, sendbuf: np.ndarray, plan: tuple) -> np.ndarray:
+        """One ``Alltoallv`` of a :meth:`forward_plan` or :meth:`reverse_plan`: the floats received (collective)."""
+        return self._alltoallv(sendbuf, plan)
 
     def _alltoallv(self, sendbuf: np.ndarray, plan: tuple) -> np.ndarray:
         """Send the slices of the float64 ``sendbuf`` of ``plan`` to each rank;
@@ -109,7 +124,7 @@ class Halo:
         values = np.asarray(values, dtype=float)
         rows = self.send if rows is None else rows
         width = math.prod(values.shape[1:])
-        plan = self._plan([len(r) * width for r in rows], [int(c) * width for c in self.recv_counts])
+        plan = self.forward_plan(width, rows)
         sendbuf = np.ascontiguousarray(values[np.concatenate(rows)] if len(rows) else values[:0]).ravel()
         return self._alltoallv(sendbuf, plan).reshape(self.n_ghosts, *values.shape[1:])
 
@@ -119,12 +134,11 @@ class Halo:
         ``send[q]`` names, as in :meth:`forward`). ``flag``: this rank's vote,
         carried by the same messages; returns whether every rank voted True
         (an allreduce saved)."""
-        o = self._offsets
+        o = self.offsets
         rows = self.send if rows is None else rows
         ghost_values = np.asarray(ghost_values, dtype=float)
         width = math.prod(ghost_values.shape[1:])
-        sc, sd, rc, rd, n_send, _ = plan = self._plan([1 + int(c) * width for c in self.recv_counts],
-                                                      [1 + len(r) * width for r in rows])  # fmt: skip
+        sc, sd, rc, rd, n_send, _ = plan = self.reverse_plan(width, rows)
         sendbuf = np.empty(n_send)
         flat = ghost_values.reshape(self.n_ghosts, width)
         for q in range(self.comm.size):
