@@ -91,6 +91,16 @@ def solver_options(config: str):
     return undo
 
 
+def mpi_launch() -> tuple[dict, Path]:
+    """(environment, mpirun): the environment of a timed subprocess (BLAS and OpenMP on one thread) and the
+    venv's ``mpirun``, for the benchmarks that run their cases under ``mpirun -n k``."""
+    import os
+    import sys
+
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    return env, Path(sys.executable).parent / "mpirun"
+
+
 def stamp() -> dict:
     """Where a result comes from: commit, date (UTC), machine (:func:`gransuspension.provenance.stamp`)."""
     return provenance.stamp(ROOT)

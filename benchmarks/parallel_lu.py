@@ -25,12 +25,13 @@ times indicative: compare ratios within one run.
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from flow import mpi_launch  # benchmarks/ (the script's folder): mpirun and the one-thread environment
 
 ROOT = Path(__file__).resolve().parents[1]
 MUMPS = {"pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
@@ -148,8 +149,7 @@ def main():
     from gransuspension.provenance import stamp
 
     st = stamp()
-    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    mpirun = Path(sys.executable).parent / "mpirun"
+    env, mpirun = mpi_launch()
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for h in a.h.split(","):
