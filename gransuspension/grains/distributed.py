@@ -5,11 +5,12 @@ whose :class:`~gransuspension.grains.Grains` are only the grains this rank
 owns; memory and contact work per rank fall with the number of ranks.
 
 **Ownership.** A :class:`~gransuspension.grains.partition.Partition` of space
-(recursive coordinate bisection of the grains, deterministic) gives each grain
-an owner. After each step the grains that left a rank's box migrate to their
-new owner with their identity (``Grains.ids``), velocity, rotation and the
-warm-start impulses of their contacts; the bisection is made again when the
-largest rank holds more than ``rebalance`` times the mean.
+(recursive coordinate bisection of the free grains, deterministic: fixed ones
+weigh nothing, they are not solved for) gives each grain an owner. After each
+step the grains that left a rank's box migrate to their new owner with their
+identity (``Grains.ids``), velocity, rotation and the warm-start impulses of
+their contacts; the bisection is made again when the
+largest rank holds more than ``rebalance`` times the mean number of free grains.
 
 **Ghosts.** In each part of a step every rank receives copies of the other
 ranks' grains within ``2 r_max + alert`` of its own
@@ -90,6 +91,14 @@ __all__ = ["DistributedGrainSolver"]
 
 #: a boundary partner's key: this offset plus its entity (or plane) index; grain ids stay below it
 _BOUNDARY = 1 << 31
+
+
+def _work(fixed: np.ndarray) -> np.ndarray:
+    """The bisection's weight of each grain: 1 for a free grain, 0 for a fixed one (a fixed grain is
+    not solved for, and its contacts with other fixed grains are not made). Measured on the 6.6k
+    channel on 2 ranks: by grain count the lower rank held the bed's 308 fixed grains, 3015 free
+    against 3328, and the other rank waited at every exchange."""
+    return (~np.asarray(fixed, dtype=bool)).astype(np.int64)
 
 
 @nb.njit(cache=True)
@@ -221,9 +230,9 @@ class DistributedGrainSolver(GrainSolver):
     boundaries: as :class:`GrainSolver` (the same on every rank).
     comm: the ranks (default ``MPI.COMM_WORLD``).
     partition: a :class:`~gransuspension.grains.partition.Partition` of
-        ``comm.size`` boxes; default the bisection of the grains.
+        ``comm.size`` boxes; default the bisection of the free grains.
     rebalance: bisect again when the largest rank holds more than this times
-        the mean number of grains (>= 1; ``inf``: never).
+        the mean number of free grains (>= 1; ``inf``: never).
     Other keywords: :class:`GrainSolver`'s (``solver``: ``"anderson"``,
     sweeps combined by Anderson's method across the ranks, or ``"queue"``,
     plain sweeps; see the module docstring).
@@ -245,7 +254,7 @@ class DistributedGrainSolver(GrainSolver):
             raise invalid("grains", f"from {n_min} to {n_all} grains on the ranks",
                           "the same grains on every rank when the solver is built")  # fmt: skip
         if partition is None:
-            partition = Partition.rcb(self.comm, grains.x[self.comm.rank :: self.comm.size])
+            partition = self._bisect(grains.x, grains.fixed)
         if partition.size != self.comm.size or partition.dim != self.dim:
             raise invalid("partition", f"{partition.size} boxes in {partition.dim}D",
                           f"{self.comm.size} boxes (one per rank) in {self.dim}D")  # fmt: skip
@@ -448,9 +457,10 @@ class DistributedGrainSolver(GrainSolver):
         (``rebalance``). Collective; called by :meth:`step`."""
         gr = self.grains
         size = self.comm.size
-        total = self._reduce(gr.n, "sum")
-        if size > 1 and total and self._reduce(gr.n, "max") > self.rebalance * total / size:
-            self.partition = Partition.rcb(self.comm, gr.x)
+        work = _work(gr.fixed)
+        total = self._reduce(int(work.sum()), "sum")
+        if size > 1 and total and self._reduce(int(work.sum()), "max") > self.rebalance * total / size:
+            self.partition = Partition.rcb(self.comm, gr.x, work)
         dest = self.partition.owner(gr.x)
         leave = dest != self.comm.rank
         if not self._reduce(int(leave.any()), "max"):
@@ -556,6 +566,12 @@ class DistributedGrainSolver(GrainSolver):
         state["contacts"] = {f: v for f, v in vars(empty_contacts(self.dim, n_all)).items()}
         return state
 
+    def _bisect(self, x: np.ndarray, fixed: np.ndarray) -> Partition:
+        """The bisection of grains that every rank holds whole (``x`` [m], ``fixed``), each rank giving a
+        strided share of them (collective)."""
+        mine = slice(self.comm.rank, None, self.comm.size)
+        return Partition.rcb(self.comm, x[mine], _work(fixed[mine]))
+
     def load_state_dict(self, state: dict, partition: Partition | None = None) -> None:
         """Put back a :meth:`state_dict` (of this solver on any number of ranks,
         or of a :class:`GrainSolver`), given on every rank: the grains are
@@ -572,7 +588,7 @@ class DistributedGrainSolver(GrainSolver):
             key = (gr.ids[a] << 32) | partner
             s = np.argsort(key, kind="stable")
             self._warm = (key[s], np.asarray(pn)[s], np.asarray(pt)[s], float(h))
-        self.partition = partition or Partition.rcb(self.comm, gr.x[self.comm.rank :: self.comm.size])
+        self.partition = partition or self._bisect(gr.x, gr.fixed)
         self._keep_own()
         self.contacts = empty_contacts(self.dim, 0)
         self._overlap = 0.0 if self.last_report is None else float(self.last_report.max_overlap)

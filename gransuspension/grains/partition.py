@@ -1,7 +1,8 @@
 """Which MPI rank owns which grain: a recursive coordinate bisection (RCB).
 
 One job: cut space into one box per rank so that each box holds about the
-same number of grains, the same cut for the same grains whatever rank holds
+same number of grains (or of their weights: the distributed solver weighs
+the grains it solves for, the free ones), the same cut for the same grains whatever rank holds
 them (deterministic: the cuts depend only on the global set of positions and
 the number of ranks), and tell the owner of any point.
 
@@ -46,22 +47,25 @@ class Partition:
 
     # ---------------------------------------------------------- building
     @classmethod
-    def rcb(cls, comm, x: np.ndarray) -> Partition:
+    def rcb(cls, comm, x: np.ndarray, weights: np.ndarray | None = None) -> Partition:
         """The recursive coordinate bisection of the grains at ``x`` (this
-        rank's part of them, (n, dim) [m]) over ``comm``'s ranks. Collective."""
+        rank's part of them, (n, dim) [m]) over ``comm``'s ranks, each cut
+        leaving each side its share of the grains' integer ``weights`` (n,)
+        (default 1 each: a share of the grains). Collective."""
         from gransuspension.grains.halo import allreduce
 
         x = np.asarray(x, dtype=float)
+        w = np.ones(len(x), dtype=np.int64) if weights is None else np.asarray(weights, dtype=np.int64)
         dim = x.shape[1]
         size = comm.size
         nodes: list[list[int]] = []
         cuts: list[float] = []
 
-        def split(lo: int, hi: int, pts: np.ndarray) -> int:
+        def split(lo: int, hi: int, pts: np.ndarray, wts: np.ndarray) -> int:
             if hi - lo == 1:
                 return -1 - lo
             mid = lo + (hi - lo) // 2
-            total = allreduce(comm, len(pts), "sum")
+            total = allreduce(comm, int(wts.sum()), "sum")
             ext_lo = np.min(pts, axis=0) if len(pts) else np.full(dim, np.inf)
             ext_hi = np.max(pts, axis=0) if len(pts) else np.full(dim, -np.inf)
             ext_lo = allreduce(comm, ext_lo, "min")
@@ -71,11 +75,13 @@ class Partition:
             else:
                 axis = int(np.argmax(ext_hi - ext_lo))
                 target = total * (mid - lo) // (hi - lo)
-                coord = np.sort(pts[:, axis])
+                order = np.argsort(pts[:, axis], kind="stable")
+                coord = pts[order, axis]
+                weight_below = np.concatenate([[0], np.cumsum(wts[order])])  # of the first k sorted grains
                 a, b = float(ext_lo[axis]), float(ext_hi[axis])
                 for _ in range(BISECTIONS):
                     c = 0.5 * (a + b)
-                    below = allreduce(comm, int(np.searchsorted(coord, c)), "sum")
+                    below = allreduce(comm, int(weight_below[np.searchsorted(coord, c)]), "sum")
                     if below < target:
                         a = c
                     else:
@@ -84,13 +90,12 @@ class Partition:
             k = len(nodes)
             nodes.append([axis, 0, 0])
             cuts.append(cut)
-            left = pts[pts[:, axis] < cut]
-            right = pts[pts[:, axis] >= cut]
-            nodes[k][1] = split(lo, mid, left)
-            nodes[k][2] = split(mid, hi, right)
+            below = pts[:, axis] < cut
+            nodes[k][1] = split(lo, mid, pts[below], wts[below])
+            nodes[k][2] = split(mid, hi, pts[~below], wts[~below])
             return k
 
-        split(0, size, x)
+        split(0, size, x, w)
         return cls(dim, size, np.array(nodes, dtype=np.int64).reshape(-1, 3), np.array(cuts))
 
     @classmethod
