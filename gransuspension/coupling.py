@@ -135,7 +135,7 @@ class Coupling:
     :mod:`~gransuspension.kernels`', the grain's own part
     :mod:`~gransuspension.selfinduced`', the drag law
     :mod:`~gransuspension.drag_law`'s, the argument checks
-    :mod:`~gransuspension.validation`'s and the forms the fluid's.
+    :mod:`~gransuspension.preflight`'s and the forms the fluid's.
 
     Parameters
     ----------

@@ -25,7 +25,7 @@ from gransuspension.validation import (
     check_path,
     check_coupling_options,
     check_time_step,
-    invalid,
+    described,
     shown,
 )
 
@@ -99,14 +99,14 @@ def check_coupling(grains, fluid, min_porosity, volume_factor, kernel, kernel_le
     )
     needs = "a FluidSolver built with varying_porosity=True, interaction=True and field_degree=1 on simplices"
     if fluid.porosity_old is None or fluid.drag_coefficient is None:
-        raise invalid("fluid", type(fluid).__name__, needs, "it has no varying porosity or no interaction terms")
+        raise described("fluid", type(fluid).__name__, needs, "it has no varying porosity or no interaction terms")
     mesh = fluid.mesh
     if grains.dim != fluid.gdim or mesh.topology.dim != fluid.gdim:
-        raise invalid("fluid", f"a {fluid.gdim}D mesh", f"a mesh of the grains' dimension ({grains.dim}D)")
+        raise described("fluid", f"a {fluid.gdim}D mesh", f"a mesh of the grains' dimension ({grains.dim}D)")
     if fluid.porosity.function_space.ufl_element().embedded_superdegree != 1:
-        raise invalid("fluid", "field_degree != 1", needs, "the coupling writes nodal DG1 fields")
+        raise described("fluid", "field_degree != 1", needs, "the coupling writes nodal DG1 fields")
     if mesh.topology.cell_type.name not in ("triangle", "tetrahedron"):
-        raise invalid("fluid", f"{mesh.topology.cell_type.name} cells", needs)
+        raise described("fluid", f"{mesh.topology.cell_type.name} cells", needs)
     if not np.array_equal(fluid.V.dofmap.list, fluid.Q.dofmap.list):
         raise RuntimeError("velocity and pressure P1 dofmaps differ")
 

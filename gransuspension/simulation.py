@@ -65,11 +65,6 @@ __all__ = ["RestartInfo", "Simulation", "SimulationError", "StepInfo"]
 logger = logging.getLogger("gransuspension")
 
 
-def _described(name: str, what: str, allowed: str, hint: str = "") -> _val.ValidationError:
-    """The ValidationError of a parameter whose value is described in words (``what``), not shown by repr."""
-    return _val.ValidationError([_val.Problem(name, what, allowed, hint)])
-
-
 class Simulation:
     """Run grains (and a fluid) through time.
 
@@ -233,7 +228,7 @@ class Simulation:
                                      kernel=kernel, kernel_length=kernel_length,
                                      self_induced=self_induced)  # fmt: skip
             if abs(fluid.t - grains.time) > 1e-12 * max(1.0, abs(grains.time)):
-                raise _described("fluid", f"at t={fluid.t!r} s", f"a fluid at the grains' time {grains.time!r} s")
+                raise _val.described("fluid", f"at t={fluid.t!r} s", f"a fluid at the grains' time {grains.time!r} s")
             if self.validate:
                 preflight.validate_in_mesh(self)
             self._mesh_box = self.coupling.mesh_nodes.bounds()
@@ -258,7 +253,7 @@ class Simulation:
         """Advance the scene by ``dt`` [s] > 0 (one fluid step)."""
         _val.number("dt", dt, 0, lo_open=True, unit="s")
         if self.grains.total_grains() == 0:
-            raise _described("grains", f"Grains({self.grains.dim}) with 0 grains", "at least one grain",
+            raise _val.described("grains", f"Grains({self.grains.dim}) with 0 grains", "at least one grain",
                                "the grain solver cannot step an empty scene")  # fmt: skip
         if self.validate and self._checked_dt is None:  # the first step; later, the guards watch
             for w in preflight.validate_time_step(self, dt):
@@ -287,7 +282,7 @@ class Simulation:
         if self.extra_forces is not None:
             extra = _val.real_array("extra_forces(simulation)", self.extra_forces(self), unit="N", finite=False)
             if extra.shape != (n, dim):
-                raise _described("extra_forces(simulation)", f"an array of shape {extra.shape}",
+                raise _val.described("extra_forces(simulation)", f"an array of shape {extra.shape}",
                                    f"an array of shape ({n}, {dim}) [N]")  # fmt: skip
         self._consistent = False
         fluid_info = coupling_info = None

@@ -47,6 +47,7 @@ __all__ = [
     "ValidationError",
     "check_coupling_options",
     "check_time_step",
+    "described",
     "shown",
     "check_path",
     "invalid",
@@ -164,6 +165,12 @@ def invalid(name: str, value, allowed: str, hint: str = "") -> ValidationError:
     """The :class:`ValidationError` (a ``ValueError``) naming a parameter, its
     value and what is allowed, to raise: ``raise invalid("dt", dt, "> 0 [s]")``."""
     return ValidationError([Problem(name, shown(value, 200), allowed, hint)])
+
+
+def described(name: str, what: str, allowed: str, hint: str = "") -> ValidationError:
+    """:func:`invalid` for a value given in words (``what``: "a 3D mesh", "Grains(2) with 0 grains"),
+    shown as it is rather than by its repr."""
+    return ValidationError([Problem(name, what, allowed, hint)])
 
 
 def number(

@@ -330,8 +330,18 @@ CASES = [
     ("tolerance string", solver(tolerance="1e-6"), VE, r"tolerance='1e-6': allowed a real number \[m\]"),
     ("gravity string", solver(gravity="9.81"), VE, r"gravity='9\.81': allowed real numbers"),
     # fluid
-    ("fluid density string", fluid(density="1000"), ValueError, r"density='1000': allowed a positive finite number"),
-    ("viscosity string", fluid(viscosity="1e-3"), ValueError, r"viscosity='1e-3': allowed a positive finite number"),
+    (
+        "fluid density string",
+        fluid(density="1000"),
+        ValueError,
+        r"density='1000': allowed a finite number > 0 \[kg/m\^3\]; numbers are not read from text",
+    ),
+    (
+        "viscosity string",
+        fluid(viscosity="1e-3"),
+        ValueError,
+        r"viscosity='1e-3': allowed a finite number > 0 \[Pa s\]; numbers are not read from text",
+    ),
     (
         "mesh without groups",
         mesh_without_groups,

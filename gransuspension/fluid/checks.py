@@ -3,32 +3,20 @@
 One job, on top of :mod:`gransuspension.validation` (whose
 :class:`~gransuspension.validation.ValidationError`, a ``ValueError``, names
 the parameter, its value and what is allowed): :func:`check_arguments` for
-:class:`~gransuspension.fluid.FluidSolver`'s arguments, :func:`positive` for
-a number > 0 (the time step), :func:`check_fields` for the porosity and the
+:class:`~gransuspension.fluid.FluidSolver`'s arguments, :func:`check_fields` for the porosity and the
 drag coefficient the coupling wrote (collective: every rank sees the same
 answer).
 """
 
 from __future__ import annotations
 
-import numbers
 
 import numpy as np
 from mpi4py import MPI
 
-from gransuspension.validation import invalid, real_array
+from gransuspension.validation import invalid, number, real_array
 
-__all__ = ["check_arguments", "check_fields", "positive"]
-
-
-def positive(name: str, value) -> float:
-    """``value`` as a float > 0 and finite, or a ValidationError naming ``name`` (never read from text)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise invalid(name, value, "a positive finite number", "numbers are not read from text")
-    x = float(value)
-    if not (np.isfinite(x) and x > 0):
-        raise invalid(name, value, "a positive finite number")
-    return x
+__all__ = ["check_arguments", "check_fields"]
 
 
 def check_arguments(gdim: int, *, density, viscosity, gravity, field_degree, solver, solvers, time_scheme,
@@ -37,8 +25,8 @@ def check_arguments(gdim: int, *, density, viscosity, gravity, field_degree, sol
     docstring gives their meaning) for a mesh of ``gdim`` dimensions;
     ``solvers`` and ``time_schemes`` the names allowed. Returns the density
     [kg/m^3], the viscosity [Pa s] and the gravity (gdim,) [m/s^2] as numbers."""
-    rho = positive("density", density)
-    eta = positive("viscosity", viscosity)
+    rho = number("density", density, 0, lo_open=True, unit="kg/m^3")
+    eta = number("viscosity", viscosity, 0, lo_open=True, unit="Pa s")
     if field_degree not in (0, 1) or isinstance(field_degree, bool):
         raise invalid("field_degree", field_degree, "0 or 1")
     if solver != "auto" and solver not in solvers:

@@ -39,7 +39,8 @@ import dolfinx
 import dolfinx.fem.petsc
 from gransuspension.fluid import diagnostics
 from gransuspension.fluid.boundaries import BoundaryConditions
-from gransuspension.fluid.checks import check_arguments, check_fields, positive
+from gransuspension.fluid.checks import check_arguments, check_fields
+from gransuspension.validation import number
 from gransuspension.fluid.linear import LINEAR_SOLVERS, LinearSolver, make_linear_solver
 from gransuspension.fluid.output import FluidOutput
 from gransuspension.fluid.stepforms import JIT_OPTIONS, StepForms, compile_form
@@ -371,7 +372,7 @@ class FluidSolver:
         Raises ValueError on a bad dt or porosity (before assembly) and
         RuntimeError when the linear solver does not converge.
         """
-        dt = positive("dt", dt)
+        dt = number("dt", dt, 0, lo_open=True, unit="s")
         check_fields(self)
         self.dt.value = dt
         t_new = self.t + dt
