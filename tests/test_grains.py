@@ -9,6 +9,7 @@ import pytest
 
 from gransuspension import Boundaries, GrainSolver, Grains
 from gransuspension.grains import nscd
+from gransuspension.grains.boundaries import KIND_GRAIN
 from gransuspension.grains.anderson import REGION_BELOW
 from gransuspension.validation import ValidationError
 
@@ -608,36 +609,55 @@ def test_the_region_meets_eq15_in_fewer_solves_on_a_flowing_3d_state():
 @pytest.mark.parametrize("dim", [2, 3])
 def test_static_pile_wall_loads_agree_between_solvers(dim):
     """A column settled at rest, then 20 steps with each solver (queue,
-    Anderson, APGD) from the same state: the loads on every wall agree to
-    within what zeta allows. A
-    converged step leaves each contact's normal velocity within zeta/h of
-    the exact one, so a load on a wall with k contacts may differ by k m_max
-    zeta / h^2 (here 1e-3 of the weight per contact)."""
+    Anderson, APGD) from the same state.
+
+    What the physics fixes: at rest the boundaries together carry the
+    weight. A converged step leaves each contact's normal velocity within
+    zeta/h of the exact one, so the total load may differ from the weight
+    by k m_max zeta / h^2 over the k boundary contacts (besides the small
+    acceleration of a pile at rest, bounded by the same).
+
+    What it does not fix: the split between floor and walls. The column is
+    hyperstatic with friction, its impulses indeterminate; the wall friction
+    the solve mobilises depends on the iterations it makes. Measured here:
+    the queue at zeta/2 against itself at zeta moves each wall's load by
+    15-20 % in 3D (8e-4 to 1e-3 N on 5-7e-3 N, 500 times k m zeta/h^2). So
+    each solver's wall loads are compared with the queue's within that
+    spread, measured in the same run: the solvers differ from the queue by
+    no more than the queue differs from itself when its tolerance halves."""
     zeta, h = 1e-8, 1e-3
     g, b = column_of_grains(dim, n_side=6 if dim == 2 else 4, n_layers=12 if dim == 2 else 8)
     s = GrainSolver(g, b, gravity=-G * unit(dim, dim - 1), friction=0.3, tolerance=zeta, solver="queue")
     for _ in range(300):
         s.step(h)
-    loads = {}
-    for solver in ("queue", "anderson", "apgd"):
+    loads, counts = {}, {}
+    for solver, tol in (("queue", zeta), ("queue", zeta / 2), ("anderson", zeta), ("apgd", zeta)):
         s2 = copy.deepcopy(s)
         s2.solver = solver
+        s2.tolerance = tol
         total = {grp.name: np.zeros(dim) for grp in s2.boundaries.groups}
         for _ in range(20):
             rep = s2.step(h)
             assert rep.converged
             for name in total:
                 total[name] += s2.boundaries.force(name)
-        loads[solver] = {name: v / 20 for name, v in total.items()}
-        counts = {grp.name: int(np.count_nonzero(s2.contacts.group == i)) for i, grp in enumerate(s2.boundaries.groups)}
+        loads[solver, tol] = {name: v / 20 for name, v in total.items()}
+        counts[solver, tol] = int(np.count_nonzero(s2.contacts.kind != KIND_GRAIN))
     weight = float(np.sum(g.m)) * G
-    floor = loads["queue"][f"wall_{'yz'[dim - 2]}min"]
+    queue = loads["queue", zeta]
+    floor = queue[f"wall_{'yz'[dim - 2]}min"]
     assert abs(floor[dim - 1]) > 0.3 * weight  # the floor carries the column (the walls carry the rest by friction)
     bound = float(g.m.max()) * zeta / h**2
+    for key, load in loads.items():
+        carried = sum(load.values())
+        expected = -weight * unit(dim, dim - 1)  # the force on the boundaries: down
+        assert np.abs(carried - expected).max() <= 2 * counts[key] * bound, (key, carried, expected)
+    spread = max(np.abs(loads["queue", zeta / 2][n] - queue[n]).max() for n in queue)
+    assert spread > 0.0
     for solver in ("anderson", "apgd"):
-        for name in loads["queue"]:
-            diff = np.abs(loads[solver][name] - loads["queue"][name]).max()
-            assert diff <= max(counts[name], 1) * bound, (solver, name, diff, counts[name] * bound)
+        for name in queue:
+            diff = np.abs(loads[solver, zeta][name] - queue[name]).max()
+            assert diff <= spread, (solver, name, diff, spread)
 
 
 def test_numbers_are_not_read_from_text_and_an_empty_set_steps():

@@ -416,7 +416,7 @@ class Boundaries:
                 offsets[g + 1] = offsets[g] + 1
                 continue
             nodes = self.entity_nodes[sel]
-            lo, hi = _entity_boxes(self.points, nodes)
+            lo, hi = entity_boxes(self.points, nodes)
             lo -= reach
             hi += reach
             glo, ghi = lo.min(axis=0), hi.max(axis=0)
@@ -444,7 +444,9 @@ class Boundaries:
 
 
 @nb.njit(cache=True)
-def _entity_boxes(points, nodes):
+def entity_boxes(points, nodes):
+    """Bounding box (lo, hi), each (E, dim) [m], of each entity's nodes
+    (``nodes`` padded with -1) at ``points``."""
     n, dim = nodes.shape[0], points.shape[1]
     lo = np.full((n, dim), np.inf)
     hi = np.full((n, dim), -np.inf)

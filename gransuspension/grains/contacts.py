@@ -20,7 +20,14 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from gransuspension.grains.boundaries import KIND_GRAIN, KIND_PLANE, KIND_SEGMENT, KIND_TRIANGLE, KIND_VERTEX
+from gransuspension.grains.boundaries import (
+    entity_boxes,
+    KIND_GRAIN,
+    KIND_PLANE,
+    KIND_SEGMENT,
+    KIND_TRIANGLE,
+    KIND_VERTEX,
+)
 from gransuspension.grains.neighbours import cell_list
 
 __all__ = ["detect_contacts", "warm_start", "contact_gaps"]
@@ -143,6 +150,7 @@ def _detect(
     for i in range(n_grains):
         rmax = max(rmax, r[i])
     lo, h, dims, start, order, cell = cell_list(x, 2.0 * rmax + alert)
+    elo, ehi = entity_boxes(points, entity_nodes)
     ca = np.empty(capacity, dtype=np.int64)
     cc = np.empty(capacity, dtype=np.int64)
     ck = np.empty(capacity, dtype=np.int64)
@@ -227,8 +235,17 @@ def _detect(
                 if not inside:
                     continue
                 base = grid_offsets[g] + cidx
+                reach = ra + alert
                 for s in range(grid_start[base], grid_start[base + 1]):
                     e = grid_entity[s]
+                    # the entity's box grown by r + alert: outside it the gap is above alert (exact rejection)
+                    far = False
+                    for k in range(dim):
+                        if p[k] < elo[e, k] - reach or p[k] > ehi[e, k] + reach:
+                            far = True
+                            break
+                    if far:
+                        continue
                     gap = _entity_gap(p, ra, entity_kind[e], e, entity_nodes, points, nrm)
                     if gap < alert and nb_ >= buffer:
                         nb_ += 1
