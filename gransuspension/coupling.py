@@ -86,7 +86,7 @@ import dolfinx
 import ufl
 
 from gransuspension.drag_law import drag_coefficient
-from gransuspension.kernels import KERNELS, SpreadingKernel
+from gransuspension.kernels import KERNELS, SpreadingKernel, grain_sums, sum_over_ranks
 from gransuspension.nodal import NodalMesh, partition_of_unity
 from gransuspension.selfinduced import OwnPart
 from gransuspension.preflight import check_coupling
@@ -353,8 +353,7 @@ class Coupling:
         d = 2.0 * gr.r[act] * self.volume_factor ** (1.0 / self.dim)
         if si is not None:
             w = self.node_weights
-            overlap = self._row_sums(np.bincount(w.grain, weights=w.weight**2 / self.nodal_volume[w.node],
-                                                 minlength=self._n_rows()))  # fmt: skip
+            overlap = self._row_sums(grain_sums(w.grain, w.weight**2 / self.nodal_volume[w.node], self._n_rows()))
             phi_k, v_self, slip_factor, factor = si.own_part(
                 act, dt, phi_k, v_k, gr.u, overlap, self.fluid_volume(act), beta, rho, eta,
                 lambda slip, phi: drag_coefficient(d, slip, phi, rho, eta, self.dim))  # fmt: skip
@@ -539,11 +538,7 @@ class Coupling:
         return orig, bary
 
     def _sum_over_ranks(self, a: np.ndarray) -> np.ndarray:  # of values only a grain's handling rank holds
-        if self.comm.size == 1:
-            return a.copy()
-        out = np.empty_like(a)
-        self.comm.Allreduce(np.ascontiguousarray(a), out, op=MPI.SUM)
-        return out
+        return sum_over_ranks(self.comm, a)
 
     def state_dict(self) -> dict:
         """The coupling's state between steps, the same on every rank

@@ -71,7 +71,9 @@ support shorter than a cell would miss the grain's own nodes).
 weighs the nodes it owns (smooth) or the cells it owns (exact, cell), ghost nodes
 included for the cells' vertices; the coupling adds the ghosts' shares to their
 owners (``scatter_reverse``), and every rank's partial sums of a grain's weights
-and samples are summed by one allreduce over the grains (N,) per quantity: a
+and samples are summed by one allreduce over the grains (N,) per quantity
+(float64 on every rank, a rank that no grain's support reaches included:
+:func:`grain_sums`, :func:`sum_over_ranks`): a
 support may reach nodes several ranks away, beyond the one-cell ghost layer, so
 no halo of nodes is needed and the result does not depend on the partition
 (besides round-off).
@@ -88,7 +90,7 @@ from mpi4py import MPI
 
 from gransuspension.validation import invalid, number, optional_number
 
-__all__ = ["KERNELS", "NodeWeights", "SpreadingKernel", "smooth_peak_solid_fraction"]
+__all__ = ["KERNELS", "NodeWeights", "SpreadingKernel", "grain_sums", "smooth_peak_solid_fraction", "sum_over_ranks"]
 
 #: The kernels a user can choose (module docstring).
 KERNELS = ("cell", "exact", "smooth")
@@ -126,6 +128,29 @@ class NodeWeights(typing.NamedTuple):
         out = np.zeros((n_grains, vals.shape[1]))
         _scatter_add(self.grain, self.node, self.weight, vals, out)
         return out
+
+
+def grain_sums(grain: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """(n,) float64: each grain's sum of the entries ``values`` (nnz,) of the
+    grains ``grain`` (nnz,) int, 0 for the grains without entries.
+
+    Always float64, also without entries: ``np.bincount`` of no entries is
+    int64 whatever its weights, and an int64 array beside the other ranks'
+    float64 ones in one sum-allreduce mixed MPI datatypes (each rank's buffer
+    declares its own): the sums came out as garbage (~1e297 on 4 ranks, two of
+    them without kernel entries), hence weights of ~1e-304 and a self-overlap of 0.
+    """
+    return np.bincount(grain, weights=values, minlength=n).astype(np.float64, copy=False)
+
+
+def sum_over_ranks(comm, a: np.ndarray) -> np.ndarray:
+    """A new float64 array: each entry of ``a`` summed over the ranks of
+    ``comm`` (collective). The buffers are float64 on every rank whatever
+    ``a``'s dtype (:func:`grain_sums`: an MPI datatype inferred per rank can differ)."""
+    a = np.array(a, dtype=np.float64, order="C", copy=True)
+    if comm.size > 1:
+        comm.Allreduce(MPI.IN_PLACE, [a, MPI.DOUBLE], op=MPI.SUM)
+    return a
 
 
 def _columns(a: np.ndarray) -> np.ndarray:
@@ -270,22 +295,14 @@ class SpreadingKernel:
             grain = np.repeat(live[g], 3)
             node = self._cell_nodes[c].ravel()
             raw = w.ravel()
-        norm = self._total(total, np.bincount(grain, weights=raw, minlength=n))
+        norm = self._total(total, grain_sums(grain, raw, n))
         if self.kind == "exact":
             keep = raw > 0
             grain, node, raw = grain[keep], node[keep], raw[keep]
         return NodeWeights(grain, node, _normalised(grain, raw, norm))
 
     def _total(self, total, a: np.ndarray) -> np.ndarray:
-        return _sum(self.comm, a) if total is None else total(a)
-
-
-def _sum(comm, a: np.ndarray) -> np.ndarray:
-    if comm.size == 1:
-        return a
-    out = np.empty_like(a)
-    comm.Allreduce(np.ascontiguousarray(a), out, op=MPI.SUM)
-    return out
+        return sum_over_ranks(self.comm, a) if total is None else total(a)
 
 
 class _Grid:

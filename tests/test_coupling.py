@@ -491,3 +491,20 @@ def test_a_bed_flushed_by_fluid_has_the_pressure_gradient_of_the_drag_law():
     # the bed's ends are smoothed over a kernel length, where the convex drag law gives less: the whole drop
     # falls below the balance of the mean porosity, never above it
     assert 0.8 * run.pressure_drop_eq19 < run.pressure_drop < run.pressure_drop_eq19
+
+
+def test_per_grain_sums_are_float_without_entries():
+    """A rank whose nodes no grain's kernel reaches has no entries: its per-grain
+    sums are float64 zeros (np.bincount alone gives int64 there, which in a
+    sum-allreduce beside float64 buffers made garbage: the 4-rank pile of
+    tests/test_immersed_mpi.py), and the sum over the ranks is float64 whatever it is given."""
+    from mpi4py import MPI
+
+    from gransuspension.kernels import grain_sums, sum_over_ranks
+
+    none = grain_sums(np.zeros(0, dtype=np.int64), np.zeros(0), 3)
+    assert none.dtype == np.float64 and np.array_equal(none, np.zeros(3))
+    some = grain_sums(np.array([2, 0, 2]), np.array([0.25, 1.0, 0.5]), 3)
+    assert np.array_equal(some, [1.0, 0.0, 0.75])
+    total = sum_over_ranks(MPI.COMM_SELF, np.arange(3))
+    assert total.dtype == np.float64 and np.array_equal(total, [0.0, 1.0, 2.0])

@@ -2,8 +2,10 @@
 
 tests/mpi/immersed_distributed.py runs an immersed pile (80 grains in contact on
 the floor of a closed 2D box of fluid, slumping under gravity tilted sideways)
-twice on 2 ranks, and on 3 (oversubscribed here: correctness only; the
-fluid's partition then leaves one rank without grains): grains replicated and distributed. The identities of
+twice on 2 ranks, and on 3 and 4 (oversubscribed here: correctness only; the
+fluid's partition then leaves one rank (3) or two (4) without grains, on 4 also
+without any kernel entry): grains replicated and distributed. On 4 ranks the
+replicated run is the 1-rank one to round-off. The identities of
 the coupling hold across the ranks to round-off, a grain migrates between the
 ranks with its state, and the two runs agree to the contact tolerance: the
 fluid fields the grains see are bit for bit the same (the coupling's sums add
@@ -28,21 +30,39 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("ranks", [2, 3])
-def test_immersed_pile_distributed_agrees_with_replicated(tmp_path, ranks):
-    mpirun = Path(sys.executable).parent / "mpirun"
-    out = tmp_path / "pile.json"
-    cmd = [
-        str(mpirun),
-        "-n",
-        str(ranks),
-        sys.executable,
-        str(ROOT / "tests" / "mpi" / "immersed_distributed.py"),
-        str(out),
-    ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    r = json.loads(out.read_text())
+@pytest.fixture(scope="module")
+def pile(tmp_path_factory):
+    """``pile(ranks)``: tests/mpi/immersed_distributed.py's results on ``ranks``
+    ranks (through mpirun; 1: the script alone), each run once per module."""
+    runs = {}
+
+    def run(ranks: int) -> dict:
+        if ranks not in runs:
+            out = tmp_path_factory.mktemp(f"pile{ranks}") / "pile.json"
+            mpirun = [] if ranks == 1 else [str(Path(sys.executable).parent / "mpirun"), "-n", str(ranks)]
+            cmd = [*mpirun, sys.executable, str(ROOT / "tests" / "mpi" / "immersed_distributed.py"), str(out)]
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+            assert proc.returncode == 0, proc.stdout + proc.stderr
+            runs[ranks] = json.loads(out.read_text())
+        return runs[ranks]
+
+    return run
+
+
+def assert_identities(run: dict) -> None:
+    """The coupling's identities over the ranks, to round-off: every grain's kernel
+    weights sum to 1 (its volume spread exactly; a sum of ~20 weights, < 50 ulp),
+    the spread volume is the grains', the fluid gets minus the grains' drag."""
+    on_grains, on_fluid = np.array(run["on_grains"]), np.array(run["on_fluid"])
+    assert run["grains_summed"] == 80 and run["unity_error"] < 50 * np.finfo(float).eps, run["unity_error"]
+    assert run["spread"] == pytest.approx(run["volume"], rel=1e-12)
+    assert np.linalg.norm(on_grains) > 0
+    assert np.allclose(on_fluid, -on_grains, rtol=0, atol=1e-12 * np.abs(on_grains).max())
+
+
+@pytest.mark.parametrize("ranks", [2, 3, 4])
+def test_immersed_pile_distributed_agrees_with_replicated(pile, ranks):
+    r = pile(ranks)
     rep, dist = r["replicated"], r["distributed"]
     zeta = r["zeta"]
     assert rep["converged"] and dist["converged"]
@@ -58,14 +78,31 @@ def test_immersed_pile_distributed_agrees_with_replicated(tmp_path, ranks):
     for sent, weighed, _ in dist["ghosts"]:
         assert 0 < weighed <= sent <= 1.25 * weighed, (sent, weighed)
     # each step converged to zeta: 12 steps, a few zeta each (measured on 2 ranks: median 0.07 zeta, largest
-    # 1.4 zeta; on 3: 0.14 and 1.3)
+    # 1.4 zeta; on 3: 0.14 and 1.3; on 4: 0.07 and 1.35)
     diff = np.linalg.norm(xd - xr, axis=1)
     assert np.median(diff) < 10 * zeta and diff.max() < 100 * zeta, (np.median(diff), diff.max())
-    for run in (rep, dist):  # the coupling's identities over the ranks
-        on_grains, on_fluid = np.array(run["on_grains"]), np.array(run["on_fluid"])
-        assert run["spread"] == pytest.approx(run["volume"], rel=1e-12)
-        assert np.linalg.norm(on_grains) > 0
-        assert np.allclose(on_fluid, -on_grains, rtol=0, atol=1e-12 * np.abs(on_grains).max())
+    for run in (rep, dist):
+        assert_identities(run)
+
+
+def test_four_ranks_replicated_pile_is_the_one_rank_pile(pile):
+    """The replicated grains on 4 ranks, two of which hold no kernel entry at
+    all (their nodes out of every grain's reach: once summed as int64 beside
+    the others' float64, which made a grain's weights ~1e-304 and its drag
+    NaN at step 1), against 1 rank: every rank solves the same contacts with
+    the same forces and the fluid's LU does not depend on the partition, so
+    the runs differ by round-off only (measured: positions 1e-9 zeta apart,
+    drag 1e-14 relative). Bounds: positions within zeta, the contact tolerance
+    (a sweep count tipped by round-off moves a grain by up to it), and the
+    drag within zeta / h (its change over such a move, h the 3 mm cells)."""
+    one, four = pile(1), pile(4)
+    zeta, h = one["zeta"], 3e-3
+    a, b = one["replicated"], four["replicated"]
+    assert a["converged"] and b["converged"] and a["ids"] == b["ids"]
+    assert np.abs(np.array(a["x"]) - np.array(b["x"])).max() < zeta
+    assert np.allclose(b["on_grains"], a["on_grains"], rtol=zeta / h, atol=0)
+    for run in (a, b):
+        assert_identities(run)
 
 
 def test_one_rank_distributed_grains_in_a_fluid_are_the_replicated_ones():

@@ -12,7 +12,8 @@ positions by grain id, the distributed run's owner changes (grains that
 migrated), its coupling ghosts (sent, and those with weights on their rank)
 and contact ghosts, and the coupling's identities at
 the end (the grains' volume against the spread one, the fluid's drag against
-minus the grains', summed over the ranks).
+minus the grains', summed over the ranks; each grain's kernel weights summed
+over the ranks, which must be 1 for every grain: the volume is spread exactly).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from mpi4py import MPI
 
 from gransuspension import Boundaries, Grains, GrainSolver
 from gransuspension.grains import DistributedGrainSolver
+from gransuspension.kernels import grain_sums
 from gransuspension.scenes import fluid_box
 from gransuspension.simulation import Simulation
 
@@ -65,7 +67,11 @@ def identities(sim) -> dict:
     fluid.step(DT)
     n_own = fluid.Q.dofmap.index_map.size_local
     solid = cp.spread(cp.fluid_volume())
+    w = cp.node_weights
+    unity = cp._row_sums(grain_sums(w.grain, w.weight, cp._n_rows()))  # each grain's (own, distributed) sum
     return {
+        "unity_error": comm.allreduce(float(np.abs(unity - 1.0).max(initial=0.0)), op=MPI.MAX),
+        "grains_summed": int(sim.grains._reduce(unity.size, "sum")),  # replicated: every grain on every rank
         "volume": sim.grains._reduce(float(sim.grains.grains.volume.sum()), "sum"),  # distributed: over the ranks
         "spread": comm.allreduce(float((cp.nodal_volume[:n_own] * solid[:n_own]).sum())),
         "on_fluid": comm.allreduce(cp.fluid_drag()).tolist(),
