@@ -3,8 +3,9 @@
     python benchmarks/rest.py --dim 3 --t-rest 5      # the paper's 5 s rest, 6.6k spheres
 
 At the end of the rest (zeta = 1e-6 m): the largest overlap [m and zeta], the
-kinetic energy of the free grains [J (2D: J/m)], the load on the bed and the
-CPU time. Today's behaviour is ``queue`` without a limit (``overlap_limit =
+kinetic energy of the free grains [J (2D: J/m)] at the end and its median and
+largest value over the last second (one step's value is noisy: a slip anywhere in
+the pile shows in it), and the CPU time. Today's behaviour is ``queue`` without a limit (``overlap_limit =
 inf``). Written to ``benchmarks/results/rest.json`` with the commit and date.
 """
 
@@ -17,6 +18,13 @@ import numpy as np
 
 from flow import CONFIGS, SIZES, stamp
 from gransuspension.scenes import channel_scene
+
+
+def kinetic_energy(gr) -> float:
+    """Kinetic energy [J (2D: J/m)] of the free grains ``gr``, translation and rotation."""
+    free = ~gr.fixed
+    ke = 0.5 * float(np.sum(gr.m[free] * np.sum(gr.u[free] ** 2, axis=1)))
+    return ke + 0.5 * float(np.sum(gr.inertia[free] * np.sum(gr.omega.reshape(gr.n, -1)[free] ** 2, axis=1)))
 
 
 def main():
@@ -35,22 +43,24 @@ def main():
         sc = channel_scene(a.dim, t_rest=a.t_rest, t_flow=1.0, tolerance=a.tolerance, progress_every=0, **size)
         sc.solver.solver = solver
         sc.solver.set_overlap_limit(limit)
-        overlaps = []
+        overlaps, energies = [], []
+
+        def record(s, info, o=overlaps, e=energies):
+            o.append(info.grains.max_overlap)
+            e.append(kinetic_energy(s.grains))
+
         tic = time.process_time()
-        sc.run(
-            t_end=a.t_rest - 0.5 * sc.params["dt"],
-            callback=lambda s, info, o=overlaps: o.append(info.grains.max_overlap),
-        )
+        sc.run(t_end=a.t_rest - 0.5 * sc.params["dt"], callback=record)
         cpu = time.process_time() - tic
         gr = sc.grains
-        free = ~gr.fixed
-        ke = 0.5 * float(np.sum(gr.m[free] * np.sum(gr.u[free] ** 2, axis=1)))
-        ke += 0.5 * float(np.sum(gr.inertia[free] * np.sum(gr.omega.reshape(gr.n, -1)[free] ** 2, axis=1)))
-        ov = np.array(overlaps)
+        ov, ke_steps = np.array(overlaps), np.array(energies)
+        last = max(1, int(round(1.0 / sc.params["dt"])))
         case = {"config": name, "solver": solver, "overlap_limit": sc.solver.overlap_limit, "dim": a.dim,
                 "n_grains": int(gr.n), "t_rest": a.t_rest, "tolerance": a.tolerance,
                 "max_overlap_end": float(ov[-1]), "max_overlap_end_over_zeta": float(ov[-1] / a.tolerance),
-                "max_overlap_last_second": float(ov[-1000:].max()), "kinetic_energy_end": ke, "cpu_seconds": cpu}  # fmt: skip
+                "max_overlap_last_second": float(ov[-last:].max()), "kinetic_energy_end": float(ke_steps[-1]),
+                "kinetic_energy_median_last_second": float(np.median(ke_steps[-last:])),
+                "kinetic_energy_max_last_second": float(ke_steps[-last:].max()), "cpu_seconds": cpu}  # fmt: skip
         print(case, flush=True)
         cases.append(case)
     out = dict(st, cases=cases)
