@@ -16,17 +16,23 @@ MigFlow's finest run, our time interpolated on the log-log curve of our error
 against our CPU time (``time_ratio_found``: "interpolated"; "bound" when all our
 runs are more accurate: our cheapest time, an upper bound; "extrapolated" along
 the last segment when none is); ``order``: the slope of log(error) against
-log(h), h = vertices^(-1/dim), between the two finest runs.
+log(h), h = vertices^(-1/dim), between the two finest meshes of the smallest
+time step run on at least two meshes.
 
-Our fluid runs with its default time scheme (BDF2, forms/vans.py); on the unsteady
-cases also with implicit Euler (the entries' ``ours_euler``, MigFlow's scheme),
-not used for the ratios.
+Our fluid runs with its default time scheme (BDF2, forms/vans.py); on DFG 2D-2
+also with implicit Euler (the entries' ``ours_euler``, MigFlow's scheme), not
+used for the ratios.
+
+DFG 2D-3's inflow depends on time (dfg_case.inflow_factor): each code's inlet
+velocity is set at every step's new time (ours: the VelocityInlet callable;
+MigFlow: its boundary callbacks, evaluated at each implicit_euler step).
 
 Writes benchmarks/results/accuracy.json and accuracy.png.
 Usage: .venv/bin/python benchmarks/accuracy.py [--quick | --reanalyse | --cases "DFG 2D-2,DFG 3D-1Z"]
-(``--reanalyse``: the orders and ratios again from the stored runs; ``--cases``:
-run only these benchmarks and replace their entries in the stored file, each
-entry stamped with the commit it was measured on.)
+(``--reanalyse``: the orders and ratios again from the stored runs; ``--cases``
+(or ``--only``): run only these benchmarks and replace their entries in the
+stored file, the others kept; each entry stamped with the commit and date it
+was measured on, the file's top-level stamp the latest run's.)
 Timings: 2 CPU cores shared with other jobs: the ratios, measured in the same
 run, are what to read.
 """
@@ -57,13 +63,18 @@ if not MIGFLOW_PY.exists():
 #: case -> ([(mesh, dt [s]), ...], end time [s], our solver); mesh: the mesh size far
 #: from the cylinder [m] (2D, meshes.dfg_2d) or the scale of :func:`mesh_3d` (3D),
 #: stored as each run's "h".
-#: Sized for 2 shared cores (the finest 2D mesh 18k vertices).
+#: Sized for 2 shared cores (the finest 2D mesh 18k vertices). DFG 2D-3: three
+#: meshes at dt = 0.01 s (the order between the two finest) and the finest at
+#: dt = 0.005 s too.
 PLAN = {
     "DFG 2D-1": ([(0.04, 1.0), (0.02, 1.0), (0.01, 1.0)], 200.0, "lu"),
     "DFG 3D-1Z": ([(1.25, 1.0), (1.0, 1.0), (0.8, 1.0)], 120.0, "lu"),
     "DFG 2D-2": ([(0.02, 0.01), (0.02, 0.005), (0.01, 0.005)], 8.0, "lu"),
+    "DFG 2D-3": ([(0.04, 0.01), (0.02, 0.01), (0.01, 0.01), (0.01, 0.005)], 8.0, "lu"),
 }
 QUICK = {"DFG 2D-1": ([(0.04, 1.0), (0.02, 1.0)], 200.0, "lu")}
+#: the cases also run with our implicit Euler (``ours_euler``)
+EULER = {"DFG 2D-2"}
 
 
 def mesh_3d(scale: float) -> dict:
@@ -121,10 +132,13 @@ def interpolate_time(runs: list[dict], error: float) -> tuple[float | None, str]
 
 
 def order(runs: list[dict], dim: int) -> float | None:
+    """The observed order between the two finest meshes of the smallest time step
+    run on at least two meshes; None without one."""
     ok = [r for r in runs if r["rel_error"]]
-    if len(ok) < 2:
+    steps = [dt for dt in sorted({r["dt"] for r in ok}) if len({r["vertices"] for r in ok if r["dt"] == dt}) > 1]
+    if not steps:
         return None
-    a, b = sorted(ok, key=lambda r: r["vertices"])[-2:]
+    a, b = sorted((r for r in ok if r["dt"] == steps[0]), key=lambda r: r["vertices"])[-2:]
     if a["rel_error"] <= 0 or b["rel_error"] <= 0 or a["vertices"] == b["vertices"]:
         return None
     return float(np.log(a["rel_error"] / b["rel_error"]) / np.log((b["vertices"] / a["vertices"]) ** (1 / dim)))
@@ -181,7 +195,7 @@ def main(quick: bool = False, only: list[str] | None = None) -> dict:
             m = run_json(
                 [str(MIGFLOW_PY), str(HERE / "dfg_migflow.py"), case, str(path), str(dt), str(end)], timeout=3600
             )
-            e = None if c["steady"] else run_json(ours + ["euler"], timeout=3600)
+            e = run_json(ours + ["euler"], timeout=3600) if case in EULER else None
             print(f"  ours: {o}\n  migflow: {m}\n  ours (euler): {e}", flush=True)
             for name, r in (("ours", o), ("migflow", m), ("ours_euler", e)):
                 if r is not None:
@@ -245,7 +259,8 @@ def plot(cases: list[dict], path: Path) -> None:
 if __name__ == "__main__":
     if "--reanalyse" in sys.argv:
         reanalyse()
-    elif "--cases" in sys.argv:
-        main(only=[c.strip() for c in sys.argv[sys.argv.index("--cases") + 1].split(",")])
+    elif "--cases" in sys.argv or "--only" in sys.argv:
+        flag = "--cases" if "--cases" in sys.argv else "--only"
+        main(only=[c.strip() for c in sys.argv[sys.argv.index(flag) + 1].split(",")])
     else:
         main(quick="--quick" in sys.argv)

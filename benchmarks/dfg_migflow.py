@@ -3,7 +3,10 @@
 
 Usage: dfg_migflow.py CASE MESH.msh DT END_TIME
 The inlet as MigFlow's own examples set it: an open boundary with the inflow
-velocity (the fluid enters through it) and a strong velocity condition; no slip
+velocity (the fluid enters through it) and a strong velocity condition, both
+callbacks of x alone that MigFlow evaluates at every implicit_euler step (when
+it applies the boundary conditions and assembles): a time-dependent inflow
+reads the step's new time from a variable the loop sets before the step; no slip
 on "wall" and "cylinder" (strong), open outlet p = 0. Stopping and output as
 benchmarks/dfg_ours.py, forces by the same benchmarks/p1_forces.py.
 """
@@ -35,7 +38,8 @@ def run(case: str, mesh_path: str, dt: float, end: float) -> dict:
     with contextlib.redirect_stdout(io.StringIO()):
         f.load_msh(mesh_path)
     u_in = dfg_case.inflow(case)
-    inflow = [lambda x: u_in(x.T)] + [0.0] * (dim - 1)
+    clock = {"t": 0.0}  # the step's new time [s]: MigFlow calls the callbacks with x only, once per step
+    inflow = [lambda x: u_in(x.T, clock["t"])] + [0.0] * (dim - 1)
     f.set_open_boundary("inlet", velocity=inflow)
     f.set_strong_boundary("inlet", velocity=inflow)
     zero = [0.0] * dim
@@ -52,6 +56,7 @@ def run(case: str, mesh_path: str, dt: float, end: float) -> dict:
     series, cpu, steps, change = [], 0.0, 0, np.inf
     v_old = f.velocity().copy()
     for n in range(int(round(end / dt))):
+        clock["t"] = (n + 1) * dt
         tic = time.process_time()
         with contextlib.redirect_stdout(io.StringIO()):
             f.implicit_euler(dt)

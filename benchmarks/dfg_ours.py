@@ -1,8 +1,10 @@
 """Our fluid on a DFG benchmark (benchmarks/dfg_case.py), one process, one thread.
 
 Usage: dfg_ours.py CASE MESH.msh DT END_TIME [SOLVER [PETSC_OPTIONS_JSON [TIME_SCHEME]]]
-Steady cases stop when the largest nodal velocity change of a step is below
-1e-10 of the largest velocity (or at END_TIME); unsteady ones run to END_TIME.
+The inlet velocity is the case's inflow at each step's new time (a
+VelocityInlet callable, called once per step). Steady cases stop when the
+largest nodal velocity change of a step is below 1e-10 of the largest velocity
+(or at END_TIME); unsteady ones run to END_TIME.
 Prints one JSON line: CPU seconds of the steps (process time), steps, the
 benchmark's quantities (benchmarks/p1_forces.py from the nodal fields).
 """
@@ -38,7 +40,7 @@ def run(
 
     def velocity(x, t):
         out = np.zeros((dim, x.shape[1]))
-        out[0] = u_in(x)
+        out[0] = u_in(x, t)  # at the step's new time (the solver's Dirichlet values)
         return out
 
     s = fluid.FluidSolver(
