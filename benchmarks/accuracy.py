@@ -32,7 +32,8 @@ Usage: .venv/bin/python benchmarks/accuracy.py [--quick | --reanalyse | --cases 
 (``--reanalyse``: the orders and ratios again from the stored runs; ``--cases``
 (or ``--only``): run only these benchmarks and replace their entries in the
 stored file, the others kept; each entry stamped with the commit and date it
-was measured on, the file's top-level stamp the latest run's.)
+was measured on, the file's top-level stamp the latest run's, taken at its
+start: the code that ran.)
 Timings: 2 CPU cores shared with other jobs: the ratios, measured in the same
 run, are what to read.
 """
@@ -225,7 +226,7 @@ def main(quick: bool = False, only: list[str] | None = None) -> dict:
         for e in kept:  # the commit they were measured on (the file's stamp before per-entry ones)
             e.setdefault("measured", {k: stored[k] for k in ("commit", "date") if k in stored})
         cases = kept + cases
-    result = {**stamp(), "machine_note": "2 CPU cores shared with other jobs: timings noisy, ratios from the same run",
+    result = {**measured, "machine_note": "2 CPU cores shared with other jobs: timings noisy, ratios from the same run",
               "cases": cases, "total_seconds": time.perf_counter() - tic}  # fmt: skip
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "accuracy.json").write_text(json.dumps(result, indent=1))

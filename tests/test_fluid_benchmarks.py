@@ -7,7 +7,10 @@
   residual's viscous term matters: velocity and pressure L2 rates;
 - DFG 2D-2 (Re = 100, periodic shedding) on a coarse mesh: the Strouhal number
   with BDF2 (implicit Euler's numerical damping lowers it by 7-13 %);
-- DFG 3D-1Z (Re = 20, steady) on a coarse mesh: C_D.
+- DFG 3D-1Z (Re = 20, steady) on a coarse mesh: C_D;
+- DFG 2D-3 (time-dependent inflow; John 2004): the inflow, the coefficients'
+  velocity scale, the peak refinement of the sampled maxima, and C_D,max on a
+  coarse mesh.
 
 The forces come from the nodal fields by the volume integral of
 benchmarks/p1_forces.py (the post-processing benchmarks/accuracy.py uses for
@@ -22,6 +25,7 @@ from pathlib import Path
 
 import fluid_mms  # tests/ is on the path of pytest's test modules
 import gmsh
+import numpy as np
 import pytest
 from gransuspension import meshes
 
@@ -133,3 +137,51 @@ def test_dfg_3d1z_drag_on_a_coarse_mesh(tmp_path):
     assert r["last_change"] < dfg_ours.STEADY_TOL, r
     lo, hi = dfg_case.CASES["DFG 3D-1Z"]["ranges"]["C_D"]
     assert 0.98 * lo <= v["C_D"] <= 1.02 * hi, v
+
+
+def test_dfg_2d3_inflow_and_scale():
+    """DFG 2D-3's inflow U(0, y, t) = 4 U_m sin(pi t / 8) y (H - y) / H^2 with
+    U_m = 1.5 m/s: the centre-line value 1.5 sin(pi t / 8) m/s, zero at t = 0 and
+    8 s, and its mean over the inlet at t = 4 s equal to the velocity the
+    coefficients use, 1 m/s (John 2004: "the maximal mean inflow velocity")."""
+    u = dfg_case.inflow("DFG 2D-3")
+    H = dfg_case.H
+    centre = np.array([[0.0], [H / 2], [0.0]])
+    for t in (0.0, 1.0, 4.0, 6.5, 8.0):
+        assert u(centre, t)[0] == pytest.approx(1.5 * math.sin(math.pi * t / 8), abs=1e-14), t
+    y = (np.arange(100000) + 0.5) * H / 100000  # midpoint rule on [0, H]
+    mean = u(np.vstack([np.zeros_like(y), y, np.zeros_like(y)]), 4.0).mean()
+    assert mean == pytest.approx(dfg_case.mean_velocity("DFG 2D-3"), rel=1e-9)
+    assert dfg_case.mean_velocity("DFG 2D-3") == 1.0
+    # the steady cases' inflow does not depend on time
+    assert u(centre, 4.0)[0] == pytest.approx(dfg_case.inflow("DFG 2D-2")(centre, 123.0)[0])
+
+
+def test_peak_refines_a_sampled_maximum():
+    """:func:`dfg_case.peak` is exact on a parabola sampled off its vertex
+    (the C_D and C_L maxima between samples dt apart), and on a sine of period
+    0.33 s (DFG 2D-3's lift near its maximum) sampled at 10 ms it is within
+    1e-4 relative of the maximum (John's uncertainty on C_L,max), where the
+    samples' largest value is 2.0e-3 (0.4 %) below it. Measured: 1.4e-5 below."""
+    t = np.arange(0.0, 1.0, 0.01)
+    f = 2.0 - 3.0 * (t - 0.4237) ** 2
+    assert dfg_case.peak(t, f) == pytest.approx(2.0, abs=1e-12)
+    g = 0.478 * np.sin(2 * np.pi * (t - 0.0123) / 0.33)
+    assert 0.478 - g.max() > 1e-3
+    assert dfg_case.peak(t, g) == pytest.approx(0.478, abs=1e-4 * 0.478)
+
+
+def test_dfg_2d3_drag_peak_on_a_coarse_mesh(dfg_meshes):
+    """DFG 2D-3 (U_m(t) = 1.5 sin(pi t / 8) m/s, 8 s from rest, BDF2) on the
+    4.5k-vertex mesh at dt = 10 ms: C_D,max within 1 % of John's 2.950921575,
+    and Delta p(8 s) negative as his -0.1116 Pa (the decelerating flow reverses
+    the pressure difference across the cylinder). Measured: C_D,max 2.9453
+    (-0.19 %; +5.4 % on the 1.2k mesh), Delta p(8 s) -0.1003 (-10 %), C_L,max
+    0.382 (-20 %: the shedding after t = 5 s needs the finer meshes); MigFlow on
+    the same mesh and dt: +1.8 %, -12 %, -23 % (benchmarks/results/accuracy.json)."""
+    r = dfg_ours.run("DFG 2D-3", str(dfg_meshes[0.02]), 0.01, 8.0, "lu", time_scheme="bdf2")
+    v = r["values"]
+    print("DFG 2D-3", v, f"{r['cpu_seconds']:.1f} CPU s")
+    ref = dfg_case.CASES["DFG 2D-3"]["reference"]
+    assert abs(v["C_D,max"] - ref["C_D,max"]) <= 0.01 * ref["C_D,max"], v
+    assert v["Delta p(8 s)"] is not None and v["Delta p(8 s)"] < 0.0, v
