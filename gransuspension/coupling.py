@@ -39,7 +39,13 @@ own :math:`s_k = V_k\sum_i w_{ki}^2/m_i` back, the velocity its own wake
 coefficient), and the coefficient the displacement and pressure factors
 :math:`1/((1 + s_k/(\text{dim}\,\phi))(1 + s_k/(\text{dim}\,\phi_k)))`. The
 fluid and the grain use the same corrected numbers: momentum is still
-exchanged to round-off.
+exchanged to round-off. The discrete fluid's excess over the continuum model
+at the grid scale is one more mode of the model, probed on the fluid once per
+(R/h, dt) (:mod:`gransuspension.ownresponse`, ``own_response``; its table
+travels with the checkpoints). The grain's own share of the fluid's drag acts
+at its kernel-sampled velocity, not at each node's (lagged a step:
+:math:`F_i \mathrel{+}= \sum_k S_k\gamma'_k w_{ki}(v^n_i - v^n_k)/(\phi_k m_i)`,
+zero in sum), as the model has it.
 
 **Drag (Eq. 19)**: :func:`gransuspension.drag_law.drag_coefficient`.
 
@@ -88,6 +94,7 @@ import ufl
 from gransuspension.drag_law import drag_coefficient
 from gransuspension.kernels import KERNELS, SpreadingKernel, grain_sums, sum_over_ranks
 from gransuspension.nodal import NodalMesh, partition_of_unity
+from gransuspension.ownresponse import OwnResponse
 from gransuspension.selfinduced import OwnPart
 from gransuspension.preflight import check_coupling
 
@@ -212,6 +219,8 @@ class Coupling:
         lo, hi = nm.bounds()
         #: each grain's own part (:class:`~gransuspension.selfinduced.OwnPart`), None when off
         self.self_induced = OwnPart(dim, float(np.sum((math.pi / (hi - lo)) ** 2))) if on else None
+        #: the discrete fluid's grid modes of the own part (:class:`~gransuspension.ownresponse.OwnResponse`)
+        self.own_response = OwnResponse(self) if on else None
         self._v_self = np.zeros((grains.grains.n, dim))
 
         n = grains.grains.n
@@ -345,8 +354,8 @@ class Coupling:
         self.mesh_nodes.to_dg(fl.porosity, phi_nodal)
 
         v = fl.v.x.array.reshape(-1, self.dim)
-        sampled = self.sample(np.column_stack([phi_nodal, v]))[act]
-        phi_k, v_k = sampled[:, 0], sampled[:, 1:]
+        sampled = self.sample(np.column_stack([phi_nodal, self.kernel.node_cell_size, v]))[act]
+        phi_k, h_k, v_k = sampled[:, 0], sampled[:, 1], sampled[:, 2:]
         n = gr.n
         self._v_self = np.zeros((n, self.dim))
         factor = np.ones(act.size)
@@ -354,9 +363,15 @@ class Coupling:
         if si is not None:
             w = self.node_weights
             overlap = self._row_sums(grain_sums(w.grain, w.weight**2 / self.nodal_volume[w.node], self._n_rows()))
+            x_act = gr.x[act]
+
+            def grid(need, R):  # the discrete fluid's grid modes, probed where the table lacks them
+                return self.own_response.modes(x_act, d, R, h_k, dt, eta / rho, need)
+
             phi_k, v_self, slip_factor, factor = si.own_part(
                 act, dt, phi_k, v_k, gr.u, overlap, self.fluid_volume(act), beta, rho, eta,
-                lambda slip, phi: drag_coefficient(d, slip, phi, rho, eta, self.dim))  # fmt: skip
+                lambda slip, phi: drag_coefficient(d, slip, phi, rho, eta, self.dim), h=h_k,
+                grid=grid)  # fmt: skip
             self._v_self[act] = v_self
             slip = (gr.u[act] - (v_k - v_self) / phi_k[:, None]) * slip_factor[:, None]
         else:
@@ -382,13 +397,20 @@ class Coupling:
         self._dt_v_m = np.zeros(n)
         self._dt_v_m[act] = dt_v_m
         explicit = self._uhat + self._v_self / self._phi_k[:, None]  # the undisturbed fluid's part: explicit
-        nodal = self.spread(np.column_stack([self._gamma * self._dt_v_m, self._gamma / self._phi_k,
+        # the own share of the fluid's drag at the grain's sampled velocity, not the nodes' (zero in sum,
+        # lagged a step): F_i += sum_k S_k gamma'_k w_ki (v_i - v_k) / (phi_k m_i), the own part's S_k
+        own = np.zeros(n)
+        if si is not None:
+            own[act] = si.structure * gamma_p / phi_k
+            explicit[act] -= (si.structure / phi_k)[:, None] * v_k
+        nodal = self.spread(np.column_stack([self._gamma * self._dt_v_m, self._gamma / self._phi_k, own,
                                               self._gamma[:, None] * explicit]))  # fmt: skip
         self.mesh_nodes.to_dg(fl.pressure_drag, nodal[:, 0])
         self.mesh_nodes.to_dg(fl.drag_coefficient, nodal[:, 1])
         if si is not None:  # the others' drag at each grain, for the next step's screening
             si.screen(self.sample(nodal[:, 1])[:, 0], self._gamma / self._phi_k * si.overlap, rho)
-        self.mesh_nodes.to_dg(fl.force_density, np.ascontiguousarray(nodal[:, 2:]))
+        force = nodal[:, 3:] + nodal[:, 2:3] * v
+        self.mesh_nodes.to_dg(fl.force_density, np.ascontiguousarray(force))
         if fl.solid_flux is not None:
             b = np.zeros(n)
             b[act] = dt * gamma_p * invm
@@ -566,6 +588,7 @@ class Coupling:
             "warned": bool(self._warned),
             "last_info": plain_record(info),
             "self_induced": None if self.self_induced is None else self.self_induced.state_dict(),
+            "own_response": None if self.own_response is None else self.own_response.state_dict(),
         }  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
@@ -592,4 +615,5 @@ class Coupling:
         self.last_info = info
         if self.self_induced is not None:
             self.self_induced.load_state_dict(state.get("self_induced"), self._revision)
+            self.own_response.load_state_dict(state.get("own_response"))
         self._grad_p_step = -1  # the cached pressure gradient: recomputed from the restored p

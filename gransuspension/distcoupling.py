@@ -354,7 +354,9 @@ class DistributedCoupling(Coupling):
             own = {k[3:]: v for k, v in rows.items() if k.startswith("si:")}
             if every("drag" in own and "pending_R" in own):  # every array, the pending prediction's too
                 si = {"rows": Keyed(gr.ids, own, self.comm), "pending_dt": float(self.self_induced.pending[0])}
-        return {"distributed": True, "contact": contact, "self_induced": si, "warned": bool(self._warned),
+        table = None if self.own_response is None else self.own_response.state_dict()
+        return {"distributed": True, "contact": contact, "self_induced": si, "own_response": table,
+                "warned": bool(self._warned),
                 "last_info": plain_record(self.last_info)}  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
@@ -376,3 +378,4 @@ class DistributedCoupling(Coupling):
             got = None if state["self_induced"] is None else state["self_induced"]["rows"].take(gr.ids)
             dt = None if got is None else state["self_induced"]["pending_dt"]
             si.put_grain_rows(got or {}, gr.revision, pending_dt=dt)
+            self.own_response.load_state_dict(state.get("own_response"))

@@ -50,9 +50,13 @@ the fluid its volume displaces, the pressure carrying its force): with the
 smooth kernel at 3 d this made an isolated grain fall 4 % (3D) to 21 % (2D)
 too fast. :mod:`gransuspension.selfinduced` removes it (on by default with the
 smooth kernel, ``self_induced`` of the coupling); its continuum model of the
-fluid's response holds where the support spans 3 cells or more (R >= 3 h):
-at R = 2 h the discrete response is 15-40 % above it, which leaves 2D
-terminal velocities 2-6 % fast on cells of d to 4 d (3D: < 1 %).
+fluid's response holds where the support spans many cells: at R = 2 h the
+discrete fluid answers with 1.2-1.55 times its flow (1.03 at 6 h), which left
+2D terminal velocities 1-6 % fast on cells of d to 4 d. The difference is
+measured once per (R/h, dt) on the fluid itself and added to the model as one
+grid-scale mode (:mod:`gransuspension.ownresponse`): 2D Re 0.1 and 100 within
++0.61 % on cells of d/4 to 4 d, Re 10 -1.03 to -1.14 % from 2 d to d/4 (the
+model's own bias: -1.23 % at d/4 without the grid mode), 3D within 0.12 %.
 
 Near a wall the smooth kernel's truncated support is normalised over what is
 left of it (the volume stays in the domain), so a packing against a wall is

@@ -86,6 +86,10 @@ __all__ = ["OwnPart", "SelfInduced", "kernel_self_overlap", "structure_factor"]
 
 #: radial and angular quadrature nodes of the mode model
 N_Q, N_MU = 14, 6
+#: the own part's share of the slip once settled (:meth:`OwnPart.settled_share`: gamma S times the
+#: steady, screened Stokes response, over phi) below which the grid mode is left out: the mode changes
+#: the response by at most ~55 % (measured, support 2 cells), so the drag by at most ~1 %
+NEGLIGIBLE = 0.02
 
 
 def _shape_integral(power: int, dim: int) -> float:
@@ -126,6 +130,21 @@ def _transform(dim: int, q: np.ndarray) -> np.ndarray:
     return (kern * shape * w).sum(axis=1) / _shape_integral(3, dim)
 
 
+def _angular_weights(dim: int):
+    """(mu, w): the ``N_MU`` direction cosines of the modes, clustered at 0
+    (where Oseen's wake concentrates the steady response), and their weights
+    times the solenoidal projection (3D: the mean over mu in [0, 1] of
+    1 - mu^2; 2D: the mean over theta of sin^2, (2/pi) int_0^1 sqrt(1 - mu^2) d mu)."""
+    t, wt = np.polynomial.legendre.leggauss(N_MU)
+    t, wt = 0.5 * (t + 1), 0.5 * wt
+    a = 6.0
+    mu = (np.exp(a * t) - 1) / (np.exp(a) - 1)
+    wmu = wt * a * np.exp(a * t) / (np.exp(a) - 1)
+    if dim == 3:
+        return mu, (1 - mu**2) * wmu
+    return mu, (2 / math.pi) * np.sqrt(1 - mu**2) * wmu
+
+
 def _mode_weights(dim: int):
     """(q, mu, c): the modes' wave numbers q = kR, direction cosines and weights
     c (the integral's measure times |K^|^2 and the projection), so that
@@ -139,18 +158,12 @@ def _mode_weights(dim: int):
     q2 = 1.5 + (hi - 1.5) * 0.5 * (x + 1)
     w2 = (hi - 1.5) * 0.5 * wx
     q, wq = np.concatenate([q1, q2]), np.concatenate([w1, w2])
-    t, wt = np.polynomial.legendre.leggauss(N_MU)
-    t, wt = 0.5 * (t + 1), 0.5 * wt
-    a = 6.0  # mu clustered at 0, where Oseen's wake concentrates the steady response
-    mu = (np.exp(a * t) - 1) / (np.exp(a) - 1)
-    wmu = wt * a * np.exp(a * t) / (np.exp(a) - 1)
+    mu, angular = _angular_weights(dim)
     spectrum = _transform(dim, q) ** 2
-    if dim == 3:  # d^3k/(2 pi)^3, mean over mu in [0, 1] of (1 - mu^2)
+    if dim == 3:  # d^3k/(2 pi)^3
         radial = q**2 * wq * spectrum / (2 * math.pi**2)
-        angular = (1 - mu**2) * wmu
-    else:  # d^2k/(2 pi)^2, mean over theta of sin^2: (2/pi) int_0^1 sqrt(1 - mu^2) d mu
+    else:  # d^2k/(2 pi)^2
         radial = q * wq * spectrum / (2 * math.pi)
-        angular = (2 / math.pi) * np.sqrt(1 - mu**2) * wmu
     Q, MU = np.meshgrid(q, mu, indexing="ij")
     C = np.outer(radial, angular)
     return Q.ravel().copy(), MU.ravel().copy(), C.ravel().copy()
@@ -200,6 +213,40 @@ def _modes(amp, fac, old, cached, f0, dt0, R0, W0, b0, f1, dt1, R1, W1, b1, nu, 
     return out
 
 
+@nb.njit(cache=True)
+def _grid_modes(amp, old, f0, dt0, k0, W0, b0, f1, dt1, k1, W1, b1, weight, nu, mu, cmu):
+    """The grid mode (:mod:`gransuspension.ownresponse`) of each grain, as
+    :func:`_modes` for one wave number per grain (``k0``, ``k1`` [1/m]) over the
+    direction cosines ``mu`` with the weights ``cmu`` (sum 1): with ``old``
+    advance ``amp`` (N, M, dim) over the last step in place; return (N, dim + 1)
+    ``weight`` times the new step's velocity sum and, last column, its part
+    per unit force of the new step."""
+    n, m, nd = amp.shape
+    out = np.zeros((n, nd + 1))
+    for k in range(n):
+        for j in range(m):
+            if old:
+                lam = dt0 * (nu * k0[k] ** 2 + b0[k])
+                om = dt0 * k0[k] * W0[k] * mu[j]
+                den = (1.0 + lam) ** 2 + om * om
+                fr, fi = (1.0 + lam) / den, -om / den
+                for b in range(nd):
+                    ar = amp[k, j, b].real + dt0 * f0[k, b]
+                    ai = amp[k, j, b].imag
+                    amp[k, j, b] = complex(ar * fr - ai * fi, ar * fi + ai * fr)
+            if weight[k] != 0.0:
+                lam = dt1 * (nu * k1[k] ** 2 + b1[k])
+                om = dt1 * k1[k] * W1[k] * mu[j]
+                den = (1.0 + lam) ** 2 + om * om
+                fr, fi = (1.0 + lam) / den, -om / den
+                w = weight[k] * cmu[j]
+                for b in range(nd):
+                    ar = amp[k, j, b].real + dt1 * f1[k, b]
+                    out[k, b] += w * (ar * fr - amp[k, j, b].imag * fi)
+                out[k, nd] += w * dt1 * fr
+    return out
+
+
 class SelfInduced:
     """The mode model of each grain's own velocity disturbance (module docstring).
 
@@ -227,6 +274,16 @@ class SelfInduced:
             self.amplitudes = np.zeros((n, self.q.size, self.dim), dtype=np.complex128)
             self._factors = np.zeros((n, self.q.size, 2))
             self._last_new = None
+
+    def steady(self, radius, beta, rho, nu) -> np.ndarray:
+        """(N,) the steady velocity per unit of a constant force [m/(N s)] (2D:
+        m^2/(N s)) of kernels of ``radius`` (N,) [m] > 0 with the screening
+        ``beta`` (N,) [1/s], fluid density ``rho`` [kg/m^3] and kinematic
+        viscosity ``nu`` [m^2/s], without advection (an upper bound: the slip's
+        advection only lowers it): sum_j c_j / (nu q_j^2/R^2 + beta) / (rho R^dim)."""
+        R = np.asarray(radius, dtype=float)[:, None]
+        rate = nu * (self.q[None] / R) ** 2 + np.asarray(beta, dtype=float)[:, None]
+        return (self.c[None] / rate).sum(axis=1) / (rho * R[:, 0] ** self.dim)
 
     def velocity(self, force, dt, radius, slip, beta, rho, nu, *, last=None) -> tuple[np.ndarray, np.ndarray]:
         """(N, dim) the grains' own velocity [m/s] after a step ``dt`` [s] with the force
@@ -285,7 +342,15 @@ class OwnPart:
         self.last = None  # the last step's (force, dt, R, W, beta), to advance the modes with
         self.overlap = np.zeros(0)
         self.beta = np.zeros(0)
+        self.structure = np.zeros(0)  # (N_act,) the last own_part's S(0) of the grains
+        self.settled = np.zeros(0)  # (N_act,) the last own_part's settled own share of the slip (-)
+        self.removed = np.zeros((0, dim))  # (N, dim) the last own_part's velocity taken away [m/s]
         self.revision = None
+        mu, w = _angular_weights(dim)
+        self._grid_mu, self._grid_w = mu, w / w.sum()
+        #: (N, N_MU, dim) the grid modes' amplitudes [N s] (2D: N s/m) and (N,) their wave numbers [1/m]
+        self.grid = np.zeros((0, N_MU, dim), dtype=np.complex128)
+        self.grid_k = np.zeros(0)
 
     def advance(self, n: int, revision: int, rho: float, eta: float) -> np.ndarray:
         r"""Before a step's locate: advance the modes over the last step with
@@ -299,7 +364,10 @@ class OwnPart:
         if self.revision != revision or self.modes.amplitudes.shape[0] != n or self.overlap.shape[0] != n:
             self.modes.resize(0)
             self.modes.resize(n)
+            self.grid, self.grid_k = np.zeros((n, N_MU, self.dim), dtype=np.complex128), np.zeros(n)
+            self.removed = np.zeros((n, self.dim))
             self.pending, self.drag, self.last, self.revision = None, None, None, revision
+            self.beta = np.zeros(0)  # the others' drag: not yet known for these grains
             return np.full(n, eta / rho * self.k_domain2)
         self.last = None
         if self.pending is not None:  # advanced with the new step's prediction (one pass)
@@ -310,14 +378,17 @@ class OwnPart:
         beta = self.beta if self.beta.shape[0] == n else np.zeros(n)
         return beta + eta / rho * self.k_domain2
 
-    def own_part(self, act, dt, phi_k, v_k, u, overlap, volume, beta, rho, eta, coefficient):
+    def own_part(self, act, dt, phi_k, v_k, u, overlap, volume, beta, rho, eta, coefficient, h=None, grid=None):
         """Each grain's own part of what it sampled, for the grains ``act``
         with their velocities ``u`` (N, dim) [m/s], sampled porosity ``phi_k``
         and fluid velocity ``v_k`` [m/s], ``overlap`` (N,) ``sum_i w_ki^2/m_i``
         [1/m^3] summed over the ranks, fluid volumes ``volume`` (N_act,)
         [m^3], the screening ``beta`` [1/s] of :meth:`advance`, the step
         ``dt`` [s]; ``coefficient(slip, phi)`` the drag coefficient [kg/s] of
-        slip speeds [m/s] at porosities. Returns the porosity without it, the
+        slip speeds [m/s] at porosities; ``grid(need, R)``: the (C, Lambda) (N_act,)
+        of the discrete fluid's grid mode (:class:`~gransuspension.ownresponse.OwnResponse`)
+        of the grains ``need`` (bool, N_act) with supports ``R`` [m], on cells
+        ``h`` (N_act,) [m] (None: no grid mode). Returns the porosity without it, the
         velocity to take away (N_act, dim) [m/s], the factor of the slip
         (displacement) and of the drag coefficient (displacement, pressure
         and the new step's own implicit part)."""
@@ -326,6 +397,7 @@ class OwnPart:
         self.overlap = overlap
         s = volume * overlap[act]  # the grain's own solid fraction at itself
         S = structure_factor(dim, 1.0 - phi_k - s) if act.size else np.ones(0)
+        self.structure = S
         phi_u = np.minimum(phi_k + S * s, 1.0)
         R = np.zeros(n)
         R[act] = radius_of_overlap(dim, overlap[act])
@@ -334,7 +406,6 @@ class OwnPart:
         force = np.zeros((n, dim)) if self.drag is None or self.drag.shape[0] != n else -self.drag
         # the past forces' part (explicit) and the slope of the new step's own (implicit, in the coefficient)
         v_own, slope = self.modes.velocity(np.zeros((n, dim)), dt, R, W, beta, rho, eta / rho, last=self.last)
-        self.pending, self.last = (dt, R, W, beta, force), None
         a = S * s / (dim * phi_u)  # displacement
         b = S * s / (dim * phi_k)  # pressure (the fluid's -phi grad p carries the longitudinal force)
         factor = 1.0 / ((1.0 + a) * (1.0 + b))
@@ -342,8 +413,41 @@ class OwnPart:
         # (which then keeps the step's force below m slip / dt); g at most 0.9: beyond, the model's step
         # would move the kernel's fluid faster than the grain
         gamma = factor * coefficient(W[act], phi_u)
-        g = np.minimum(gamma * S * slope[act] / phi_u, 0.9)
-        return phi_u, S[:, None] * v_own[act], 1.0 / (1.0 + a), factor / (1.0 - g)
+        g = gamma * S * slope[act] / phi_u
+        if grid is not None:  # the discrete fluid's excess over the model, where the own part is not negligible
+            # once the others' drag is known (from the grains' second step on): an unscreened estimate
+            # would call every grain of a packing's first step non-negligible
+            need = np.zeros(act.size, dtype=bool)
+            if self.beta.shape[0] == n and act.size:
+                self.settled = gamma * S * self.modes.steady(R[act], beta[act], rho, eta / rho) / phi_u
+                need = self.settled > NEGLIGIBLE
+            v_grid, slope_grid = self._grid_part(act, grid(need, R[act]), h, dt, R, W, beta, rho, eta)
+            v_own, slope = v_own + v_grid, slope + slope_grid
+            g = gamma * S * slope[act] / phi_u
+        self.pending, self.last = (dt, R, W, beta, force), None
+        g = np.minimum(g, 0.9)
+        self.removed = np.zeros((n, dim))
+        self.removed[act] = S[:, None] * v_own[act]
+        return phi_u, self.removed[act], 1.0 / (1.0 + a), factor / (1.0 - g)
+
+    def _grid_part(self, act, modes, h, dt, R, W, beta, rho, eta):
+        """(N, dim) the grid modes' velocity [m/s] and (N,) its slope (as
+        :meth:`SelfInduced.velocity`) of the new step, after advancing them over
+        the last (:attr:`last`), for the (C, Lambda) ``modes`` of the grains ``act``."""
+        n, dim = R.shape[0], self.dim
+        C, lam = modes
+        k, weight = np.zeros(n), np.zeros(n)
+        k[act], weight[act] = np.sqrt(lam) / h, C / R[act] ** dim
+        if self.grid.shape[0] != n or self.grid_k.shape[0] != n:
+            self.grid, self.grid_k = np.zeros((n, N_MU, dim), dtype=np.complex128), np.zeros(n)
+        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+        old = self.last is not None
+        f0, dt0, _, W0, b0 = self.last if old else (np.zeros((n, dim)), dt, R, W, beta)
+        out = _grid_modes(self.grid, old, f64(f0), float(dt0), self.grid_k, f64(W0), f64(b0), np.zeros((n, dim)),
+                          float(dt), k, f64(W), f64(beta), weight, eta / rho, self._grid_mu, self._grid_w)  # fmt: skip
+        self.grid_k = k
+        self.grid[weight == 0.0] = 0.0  # the grains without a grid mode: none kept (it starts from rest)
+        return out[:, :dim] / rho, out[:, dim] / rho
 
     def screen(self, others, own, rho: float) -> None:
         """Keep the others' drag at each grain for the next step's screening:
@@ -359,7 +463,8 @@ class OwnPart:
         """Each of the ``n`` grains' rows of the per-grain arrays, to travel with
         it (distributed grains' migration) or be keyed by its id (checkpoints);
         {} when they are not of these grains (the modes then start afresh)."""
-        rows = {"amplitudes": self.modes.amplitudes, "overlap": self.overlap, "beta": self.beta}
+        rows = {"amplitudes": self.modes.amplitudes, "overlap": self.overlap, "beta": self.beta,
+                "grid": self.grid, "grid_k": self.grid_k, "removed": self.removed}  # fmt: skip
         if self.drag is not None:
             rows["drag"] = self.drag
         if self.pending is not None:
@@ -376,6 +481,7 @@ class OwnPart:
         self.modes.resize(0)  # forget the kept factors
         self.modes.amplitudes = np.array(rows["amplitudes"], copy=True)
         self.overlap, self.beta = np.array(rows["overlap"], copy=True), np.array(rows["beta"], copy=True)
+        self._put_grid(rows)
         self.drag = rows.get("drag")
         names = ("pending_R", "pending_W", "pending_beta", "pending_force")
         self.pending = (dt, *(rows[k] for k in names)) if "pending_R" in rows and dt is not None else None
@@ -384,7 +490,15 @@ class OwnPart:
     def state_dict(self) -> dict:
         """The modes and what links the steps (plain data)."""
         return {"amplitudes": self.modes.amplitudes.copy(), "pending": self.pending, "drag": self.drag,
-                "overlap": self.overlap.copy(), "beta": self.beta.copy()}  # fmt: skip
+                "overlap": self.overlap.copy(), "beta": self.beta.copy(), "grid": self.grid.copy(),
+                "grid_k": self.grid_k.copy(), "removed": self.removed.copy()}  # fmt: skip
+
+    def _put_grid(self, state: dict) -> None:
+        """The grid modes of a state (zero for the grains of one without them)."""
+        n = self.modes.amplitudes.shape[0]
+        self.grid = np.array(state.get("grid", np.zeros((n, N_MU, self.dim), dtype=np.complex128)), copy=True)
+        self.grid_k = np.array(state.get("grid_k", np.zeros(n)), dtype=float, copy=True)
+        self.removed = np.array(state.get("removed", np.zeros((n, self.dim))), dtype=float, copy=True)
 
     def load_state_dict(self, state: dict | None, revision: int) -> None:
         """Put back a :meth:`state_dict` of grains of ``revision``; None (a
@@ -397,4 +511,5 @@ class OwnPart:
         self.pending, self.drag = state["pending"], state["drag"]
         self.overlap = np.array(state["overlap"], copy=True)
         self.beta = np.array(state["beta"], copy=True)
+        self._put_grid(state)
         self.revision = revision
