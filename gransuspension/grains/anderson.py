@@ -447,9 +447,20 @@ def solve_contacts_anderson(
     off = np.empty(m, dtype=np.int32)
     mark = np.zeros(m, dtype=np.bool_)
     few = int(region_below * m)
-    s, how, n_off = _anderson_pass(C, ends, G, zh, max_solves, every_contact, off, adj_start, adj, few, depth,
-                                   restart, every, stall, dX, dF, x, g, f)  # fmt: skip
+    # a first plain sweep: with at most queue_below of the contacts off (a packing near rest, warm-started)
+    # the step is the queue's, whose local passes carry the solve below the tolerance from step to step
+    s, ok, n_off = gauss_seidel(C, ends, G, zh, min(m, max_solves), True, 2.0, 0.0, adj_start, adj,
+                                every_contact, off)  # fmt: skip
+    if ok or s < m:
+        return s, ok
+    if n_off <= queue_below * m:
+        s2, ok, _ = gauss_seidel(C, ends, G, zh, max_solves - s, True, SWEEP_ABOVE, queue_below, adj_start, adj,
+                                 every_contact, off)  # fmt: skip
+        return s + s2, ok
     solves = s
+    s, how, n_off = _anderson_pass(C, ends, G, zh, max_solves - solves, every_contact, off, adj_start, adj, few, depth,
+                                   restart, every, stall, dX, dF, x, g, f)  # fmt: skip
+    solves += s
     while how != _CONVERGED and how != _SPENT:
         if how == _STALLED:  # the combinations stopped helping: queue Gauss-Seidel from here
             s, ok, _ = gauss_seidel(C, ends, G, zh, max_solves - solves, True, SWEEP_ABOVE, queue_below,
