@@ -417,6 +417,16 @@ def solve_contacts_anderson(
     (a nearly hydrostatic stress, mu_w_eff 0.02), and the grains beside the
     channel's cylinder moved at 0.19 V instead of about V.
 
+    Near rest the step is the queue's: when the first plain sweep finds at
+    most ``queue_below`` of the contacts off the tolerance (a warm-started
+    packing that hardly moves), the solve goes on as :func:`solve_contacts`,
+    whose local passes carry the answer below the tolerance from one step to
+    the next, where Anderson's combinations left a noise of a fraction of
+    zeta/h: the 3D channel's 5 s rest (6.6k spheres, zeta = 1e-6 m, no
+    overlap limit), kinetic energy over the last second 1.3e-7 J before,
+    3.4e-10 J with it (the queue alone: 1.3e-17 J; the rest's steps the
+    first sweep finds busier still go through the combinations).
+
     Convergence is the test of :func:`solve_contacts`: a whole plain sweep
     over every contact that changes none by more than zeta (Eq. 15). The
     sweep that passes it is a plain one, not a combination, and it goes over

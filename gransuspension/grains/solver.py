@@ -129,9 +129,10 @@ class GrainSolver:
         positions only (split impulse): where it acts, the contacts are
         solved with it for the positions and then, continued from that
         solution, without it for the velocities, so no kinetic energy is
-        injected (measured at the end of the 3D channel's 5 s rest: 1.8e-12 J
-        with the push in the velocities, against 1.3e-17 J without a limit)
-        and the wall loads are the physical solve's. Default (None):
+        injected by the push (the 3D channel's 5 s rest, default solver,
+        median over the last second: kinetic energy 8.1e-13 J, against
+        1.8e-12 J with the push in the velocities) and the wall loads are the
+        physical solve's. Default (None):
         ``5 * tolerance``; ``float("inf")`` turns it off. The grains
         distributed over ranks
         (:class:`~gransuspension.grains.distributed.DistributedGrainSolver`) still push
