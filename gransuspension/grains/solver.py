@@ -132,7 +132,10 @@ class GrainSolver:
         injected by the push (the 3D channel's 5 s rest, default solver,
         median over the last second: kinetic energy 8.1e-13 J, against
         1.8e-12 J with the push in the velocities) and the wall loads are the
-        physical solve's. Default (None):
+        physical solve's. (The other order, the push continued from the
+        velocities' solve, rebuilds the push every step instead of starting
+        from last step's: on a resting 3D column at zeta = 5e-9 m up to 1800
+        sweeps a step, against 1-3 for this order's second solve.) Default (None):
         ``5 * tolerance``; ``float("inf")`` turns it off. The grains
         distributed over ranks
         (:class:`~gransuspension.grains.distributed.DistributedGrainSolver`) still push
