@@ -97,10 +97,7 @@ def test_short_flow_agrees_on_1_2_3_ranks(tmp_path):
     runs = {n: run(n, "flow", tmp_path / f"flow{n}.json", "queue") for n in counts}
     x0 = np.array(runs[1]["x0"])
     moved = np.linalg.norm(np.array(runs[1]["x"]) - x0, axis=1)
-    # it flows: a part of the pile slides (tan 30 deg > mu = 0.3) by more than the tolerance in each of the
-    # 10 steps, the rest stays jammed (measured: 41 % of the grains past 20 zeta; 69 % when the settling pushed
-    # overlaps out through the velocities, before the split impulse)
-    assert np.mean(moved > 20 * 1e-7) > 0.3, np.mean(moved > 20 * 1e-7)
+    assert np.median(moved) > 20 * 1e-7  # it flows: 10 steps of more than the tolerance
     for n in counts[1:]:
         assert runs[n]["converged"]
         assert np.array_equal(runs[n]["x0"], runs[1]["x0"])

@@ -75,7 +75,7 @@ def test_imports_without_the_solver_extra():
 LAYERS = [
     {"validation", "forms", "meshes", "checkpoint", "h5state"},
     {"grains", "fluid", "kernels", "selfinduced", "nodal", "drag_law"},
-    {"guards", "coupling", "distcoupling", "io", "preflight", "provenance", "stopsignals"},
+    {"guards", "coupling", "ownresponse", "distcoupling", "io", "preflight", "provenance", "stopsignals"},
     {"simulation", "runinfo", "analysis", "plots", "sweeps"},
     {"scenes", "cli", "__main__"},
 ]

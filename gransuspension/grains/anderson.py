@@ -417,15 +417,13 @@ def solve_contacts_anderson(
     (a nearly hydrostatic stress, mu_w_eff 0.02), and the grains beside the
     channel's cylinder moved at 0.19 V instead of about V.
 
-    Near rest the step is the queue's: when the first plain sweep finds at
-    most ``queue_below`` of the contacts off the tolerance (a warm-started
-    packing that hardly moves), the solve goes on as :func:`solve_contacts`,
-    whose local passes carry the answer below the tolerance from one step to
-    the next, where Anderson's combinations left a noise of a fraction of
-    zeta/h: the 3D channel's 5 s rest (6.6k spheres, zeta = 1e-6 m, no
-    overlap limit), kinetic energy over the last second 1.3e-7 J before,
-    3.4e-10 J with it (the queue alone: 1.3e-17 J; the rest's steps the
-    first sweep finds busier still go through the combinations).
+    Tried and left: handing a step whose first plain sweep finds at most
+    ``queue_below`` of the contacts off to the queue (a packing near rest).
+    The 3D channel's resting kinetic energy fell (5 s rest, median over the
+    last second, no overlap limit: 1.3e-7 to 3.4e-10 J; the queue alone
+    1.3e-17 J), but the 2D column of ``tests/test_scenes.py`` lost its Janssen
+    saturation: deep sigma_yy 0.53 of hydrostatic (the test's bound: 0.5),
+    y0 0.31 m.
 
     Convergence is the test of :func:`solve_contacts`: a whole plain sweep
     over every contact that changes none by more than zeta (Eq. 15). The
@@ -457,20 +455,9 @@ def solve_contacts_anderson(
     off = np.empty(m, dtype=np.int32)
     mark = np.zeros(m, dtype=np.bool_)
     few = int(region_below * m)
-    # a first plain sweep: with at most queue_below of the contacts off (a packing near rest, warm-started)
-    # the step is the queue's, whose local passes carry the solve below the tolerance from step to step
-    s, ok, n_off = gauss_seidel(C, ends, G, zh, min(m, max_solves), True, 2.0, 0.0, adj_start, adj,
-                                every_contact, off)  # fmt: skip
-    if ok or s < m:
-        return s, ok
-    if n_off <= queue_below * m:
-        s2, ok, _ = gauss_seidel(C, ends, G, zh, max_solves - s, True, SWEEP_ABOVE, queue_below, adj_start, adj,
-                                 every_contact, off)  # fmt: skip
-        return s + s2, ok
-    solves = s
-    s, how, n_off = _anderson_pass(C, ends, G, zh, max_solves - solves, every_contact, off, adj_start, adj, few, depth,
+    s, how, n_off = _anderson_pass(C, ends, G, zh, max_solves, every_contact, off, adj_start, adj, few, depth,
                                    restart, every, stall, dX, dF, x, g, f)  # fmt: skip
-    solves += s
+    solves = s
     while how != _CONVERGED and how != _SPENT:
         if how == _STALLED:  # the combinations stopped helping: queue Gauss-Seidel from here
             s, ok, _ = gauss_seidel(C, ends, G, zh, max_solves - solves, True, SWEEP_ABOVE, queue_below,

@@ -122,24 +122,22 @@ class GrainSolver:
         price of 0: overlaps made by impacts (the constant local frame of
         Eq. 10) stay, 1e-5 m (0.3 % of r) in that run.
     overlap_limit: overlaps deeper than this [m] are pushed back towards it,
-        by at most ``tolerance`` per step. Each converged step may leave an
+        by at most ``tolerance`` per step (a push-out speed of at most
+        ``tolerance / h``, the solver's own velocity tolerance, so that a
+        resting pile is not stirred). Each converged step may leave an
         overlap of up to zeta that nothing else takes back: without a limit
         the overlaps of a resting pile creep (measured: 2e-6 to 5.5e-5 m over
-        1 s of the 3D channel's rest at zeta = 1e-6 m). The push moves the
-        positions only (split impulse): where it acts, the contacts are
-        solved with it for the positions and then, continued from that
-        solution, without it for the velocities, so no kinetic energy is
-        injected by the push (the 3D channel's 5 s rest, default solver,
-        median over the last second: kinetic energy 8.1e-13 J, against
-        1.8e-12 J with the push in the velocities) and the wall loads are the
-        physical solve's. (The other order, the push continued from the
-        velocities' solve, rebuilds the push every step instead of starting
-        from last step's: on a resting 3D column at zeta = 5e-9 m up to 1800
-        sweeps a step, against 1-3 for this order's second solve.) Default (None):
-        ``5 * tolerance``; ``float("inf")`` turns it off. The grains
-        distributed over ranks
-        (:class:`~gransuspension.grains.distributed.DistributedGrainSolver`) still push
-        through the velocities.
+        1 s of the 3D channel's rest at zeta = 1e-6 m). Default (None):
+        ``5 * tolerance``; ``float("inf")`` turns it off. Tried and left: a
+        split impulse (the solve with the push for the positions, the same
+        solve continued without it for the velocities and wall loads). It
+        halved the 3D channel's resting kinetic energy (1.8e-12 to 8.1e-13 J,
+        median over the last second of the 5 s rest, with a queue hand-over
+        near rest; see :mod:`~gransuspension.grains.anderson`), but the 2D
+        Janssen column of ``tests/test_scenes.py`` settled nearer
+        hydrostatic (deep sigma_yy 0.46 of hydrostatic against 0.38, y0
+        0.15 m against 0.11 m): the push's small velocities are part of how
+        a settling column mobilises its wall friction.
     verify: end the queue on a sweep over all contacts that confirms Eq. 15
         for every one (default). False stops when the queue empties, as the
         paper's algorithm does: cheaper, but the residual overlap then
@@ -337,26 +335,24 @@ class GrainSolver:
         # one row per grain (velocity, r x spin, 1/m, r^2/I), then one per boundary group
         G = grain_rows(gr.u, omega, invm, gr.inverse_inertia, gr.r, bvel.reshape(-1, self.dim), rot)
         gap = self._effective_gap(c.gap, zeta)
-        pushed = self._pushed(c.gap)
         C, ends = pack_contacts(c.a, c.code, c.kind, c.group, c.normal, gap, mu, pn, pt, G, gr.n, h)
         apply_impulses(C, ends, G)
         max_solves = self.max_sweeps * max(m, 1)
-        solves, ok = self._solve(C, ends, G, zeta / h, max_solves)
-        if pushed and ok:
-            # split impulse: the push-out moves the positions only; the velocities are the solve's
-            # without it, continued from the pushed solution (its impulses and velocities)
-            u_push = G[: gr.n, : self.dim].copy()
-            C[:, self.dim] = self._effective_gap(c.gap, zeta, push=False) / h
-            more, ok = self._solve(C, ends, G, zeta / h, max_solves - solves)
-            solves += more
+        if self.solver == "anderson":
+            solves, ok = solve_contacts_anderson(C, ends, G, zeta / h, max_solves, queue_below=QUEUE_BELOW[self.dim])
+        elif self.solver == "apgd":
+            solves, ok = solve_contacts_apgd(C, ends, G, zeta / h, max_solves)
+        else:
+            solves, ok = solve_contacts(
+                C, ends, G, zeta / h, max_solves, self.verify, SWEEP_ABOVE, QUEUE_BELOW[self.dim]
+            )
         if self._split_unconverged(ok, solves, h, zeta, depth, accel, invm, stats, u0, w0):
             return
         unpack_contacts(C, pn, pt)
         gr.u[:] = G[: gr.n, : self.dim]
         omega[:] = G[: gr.n, self.dim : self.dim + omega.shape[1]] / gr.r[:, None]
-        # positions (Eq. 10: q^{n+1} = q^n + h u^{n+1}, the pushed u where the limit pushed); fixed grains
-        # move at their prescribed u
-        gr.x += h * (u_push if pushed else gr.u)
+        # positions (Eq. 10: q^{n+1} = q^n + h u^{n+1}); fixed grains move at their prescribed u
+        gr.x += h * gr.u
         if len(bvel):
             self._move_boundaries(h, bvel)
             if np.any(nb):
@@ -406,28 +402,14 @@ class GrainSolver:
                 raise invalid("overlap_limit", limit, "None, a length > 0 [m] or inf (no limit)")
         self._overlap_limit = limit
 
-    def _solve(self, C, ends, G, zh: float, max_solves: int) -> tuple[int, bool]:
-        """The contact solve of ``self.solver`` on packed rows (``zh = zeta / h``
-        [m/s]): (solves, converged)."""
-        if self.solver == "anderson":
-            return solve_contacts_anderson(C, ends, G, zh, max_solves, queue_below=QUEUE_BELOW[self.dim])
-        if self.solver == "apgd":
-            return solve_contacts_apgd(C, ends, G, zh, max_solves)
-        return solve_contacts(C, ends, G, zh, max_solves, self.verify, SWEEP_ABOVE, QUEUE_BELOW[self.dim])
-
-    def _pushed(self, gap: np.ndarray) -> bool:
-        """Whether the overlap limit pushes some contact of gaps ``gap`` [m] out this part."""
-        limit = self.overlap_limit
-        return self.overlap_recovery != 1.0 and math.isfinite(limit) and bool(np.any(gap < -limit))
-
-    def _effective_gap(self, gap: np.ndarray, zeta: float, push: bool = True) -> np.ndarray:
+    def _effective_gap(self, gap: np.ndarray, zeta: float) -> np.ndarray:
         """The gap the normal law sees: overlaps scaled by ``overlap_recovery``,
-        and (``push``) those deeper than ``overlap_limit`` pushed back by at most ``zeta``."""
+        and those deeper than ``overlap_limit`` pushed back by at most ``zeta``."""
         if self.overlap_recovery == 1.0:
             return gap
         scaled = np.where(gap < 0, self.overlap_recovery * gap, gap)
         limit = self.overlap_limit
-        if not push or not math.isfinite(limit):
+        if not math.isfinite(limit):
             return scaled
         excess = np.maximum(gap + limit, -zeta)  # < 0 only beyond the limit
         return np.where(gap < -limit, np.minimum(scaled, excess), scaled)
