@@ -73,6 +73,7 @@ from mpi4py import MPI
 
 from gransuspension.kernels import sum_over_ranks
 from gransuspension.nodal import partition_of_unity
+from gransuspension.selfinduced import SelfInduced, radius_of_overlap
 
 __all__ = ["OwnResponse", "grid_response", "STEPS"]
 
@@ -175,10 +176,13 @@ class OwnResponse:
         if missing.size:
             far = self.boundary_distance(np.asarray(x)[missing])
             keep = far >= WALL * np.asarray(R)[missing]
-            for i, dist in zip(missing[keep], far[keep]):
-                k = tuple(int(v) for v in keys[i])
-                if k not in local or dist > local[k][0]:
-                    local[k] = (float(dist), np.array(x[i], dtype=float), float(d[i]), float(h[i]))
+            cand, dist = missing[keep], far[keep]
+            uniq, which = np.unique(keys[cand], axis=0, return_inverse=True)
+            for j, k in enumerate(uniq):  # per new key (few), not per grain
+                of = np.flatnonzero(which.ravel() == j)
+                i = cand[of[np.argmax(dist[of])]]  # the first of the farthest
+                local[tuple(int(v) for v in k)] = (float(dist[of].max()), np.array(x[i], dtype=float), float(d[i]),
+                                                   float(h[i]))  # fmt: skip
         comm = self.coupling.comm
         merged = {}
         for part in comm.allgather(local) if comm.size > 1 else [local]:
@@ -246,8 +250,6 @@ class OwnResponse:
         w = self._weights(x, d)
         m = cp.nodal_volume
         overlap = float(self._total(np.array([np.sum(w.weight**2 / m[w.node])]))[0])
-        from gransuspension.selfinduced import SelfInduced, radius_of_overlap
-
         R = float(radius_of_overlap(dim, overlap))
         e = np.zeros(dim)
         g = np.asarray(fl.gravity, dtype=float)[:dim] if fl.gravity is not None else np.zeros(dim)
