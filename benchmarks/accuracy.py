@@ -1,4 +1,5 @@
-"""Run time against error on the DFG cylinder benchmarks, both codes in the same run.
+"""Run time against error on the DFG cylinder benchmarks and the porous cases,
+both codes in the same run.
 
 Each case (benchmarks/dfg_case.py: definitions, reference values and their
 sources) on a ladder of graded gmsh meshes (meshes/dfg.py; 3D: the cross-section
@@ -12,7 +13,7 @@ cases run with dt = 1 s until the velocity change of a step is below 1e-10 of
 the velocity.
 
 ``time_ratio_at_equal_error``: our CPU time over MigFlow's at the error of
-MigFlow's finest run, our time interpolated on the log-log curve of our error
+MigFlow's finest run (``time_ratio_at_migflow_best``: at its most accurate run), our time interpolated on the log-log curve of our error
 against our CPU time (``time_ratio_found``: "interpolated"; "bound" when all our
 runs are more accurate: our cheapest time, an upper bound; "extrapolated" along
 the last segment when none is); ``order``: the slope of log(error) against
@@ -22,6 +23,13 @@ time step run on at least two meshes.
 Our fluid runs with its default time scheme (BDF2, forms/vans.py); on DFG 2D-2
 also with implicit Euler (the entries' ``ours_euler``, MigFlow's scheme), not
 used for the ratios.
+
+The porous cases (benchmarks/porous_case.py: definitions, the model's values
+and why MigFlow runs only the block): "Porous block", a fixed lattice of grains
+across a free-slip channel (both codes, ours also without the grain's own part:
+``ours_no_own_part``, not used for the ratios), and "MMS porous 2D/3D", the
+manufactured solution with phi(x, t) of tests/fluid_mms.py (ours only; the
+quantity the L2 error relative to the exact field's norm, reference 0).
 
 DFG 2D-3's inflow depends on time (dfg_case.inflow_factor): each code's inlet
 velocity is set at every step's new time (ours: the VelocityInlet callable;
@@ -51,6 +59,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 import dfg_case  # noqa: E402
+import porous_case  # noqa: E402
 from flow import stamp  # noqa: E402
 from fluid import run_json  # noqa: E402  (benchmarks/fluid.py: a subprocess's last JSON line)
 
@@ -72,10 +81,54 @@ PLAN = {
     "DFG 3D-1Z": ([(1.25, 1.0), (1.0, 1.0), (0.8, 1.0)], 120.0, "lu"),
     "DFG 2D-2": ([(0.02, 0.01), (0.02, 0.005), (0.01, 0.005)], 8.0, "lu"),
     "DFG 2D-3": ([(0.04, 0.01), (0.02, 0.01), (0.01, 0.01), (0.01, 0.005)], 8.0, "lu"),
+    # the block: cells from 6.7 grain diameters down to 0.83 (spacing 5 mm, d = 3 mm); steady at dt = 1 s
+    "Porous block": ([(0.02, 1.0), (0.01, 1.0), (0.005, 1.0), (0.0025, 1.0)], 300.0, None),
+    "MMS porous 2D": ([(1 / 16, 0.1), (1 / 32, 0.1), (1 / 64, 0.1)], None, None),
+    "MMS porous 3D": ([(1 / 4, 0.1), (1 / 8, 0.1), (1 / 16, 0.1)], None, None),
 }
 QUICK = {"DFG 2D-1": ([(0.04, 1.0), (0.02, 1.0)], 200.0, "lu")}
 #: the cases also run with our implicit Euler (``ours_euler``)
 EULER = {"DFG 2D-2"}
+#: the series of an entry: the codes compared, then ours' variants (plotted, not used for the ratios)
+SERIES = ("ours", "migflow", "ours_euler", "ours_no_own_part")
+
+
+def definition(case: str) -> dict:
+    """The case's definition: benchmarks/dfg_case.py's or benchmarks/porous_case.py's."""
+    return dfg_case.CASES[case] if case in dfg_case.CASES else porous_case.CASES[case]
+
+
+def references(case: str) -> dict:
+    """The case's reference values by quantity; None for the manufactured
+    solutions (their quantity is already the relative error)."""
+    if case in dfg_case.CASES:
+        return dfg_case.CASES[case]["reference"]
+    if case == "Porous block":
+        from gransuspension.drag_law import drag_coefficient
+
+        def gamma(d, slip, phi):
+            return drag_coefficient(np.array([d]), np.array([slip]), np.array([phi]), porous_case.RHO,
+                                    porous_case.ETA, 2)  # fmt: skip
+
+        return porous_case.reference(gamma)
+    return {"velocity L2": None, "pressure L2": None}
+
+
+def commands(case: str, h: float, dt: float, end: float, solver) -> dict:
+    """Each series' command line for one rung of the ladder (mesh or mesh size h, step dt [s])."""
+    if case.startswith("MMS"):
+        return {"ours": [str(PY), str(HERE / "porous_ours.py"), case, str(h), str(dt)]}
+    path = str(mesh_file(case, h))
+    if case == "Porous block":
+        ours = [str(PY), str(HERE / "porous_ours.py"), case, path, str(dt), str(end)]
+        return {"ours": ours + ["default"], "ours_no_own_part": ours + ["no_own_part"],
+                "migflow": [str(MIGFLOW_PY), str(HERE / "porous_migflow.py"), case, path, str(dt), str(end)]}  # fmt: skip
+    ours = [str(PY), str(HERE / "dfg_ours.py"), case, path, str(dt), str(end), solver, "{}"]
+    out = {"ours": ours + ["bdf2"],
+           "migflow": [str(MIGFLOW_PY), str(HERE / "dfg_migflow.py"), case, path, str(dt), str(end)]}  # fmt: skip
+    if case in EULER:
+        out["ours_euler"] = ours + ["euler"]
+    return out
 
 
 def mesh_3d(scale: float) -> dict:
@@ -95,6 +148,12 @@ def mesh_file(case: str, h: float) -> Path:
     from gransuspension import meshes
 
     WORK.mkdir(parents=True, exist_ok=True)
+    if case == "Porous block":
+        path = WORK / f"porous_block_h{h:g}.msh"
+        if not path.exists():
+            porous_case.mesh(h, path)
+            gmsh.model.remove()
+        return path
     dim = dfg_case.CASES[case]["dim"]
     path = WORK / (f"dfg_2d_h{h:g}.msh" if dim == 2 else f"dfg_3d_extruded_s{h:g}.msh")
     if not path.exists():
@@ -145,10 +204,18 @@ def order(runs: list[dict], dim: int) -> float | None:
     return float(np.log(a["rel_error"] / b["rel_error"]) / np.log((b["vertices"] / a["vertices"]) ** (1 / dim)))
 
 
+def relative_error(value, reference) -> float | None:
+    """|value - reference| / |reference|; the value itself where the reference is
+    None (a manufactured solution's relative L2 error); None without a value."""
+    if value is None:
+        return None
+    return abs(value) if reference is None else abs(value - reference) / abs(reference)
+
+
 def analyse(cases: list[dict]) -> None:
     """Orders and ``time_ratio_at_equal_error`` of each entry from its runs (in place)."""
     for entry in cases:
-        dim = dfg_case.CASES[entry["benchmark"]]["dim"]
+        dim = definition(entry["benchmark"])["dim"]
         for name in ("ours", "migflow"):
             entry[f"order_{name}"] = order(entry[name], dim)
         # MigFlow's finest run: the most vertices, then the smallest dt
@@ -159,6 +226,13 @@ def analyse(cases: list[dict]) -> None:
             ratio = None if t_ours is None else t_ours / finest["cpu_seconds"]
         entry["time_ratio_at_equal_error"] = ratio
         entry["time_ratio_found"] = how
+        # and at MigFlow's most accurate run (where refining stops helping it: the porous block)
+        best = min((r for r in entry["migflow"] if r["rel_error"]), key=lambda r: r["rel_error"], default=None)
+        ratio_best, how_best = None, "none"
+        if best:
+            t_best, how_best = interpolate_time(entry["ours"], best["rel_error"])
+            ratio_best = None if t_best is None else t_best / best["cpu_seconds"]
+        entry["time_ratio_at_migflow_best"], entry["time_ratio_best_found"] = ratio_best, how_best
         entry.pop("time_ratio_extrapolated", None)
         print(f"  {entry['benchmark']} {entry['quantity']}: ratio {ratio} ({how}), orders ours "
               f"{entry['order_ours']}, migflow {entry['order_migflow']}", flush=True)  # fmt: skip
@@ -186,35 +260,29 @@ def main(quick: bool = False, only: list[str] | None = None) -> dict:
     cases = []
     measured = stamp()
     for case, (ladder, end, solver) in plan.items():
-        c = dfg_case.CASES[case]
-        runs = {"ours": [], "migflow": [], "ours_euler": []}
+        c = definition(case)
+        runs = {name: [] for name in SERIES}
         for h, dt in ladder:
-            path = mesh_file(case, h)
-            print(f"{case} h={h} dt={dt}", flush=True)
-            ours = [str(PY), str(HERE / "dfg_ours.py"), case, str(path), str(dt), str(end), solver, "{}"]
-            o = run_json(ours + ["bdf2"], timeout=3600)
-            m = run_json(
-                [str(MIGFLOW_PY), str(HERE / "dfg_migflow.py"), case, str(path), str(dt), str(end)], timeout=3600
-            )
-            e = run_json(ours + ["euler"], timeout=3600) if case in EULER else None
-            print(f"  ours: {o}\n  migflow: {m}\n  ours (euler): {e}", flush=True)
-            for name, r in (("ours", o), ("migflow", m), ("ours_euler", e)):
+            print(f"{case} h={h:g} dt={dt}", flush=True)
+            for name, argv in commands(case, h, dt, end, solver).items():  # interleaved, rung by rung
+                r = run_json(argv, timeout=3600)
+                print(f"  {name}: {r}", flush=True)
                 if r is not None:
                     r["h"] = h
                     runs[name].append(r)
-        for q, ref in c["reference"].items():
+        for q, ref in references(case).items():
             entry = {
                 "benchmark": case,
                 "quantity": q,
-                "reference": ref,
+                "reference": 0.0 if ref is None else ref,
                 "reference_range": c.get("ranges", {}).get(q),
                 "measured": {k: measured[k] for k in ("commit", "date") if k in measured},
             }
-            for name in [k for k in runs if runs[k] or k != "ours_euler"]:
+            for name in [k for k in SERIES if runs[k] or k in ("ours", "migflow")]:
                 entry[name] = [
                     {"vertices": r["vertices"], "h": r["h"], "dt": r["dt"], "steps": r["steps"],
-                     "cpu_seconds": r["cpu_seconds"], "value": r["values"][q],
-                     "rel_error": None if r["values"][q] is None else abs(r["values"][q] - ref) / abs(ref)}
+                     "cpu_seconds": r["cpu_seconds"], "value": r["values"][q], "last_change": r.get("last_change"),
+                     "rel_error": relative_error(r["values"][q], ref)}
                     for r in runs[name]
                 ]  # fmt: skip
             cases.append(entry)
@@ -245,7 +313,7 @@ def plot(cases: list[dict], path: Path) -> None:
     fig, axes = plt.subplots(1, len(names), figsize=(5 * len(names), 4), squeeze=False)
     for ax, name in zip(axes[0], names):
         for i, c in enumerate(x for x in cases if x["benchmark"] == name):
-            for code, style in (("ours", "-o"), ("migflow", "--s"), ("ours_euler", ":^")):
+            for code, style in zip(SERIES, ("-o", "--s", ":^", "-.v")):
                 pts = [(r["cpu_seconds"], r["rel_error"]) for r in c.get(code, []) if r["rel_error"]]
                 if pts:
                     ax.loglog(*zip(*pts), style, color=f"C{i}", label=f"{c['quantity']} {code}")

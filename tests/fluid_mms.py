@@ -119,7 +119,8 @@ def run_mms(
     ``time_scheme``.
 
     Returns ``dict(h, vertices, seconds (median per step), velocity_l2_error,
-    pressure_l2_error, mass_residual (max over steps, relative to the inflow scale))``.
+    pressure_l2_error, velocity_l2_norm, pressure_l2_norm (of the exact fields at
+    the end), mass_residual (max over steps, relative to the inflow scale))``.
     """
     import gmsh
 
@@ -163,12 +164,15 @@ def run_mms(
 
     ev = l2(ufl.dot(s.v - ve, s.v - ve))
     ep = l2((s.p - pe) ** 2)
+    nv, np_ = l2(ufl.dot(ve, ve)), l2(pe**2)
     out = dict(
         h=h,
         vertices=s.mesh.geometry.index_map().size_global,
         seconds=float(np.median(seconds)),
         velocity_l2_error=float(ev),
         pressure_l2_error=float(ep),
+        velocity_l2_norm=float(nv),
+        pressure_l2_norm=float(np_),
         mass_residual=float(mass),
     )
     s.destroy()
