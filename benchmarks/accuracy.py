@@ -13,7 +13,9 @@ cases run with dt = 1 s until the velocity change of a step is below 1e-10 of
 the velocity.
 
 ``time_ratio_at_equal_error``: our CPU time over MigFlow's at the error of
-MigFlow's finest run (``time_ratio_at_migflow_best``: at its most accurate run), our time interpolated on the log-log curve of our error
+MigFlow's finest run (``time_ratio_at_migflow_best``: at its most accurate run;
+``error_ratios_at_equal_time``: our error over MigFlow's at each of its runs'
+CPU times, MigFlow's runs by time), our time interpolated on the log-log curve of our error
 against our CPU time (``time_ratio_found``: "interpolated"; "bound" when all our
 runs are more accurate: our cheapest time, an upper bound; "extrapolated" along
 the last segment when none is); ``order``: the slope of log(error) against
@@ -170,7 +172,8 @@ def interpolate_time(runs: list[dict], error: float) -> tuple[float | None, str]
     """Our CPU time at ``error`` on the log-log curve (error, CPU seconds) and how
     it was found: "interpolated"; "bound" when every run of ours is at least as
     accurate (our cheapest run's time: an upper bound); "extrapolated" along the
-    last segment when none is."""
+    last segment when none is and the error still falls along it, "unreached"
+    (None) when it does not."""
     pts = sorted((r["cpu_seconds"], r["rel_error"]) for r in runs if r["rel_error"] and r["rel_error"] > 0)
     if not pts or not error or error <= 0:
         return None, "none"
@@ -185,10 +188,20 @@ def interpolate_time(runs: list[dict], error: float) -> tuple[float | None, str]
         if lo <= target <= hi and le[i] != le[i + 1]:
             s = (target - le[i]) / (le[i + 1] - le[i])
             return float(np.exp(lt[i] + s * (lt[i + 1] - lt[i]))), "interpolated"
-    if le[-1] == le[-2]:
-        return None, "none"
+    if le[-1] >= le[-2]:  # the error no longer falls with more time: not reached by refining
+        return None, "unreached"
     s = (target - le[-2]) / (le[-1] - le[-2])  # along the last segment
     return float(np.exp(lt[-2] + s * (lt[-1] - lt[-2]))), "extrapolated"
+
+
+def error_at_time(runs: list[dict], seconds: float) -> float | None:
+    """Our relative error at ``seconds`` of CPU time: interpolated on the log-log
+    curve of our runs sorted by CPU time; None outside their range."""
+    pts = sorted((r["cpu_seconds"], r["rel_error"]) for r in runs if r["rel_error"] and r["rel_error"] > 0)
+    if len(pts) < 2 or not pts[0][0] <= seconds <= pts[-1][0]:
+        return None
+    lt, le = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+    return float(np.exp(np.interp(np.log(seconds), lt, le)))
 
 
 def order(runs: list[dict], dim: int) -> float | None:
@@ -233,6 +246,12 @@ def analyse(cases: list[dict]) -> None:
             t_best, how_best = interpolate_time(entry["ours"], best["rel_error"])
             ratio_best = None if t_best is None else t_best / best["cpu_seconds"]
         entry["time_ratio_at_migflow_best"], entry["time_ratio_best_found"] = ratio_best, how_best
+        # at equal CPU time: our error over MigFlow's at each of its runs' times (None outside our range)
+        ratios = []
+        for r in sorted(entry["migflow"], key=lambda r: r["cpu_seconds"]):
+            e = error_at_time(entry["ours"], r["cpu_seconds"]) if r["rel_error"] else None
+            ratios.append(None if e is None else e / r["rel_error"])
+        entry["error_ratios_at_equal_time"] = ratios
         entry.pop("time_ratio_extrapolated", None)
         print(f"  {entry['benchmark']} {entry['quantity']}: ratio {ratio} ({how}), orders ours "
               f"{entry['order_ours']}, migflow {entry['order_migflow']}", flush=True)  # fmt: skip

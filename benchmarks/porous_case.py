@@ -81,10 +81,14 @@ def reference(gamma) -> dict:
 
 def measure(x: np.ndarray, p: np.ndarray, grain_forces: np.ndarray) -> dict:
     """The block's quantities from the nodal coordinates x (N, >=2) [m], the
-    nodal pressure p (N,) [Pa] and the fluid forces on the grains (M, 2) [N/m]."""
+    nodal pressure p (N,) [Pa] and the fluid forces on the grains (M, 2) [N/m]:
+    dp/dx [Pa/m], F_bed [N/m] and the pressure drop Delta p [Pa] from the inlet's
+    mean to the outlet's (momentum: F_bed = H Delta p, the walls free of shear)."""
     a, b = X0 + 0.25 * (X1 - X0), X1 - 0.25 * (X1 - X0)
     mid = (x[:, 0] >= a) & (x[:, 0] <= b)
-    return {"dp/dx": float(np.polyfit(x[mid, 0], p[mid], 1)[0]), "F_bed": float(np.sum(grain_forces[:, 0]))}
+    inlet, outlet = x[:, 0] <= 1e-9 * L, x[:, 0] >= (1 - 1e-9) * L
+    return {"dp/dx": float(np.polyfit(x[mid, 0], p[mid], 1)[0]), "F_bed": float(np.sum(grain_forces[:, 0])),
+            "Delta p": float(p[inlet].mean() - p[outlet].mean())}
 
 
 def mesh(h: float, path) -> None:

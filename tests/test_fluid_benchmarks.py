@@ -10,7 +10,10 @@
 - DFG 3D-1Z (Re = 20, steady) on a coarse mesh: C_D;
 - DFG 2D-3 (time-dependent inflow; John 2004): the inflow, the coefficients'
   velocity scale, the peak refinement of the sampled maxima, and C_D,max on a
-  coarse mesh.
+  coarse mesh;
+- the porous block (benchmarks/porous_case.py, a fixed lattice of grains across
+  a free-slip channel): the pressure gradient in the bed is Eq. 19's, and the
+  force on the bed is the channel's pressure drop times its height.
 
 The forces come from the nodal fields by the volume integral of
 benchmarks/p1_forces.py (the post-processing benchmarks/accuracy.py uses for
@@ -34,6 +37,8 @@ DT_3D = 1.0  # s: the 3D steady case's step (its steady state does not depend on
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import dfg_case  # noqa: E402
 import dfg_ours  # noqa: E402
+import porous_case  # noqa: E402
+import porous_ours  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -185,3 +190,33 @@ def test_dfg_2d3_drag_peak_on_a_coarse_mesh(dfg_meshes):
     ref = dfg_case.CASES["DFG 2D-3"]["reference"]
     assert abs(v["C_D,max"] - ref["C_D,max"]) <= 0.01 * ref["C_D,max"], v
     assert v["Delta p(8 s)"] is not None and v["Delta p(8 s)"] < 0.0, v
+
+
+@pytest.mark.parametrize("own_part", [False, None])
+def test_porous_block_eq19_and_momentum(tmp_path, own_part):
+    """Darcy-Brinkman flow through a fixed bed, cells of 3.3 grain diameters
+    (10 mm), steady (step change < 1e-10): the bed's force F_bed equals H times
+    the pressure drop across the channel (the walls take no shear, the
+    exchange of momentum is exact; measured to 6e-8), and without the grain's
+    own part the pressure gradient inside the bed is the model's
+    -n gamma U / phi^2 within 1 % (measured +0.29 % here, -0.15 % on 2.5 mm
+    cells, the smooth kernel's porosity uniform at either size). With the own
+    part (the default) the gradient is 2.3 % low here and 11 % low on 2.5 mm
+    cells: it takes away S(0) = 0.29 of each grain's own part, the hard-disk
+    value at solid fraction 0.28, where a lattice's S(0) is 0 (recorded in
+    benchmarks/results/accuracy.json, not asserted)."""
+    from gransuspension.drag_law import drag_coefficient
+
+    mesh = tmp_path / "block.msh"
+    porous_case.mesh(0.01, mesh)
+    gmsh.model.remove()
+    run = porous_ours.block(str(mesh), 1.0, 400.0, own_part)
+    assert run["last_change"] < 1e-10
+    v = run["values"]
+    assert v["F_bed"] == pytest.approx(porous_case.H * v["Delta p"], rel=1e-6)
+    if own_part is False:
+        ref = porous_case.reference(
+            lambda d, slip, phi: drag_coefficient(np.array([d]), np.array([slip]), np.array([phi]), porous_case.RHO,
+                                                  porous_case.ETA, 2)  # fmt: skip
+        )
+        assert v["dp/dx"] == pytest.approx(ref["dp/dx"], rel=0.01)
