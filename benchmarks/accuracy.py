@@ -27,8 +27,9 @@ also with implicit Euler (the entries' ``ours_euler``, MigFlow's scheme), not
 used for the ratios.
 
 The porous cases (benchmarks/porous_case.py: definitions, the model's values
-and why MigFlow runs only the block): "Porous block", a fixed lattice of grains
-across a free-slip channel (both codes, ours also without the grain's own part:
+and why MigFlow runs only the block): "Porous block" and "Porous block,
+random", a fixed lattice of grains or the same number at random across a
+free-slip channel (both codes, ours also without the grain's own part:
 ``ours_no_own_part``, not used for the ratios), and "MMS porous 2D/3D", the
 manufactured solution with phi(x, t) of tests/fluid_mms.py (ours only; the
 quantity the L2 error relative to the exact field's norm, reference 0).
@@ -85,6 +86,7 @@ PLAN = {
     "DFG 2D-3": ([(0.04, 0.01), (0.02, 0.01), (0.01, 0.01), (0.01, 0.005)], 8.0, "lu"),
     # the block: cells from 6.7 grain diameters down to 0.83 (spacing 5 mm, d = 3 mm); steady at dt = 1 s
     "Porous block": ([(0.02, 1.0), (0.01, 1.0), (0.005, 1.0), (0.0025, 1.0)], 300.0, None),
+    "Porous block, random": ([(0.02, 1.0), (0.01, 1.0), (0.005, 1.0), (0.0025, 1.0)], 300.0, None),
     "MMS porous 2D": ([(1 / 16, 0.1), (1 / 32, 0.1), (1 / 64, 0.1)], None, None),
     "MMS porous 3D": ([(1 / 4, 0.1), (1 / 8, 0.1), (1 / 16, 0.1)], None, None),
 }
@@ -105,15 +107,18 @@ def references(case: str) -> dict:
     solutions (their quantity is already the relative error)."""
     if case in dfg_case.CASES:
         return dfg_case.CASES[case]["reference"]
-    if case == "Porous block":
-        from gransuspension.drag_law import drag_coefficient
-
-        def gamma(d, slip, phi):
-            return drag_coefficient(np.array([d]), np.array([slip]), np.array([phi]), porous_case.RHO,
-                                    porous_case.ETA, 2)  # fmt: skip
-
-        return porous_case.reference(gamma)
+    if case.startswith("Porous block"):
+        return porous_case.reference(np.load(grains_file(case)))
     return {"velocity L2": None, "pressure L2": None}
+
+
+def grains_file(case: str) -> Path:
+    """The porous block's grain centres (benchmarks/porous_case.py), written once under benchmarks/work."""
+    WORK.mkdir(parents=True, exist_ok=True)
+    path = WORK / f"porous_{porous_case.CASES[case]['packing']}.npy"
+    if not path.exists():
+        porous_case.positions(case, path)
+    return path
 
 
 def commands(case: str, h: float, dt: float, end: float, solver) -> dict:
@@ -121,10 +126,11 @@ def commands(case: str, h: float, dt: float, end: float, solver) -> dict:
     if case.startswith("MMS"):
         return {"ours": [str(PY), str(HERE / "porous_ours.py"), case, str(h), str(dt)]}
     path = str(mesh_file(case, h))
-    if case == "Porous block":
-        ours = [str(PY), str(HERE / "porous_ours.py"), case, path, str(dt), str(end)]
+    if case.startswith("Porous block"):
+        args = [case, path, str(grains_file(case)), str(dt), str(end)]
+        ours = [str(PY), str(HERE / "porous_ours.py"), *args]
         return {"ours": ours + ["default"], "ours_no_own_part": ours + ["no_own_part"],
-                "migflow": [str(MIGFLOW_PY), str(HERE / "porous_migflow.py"), case, path, str(dt), str(end)]}  # fmt: skip
+                "migflow": [str(MIGFLOW_PY), str(HERE / "porous_migflow.py"), *args]}  # fmt: skip
     ours = [str(PY), str(HERE / "dfg_ours.py"), case, path, str(dt), str(end), solver, "{}"]
     out = {"ours": ours + ["bdf2"],
            "migflow": [str(MIGFLOW_PY), str(HERE / "dfg_migflow.py"), case, path, str(dt), str(end)]}  # fmt: skip
@@ -150,7 +156,7 @@ def mesh_file(case: str, h: float) -> Path:
     from gransuspension import meshes
 
     WORK.mkdir(parents=True, exist_ok=True)
-    if case == "Porous block":
+    if case.startswith("Porous block"):
         path = WORK / f"porous_block_h{h:g}.msh"
         if not path.exists():
             porous_case.mesh(h, path)

@@ -1,7 +1,7 @@
 """MigFlow's FluidProblem on the porous block (benchmarks/porous_case.py), run by
 .venv-migflow/bin/python (GPL peer code, only run side by side), one thread.
 
-Usage: porous_migflow.py "Porous block" MESH.msh DT END_TIME
+Usage: porous_migflow.py CASE MESH.msh GRAINS.npy DT END_TIME  (as benchmarks/porous_ours.py)
 The grains as MigFlow's fixed beds have them (its ``time_integration.iterate``
 with ``fixed_grains``): ``set_particles`` before every fluid step, at rest,
 their inverse mass 1e-12 1/kg (the fluid's Patankar factor 1 + dt gamma / m
@@ -29,7 +29,7 @@ from migflow import fluid  # noqa: E402
 STEADY_TOL = 1e-10
 
 
-def block(mesh_path: str, dt: float, end: float) -> dict:
+def block(case: str, mesh_path: str, grains_path: str, dt: float, end: float) -> dict:
     f = fluid.FluidProblem(2, np.zeros(2), [pc.ETA], [pc.RHO])
     with contextlib.redirect_stdout(io.StringIO()):
         f.load_msh(mesh_path)
@@ -39,7 +39,7 @@ def block(mesh_path: str, dt: float, end: float) -> dict:
     f.set_wall_boundary("bottom")
     f.set_wall_boundary("top")
     f.set_open_boundary("right", pressure=0.0)
-    x = pc.lattice()
+    x = np.load(grains_path)
     n = len(x)
     delassus = np.zeros((n, 2, 2))
     delassus[:, 0, 0] = delassus[:, 1, 1] = 1e-12
@@ -61,10 +61,10 @@ def block(mesh_path: str, dt: float, end: float) -> dict:
             break
     xn = f.coordinates()[:, :2]
     values = pc.measure(xn, f.pressure().reshape(-1), np.asarray(f.compute_node_force()))
-    return {"code": "migflow", "case": "Porous block", "vertices": int(f.n_nodes()), "dt": dt, "steps": steps,
+    return {"code": "migflow", "case": case, "vertices": int(f.n_nodes()), "dt": dt, "steps": steps,
             "cpu_seconds": cpu, "last_change": change, "values": values}  # fmt: skip
 
 
 if __name__ == "__main__":
     a = sys.argv
-    print(json.dumps(block(a[2], float(a[3]), float(a[4]))))
+    print(json.dumps(block(a[1], a[2], a[3], float(a[4]), float(a[5]))))

@@ -1,6 +1,7 @@
 """Our code on a porous benchmark (benchmarks/porous_case.py), one process, one thread.
 
-Usage: porous_ours.py "Porous block" MESH.msh DT END_TIME [default | no_own_part]
+Usage: porous_ours.py CASE MESH.msh GRAINS.npy DT END_TIME [default | no_own_part]
+       (CASE "Porous block" or "Porous block, random"; GRAINS.npy: porous_case.positions)
        porous_ours.py "MMS porous 2D" H DT        (the manufactured solution, mesh size H;
                                                   "MMS porous 3D" likewise)
 The block: the grains fixed (``Grains.add(..., fixed=True)``), coupled to the
@@ -32,7 +33,9 @@ from gransuspension.simulation import Simulation  # noqa: E402
 STEADY_TOL = 1e-10
 
 
-def block(mesh_path: str, dt: float, end: float, self_induced: bool | None = None) -> dict:
+def block(case: str, mesh_path: str, grains_path: str, dt: float, end: float, self_induced: bool | None = None) -> dict:
+    """The porous block ``case`` on the mesh ``mesh_path``, the grains of ``grains_path``,
+    steps of ``dt`` [s] up to ``end`` [s] (or steady); ``self_induced``: the Simulation's."""
     md = fluid.read_mesh(mesh_path, gdim=2)
     inflow = lambda x, t: np.vstack([np.full(x.shape[1], pc.U), np.zeros(x.shape[1])])  # noqa: E731
     s = fluid.FluidSolver(
@@ -41,7 +44,7 @@ def block(mesh_path: str, dt: float, end: float, self_induced: bool | None = Non
                     "top": fluid.Slip()},
     )  # fmt: skip
     grains = Grains(2)
-    x = pc.lattice()
+    x = np.load(grains_path)
     grains.add(x, pc.RADIUS, pc.GRAIN_DENSITY, fixed=True)
     sim = Simulation(GrainSolver(grains, gravity=(0.0, 0.0)), s, self_induced=self_induced)
     cpu, steps, change = 0.0, 0, np.inf
@@ -58,7 +61,7 @@ def block(mesh_path: str, dt: float, end: float, self_induced: bool | None = Non
             break
     xq = s.Q.tabulate_dof_coordinates()
     values = pc.measure(xq, s.pressure_dynamic, sim.coupling.grain_forces())
-    out = {"code": "ours", "case": "Porous block", "self_induced": sim.coupling.self_induced is not None, "vertices": int(s.mesh.geometry.index_map().size_global),
+    out = {"code": "ours", "case": case, "self_induced": sim.coupling.self_induced is not None, "vertices": int(s.mesh.geometry.index_map().size_global),
            "dt": dt, "steps": steps, "cpu_seconds": cpu, "last_change": change, "values": values}  # fmt: skip
     sim.close()
     return out
@@ -80,5 +83,5 @@ if __name__ == "__main__":
     if a[1].startswith("MMS"):
         print(json.dumps(mms(a[1], float(a[2]), float(a[3]))))
     else:
-        own = {"default": None, "no_own_part": False}[a[5] if len(a) > 5 else "default"]
-        print(json.dumps(block(a[2], float(a[3]), float(a[4]), own)))
+        own = {"default": None, "no_own_part": False}[a[6] if len(a) > 6 else "default"]
+        print(json.dumps(block(a[1], a[2], a[3], float(a[4]), float(a[5]), own)))

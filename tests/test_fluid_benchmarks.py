@@ -205,18 +205,13 @@ def test_porous_block_eq19_and_momentum(tmp_path, own_part):
     cells: it takes away S(0) = 0.29 of each grain's own part, the hard-disk
     value at solid fraction 0.28, where a lattice's S(0) is 0 (recorded in
     benchmarks/results/accuracy.json, not asserted)."""
-    from gransuspension.drag_law import drag_coefficient
-
-    mesh = tmp_path / "block.msh"
+    mesh, grains = tmp_path / "block.msh", tmp_path / "grains.npy"
     porous_case.mesh(0.01, mesh)
     gmsh.model.remove()
-    run = porous_ours.block(str(mesh), 1.0, 400.0, own_part)
+    x = porous_case.positions("Porous block", grains)
+    run = porous_ours.block("Porous block", str(mesh), str(grains), 1.0, 400.0, own_part)
     assert run["last_change"] < 1e-10
     v = run["values"]
     assert v["F_bed"] == pytest.approx(porous_case.H * v["Delta p"], rel=1e-6)
     if own_part is False:
-        ref = porous_case.reference(
-            lambda d, slip, phi: drag_coefficient(np.array([d]), np.array([slip]), np.array([phi]), porous_case.RHO,
-                                                  porous_case.ETA, 2)  # fmt: skip
-        )
-        assert v["dp/dx"] == pytest.approx(ref["dp/dx"], rel=0.01)
+        assert v["dp/dx"] == pytest.approx(porous_case.reference(x)["dp/dx"], rel=0.01)

@@ -24,7 +24,7 @@ import warnings
 
 import numpy as np
 
-__all__ = ["BedRun", "bed_positions", "flushed_bed"]
+__all__ = ["BedRun", "bed_pressure_gradient", "bed_positions", "flushed_bed"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,14 +79,16 @@ def bed_positions(width, bottom, height, diameter, solid_fraction, seed=0) -> np
     return x
 
 
-def _eq19(n, area, velocity, diameter, density, viscosity):
-    """(porosity, -dp/dy [Pa/m]) of ``n`` disks in ``area`` [m^2] by Eq. 19 in plug flow (module docstring)."""
+def bed_pressure_gradient(n, area, velocity, diameter, density, viscosity) -> tuple[float, float]:
+    """(porosity (-), -dp/dy [Pa/m]) of a homogeneous bed of ``n`` fixed disks of ``diameter`` [m] in
+    ``area`` [m^2] crossed at the superficial ``velocity`` [m/s] by a fluid of ``density`` [kg/m^3]
+    and ``viscosity`` [Pa s]: Eq. 19 in plug flow (module docstring)."""
     from gransuspension.drag_law import drag_coefficient
 
     phi = 1.0 - n * np.pi * diameter**2 / 4 / area
     U = velocity / phi
     gamma = drag_coefficient(np.array([diameter]), np.array([U]), np.array([phi]), density, viscosity, 2)[0]
-    return phi, n / area * gamma * U / phi
+    return float(phi), float(n / area * gamma * U / phi)
 
 
 def flushed_bed(cell_size, *, width=0.02, height=0.08, bed_bottom=0.025, bed_height=0.03, diameter=1e-3,
@@ -122,9 +124,9 @@ def flushed_bed(cell_size, *, width=0.02, height=0.08, bed_bottom=0.025, bed_hei
         sim.step(dt)
         p = fluid.pressure_dynamic
         history.append(float(p[inlet].mean() - p[outlet].mean()))
-    phi, gradient = _eq19(x.shape[0], width * bed_height, velocity, diameter, density, viscosity)
+    phi, gradient = bed_pressure_gradient(x.shape[0], width * bed_height, velocity, diameter, density, viscosity)
     n_core = int(np.count_nonzero((x[:, 1] > lo) & (x[:, 1] < hi)))
-    phi_core, core_gradient = _eq19(n_core, width * (hi - lo), velocity, diameter, density, viscosity)
+    phi_core, core_gradient = bed_pressure_gradient(n_core, width * (hi - lo), velocity, diameter, density, viscosity)
     info = sim.coupling.last_info
     return BedRun(
         n_grains=int(x.shape[0]), reynolds=float(density * velocity / phi * diameter / viscosity),
