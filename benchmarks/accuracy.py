@@ -86,7 +86,7 @@ PLAN = {
     "DFG 2D-3": ([(0.04, 0.01), (0.02, 0.01), (0.01, 0.01), (0.01, 0.005)], 8.0, "lu"),
     # the block: cells from 6.7 grain diameters down to 0.83 (spacing 5 mm, d = 3 mm); steady at dt = 1 s
     "Porous block": ([(0.02, 1.0), (0.01, 1.0), (0.005, 1.0), (0.0025, 1.0)], 300.0, None),
-    "Porous block, random": ([(0.02, 1.0), (0.01, 1.0), (0.005, 1.0), (0.0025, 1.0)], 300.0, None),
+    "Porous block (random)": ([(0.02, 1.0), (0.01, 1.0), (0.005, 1.0), (0.0025, 1.0)], 300.0, None),
     "MMS porous 2D": ([(1 / 16, 0.1), (1 / 32, 0.1), (1 / 64, 0.1)], None, None),
     "MMS porous 3D": ([(1 / 4, 0.1), (1 / 8, 0.1), (1 / 16, 0.1)], None, None),
 }

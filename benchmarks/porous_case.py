@@ -10,7 +10,7 @@ bed of fixed disks of radius r across the height:
 - "Porous block": a square lattice of spacing s, its rows at y = s/2 + j s so
   that the walls are lines of symmetry of the lattice: the bed is homogeneous
   up to the walls, of porosity phi = 1 - pi r^2 / s^2;
-- "Porous block, random": the same number of disks placed at random without
+- "Porous block (random)": the same number of disks placed at random without
   overlap (random sequential addition, seeded:
   :func:`gransuspension.scenes.bed.bed_positions`), the walls and the bed's
   ends excluding their centres within r.
@@ -65,7 +65,7 @@ CORE = (X0 + 0.25 * (X1 - X0), X1 - 0.25 * (X1 - X0))
 
 CASES = {
     "Porous block": dict(dim=2, steady=True, packing="lattice"),
-    "Porous block, random": dict(dim=2, steady=True, packing="random"),
+    "Porous block (random)": dict(dim=2, steady=True, packing="random"),
     "MMS porous 2D": dict(dim=2, steady=False),
     "MMS porous 3D": dict(dim=3, steady=False),
 }

@@ -1,7 +1,7 @@
 """Our code on a porous benchmark (benchmarks/porous_case.py), one process, one thread.
 
 Usage: porous_ours.py CASE MESH.msh GRAINS.npy DT END_TIME [default | no_own_part]
-       (CASE "Porous block" or "Porous block, random"; GRAINS.npy: porous_case.positions)
+       (CASE "Porous block" or "Porous block (random)"; GRAINS.npy: porous_case.positions)
        porous_ours.py "MMS porous 2D" H DT        (the manufactured solution, mesh size H;
                                                   "MMS porous 3D" likewise)
 The block: the grains fixed (``Grains.add(..., fixed=True)``), coupled to the
