@@ -74,20 +74,30 @@ def ours(steps: int, seed: int):
         v.append(float(solver.grains.u[:, 1].mean()))
         if (k + 1) % 20 == 0:
             print(f"  ours: step {k + 1}/{steps}, {np.median(cpu):.4f} s/step", flush=True)
-    x0 = drop.cloud(seed=seed)
-    np.savez(WORK / "case.npz", x=x0, r=np.full(len(x0), drop.RADIUS), rho_p=drop.RHO_P, rho_f=drop.RHO_F,
-             eta=drop.ETA, dt=DT, steps=steps)  # fmt: skip
+    x0 = write_case(WORK / "case.npz", steps, seed)
     n_vertices = fluid.mesh.geometry.index_map().size_global
     return np.array(t), np.array(v), cpu, len(x0), n_vertices, mesh
 
 
-def migflow(mesh: Path) -> dict | None:
+def write_case(path: Path, steps: int, seed: int) -> np.ndarray:
+    """The drop's cloud (demos/drop.py, ``seed``) and parameters for
+    benchmarks/migflow_drop.py, written to ``path`` (.npz); returns the centres (N, 2) [m]."""
+    drop = SimpleNamespace(**runpy.run_path(str(ROOT / "demos" / "drop.py")))
+    x0 = drop.cloud(seed=seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, x=x0, r=np.full(len(x0), drop.RADIUS), rho_p=drop.RHO_P, rho_f=drop.RHO_F,
+             eta=drop.ETA, dt=DT, steps=steps)  # fmt: skip
+    return x0
+
+
+def migflow(mesh: Path, case: Path = WORK / "case.npz", out: Path = WORK / "migflow.json") -> dict | None:
+    """MigFlow's drop (benchmarks/migflow_drop.py) on ``mesh`` with the cloud of ``case``; its
+    JSON (written to ``out``), None without .venv-migflow or when it fails."""
     if not MIGFLOW_PY.exists():
         print("  no .venv-migflow: MigFlow not run (make bench builds it)")
         return None
-    out = WORK / "migflow.json"
-    cmd = [str(MIGFLOW_PY), str(HERE / "migflow_drop.py"), str(WORK / "case.npz"), str(mesh), str(out)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=ENV, cwd=WORK, timeout=3600)
+    cmd = [str(MIGFLOW_PY), str(HERE / "migflow_drop.py"), str(case), str(mesh), str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=ENV, cwd=out.parent, timeout=3600)
     if proc.returncode != 0:
         print(f"  MigFlow failed: {proc.stderr[-1500:]}")
         return None

@@ -40,12 +40,12 @@ kernel length, where the drag law (convex in phi) gives less: the whole drop
 falls below the balance by what the ends take, the core's gradient does not.
 
 ``--drop``: the drop scene of ``benchmarks/coupled.py`` (demos/drop.py, 3485
-grains of 50 um, cells along the path ``fine`` = 1.5 and 0.75 mm, 100 steps of
-0.01 s): the cloud's mean vertical velocity at 1 s (``cloud_velocity``) and
+grains of 50 um, cells along the path ``fine`` = 3, 1.5 and 0.75 mm, 100 steps
+of 0.01 s): the cloud's mean vertical velocity at 1 s (``cloud_velocity``) and
 the coupling's CPU seconds per step, for the cell kernel, the smooth kernel
 (default length: two cell diameters here) and the smooth kernel at a fixed
-length of 3 mm. MigFlow's velocity on the 1.5 mm mesh is in
-``results/coupled.json`` (not rerun here).
+length of 3 mm; and MigFlow's (``kernel`` "migflow", benchmarks/migflow_drop.py
+on the same mesh and cloud, its CPU seconds per step of the whole step).
 
 Timings on a machine shared with other jobs: compare kernels within one run.
 Written to ``benchmarks/results/coupling_mesh.json`` with commit and date.
@@ -211,6 +211,30 @@ def drop_case(kernel, fine, kernel_length=None, steps=100):
     }  # fmt: skip
 
 
+#: the drop's meshes: cells along the cloud's path [m] (demos/drop.py's ``fine``; 60, 30 and 15 d)
+DROP_MESHES = (0.003, 0.0015, 0.00075)
+
+
+def drop_migflow(fine, steps=100):
+    """MigFlow's drop (benchmarks/coupled.py's runner) on the mesh :func:`drop_case` wrote for
+    ``fine`` [m], the same cloud; None without .venv-migflow."""
+    import coupled  # benchmarks/coupled.py
+
+    work = ROOT / "work" / "coupling_mesh"
+    case = work / "drop_case.npz"
+    coupled.write_case(case, steps, seed=0)
+    radius = float(np.load(case)["r"][0])
+    m = coupled.migflow(work / f"drop_{fine:g}.msh", case, work / f"drop_migflow_{fine:g}.json")
+    if m is None:
+        return None
+    return {
+        "case": "drop", "kernel": "migflow", "dim": 2, "reynolds": None, "cell_over_diameter": fine / (2 * radius),
+        "fine_cell_size": fine, "kernel_length": None, "cloud_velocity": float(-m["cloud_velocity"][-1]),
+        "time": float(m["time"][-1]), "seconds_per_step": float(np.median(m["cpu_seconds_all"][5:])),
+        "vertices": int(m["vertices"]),
+    }  # fmt: skip
+
+
 def bed_case(kernel, h, self_induced=None):
     """The flushed bed of :func:`gransuspension.scenes.flushed_bed` (its defaults) on cells ``h`` [m]."""
     tic = time.process_time()
@@ -291,13 +315,18 @@ def main():
                       f"{row['pressure_gradient_rel_error']:+.4f} clamped {row['clamped_nodes']}", flush=True)  # fmt: skip
         return
     if args.drop:
-        for fine in (0.0015, 0.00075):
+        for fine in DROP_MESHES:
             for kernel, length in (("cell", None), ("smooth", None), ("smooth", 0.003)):
                 row = drop_case(kernel, fine, length)
                 write([row])
                 print(f"drop fine {fine:g} {row['kernel']:16s} v {row['cloud_velocity'] * 1e3:.3f} mm/s "
                       f"s/step {row['seconds_per_step']:.3f} coupling {row['coupling_seconds_per_step']:.4f}",
                       flush=True)  # fmt: skip
+            row = drop_migflow(fine)
+            if row is not None:
+                write([row])
+                print(f"drop fine {fine:g} MigFlow          v {row['cloud_velocity'] * 1e3:.3f} mm/s "
+                      f"s/step {row['seconds_per_step']:.3f}", flush=True)  # fmt: skip
         return
     for dim in (int(v) for v in args.dims.split(",")):
         kernels = KERNELS[dim] if args.kernels is None else [k for k in args.kernels.split(",") if k in KERNELS[dim]]
