@@ -282,7 +282,8 @@ def main():
             r["case"],
             r["kernel"],
             r["dim"],
-            -1.0 if r["reynolds"] is None else r["reynolds"],  # None: the drop rows and a stopped bed row
+            -1.0 if r["reynolds"] is None else round(r["reynolds"], 9),  # None: the drop rows and a stopped bed row
+            # (rounded: the same case recomputed differs in the last digit and must replace its row)
             r["cell_over_diameter"],
             bool(r.get("self_induced", False)),
         )
