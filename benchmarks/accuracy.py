@@ -87,6 +87,8 @@ PLAN = {
     # the block: cells from 6.7 grain diameters down to 0.83 (spacing 5 mm, d = 3 mm); steady at dt = 1 s
     "Porous block": ([(0.02, 1.0), (0.01, 1.0), (0.005, 1.0), (0.0025, 1.0)], 300.0, None),
     "Porous block (random)": ([(0.02, 1.0), (0.01, 1.0), (0.005, 1.0), (0.0025, 1.0)], 300.0, None),
+    # 3D: cells from 3.3 grain diameters down to 1.25 (spacing 10 mm, d = 6 mm; sized for 2 shared cores)
+    "Porous block 3D": ([(0.02, 1.0), (0.01, 1.0), (0.0075, 1.0)], 300.0, None),
     "MMS porous 2D": ([(1 / 16, 0.1), (1 / 32, 0.1), (1 / 64, 0.1)], None, None),
     "MMS porous 3D": ([(1 / 4, 0.1), (1 / 8, 0.1), (1 / 16, 0.1)], None, None),
 }
@@ -108,14 +110,15 @@ def references(case: str) -> dict:
     if case in dfg_case.CASES:
         return dfg_case.CASES[case]["reference"]
     if case.startswith("Porous block"):
-        return porous_case.reference(np.load(grains_file(case)))
+        return porous_case.reference(case, np.load(grains_file(case)))
     return {"velocity L2": None, "pressure L2": None}
 
 
 def grains_file(case: str) -> Path:
     """The porous block's grain centres (benchmarks/porous_case.py), written once under benchmarks/work."""
     WORK.mkdir(parents=True, exist_ok=True)
-    path = WORK / f"porous_{porous_case.CASES[case]['packing']}.npy"
+    c = porous_case.CASES[case]
+    path = WORK / f"porous_{c['packing']}_{c['dim']}d.npy"
     if not path.exists():
         porous_case.positions(case, path)
     return path
@@ -157,9 +160,10 @@ def mesh_file(case: str, h: float) -> Path:
 
     WORK.mkdir(parents=True, exist_ok=True)
     if case.startswith("Porous block"):
-        path = WORK / f"porous_block_h{h:g}.msh"
+        dim = porous_case.CASES[case]["dim"]
+        path = WORK / f"porous_block_{dim}d_h{h:g}.msh"
         if not path.exists():
-            porous_case.mesh(h, path)
+            porous_case.mesh(h, path, dim)
             gmsh.model.remove()
         return path
     dim = dfg_case.CASES[case]["dim"]

@@ -2,14 +2,15 @@
 quantities measured from a run, shared by both codes' runners (numpy only: it
 runs in .venv and in .venv-migflow).
 
-"Porous block" (2D, both codes): Darcy-Brinkman flow through a fixed bed of
-grains. A channel [0, L] x [0, H], free-slip walls (no flow through them, no
+"Porous block" (2D and 3D, both codes): Darcy-Brinkman flow through a fixed
+bed of grains. A channel [0, L] x [0, H] (3D: x [0, H]), free-slip walls (no flow through them, no
 shear), a uniform inflow U on the left, p = 0 on the right; in x in [x0, x1] a
 bed of fixed disks of radius r across the height:
 
 - "Porous block": a square lattice of spacing s, its rows at y = s/2 + j s so
   that the walls are lines of symmetry of the lattice: the bed is homogeneous
-  up to the walls, of porosity phi = 1 - pi r^2 / s^2;
+  up to the walls, of porosity phi = 1 - pi r^2 / s^2 (3D, "Porous block 3D":
+  a cubic lattice of spheres, 1 - 4 pi r^3 / (3 s^3));
 - "Porous block (random)": the same number of disks placed at random without
   overlap (random sequential addition, seeded:
   :func:`gransuspension.scenes.bed.bed_positions`), the walls and the bed's
@@ -64,57 +65,75 @@ GRAIN_DENSITY = 2500.0  # [kg/m^3]; the grains are fixed (infinite mass for the 
 CORE = (X0 + 0.25 * (X1 - X0), X1 - 0.25 * (X1 - X0))
 
 CASES = {
-    "Porous block": dict(dim=2, steady=True, packing="lattice"),
-    "Porous block (random)": dict(dim=2, steady=True, packing="random"),
+    "Porous block": dict(dim=2, steady=True, packing="lattice", spacing=SPACING, radius=RADIUS),
+    "Porous block (random)": dict(dim=2, steady=True, packing="random", spacing=SPACING, radius=RADIUS),
+    # 3D: a cubic lattice, spheres of d = 6 mm 10 mm apart (solid fraction 0.11, 1000 grains)
+    "Porous block 3D": dict(dim=3, steady=True, packing="lattice", spacing=0.01, radius=0.003),
     "MMS porous 2D": dict(dim=2, steady=False),
     "MMS porous 3D": dict(dim=3, steady=False),
 }
 
 
+def walls(case: str) -> tuple[str, ...]:
+    """The channel's free-slip sides (gransuspension.meshes.box's names)."""
+    return ("bottom", "top") if CASES[case]["dim"] == 2 else ("bottom", "top", "front", "back")
+
+
+def grain_volume(case: str) -> float:
+    """One grain's volume [m^3] (2D: a disk's area [m^2], per metre of depth)."""
+    c = CASES[case]
+    return np.pi * c["radius"] ** 2 if c["dim"] == 2 else 4.0 / 3.0 * np.pi * c["radius"] ** 3
+
+
 def positions(case: str, path, seed: int = 0):
-    """Write the bed's grain centres (N, 2) [m] of ``case`` to ``path`` (.npy) and
+    """Write the bed's grain centres (N, dim) [m] of ``case`` to ``path`` (.npy) and
     return them (.venv only: the random packing is gransuspension's)."""
-    nx, ny = int(round((X1 - X0) / SPACING)), int(round(H / SPACING))
-    if CASES[case]["packing"] == "lattice":
-        i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-        x = np.column_stack([X0 + (i.ravel() + 0.5) * SPACING, (j.ravel() + 0.5) * SPACING])
+    c = CASES[case]
+    s, dim = c["spacing"], c["dim"]
+    counts = [int(round((X1 - X0) / s))] + [int(round(H / s))] * (dim - 1)
+    if c["packing"] == "lattice":
+        idx = np.stack(np.meshgrid(*[np.arange(k) for k in counts], indexing="ij"), axis=-1).reshape(-1, dim)
+        x = (idx + 0.5) * s
+        x[:, 0] += X0
     else:
         from gransuspension.scenes.bed import bed_positions
 
-        fraction = nx * ny * np.pi * RADIUS**2 / ((X1 - X0) * H)  # the lattice's
-        y = bed_positions(H, X0, X1 - X0, 2 * RADIUS, fraction, seed)  # a vertical slab: swap the axes
+        fraction = np.prod(counts) * grain_volume(case) / ((X1 - X0) * H ** (dim - 1))  # the lattice's
+        y = bed_positions(H, X0, X1 - X0, 2 * c["radius"], fraction, seed)  # a vertical slab: swap the axes
         x = np.ascontiguousarray(y[:, ::-1])
     np.save(path, x)
     return x
 
 
-def reference(x: np.ndarray) -> dict:
-    """The model's values for the bed of centres ``x`` (N, 2) [m] (.venv only):
-    ``{"dp/dx": [Pa/m] at the core's grain count, "F_bed": [N/m] at the bed's}``."""
+def reference(case: str, x: np.ndarray) -> dict:
+    """The model's values for the bed of centres ``x`` (N, dim) [m] (.venv only):
+    ``{"dp/dx": [Pa/m] at the core's grain count, "F_bed": [N] (2D: N/m) at the bed's}``."""
     from gransuspension.scenes.bed import bed_pressure_gradient
 
-    d = 2 * RADIUS
+    c = CASES[case]
+    d, dim, section = 2 * c["radius"], c["dim"], H ** (c["dim"] - 1)
     in_core = (x[:, 0] > CORE[0]) & (x[:, 0] < CORE[1])
-    _, core = bed_pressure_gradient(int(in_core.sum()), (CORE[1] - CORE[0]) * H, U, d, RHO, ETA)
-    _, bed = bed_pressure_gradient(len(x), (X1 - X0) * H, U, d, RHO, ETA)
-    return {"dp/dx": -core, "F_bed": bed * (X1 - X0) * H}
+    _, core = bed_pressure_gradient(int(in_core.sum()), (CORE[1] - CORE[0]) * section, U, d, RHO, ETA, dim)
+    _, bed = bed_pressure_gradient(len(x), (X1 - X0) * section, U, d, RHO, ETA, dim)
+    return {"dp/dx": -core, "F_bed": bed * (X1 - X0) * section}
 
 
 def measure(x: np.ndarray, p: np.ndarray, grain_forces: np.ndarray) -> dict:
-    """The block's quantities from the nodal coordinates x (N, >=2) [m], the
-    nodal pressure p (N,) [Pa] and the fluid forces on the grains (M, 2) [N/m]:
-    dp/dx [Pa/m] in the core, F_bed [N/m] and the pressure drop Delta p [Pa]
-    from the inlet's mean to the outlet's (momentum: F_bed = H Delta p, the
-    walls free of shear)."""
+    """The block's quantities from the nodal coordinates x (N, >=dim) [m], the
+    nodal pressure p (N,) [Pa] and the fluid forces on the grains (M, dim) [N]
+    (2D: N/m): dp/dx [Pa/m] in the core, F_bed and the pressure drop Delta p
+    [Pa] from the inlet's mean to the outlet's (momentum: F_bed = Delta p times
+    the channel's section, the walls free of shear)."""
     core = (x[:, 0] >= CORE[0]) & (x[:, 0] <= CORE[1])
     inlet, outlet = x[:, 0] <= 1e-9 * L, x[:, 0] >= (1 - 1e-9) * L
     return {"dp/dx": float(np.polyfit(x[core, 0], p[core], 1)[0]), "F_bed": float(np.sum(grain_forces[:, 0])),
             "Delta p": float(p[inlet].mean() - p[outlet].mean())}
 
 
-def mesh(h: float, path) -> None:
+def mesh(h: float, path, dim: int = 2) -> None:
     """The channel's gmsh mesh of size ``h`` [m] written to ``path`` (physical
-    groups left, right, bottom, top: gransuspension.meshes.box; .venv only)."""
+    groups left, right, bottom, top (3D: front, back; the section H x H):
+    gransuspension.meshes.box; .venv only)."""
     from gransuspension import meshes
 
-    meshes.box(h, 2, (L, H), path=path)
+    meshes.box(h, dim, (L, H, H), path=path)

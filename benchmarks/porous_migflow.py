@@ -30,27 +30,28 @@ STEADY_TOL = 1e-10
 
 
 def block(case: str, mesh_path: str, grains_path: str, dt: float, end: float) -> dict:
-    f = fluid.FluidProblem(2, np.zeros(2), [pc.ETA], [pc.RHO])
+    dim = pc.CASES[case]["dim"]
+    f = fluid.FluidProblem(dim, np.zeros(dim), [pc.ETA], [pc.RHO])
     with contextlib.redirect_stdout(io.StringIO()):
         f.load_msh(mesh_path)
-    inflow = [pc.U, 0.0]
+    inflow = [pc.U] + [0.0] * (dim - 1)
     f.set_open_boundary("left", velocity=inflow)
     f.set_strong_boundary("left", velocity=inflow)
-    f.set_wall_boundary("bottom")
-    f.set_wall_boundary("top")
+    for wall in pc.walls(case):
+        f.set_wall_boundary(wall)
     f.set_open_boundary("right", pressure=0.0)
     x = np.load(grains_path)
     n = len(x)
-    delassus = np.zeros((n, 2, 2))
-    delassus[:, 0, 0] = delassus[:, 1, 1] = 1e-12
-    volume = np.full((n, 1), np.pi * pc.RADIUS**2)
-    zero = np.zeros((n, 2))
+    delassus = np.zeros((n, dim, dim))
+    delassus[:, range(dim), range(dim)] = 1e-12
+    volume = np.full((n, 1), pc.grain_volume(case))
+    zero, omega = np.zeros((n, dim)), np.zeros((n, 1 if dim == 2 else 3))
     cpu, steps, change = 0.0, 0, np.inf
     v_old = f.velocity().copy()
     for _ in range(int(round(end / dt))):
         tic = time.process_time()
         with contextlib.redirect_stdout(io.StringIO()):
-            f.set_particles(delassus, volume, x, zero, np.zeros((n, 1)), zero)
+            f.set_particles(delassus, volume, x, zero, omega, zero)
             f.implicit_euler(dt)
         cpu += time.process_time() - tic
         steps += 1
@@ -59,7 +60,7 @@ def block(case: str, mesh_path: str, grains_path: str, dt: float, end: float) ->
         v_old = v
         if change < STEADY_TOL:
             break
-    xn = f.coordinates()[:, :2]
+    xn = f.coordinates()[:, :dim]
     values = pc.measure(xn, f.pressure().reshape(-1), np.asarray(f.compute_node_force()))
     return {"code": "migflow", "case": case, "vertices": int(f.n_nodes()), "dt": dt, "steps": steps,
             "cpu_seconds": cpu, "last_change": change, "values": values}  # fmt: skip

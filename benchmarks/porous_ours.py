@@ -36,17 +36,16 @@ STEADY_TOL = 1e-10
 def block(case: str, mesh_path: str, grains_path: str, dt: float, end: float, self_induced: bool | None = None) -> dict:
     """The porous block ``case`` on the mesh ``mesh_path``, the grains of ``grains_path``,
     steps of ``dt`` [s] up to ``end`` [s] (or steady); ``self_induced``: the Simulation's."""
-    md = fluid.read_mesh(mesh_path, gdim=2)
-    inflow = lambda x, t: np.vstack([np.full(x.shape[1], pc.U), np.zeros(x.shape[1])])  # noqa: E731
-    s = fluid.FluidSolver(
-        md, density=pc.RHO, viscosity=pc.ETA, varying_porosity=True, interaction=True,
-        boundaries={"left": fluid.VelocityInlet(inflow), "right": fluid.Outlet(), "bottom": fluid.Slip(),
-                    "top": fluid.Slip()},
-    )  # fmt: skip
-    grains = Grains(2)
+    c = pc.CASES[case]
+    dim = c["dim"]
+    md = fluid.read_mesh(mesh_path, gdim=dim)
+    inflow = lambda x, t: np.vstack([np.full(x.shape[1], pc.U)] + [np.zeros(x.shape[1])] * (dim - 1))  # noqa: E731
+    bcs = {"left": fluid.VelocityInlet(inflow), "right": fluid.Outlet(), **{w: fluid.Slip() for w in pc.walls(case)}}
+    s = fluid.FluidSolver(md, density=pc.RHO, viscosity=pc.ETA, varying_porosity=True, interaction=True, boundaries=bcs)
+    grains = Grains(dim)
     x = np.load(grains_path)
-    grains.add(x, pc.RADIUS, pc.GRAIN_DENSITY, fixed=True)
-    sim = Simulation(GrainSolver(grains, gravity=(0.0, 0.0)), s, self_induced=self_induced)
+    grains.add(x, c["radius"], pc.GRAIN_DENSITY, fixed=True)
+    sim = Simulation(GrainSolver(grains, gravity=np.zeros(dim)), s, self_induced=self_induced)
     cpu, steps, change = 0.0, 0, np.inf
     v_old = s.v.x.array.copy()
     for _ in range(int(round(end / dt))):

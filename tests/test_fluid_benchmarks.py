@@ -214,4 +214,4 @@ def test_porous_block_eq19_and_momentum(tmp_path, own_part):
     v = run["values"]
     assert v["F_bed"] == pytest.approx(porous_case.H * v["Delta p"], rel=1e-6)
     if own_part is False:
-        assert v["dp/dx"] == pytest.approx(porous_case.reference(x)["dp/dx"], rel=0.01)
+        assert v["dp/dx"] == pytest.approx(porous_case.reference("Porous block", x)["dp/dx"], rel=0.01)

@@ -79,16 +79,18 @@ def bed_positions(width, bottom, height, diameter, solid_fraction, seed=0) -> np
     return x
 
 
-def bed_pressure_gradient(n, area, velocity, diameter, density, viscosity) -> tuple[float, float]:
-    """(porosity (-), -dp/dy [Pa/m]) of a homogeneous bed of ``n`` fixed disks of ``diameter`` [m] in
-    ``area`` [m^2] crossed at the superficial ``velocity`` [m/s] by a fluid of ``density`` [kg/m^3]
-    and ``viscosity`` [Pa s]: Eq. 19 in plug flow (module docstring)."""
+def bed_pressure_gradient(n, size, velocity, diameter, density, viscosity, dim: int = 2) -> tuple[float, float]:
+    """(porosity (-), -dp/dy [Pa/m]) of a homogeneous bed of ``n`` fixed disks (``dim`` 3:
+    spheres) of ``diameter`` [m] in ``size`` [m^2] (3D: [m^3]) crossed at the superficial
+    ``velocity`` [m/s] by a fluid of ``density`` [kg/m^3] and ``viscosity`` [Pa s]: Eq. 19 in
+    plug flow (module docstring)."""
     from gransuspension.drag_law import drag_coefficient
 
-    phi = 1.0 - n * np.pi * diameter**2 / 4 / area
+    grain = np.pi * diameter**2 / 4 if dim == 2 else np.pi * diameter**3 / 6
+    phi = 1.0 - n * grain / size
     U = velocity / phi
-    gamma = drag_coefficient(np.array([diameter]), np.array([U]), np.array([phi]), density, viscosity, 2)[0]
-    return float(phi), float(n / area * gamma * U / phi)
+    gamma = drag_coefficient(np.array([diameter]), np.array([U]), np.array([phi]), density, viscosity, dim)[0]
+    return float(phi), float(n / size * gamma * U / phi)
 
 
 def flushed_bed(cell_size, *, width=0.02, height=0.08, bed_bottom=0.025, bed_height=0.03, diameter=1e-3,
