@@ -126,8 +126,11 @@ def measure(x: np.ndarray, p: np.ndarray, grain_forces: np.ndarray) -> dict:
     the channel's section, the walls free of shear)."""
     core = (x[:, 0] >= CORE[0]) & (x[:, 0] <= CORE[1])
     inlet, outlet = x[:, 0] <= 1e-9 * L, x[:, 0] >= (1 - 1e-9) * L
-    return {"dp/dx": float(np.polyfit(x[core, 0], p[core], 1)[0]), "F_bed": float(np.sum(grain_forces[:, 0])),
-            "Delta p": float(p[inlet].mean() - p[outlet].mean())}
+    return {
+        "dp/dx": float(np.polyfit(x[core, 0], p[core], 1)[0]),
+        "F_bed": float(np.sum(grain_forces[:, 0])),
+        "Delta p": float(p[inlet].mean() - p[outlet].mean()),
+    }
 
 
 def mesh(h: float, path, dim: int = 2) -> None:
