@@ -22,8 +22,8 @@ the last segment when none is); ``order``: the slope of log(error) against
 log(h), h = vertices^(-1/dim), between the two finest meshes of the smallest
 time step run on at least two meshes.
 
-Our fluid runs with its default time scheme (BDF2, forms/vans.py); on DFG 2D-2
-also with implicit Euler (the entries' ``ours_euler``, MigFlow's scheme), not
+Our fluid runs with its default time scheme (BDF2, forms/vans.py); on DFG 2D-2 and
+2D-3 also with implicit Euler (the entries' ``ours_euler``, MigFlow's scheme), not
 used for the ratios.
 
 The porous cases (benchmarks/porous_case.py: definitions, the model's values
@@ -94,7 +94,7 @@ PLAN = {
 }
 QUICK = {"DFG 2D-1": ([(0.04, 1.0), (0.02, 1.0)], 200.0, "lu")}
 #: the cases also run with our implicit Euler (``ours_euler``)
-EULER = {"DFG 2D-2"}
+EULER = {"DFG 2D-2", "DFG 2D-3"}
 #: the series of an entry: the codes compared, then ours' variants (plotted, not used for the ratios)
 SERIES = ("ours", "migflow", "ours_euler", "ours_no_own_part")
 
