@@ -20,13 +20,6 @@ from flow import CONFIGS, SIZES, stamp
 from gransuspension.scenes import channel_scene
 
 
-def kinetic_energy(gr) -> float:
-    """Kinetic energy [J (2D: J/m)] of the free grains ``gr``, translation and rotation."""
-    free = ~gr.fixed
-    ke = 0.5 * float(np.sum(gr.m[free] * np.sum(gr.u[free] ** 2, axis=1)))
-    return ke + 0.5 * float(np.sum(gr.inertia[free] * np.sum(gr.omega.reshape(gr.n, -1)[free] ** 2, axis=1)))
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dim", type=int, default=3)
@@ -47,7 +40,7 @@ def main():
 
         def record(s, info, o=overlaps, e=energies):
             o.append(info.grains.max_overlap)
-            e.append(kinetic_energy(s.grains))
+            e.append(s.grains.kinetic_energy())  # Grains.kinetic_energy: free grains, with rotation
 
         tic = time.process_time()
         sc.run(t_end=a.t_rest - 0.5 * sc.params["dt"], callback=record)
