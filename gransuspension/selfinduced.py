@@ -226,19 +226,13 @@ def _grid_modes(amp, old, f0, dt0, k0, W0, b0, f1, dt1, k1, W1, b1, weight, nu, 
     for k in range(n):
         for j in range(m):
             if old:
-                lam = dt0 * (nu * k0[k] ** 2 + b0[k])
-                om = dt0 * k0[k] * W0[k] * mu[j]
-                den = (1.0 + lam) ** 2 + om * om
-                fr, fi = (1.0 + lam) / den, -om / den
+                fr, fi = _inverse(dt0, nu, k0[k], 1.0, W0[k], mu[j], b0[k])  # q / R = k
                 for b in range(nd):
                     ar = amp[k, j, b].real + dt0 * f0[k, b]
                     ai = amp[k, j, b].imag
                     amp[k, j, b] = complex(ar * fr - ai * fi, ar * fi + ai * fr)
             if weight[k] != 0.0:
-                lam = dt1 * (nu * k1[k] ** 2 + b1[k])
-                om = dt1 * k1[k] * W1[k] * mu[j]
-                den = (1.0 + lam) ** 2 + om * om
-                fr, fi = (1.0 + lam) / den, -om / den
+                fr, fi = _inverse(dt1, nu, k1[k], 1.0, W1[k], mu[j], b1[k])
                 w = weight[k] * cmu[j]
                 for b in range(nd):
                     ar = amp[k, j, b].real + dt1 * f1[k, b]
