@@ -113,7 +113,7 @@ def settled(size: str, t_rest: float, tolerance: float):
         with open(path, "rb") as f:
             return pickle.load(f)
     WORK.mkdir(parents=True, exist_ok=True)
-    sc = channel_scene(3, t_rest=t_rest, t_flow=10.0, tolerance=tolerance, progress_every=0, **SIZES[size])
+    sc = channel_scene(3, t_rest=t_rest, t_flow=10.0, tolerance=tolerance, progress_every=100, **SIZES[size])
     sc.solver.solver = "queue"
     sc.solver.set_overlap_limit(float("inf"))  # the rest as before the limit: every config starts from it
     tic = time.perf_counter()
