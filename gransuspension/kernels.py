@@ -66,8 +66,14 @@ are clamped. Mirror images of the kernel at the walls would remove this; not don
 
 **Support radius** (smooth kernel): :math:`R_k = \max(a d_k, b h(x_k))` with d_k
 the grain diameter and h(x) the local cell diameter (the P1 field of the
-cells' diameters, lumped L2 projection, taken at the grain: continuous as it
-moves), a = ``grain_factor``, b = ``cell_factor``; or a fixed ``length`` [m]
+cells' diameters, lumped L2 projection, averaged over two more layers of cells
+(:data:`~gransuspension.nodal.CELL_SIZE_SMOOTHING`), taken at the grain:
+continuous as it moves), a = ``grain_factor``, b = ``cell_factor``. The
+averaging matters where b h wins: the diameters of an unstructured mesh's
+cells differ by 20-40 % from one to the next, and with the projection alone R
+swung between 3.2 and 3.5 d along a 3D grain's path on cells of d, which made
+its velocity jitter by 0.60 % (0.12 % with the two layers, 0.04 % at a fixed
+length; Re 0.1, ``benchmarks/coupling_mesh.py``); or a fixed ``length`` [m]
 given by the user, raised to :math:`b\,h(x_k)` where the mesh is coarser (a
 support shorter than a cell would miss the grain's own nodes).
 

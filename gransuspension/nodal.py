@@ -35,7 +35,12 @@ import dolfinx
 import dolfinx.geometry
 import ufl
 
-__all__ = ["NodalMesh", "partition_of_unity"]
+__all__ = ["NodalMesh", "partition_of_unity", "CELL_SIZE_SMOOTHING"]
+
+#: passes of :meth:`NodalMesh.smoothed` over the local cell size: the smooth kernel's support radius
+#: follows it (R = max(3 d, 2 h)), and on an unstructured mesh the cell diameters differ by 20-40 % from
+#: one cell to the next, so without smoothing R jitters as a grain crosses cells
+CELL_SIZE_SMOOTHING = 2
 
 
 def partition_of_unity(lam: np.ndarray) -> np.ndarray:
@@ -95,7 +100,10 @@ class NodalMesh:
         share = np.repeat(diam * self.cell_volume / (dim + 1), dim + 1)
         #: the local cell diameter at each node [m]
         sums = np.bincount(self.nodes.ravel(), weights=share, minlength=self.nodal_volume.size)
-        self.node_cell_size = self.nodal_density(sums[:, None])[:, 0]
+        h = self.nodal_density(sums[:, None])[:, 0]
+        for _ in range(CELL_SIZE_SMOOTHING):
+            h = self.smoothed(h)
+        self.node_cell_size = h
         self._input_index = np.asarray(mesh.topology.original_cell_index, dtype=np.int64)[:n_cells]
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -169,6 +177,17 @@ class NodalMesh:
         return cell, lam_all, int(todo.size)
 
     # ------------------------------------------------------- nodal fields
+    def smoothed(self, f: np.ndarray) -> np.ndarray:
+        """(n_nodes,) a nodal field averaged over one layer of cells (collective):
+        each cell takes the mean of its vertices' values, each node the lumped
+        L2 projection of those cell values (a weighted mean over the cells
+        around it; constants are kept)."""
+        dim = self.dim
+        cell_mean = f[self.nodes].mean(axis=1)
+        share = np.repeat(cell_mean * self.cell_volume / (dim + 1), dim + 1)
+        sums = np.bincount(self.nodes.ravel(), weights=share, minlength=self.nodal_volume.size)
+        return self.nodal_density(sums[:, None])[:, 0]
+
     def nodal_density(self, sums: np.ndarray) -> np.ndarray:
         """Local nodal sums (n_nodes, k) summed over the ranks that share each
         node (reverse scatter, collective) and divided by the nodal volume:
