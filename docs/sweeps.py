@@ -76,6 +76,14 @@ SWEEPS = {
         [0, 1],
         {**CHANNEL_2D, "t_rest": 4.0, "rest_viscosity": 1e-3},
     ),
+    # the same beds (1000 kg/m^3, 1.5 s rest) driven 4x faster, towards the transition for the fluids that
+    # stayed quasi-static at 0.128 m/s (I_m about 0.2 at 0.512 m/s and 0.1 Pa s, by Eq. 34)
+    "fluids2d_settled_fast": (
+        "fluids2d_settled_zeta1e-6.csv",
+        {"fluid_density": [1000.0], "fluid_viscosity": [1e-2, 1e-1, 1.0], "V": [0.512]},
+        [0, 1],
+        {**CHANNEL_2D, "t_rest": 1.5, "rest_viscosity": 1e-3},
+    ),
 }
 
 
@@ -127,9 +135,24 @@ def run(name: str, processes: int = 2) -> Path:
         write_table(keep + list(rows), target)
     else:
         shutil.copy(rows.path, target)
-    stamp = {**provenance.stamp(ROOT), "sweep": name, "grid": grid, "seeds": seeds, "fixed": fixed}
-    (target.parent / (target.name + ".json")).write_text(json.dumps(stamp, indent=1) + "\n")
+    stamp = {**provenance.stamp(ROOT), "grid": grid, "seeds": seeds, "fixed": fixed}
+    record = target.parent / (target.name + ".json")
+    record.write_text(
+        json.dumps(add_stamp(record, name, stamp) if shared else {"sweeps": {name: stamp}}, indent=1) + "\n"
+    )
     return target
+
+
+def add_stamp(record: Path, name: str, stamp: dict) -> dict:
+    """The provenance record of a CSV that several sweeps share: ``{"sweeps": {name: stamp}}``
+    with ``name``'s stamp (commit, date, grid, seeds, fixed parameters) set and the other
+    sweeps' kept (a record of one sweep in the older flat form is read as that sweep's)."""
+    old = json.loads(record.read_text()) if record.exists() else {}
+    sweeps = dict(old.get("sweeps", {}))
+    if "sweep" in old:  # the older flat form: one sweep's stamp
+        sweeps[old["sweep"]] = {k: v for k, v in old.items() if k != "sweep"}
+    sweeps[name] = stamp
+    return {"sweeps": sweeps}
 
 
 def main(argv=None) -> int:

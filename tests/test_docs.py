@@ -44,3 +44,19 @@ def test_fig10_is_drawn_from_the_committed_sweep(tmp_path):
     names = ["fig10_settled"] + [f"fig11_{r}{k}" for r in mr.REGIMES.values() for k in ("", "_stress")]
     assert [p.name for p in paths] == [f"{n}.{e}" for n in names for e in ("png", "pdf")]
     assert all(p.stat().st_size > 10_000 for p in paths)
+
+
+def test_a_shared_csv_keeps_the_stamp_of_every_sweep_that_wrote_to_it(tmp_path):
+    """docs/data/<file>.json of a CSV that two sweeps fill holds both sweeps'
+    commits: adding one keeps the other's, and the older flat record (one
+    sweep's stamp) is read as that sweep's."""
+    spec = importlib.util.spec_from_file_location("doc_sweeps", ROOT / "docs" / "sweeps.py")
+    sw = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sw)
+    record = tmp_path / "rows.csv.json"
+    record.write_text('{"sweep": "a", "commit": "c1", "seeds": [0]}')
+    first = sw.add_stamp(record, "b", {"commit": "c2"})
+    assert first == {"sweeps": {"a": {"commit": "c1", "seeds": [0]}, "b": {"commit": "c2"}}}
+    record.write_text(__import__("json").dumps(first))
+    again = sw.add_stamp(record, "a", {"commit": "c3"})
+    assert again["sweeps"] == {"a": {"commit": "c3"}, "b": {"commit": "c2"}}
