@@ -76,13 +76,21 @@ SWEEPS = {
         [0, 1],
         {**CHANNEL_2D, "t_rest": 4.0, "rest_viscosity": 1e-3},
     ),
-    # the same beds (1000 kg/m^3, 1.5 s rest) driven 4x faster, towards the transition for the fluids that
-    # stayed quasi-static at 0.128 m/s (I_m about 0.2 at 0.512 m/s and 0.1 Pa s, by Eq. 34)
+    # the same beds driven 4x faster, towards the transition for the fluids that stayed quasi-static at
+    # 0.128 m/s (I_m about 0.2 at 0.512 m/s and 0.1 Pa s, by Eq. 34). The flow is 4x shorter, so that the bed
+    # carries the same 0.26 m of the column out (the column is not reloaded when immersed: over 2 s it would
+    # drain past the cylinder, which ChannelParams refuses) and the window covers the same 0.19 m of travel
     "fluids2d_settled_fast": (
         "fluids2d_settled_zeta1e-6.csv",
         {"fluid_density": [1000.0], "fluid_viscosity": [1e-2, 1e-1, 1.0], "V": [0.512]},
         [0, 1],
-        {**CHANNEL_2D, "t_rest": 1.5, "rest_viscosity": 1e-3},
+        {**CHANNEL_2D, "t_flow": 0.5, "transient": 0.125, "t_rest": 1.5, "rest_viscosity": 1e-3},
+    ),
+    "fluids2d_settled_dense_fast": (
+        "fluids2d_settled_zeta1e-6.csv",
+        {"fluid_density": [2000.0], "fluid_viscosity": [1e-2, 1e-1, 1.0], "V": [0.512]},
+        [0, 1],
+        {**CHANNEL_2D, "t_flow": 0.5, "transient": 0.125, "t_rest": 4.0, "rest_viscosity": 1e-3},
     ),
 }
 

@@ -514,6 +514,14 @@ CASES = [
         ["file"],
     ),
     ("scene dim float", channel(dim=2.0), VE, r"dim=2\.0: allowed 2 or 3"),
+    # 0.512 m/s for 2 s carries 0.998 m of the column out, against 0.6 - 0.15 - 0.0381/2 = 0.431 m above the
+    # cylinder: the largest t_flow is 0.431 / 0.512 + 0.1 / 2 = 0.892 s
+    (
+        "immersed channel drained past its cylinder",
+        channel(fluid_density=1000.0, fluid_viscosity=1e-2, V=0.512, t_flow=2.0),
+        VE,
+        r"t_flow=2\.0: allowed at most 0\.892 s at V=0\.512 m/s without reloading; the bed carries 0\.998 m",
+    ),
     # raw parameters
     ("parameters radius with a unit", params(radius="3 mm"), VE, r"radius='3 mm': allowed real numbers"),
     ("parameters gravity string", params(gravity="9.81", dim=2), VE, r"gravity='9\.81': allowed real numbers"),

@@ -348,6 +348,28 @@ class ChannelParams(SceneParams):
                               "cannot move with the grains (docs/results.md)", stacklevel=4)  # fmt: skip
         elif self.rest_viscosity is not None:
             raise invalid("rest_viscosity", self.rest_viscosity, "None in a dry channel (no fluid_viscosity given)")
+        self._check_column_lasts()
+
+    def _check_column_lasts(self) -> None:
+        """Without reloading the column descends with the bed: over the flow the bed carries
+        about ``V (t_flow - ramp / 2)`` of it out of the channel, which must stay below the
+        grains above the cylinder (``fill_height - cylinder_height - D / 2``), or the drag of
+        the window is measured on a cylinder the column has drained past."""
+        reload = (not self.immersed) if self.reload is None else bool(self.reload)
+        if reload:
+            return
+        above = self.fill_height - self.cylinder_height - 0.5 * self.diameter
+        travel = self.V * max(self.t_flow - 0.5 * self.ramp, 0.0)
+        if travel > above:
+            longest = above / self.V + 0.5 * self.ramp if self.V > 0 else float("inf")
+            raise invalid(
+                "t_flow", self.t_flow,
+                f"at most {longest:.3g} s at V={self.V!r} m/s without reloading",
+                f"the bed carries {travel:.3g} m of the column out of the channel over the flow, more than "
+                f"the {above:.3g} m of grains above the cylinder (fill_height - cylinder_height - D/2): the "
+                "column would drain past the cylinder before the window ends. Shorten t_flow (and transient), "
+                "raise fill_height" + (", or reload=True" if not self.immersed else ""),
+            )  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
