@@ -82,13 +82,13 @@ SWEEPS = {
     # drain past the cylinder, which ChannelParams refuses) and the window covers the same 0.19 m of travel
     "fluids2d_settled_fast": (
         "fluids2d_settled_zeta1e-6.csv",
-        {"fluid_density": [1000.0], "fluid_viscosity": [1e-2, 1e-1, 1.0], "V": [0.512]},
+        {"fluid_density": [1000.0], "fluid_viscosity": [1e-3, 1e-2, 1e-1, 1.0], "V": [0.512]},
         [0, 1],
         {**CHANNEL_2D, "t_flow": 0.5, "transient": 0.125, "t_rest": 1.5, "rest_viscosity": 1e-3},
     ),
     "fluids2d_settled_dense_fast": (
         "fluids2d_settled_zeta1e-6.csv",
-        {"fluid_density": [2000.0], "fluid_viscosity": [1e-2, 1e-1, 1.0], "V": [0.512]},
+        {"fluid_density": [2000.0], "fluid_viscosity": [1e-3, 1e-2, 1e-1, 1.0], "V": [0.512]},
         [0, 1],
         {**CHANNEL_2D, "t_flow": 0.5, "transient": 0.125, "t_rest": 4.0, "rest_viscosity": 1e-3},
     ),
