@@ -92,6 +92,26 @@ SWEEPS = {
         [0, 1],
         {**CHANNEL_2D, "t_flow": 0.5, "transient": 0.125, "t_rest": 4.0, "rest_viscosity": 1e-3},
     ),
+    # the 3D channel of sections 3-4 (6,651 spheres, W = 0.1 m, L = 50 mm, 0.25 m of grains, cells 12.5 mm;
+    # 420-570 s a case in water there): the lightest and the most viscous fluid at two velocities, rest in
+    # water (1000 kg/m^3), flow 1 s, mean over its last 0.7 s
+    "fluids3d_settled": (
+        "fluids3d_settled_zeta1e-6.csv",
+        {"fluid_density": [1000.0], "fluid_viscosity": [1e-3, 1.0], "V": [0.032, 0.128]},
+        [0],
+        {
+            "dim": 3,
+            "width": 0.1,
+            "depth": 0.05,
+            "fill_height": 0.25,
+            "cylinder_height": 0.08,
+            "tolerance": 1e-6,
+            "t_rest": 2.0,
+            "t_flow": 1.0,
+            "transient": 0.3,
+            "rest_viscosity": 1e-3,
+        },
+    ),
 }
 
 
