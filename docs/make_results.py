@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import csv
 import functools
+import json
 import math
 import re
 import sys
@@ -369,8 +370,39 @@ def figure11(directory: Path = HERE) -> list[Path]:
 
 
 #: tables made by a function of their own (several files, per-seed rows)
+#: the cases of the consolidated sweep run again on a later code (docs/sweeps.py fluids2d_settled_recheck)
+RECHECK = "fluids2d_settled_recheck_zeta1e-6.csv"
+
+
+def table_recheck() -> str:
+    """Section 7: each case of :data:`RECHECK` beside the same case (the same
+    id: parameters and seed) in :data:`SETTLED`, with the commits they ran on:
+    P, the drag and F*."""
+    stamps = json.loads((HERE / "data" / (SETTLED + ".json")).read_text())["sweeps"]
+    again = json.loads((HERE / "data" / (RECHECK + ".json")).read_text())["sweeps"]["fluids2d_settled_recheck"]
+    first = {r["case"]: r for r in read_rows(SETTLED) if r.get("status", "done") == "done"}
+    old_commit = stamps.get("fluids2d_settled", stamps.get("fluids2d_settled_dense", {})).get("commit", "unknown")
+    lines = [
+        f"| rho_f [kg/m^3] | eta [Pa s] | V [mm/s] | seed | P [Pa], {old_commit[:7]} / {again['commit'][:7]} "
+        "| drag [N/m] | F* |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(read_rows(RECHECK), key=lambda r: (r["fluid_viscosity"], r["seed"])):
+        if r.get("status", "done") != "done":
+            continue
+        o = first.get(r["case"])
+        if o is None:
+            raise ValueError(f"table recheck: case {r['case']} of {RECHECK} is not in {SETTLED}")
+        lines.append(
+            f"| {r['fluid_density']:.0f} | {r['fluid_viscosity']:.3f} | {1e3 * r['V']:.0f} | {r['seed']:.0f} | "
+            f"{o['P']:.0f} / {r['P']:.0f} | {o['drag_mean']:.0f} / {r['drag_mean']:.0f} | "
+            f"{o['Fstar']:.2f} / {r['Fstar']:.2f} |"
+        )
+    return "\n".join(lines)
+
+
 SPECIAL = {"water_force": table_water_force, "dry_water": table_dry_water, "collapse": table_collapse,
-           "transition": table_transition, "regimes": table_regimes}  # fmt: skip
+           "transition": table_transition, "regimes": table_regimes, "recheck": table_recheck}  # fmt: skip
 
 
 def table(name: str) -> str:

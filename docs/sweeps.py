@@ -92,6 +92,14 @@ SWEEPS = {
         [0, 1],
         {**CHANNEL_2D, "t_flow": 0.5, "transient": 0.125, "t_rest": 4.0, "rest_viscosity": 1e-3},
     ),
+    # cases of fluids2d_settled run again on the code of the 512 mm/s sweeps: that the rows of the two codes
+    # may be fitted together (docs/results.md section 7, table "recheck")
+    "fluids2d_settled_recheck": (
+        "fluids2d_settled_recheck_zeta1e-6.csv",
+        {"fluid_density": [1000.0], "fluid_viscosity": [1e-3, 1.0], "V": [0.128]},
+        [0, 1],
+        {**CHANNEL_2D, "t_rest": 1.5, "rest_viscosity": 1e-3},
+    ),
     # the 3D channel of sections 3-4 (6,651 spheres, W = 0.1 m, L = 50 mm, 0.25 m of grains, cells 12.5 mm;
     # 420-570 s a case in water there): the lightest and the most viscous fluid at two velocities, rest in
     # water (1000 kg/m^3), flow 1 s, mean over its last 0.7 s
