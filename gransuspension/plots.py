@@ -40,7 +40,8 @@ def _figure(nrows: int = 1, ncols: int = 1, *, figsize, squeeze: bool = True):
 
 
 def _save(fig: Figure, path) -> tuple[Path, Path]:
-    """Write ``fig`` to ``<path>.png`` (150 dpi) and ``<path>.pdf``; return both paths."""
+    """Write ``fig`` to ``<path>.png`` (150 dpi) and ``<path>.pdf``; return both paths. The
+    files carry no creation date or software version, so the same data give the same bytes."""
     if isinstance(path, bytes) or not isinstance(path, (str, PathLike)) or str(path) in ("", "."):
         raise invalid("path", path, "a path (str or pathlib.Path) of the figure's files, without or with .png/.pdf")
     p = Path(path)
@@ -50,8 +51,8 @@ def _save(fig: Figure, path) -> tuple[Path, Path]:
     for f in (png, pdf):  # writable, before any folder is made
         check_path("path", f, file=True)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png, dpi=150, bbox_inches="tight")
-    fig.savefig(pdf, bbox_inches="tight")
+    fig.savefig(png, dpi=150, bbox_inches="tight", metadata={"Software": None})
+    fig.savefig(pdf, bbox_inches="tight", metadata={"CreationDate": None, "Producer": None, "Creator": None})
     return png, pdf
 
 

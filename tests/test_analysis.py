@@ -475,6 +475,10 @@ def test_every_plot_writes_png_and_pdf(tmp_path):
     for png, pdf in out:
         assert png.suffix == ".png" and pdf.suffix == ".pdf"
         assert png.stat().st_size > 1000 and pdf.stat().st_size > 1000
+    # the same data, the same bytes: no creation date or version in the files, so a rebuilt figure is no change
+    again = plots.plot_drag_friction(mp, mw, F, tmp_path / "again" / "fig8")
+    assert [f.read_bytes() for f in again] == [f.read_bytes() for f in out[5]]
+    assert all(b"CreationDate" not in pdf.read_bytes() and b"Software" not in png.read_bytes() for png, pdf in out)
 
 
 def test_a_bad_plot_argument_is_named_with_its_value(tmp_path):
