@@ -85,6 +85,24 @@ def value(key: str, digits: int, fn=lambda v: v):
     return lambda rows: f"{fn(rows[0][key]):.{digits}f}"
 
 
+def fluid_columns(drag_unit: str, drag_digits: int) -> list:
+    """The columns of an immersed sweep's table (section 7), by fluid and velocity: the
+    drag in ``drag_unit`` (N/m in 2D, N in 3D) with ``drag_digits`` decimals."""
+    return [
+        ("rho_f [kg/m^3]", value("fluid_density", 0)),
+        ("eta [Pa s]", value("fluid_viscosity", 3)),
+        ("V [mm/s]", value("V", 0, lambda v: 1e3 * v)),
+        ("Re", mean("Re", 1)),
+        (f"drag [{drag_unit}]", pm("drag_mean", drag_digits)),
+        ("P [Pa]", pm("P", 0)),
+        ("F*", pm("Fstar", 2)),
+        ("I_m (beta = 39.9)", mean("I_m", 3)),
+        ("Fr (buoyant)", mean("Fr", 3)),
+        ("seeds", lambda rows: str(len(rows))),
+        ("converged", smallest("converged_fraction", 3)),
+    ]
+
+
 #: the consolidated immersed sweep of section 7 (docs/sweeps.py fluids2d_settled)
 SETTLED = "fluids2d_settled_zeta1e-6.csv"
 #: bootstrap draws of the collapse fits (seeded: the same table every time)
@@ -136,23 +154,12 @@ TABLES = {
             ("converged", smallest("converged_fraction", 3)),
         ],
     ),
-    "fluids_settled": (
-        SETTLED,
+    "fluids_settled": (SETTLED, ("fluid_density", "fluid_viscosity", "V"), None, fluid_columns("N/m", 0)),
+    "fluids3d": (
+        "fluids3d_settled_zeta1e-6.csv",
         ("fluid_density", "fluid_viscosity", "V"),
         None,
-        [
-            ("rho_f [kg/m^3]", value("fluid_density", 0)),
-            ("eta [Pa s]", value("fluid_viscosity", 3)),
-            ("V [mm/s]", value("V", 0, lambda v: 1e3 * v)),
-            ("Re", mean("Re", 1)),
-            ("drag [N/m]", pm("drag_mean", 0)),
-            ("P [Pa]", pm("P", 0)),
-            ("F*", pm("Fstar", 2)),
-            ("I_m (beta = 39.9)", mean("I_m", 3)),
-            ("Fr (buoyant)", mean("Fr", 3)),
-            ("seeds", lambda rows: str(len(rows))),
-            ("converged", smallest("converged_fraction", 3)),
-        ],
+        fluid_columns("N", 2) + [("seconds a case", mean("seconds", 0))],
     ),
 }
 

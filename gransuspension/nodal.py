@@ -16,7 +16,9 @@ and with which weights (:mod:`gransuspension.kernels`):
   scatter) and divided by ``m_i``; :meth:`NodalMesh.to_dg` /
   :meth:`NodalMesh.from_dg`: nodal values into and out of a DG1 field;
   :meth:`NodalMesh.nodal_gradient`: the lumped L2 projection of a P1 field's
-  cell gradients onto the nodes;
+  cell gradients onto the nodes; :meth:`NodalMesh.cells_to_nodes`: that of one
+  value per cell; :meth:`NodalMesh.smoothed`: a nodal field averaged over one
+  layer of cells (the local cell size gets two such passes);
 - cells by their input index (:meth:`NodalMesh.input_cells`,
   :meth:`NodalMesh.local_cells`), which do not depend on the partition, for
   checkpoints.
@@ -97,12 +99,10 @@ class NodalMesh:
         self._tree = dolfinx.geometry.bb_tree(mesh, tdim, entities=np.arange(n_cells, dtype=np.int32))
         # the local cell size at the nodes: lumped L2 projection of the cell diameters
         diam = mesh.h(tdim, np.arange(n_cells, dtype=np.int32)) if n_cells else np.zeros(0)
-        share = np.repeat(diam * self.cell_volume / (dim + 1), dim + 1)
-        #: the local cell diameter at each node [m]
-        sums = np.bincount(self.nodes.ravel(), weights=share, minlength=self.nodal_volume.size)
-        h = self.nodal_density(sums[:, None])[:, 0]
+        h = self.cells_to_nodes(diam)
         for _ in range(CELL_SIZE_SMOOTHING):
             h = self.smoothed(h)
+        #: the local cell diameter at each node [m]
         self.node_cell_size = h
         self._input_index = np.asarray(mesh.topology.original_cell_index, dtype=np.int64)[:n_cells]
 
@@ -177,16 +177,19 @@ class NodalMesh:
         return cell, lam_all, int(todo.size)
 
     # ------------------------------------------------------- nodal fields
+    def cells_to_nodes(self, values: np.ndarray) -> np.ndarray:
+        """(n_nodes,) the lumped L2 projection of one value per owned cell (n_cells,)
+        onto the nodes (collective): at each node, the mean of its cells' values
+        weighted by their volumes."""
+        share = np.repeat(values * self.cell_volume / (self.dim + 1), self.dim + 1)
+        sums = np.bincount(self.nodes.ravel(), weights=share, minlength=self.nodal_volume.size)
+        return self.nodal_density(sums[:, None])[:, 0]
+
     def smoothed(self, f: np.ndarray) -> np.ndarray:
         """(n_nodes,) a nodal field averaged over one layer of cells (collective):
         each cell takes the mean of its vertices' values, each node the lumped
-        L2 projection of those cell values (a weighted mean over the cells
-        around it; constants are kept)."""
-        dim = self.dim
-        cell_mean = f[self.nodes].mean(axis=1)
-        share = np.repeat(cell_mean * self.cell_volume / (dim + 1), dim + 1)
-        sums = np.bincount(self.nodes.ravel(), weights=share, minlength=self.nodal_volume.size)
-        return self.nodal_density(sums[:, None])[:, 0]
+        L2 projection of those cell values (:meth:`cells_to_nodes`; constants are kept)."""
+        return self.cells_to_nodes(f[self.nodes].mean(axis=1))
 
     def nodal_density(self, sums: np.ndarray) -> np.ndarray:
         """Local nodal sums (n_nodes, k) summed over the ranks that share each

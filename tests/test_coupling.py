@@ -525,9 +525,7 @@ def test_the_cell_size_behind_the_support_radius_is_averaged_over_cells():
     one = np.full(nm.nodal_volume.size, 0.7)
     assert np.allclose(nm.smoothed(one), 0.7, rtol=1e-13, atol=0)
     raw = nm.node_cell_size.copy()
-    diam = fluid.mesh.h(2, np.arange(nm.n_cells, dtype=np.int32))
-    share = np.repeat(diam * nm.cell_volume / 3, 3)
-    projected = nm.nodal_density(np.bincount(nm.nodes.ravel(), weights=share, minlength=raw.size)[:, None])[:, 0]
+    projected = nm.cells_to_nodes(fluid.mesh.h(2, np.arange(nm.n_cells, dtype=np.int32)))
 
     def jump(f):  # the largest relative difference across a cell's vertices
         v = f[nm.nodes]
