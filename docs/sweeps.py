@@ -101,12 +101,12 @@ SWEEPS = {
         {**CHANNEL_2D, "t_rest": 1.5, "rest_viscosity": 1e-3},
     ),
     # the 3D channel of sections 3-4 (6,651 spheres, W = 0.1 m, L = 50 mm, 0.25 m of grains, cells 12.5 mm;
-    # 420-570 s a case in water there; 600 s in water and 1000 s at 1 Pa s here): the lightest and the most
-    # viscous fluid at two velocities, two seeds, rest in water (1000 kg/m^3), flow 1 s, mean over its last 0.7 s
+    # 420-570 s a case in water there; 600 s in water, 1000 s and more at 1 Pa s here): the lightest and the
+    # most viscous fluid at two velocities, one seed, rest in water (1000 kg/m^3), flow 1 s, mean over its last 0.7 s
     "fluids3d_settled": (
         "fluids3d_settled_zeta1e-6.csv",
         {"fluid_density": [1000.0], "fluid_viscosity": [1e-3, 1.0], "V": [0.032, 0.128]},
-        [0, 1],
+        [0],
         {
             "dim": 3,
             "width": 0.1,
