@@ -61,11 +61,12 @@ def mean_sem(values) -> tuple[float, float]:
 
 
 def pm(key: str, digits: int):
-    """A column "mean +- standard error" of ``key`` over the seeds."""
+    """A column "mean +- standard error" of ``key`` over the seeds (one seed: its value
+    alone, since one run gives no standard error)."""
 
     def cell(rows):
         m, s = mean_sem([r[key] for r in rows])
-        return f"{m:.{digits}f} +- {s:.{digits}f}"
+        return f"{m:.{digits}f}" if len(rows) < 2 else f"{m:.{digits}f} +- {s:.{digits}f}"
 
     return cell
 
