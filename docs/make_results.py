@@ -377,7 +377,6 @@ def figure11(directory: Path = HERE) -> list[Path]:
     return paths
 
 
-#: tables made by a function of their own (several files, per-seed rows)
 #: the cases of the consolidated sweep run again on a later code (docs/sweeps.py fluids2d_settled_recheck)
 RECHECK = "fluids2d_settled_recheck_zeta1e-6.csv"
 
@@ -409,6 +408,7 @@ def table_recheck() -> str:
     return "\n".join(lines)
 
 
+#: tables made by a function of their own (several files, per-seed rows)
 SPECIAL = {"water_force": table_water_force, "dry_water": table_dry_water, "collapse": table_collapse,
            "transition": table_transition, "regimes": table_regimes, "recheck": table_recheck}  # fmt: skip
 

@@ -77,7 +77,7 @@ SWEEPS = {
         {**CHANNEL_2D, "t_rest": 4.0, "rest_viscosity": 1e-3},
     ),
     # the same beds driven 4x faster, towards the transition for the fluids that stayed quasi-static at
-    # 0.128 m/s (I_m about 0.2 at 0.512 m/s and 0.1 Pa s, by Eq. 34). The flow is 4x shorter, so that the bed
+    # 0.128 m/s (measured there: I_m 0.06-0.1 in water, 0.12-0.17 at 0.1 Pa s). The flow is 4x shorter, so the bed
     # carries the same 0.26 m of the column out (the column is not reloaded when immersed: over 2 s it would
     # drain past the cylinder, which ChannelParams refuses) and the window covers the same 0.19 m of travel
     "fluids2d_settled_fast": (
