@@ -9,6 +9,8 @@ import numbers
 from typing import NamedTuple
 
 import numpy as np
+
+from gransuspension.grains.state import grain_volume
 from numba import njit
 
 from gransuspension.analysis._checks import _array, _like, _positive
@@ -109,7 +111,7 @@ def _sum_within(points: np.ndarray, loc: np.ndarray, values: np.ndarray, radius:
 
 
 def _ball_volume(dim: int, radius: float) -> float:
-    return math.pi * radius**2 if dim == 2 else 4.0 / 3.0 * math.pi * radius**3
+    return float(grain_volume(dim, radius))
 
 
 def _bin_index(c: np.ndarray, bins, range) -> tuple[np.ndarray, np.ndarray]:

@@ -33,7 +33,13 @@ import numpy as np
 
 from gransuspension.validation import invalid, real_array
 
-__all__ = ["Grains"]
+__all__ = ["Grains", "grain_volume"]
+
+
+def grain_volume(dim: int, radius):
+    """Volume [m^3] of a sphere of ``radius`` [m] (``dim`` 2: the area [m^2] of a disk,
+    per metre of depth); ``radius`` a number or an array."""
+    return np.pi * radius**2 if dim == 2 else 4.0 / 3.0 * np.pi * radius**3
 
 
 def _require_finite(name: str, value: np.ndarray, unit: str) -> None:
@@ -103,9 +109,7 @@ class Grains:
     @property
     def volume(self) -> np.ndarray:
         """Grain volumes [m^3] (2D: disk areas [m^2], per metre of depth)."""
-        if self.dim == 2:
-            return np.pi * self.r**2
-        return 4.0 / 3.0 * np.pi * self.r**3
+        return grain_volume(self.dim, self.r)
 
     @property
     def inverse_mass(self) -> np.ndarray:
@@ -183,8 +187,7 @@ class Grains:
         if np.any(mat < 0):
             i = int(np.flatnonzero(mat < 0)[0])
             raise invalid(f"material[{i}]", int(mat[i]), "an integer >= 0 (a row of the friction table)")
-        vol = np.pi * r**2 if self.dim == 2 else 4.0 / 3.0 * np.pi * r**3
-        m = rho * vol
+        m = rho * grain_volume(self.dim, r)
         start = self.n
         self.x = np.concatenate([self.x, x])
         self.u = np.concatenate([self.u, v])

@@ -85,9 +85,9 @@ def bed_pressure_gradient(n, size, velocity, diameter, density, viscosity, dim: 
     ``velocity`` [m/s] by a fluid of ``density`` [kg/m^3] and ``viscosity`` [Pa s]: Eq. 19 in
     plug flow (module docstring)."""
     from gransuspension.drag_law import drag_coefficient
+    from gransuspension.grains.state import grain_volume
 
-    grain = np.pi * diameter**2 / 4 if dim == 2 else np.pi * diameter**3 / 6
-    phi = 1.0 - n * grain / size
+    phi = 1.0 - n * grain_volume(dim, 0.5 * diameter) / size
     U = velocity / phi
     gamma = drag_coefficient(np.array([diameter]), np.array([U]), np.array([phi]), density, viscosity, dim)[0]
     return float(phi), float(n / size * gamma * U / phi)
