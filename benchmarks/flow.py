@@ -64,15 +64,18 @@ SIZES = {
 
 #: name: (solver, overlap_limit [m]; None: the default 5 zeta). "queue" is the behaviour before the
 #: Anderson solver and the overlap limit; "anderson+limit" is the default now; "anderson-region+limit" is
-#: the Anderson solver with its region option (not the default: it changes a settling column's stress)
+#: the Anderson solver with its region option (not the default: it changes a settling column's stress);
+#: "anderson-every+limit" sweeps every contact (no working set: the default before it)
 CONFIGS = {
     "queue": ("queue", float("inf")),
     "anderson": ("anderson", float("inf")),
     "anderson+limit": ("anderson", None),
     "anderson-region+limit": ("anderson", None),
+    "anderson-every+limit": ("anderson", None),
 }
 #: keyword arguments a config passes to the contact solver on top of GrainSolver's
-SOLVER_OPTIONS = {"anderson-region+limit": {"region_below": REGION_BELOW}}
+SOLVER_OPTIONS = {"anderson-region+limit": {"region_below": REGION_BELOW},
+                  "anderson-every+limit": {"margin": float("inf")}}  # fmt: skip
 
 
 def solver_options(config: str):

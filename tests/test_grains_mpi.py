@@ -90,7 +90,13 @@ def test_a_rank_with_no_grains_changes_nothing(tmp_path, piles):
 
 def test_short_flow_agrees_on_1_2_3_ranks(tmp_path):
     """The domain decomposition itself, with plain sweeps: the same slump on
-    1, 2 (and 3) ranks, to a few zeta per step."""
+    1, 2 (and 3) ranks, to a few zeta per step. Gravity tilted by 45 degrees:
+    the pile slumps by 200 zeta (median) in the 10 steps, whatever packing the
+    settling left (at 30 degrees, about its angle of repose, it crept by 5 to
+    47 zeta depending on the packing). Two converged answers of a step may
+    differ by zeta, and a slump carries the differences on: measured, 11 zeta
+    at the median and 72 at most between 1 and 2 ranks; bounds of 2 zeta per
+    step at the median and 100 zeta for any grain."""
     # 3 ranks where the machine has 3 cores: oversubscribed, the per-sweep exchanges of a flowing
     # pile wait on descheduled ranks (90 s here on 2 shared cores, against 15 s for 1 and 2 ranks)
     counts = (1, 2, 3) if (os.cpu_count() or 1) >= 3 else (1, 2)
@@ -103,7 +109,7 @@ def test_short_flow_agrees_on_1_2_3_ranks(tmp_path):
         assert np.array_equal(runs[n]["x0"], runs[1]["x0"])
         diff = np.linalg.norm(np.array(runs[n]["x"]) - np.array(runs[1]["x"]), axis=1)
         # each step converged to zeta = 1e-7 m: 10 steps, a few zeta each
-        assert np.median(diff) < 10 * 1e-7 and diff.max() < 100 * 1e-7, (n, np.median(diff), diff.max())
+        assert np.median(diff) < 20 * 1e-7 and diff.max() < 100 * 1e-7, (n, np.median(diff), diff.max())
 
 
 def test_anderson_across_two_ranks_meets_eq15_in_fewer_sweeps(tmp_path):

@@ -8,7 +8,10 @@ contacts. :func:`solve_contacts_anderson` runs plain sweeps (the same
 single-contact solve, in contact order) and every ``every`` sweeps combines the
 last ``depth + 1`` sweep images by Anderson's method (type II; Walker & Ni
 2011), projects the combination onto the Coulomb cones and applies its change
-to the velocities. As an option (off by default: it changes a settling
+to the velocities. The sweeps and combinations go over a working set: the
+contacts that carry an impulse or may close within the step (an open contact
+further from closing is left unchanged by a sweep), checked at the end by a
+sweep over every contact. As an option (off by default: it changes a settling
 column's stress), once few contacts are off the tolerance the sweeps and
 their combinations go over the region around them only, each region's
 convergence verified by a sweep over every contact. It stops on the queue's
@@ -98,6 +101,17 @@ REGION_HOPS = 2
 #: a region holding more than this fraction of the contacts is not worth its bookkeeping: every contact
 REGION_ABOVE = 0.6
 
+#: the working set is left aside (every contact swept) when it holds more than this fraction of the contacts
+WORKING_ABOVE = 0.9
+#: the factor the working set's margin grows by when the verifying sweep finds a contact left out closing
+WORKING_WIDEN = 4.0
+#: the working set's margin over the step's velocity scale h a (a the larger of |g| and the grains' rms
+#: acceleration, m/s^2; :class:`~gransuspension.grains.solver.GrainSolver`). On the flowing 3D channel state
+#: of tests/data (33k contacts, 52 % open, h |g| = 9.8 mm/s): the open contacts that closed during the step
+#: had started at most 28 mm/s from closing; margins of 0, 0.3, 1, 3 and 10 h |g| took 3, 3, 2, 1 and 1
+#: verifying sweeps and 1.0, 1.0, 0.72-0.83, 0.64-0.71 and 0.73-0.75 of the time of sweeping every contact
+WORKING_MARGIN = 3.0
+
 # how an Anderson pass ended
 _CONVERGED, _FEW_OFF, _STALLED, _SPENT = 0, 1, 2, 3
 
@@ -141,6 +155,39 @@ def _region(off, n_off, ends, adj_start, adj, hops, mark):
             r += 1
             mark[k] = False
     return region
+
+
+@nb.njit(cache=True, error_model="numpy")
+def working_set(C, ends, G, margin):
+    """The contacts a sweep may change (sorted int32 indices): those that carry
+    an impulse and those within ``margin`` [m/s] of closing, ``d/h - U_N <
+    margin`` (``U_N`` their approach velocity now). An open contact further
+    from closing is left unchanged by a sweep as long as it stays so: leaving
+    it out changes neither the sweeps nor their combinations."""
+    m = C.shape[0]
+    dim = 2 if C.shape[1] == 8 else 3
+    o = dim  # C[k, o + 2] = 0: both of infinite mass, never changed
+    keep = np.zeros(m, dtype=np.bool_)
+    n_in = 0
+    for k in range(m):
+        a = ends[k, 0]
+        b = ends[k, 1]
+        carries = C[k, o + 4] != 0.0 or C[k, o + 5] != 0.0
+        # the approach velocity: the spins' part, (w x n) . n, vanishes
+        un = (G[a, 0] - G[b, 0]) * C[k, 0] + (G[a, 1] - G[b, 1]) * C[k, 1]
+        if dim == 3:
+            carries = carries or C[k, o + 6] != 0.0 or C[k, o + 7] != 0.0
+            un += (G[a, 2] - G[b, 2]) * C[k, 2]
+        if C[k, o + 2] != 0.0 and (carries or C[k, o] - un < margin):
+            keep[k] = True
+            n_in += 1
+    work = np.empty(n_in, dtype=np.int32)
+    r = 0
+    for k in range(m):
+        if keep[k]:
+            work[r] = k
+            r += 1
+    return work
 
 
 # the history of an Anderson solve, as one float array (numba-friendly): its fields
@@ -380,6 +427,7 @@ def solve_contacts_anderson(
     queue_below=0.1,
     region_below=0.0,
     hops=REGION_HOPS,
+    margin=np.inf,
 ):
     """Gauss-Seidel sweeps with Anderson acceleration, over every contact and
     then over the region still off the tolerance; ``zh = zeta / h``. Same
@@ -425,6 +473,23 @@ def solve_contacts_anderson(
     saturation: deep sigma_yy 0.53 of hydrostatic (the test's bound: 0.5),
     y0 0.31 m.
 
+    The working set (``margin`` [m/s]; ``np.inf``, the default here: every
+    contact; :class:`~gransuspension.grains.solver.GrainSolver` passes
+    ``WORKING_MARGIN`` h |g|): in a flowing packing half the contacts the
+    detection finds are open and stay open, and a sweep still pays for each
+    of them (their solve ends at the approach velocity, but costs 31 ns of a
+    closed one's 39 on the 3D channel state). The sweeps and combinations go
+    over :func:`working_set`, the contacts that carry an impulse or are within
+    ``margin`` of closing. A contact left out changes nothing while it stays
+    open, so over the working set the sweeps and their combinations are those
+    over every contact. When a sweep over the working set finds none off, a
+    sweep over every contact verifies it; if that one finds a contact off
+    (one left out has closed), the working set is made again with a margin
+    ``WORKING_WIDEN`` times wider and the solve goes on from there. Measured:
+    0.64 of the time on the 3D channel state (69 against 122 sweeps-worth of
+    solves), 0.69 on the 2D one; 0.64 of the time per step of the flowing
+    6.6k channel (``benchmarks/flow.py``).
+
     Convergence is the test of :func:`solve_contacts`: a whole plain sweep
     over every contact that changes none by more than zeta (Eq. 15). The
     sweep that passes it is a plain one, not a combination, and it goes over
@@ -455,9 +520,26 @@ def solve_contacts_anderson(
     off = np.empty(m, dtype=np.int32)
     mark = np.zeros(m, dtype=np.bool_)
     few = int(region_below * m)
-    s, how, n_off = _anderson_pass(C, ends, G, zh, max_solves, every_contact, off, adj_start, adj, few, depth,
-                                   restart, every, stall, dX, dF, x, g, f)  # fmt: skip
-    solves = s
+    solves = 0
+    while True:
+        # the working set: every contact that carries an impulse or may close within the margin
+        work = working_set(C, ends, G, margin) if margin < np.inf else every_contact
+        if work.shape[0] > WORKING_ABOVE * m:
+            work = every_contact
+        s, how, n_off = _anderson_pass(C, ends, G, zh, max_solves - solves, work, off, adj_start, adj, few, depth,
+                                       restart, every, stall, dX, dF, x, g, f)  # fmt: skip
+        solves += s
+        if how != _CONVERGED or work.shape[0] == m:
+            break
+        # the verifying sweep, over every contact: a contact left out that closes restarts with a wider margin
+        s, ok, n_off = gauss_seidel(C, ends, G, zh, min(m, max_solves - solves), True, 2.0, 0.0, adj_start, adj,
+                                    every_contact, off)  # fmt: skip
+        solves += s
+        if ok:
+            return solves, True
+        if s < m:
+            return solves, False
+        margin *= WORKING_WIDEN
     while how != _CONVERGED and how != _SPENT:
         if how == _STALLED:  # the combinations stopped helping: queue Gauss-Seidel from here
             s, ok, _ = gauss_seidel(C, ends, G, zh, max_solves - solves, True, SWEEP_ABOVE, queue_below,

@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from gransuspension.grains.boundaries import KIND_GRAIN, Boundaries
+from gransuspension.grains.anderson import WORKING_MARGIN
 from gransuspension.grains.apgd import solve_contacts_apgd
 from gransuspension.grains.contacts import contact_gaps, detect_contacts, warm_start
 from gransuspension.grains.nscd import (
@@ -145,9 +146,10 @@ class GrainSolver:
         Only for ``solver="queue"``.
     solver: the contact solver. ``"anderson"`` (default): Gauss-Seidel
         sweeps with Anderson acceleration
-        (:func:`~gransuspension.grains.nscd.solve_contacts_anderson`: in the
-        flowing 3D channel 2.8-3.0 times fewer sweeps and 0.6 of the queue's
-        time per step, benchmarks/flow.py); ``"queue"``: the paper's queue
+        (:func:`~gransuspension.grains.nscd.solve_contacts_anderson`, over
+        the contacts that carry an impulse or may close within the step:
+        see benchmarks/flow.py and the README for its time against the
+        queue's in the flowing 3D channel); ``"queue"``: the paper's queue
         Gauss-Seidel (:func:`~gransuspension.grains.nscd.solve_contacts`);
         ``"apgd"``: Nesterov-accelerated projected gradient
         (:func:`~gransuspension.grains.apgd.solve_contacts_apgd`: on the
@@ -305,6 +307,14 @@ class GrainSolver:
         they are distributed)."""
         return int(self._reduce(self.grains.n, "sum"))
 
+    def _working_margin(self, h, accel) -> float:
+        """The Anderson solver's working-set margin [m/s]: ``WORKING_MARGIN``
+        times the velocity the step's accelerations give over ``h`` (the larger
+        of |g| and the grains' rms acceleration), the scale by which a contact
+        is pushed towards closing within one step."""
+        a = float(np.sqrt(np.mean(np.sum(accel * accel, axis=1)))) if len(accel) else 0.0
+        return WORKING_MARGIN * h * max(float(np.linalg.norm(self.gravity)), a)
+
     def _reduce(self, value, op: str):
         """``value`` combined over the ranks that share the grains (op: "sum",
         "min" or "max"); on one rank, the value itself."""
@@ -339,7 +349,8 @@ class GrainSolver:
         apply_impulses(C, ends, G)
         max_solves = self.max_sweeps * max(m, 1)
         if self.solver == "anderson":
-            solves, ok = solve_contacts_anderson(C, ends, G, zeta / h, max_solves, queue_below=QUEUE_BELOW[self.dim])
+            solves, ok = solve_contacts_anderson(C, ends, G, zeta / h, max_solves, queue_below=QUEUE_BELOW[self.dim],
+                                                 margin=self._working_margin(h, accel))  # fmt: skip
         elif self.solver == "apgd":
             solves, ok = solve_contacts_apgd(C, ends, G, zeta / h, max_solves)
         else:

@@ -7,7 +7,7 @@ Modes (rank 0 writes ``out.json``; tests/test_grains_mpi.py compares ranks):
   positions by grain id. ``pile-empty``: the same over slabs of which one
   holds no grain (the last rank's, above the box), ``pile-slabs``: the same
   slabs without the empty one.
-* ``flow``: the settled pile's box tilted (gravity at 30 deg): a short
+* ``flow``: the settled pile's box tilted (gravity at 45 deg): a short
   flowing run from the same state.
 * ``cross``: one disk sliding on a frictional floor across the cut between
   two slabs: per step its owner, id, velocity, spin and the warm-start
@@ -110,11 +110,12 @@ def pile(out, partition=None, steps=40):
 
 
 def flow(out, contact_solver, steps=10):
-    """From the settled pile, gravity tilted by 30 degrees: the pile slumps.
+    """From the settled pile, gravity tilted by 45 degrees: the pile slumps (at 30 degrees, about its angle
+    of repose, whether it creeps or slumps depends on the packing the settling left: 5e-7 to 5e-6 m in 10 steps).
     ``contact_solver``: "anderson" (sweeps combined across the ranks) or
     "queue" (plain sweeps); the sweeps of every step are recorded.
     """
-    tilt = np.deg2rad(30.0)
+    tilt = np.deg2rad(45.0)
     gs, grains, walls = from_state(settled_state(), gravity=(G * np.sin(tilt), -G * np.cos(tilt)),
                                    contact_solver=contact_solver)  # fmt: skip
     x0 = by_id(gs, "x")
