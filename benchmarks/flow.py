@@ -318,7 +318,7 @@ def main():
                 case["time_over_queue"] = o["seconds_per_step"] / ours["queue"]["seconds_per_step"]
                 case["sweeps_over_queue"] = o["sweeps"] / ours["queue"]["sweeps"]
             base = ours.get("anderson+limit")
-            if base is not None and solver == "anderson-region+limit":  # the region's gain, in the same run
+            if base is not None and solver in ("anderson-region+limit", "anderson-every+limit"):  # in the same run
                 case["time_over_default"] = o["seconds_per_step"] / base["seconds_per_step"]
                 case["sweeps_over_default"] = o["sweeps"] / base["sweeps"]
             cases.append(case)
