@@ -57,9 +57,12 @@ Dense flow: in a flowing packing the queue needs 150-700 sweeps per step
 a correction spreads like a diffusion through the hyperstatic network, and
 every sweep changes the status of a few contacts. The default solver,
 :func:`solve_contacts_anderson`, runs plain sweeps (the same solve, in
-order) and combines the last few sweep images by Anderson's method; it stops
-on the same test, a whole plain sweep with no contact changed by more than
-zeta. Tried on the same states and left (2D channel, median sweeps: queue
+order) and combines the last few sweep images by Anderson's method, over a
+working set (the contacts that carry an impulse or are within a margin of
+closing: half the contacts of a flowing packing are open and stay open, and
+cost a sweep 31 ns each against a closed one's 39); it stops on the same
+test, a whole plain sweep over every contact with no contact changed by more
+than zeta. Tried on the same states and left (2D channel, median sweeps: queue
 250, plain sweeps 170-770): sweeps ordered along gravity (top-down, and
 symmetric): 295; over-relaxation 1.3-1.7: 570-690 (worse); a coarse
 correction by piecewise-constant stress per aggregate of 4-16 diameters
@@ -89,7 +92,15 @@ Anderson's residual weighted by the Delassus terms (the norm of Eq. 15):
 20-25 % more sweeps; one combination per sweep: 18 % fewer sweeps, 30 %
 more time (a combination costs 1.3-1.4 sweeps); the combination's passes
 fused into one: slower (the separate loops vectorise); grains and contacts
-reordered for locality: the same sweep time (the rows fit in cache).
+reordered for locality: the same sweep time (the rows fit in cache); the
+combination's velocities combined as the impulses are (a pass over the
+grains, the contacts the projection moves added one by one): 0.57 against
+0.59 ms over 18.7k contacts (55 % of them slide, on their cone, and are
+projected by every combination); a sweep-only loop without the queue's
+branches: 7 % faster, not worth a second copy of the solve; contact rows
+and grain rows in single precision: the same time (the solve is bound by
+its arithmetic and the chain from one contact's update to the next's read,
+not by memory).
 
 Global solvers (issue 12; benchmarks/solvers.py, results/solvers.json, the
 same Eq. 15 sweep to end): APGD (:mod:`~gransuspension.grains.apgd`)
