@@ -68,11 +68,13 @@ from gransuspension.grains.anderson import (
     ANDERSON_EVERY,
     ANDERSON_RESTART,
     ANDERSON_STALL,
+    WORKING_WIDEN,
     combine,
     history_step,
     new_history,
     residual_products,
     start_history,
+    working_set,
 )
 from gransuspension.grains.boundaries import KIND_GRAIN
 from gransuspension.grains.contacts import contact_gaps, warm_start
@@ -373,7 +375,7 @@ class DistributedGrainSolver(GrainSolver):
         glue = _Glue(G, gv, halo, own_l, ghost_l, share[own_l])
         apply_impulses(C, ends, G)
         glue()
-        ok, sweeps = self._solve_across_ranks(C, ends, G, zeta / h, glue)
+        ok, sweeps = self._solve_across_ranks(C, ends, G, zeta / h, glue, self._working_margin(h, accel))
         if self._split_unconverged(ok, sweeps * m, h, zeta, depth, accel, invm, stats, u0, w0):
             return
         unpack_contacts(C, pn, pt)
@@ -409,7 +411,7 @@ class DistributedGrainSolver(GrainSolver):
         self._part_bytes = int(rows.nbytes + G.nbytes + C.nbytes + ends.nbytes + self._solve_bytes
                                + key.nbytes + pn.nbytes + pt.nbytes + c.normal.nbytes + c.gap.nbytes)  # fmt: skip
 
-    def _solve_across_ranks(self, C, ends, G, zh, glue) -> tuple[bool, int]:
+    def _solve_across_ranks(self, C, ends, G, zh, glue, margin=np.inf) -> tuple[bool, int]:
         """The contact solve of a part over every rank: sweeps over this rank's
         contacts, the interface velocities glued after each one, until a sweep
         passes Eq. 15 on every rank or ``max_sweeps``. With
@@ -418,8 +420,14 @@ class DistributedGrainSolver(GrainSolver):
         over the impulses of all ranks: the residual's products are summed
         over the ranks (one allreduce of ``1 + 2 depth`` numbers), so every
         rank takes the same decision and the same coefficients, and applies
-        the combination to its own contacts, glued as a sweep is.
-        ``solver="queue"``: plain sweeps. Returns (converged, sweeps)."""
+        the combination to its own contacts, glued as a sweep is. The sweeps
+        and combinations go over each rank's working set (``margin`` [m/s]:
+        :func:`~gransuspension.grains.anderson.working_set`); once a sweep
+        passes on every rank, one over every contact verifies it, and if that
+        one fails on a rank the working sets are made again with a margin
+        ``WORKING_WIDEN`` times wider (the votes decide, so every rank
+        agrees). ``solver="queue"``: plain sweeps over every contact.
+        Returns (converged, sweeps: the passes, each with its exchange)."""
         m = C.shape[0]
         dim = self.dim
         adj_start, adj = contact_adjacency(ends, G, dim)
@@ -428,30 +436,44 @@ class DistributedGrainSolver(GrainSolver):
         if self.solver not in DISTRIBUTED_SOLVERS:
             raise invalid("solver", self.solver, f"one of {DISTRIBUTED_SOLVERS} over MPI ranks")
         accelerate = self.solver == "anderson"
+        if not accelerate:
+            margin = np.inf
+        work = order if margin == np.inf else working_set(C, ends, G, margin)
         if accelerate:
             L = m * (2 if dim == 2 else 4)
             dX = np.empty((ANDERSON_DEPTH, L), dtype=np.float32)
             dF = np.empty((ANDERSON_DEPTH, L), dtype=np.float32)
             x, g, f = np.empty(L), np.empty(L), np.empty(L)
             hist, A, products = new_history(ANDERSON_DEPTH)
-            start_history(C, order, x, hist)
+            start_history(C, work, x, hist)
         # the solve's own memory: the contacts of each grain, the Anderson history
         self._solve_bytes = adj_start.nbytes + adj.nbytes + (dX.nbytes + dF.nbytes + 3 * x.nbytes if accelerate else 0)
         sweeps = 0
+        verifying = False  # this sweep goes over every contact, to verify the working sets' answer
         while sweeps < self.max_sweeps:
-            mine = sweep_contacts(C, ends, G, zh, adj_start, adj, order, off)
+            mine = sweep_contacts(C, ends, G, zh, adj_start, adj, order if verifying else work, off)
             sweeps += 1
             if glue(bool(mine)):  # every rank's sweep passed Eq. 15
-                return True, sweeps
+                if verifying or margin == np.inf:
+                    return True, sweeps
+                verifying = True
+                continue
+            if verifying:  # a contact left out closed on some rank: wider working sets, a fresh history
+                verifying = False
+                margin *= WORKING_WIDEN
+                work = working_set(C, ends, G, margin)
+                if accelerate:
+                    start_history(C, work, x, hist)
+                continue
             if not accelerate or sweeps % ANDERSON_EVERY:
                 continue
-            residual_products(C, order, x, g, f, dX, dF, hist, products)
+            residual_products(C, work, x, g, f, dX, dF, hist, products)
             products = self._reduce(products, "sum")
             what, gamma = history_step(hist, A, products, ANDERSON_RESTART, ANDERSON_STALL)
             if what == _GIVE_UP:  # the combinations stopped helping: plain sweeps from here
                 accelerate = False
                 continue
-            combine(C, ends, G, order, x, g, dX, hist, what, gamma)
+            combine(C, ends, G, work, x, g, dX, hist, what, gamma)
             glue()  # the combination's changes of the interface grains, as a sweep's (no vote)
         return False, sweeps
 
