@@ -10,7 +10,9 @@ default the four 3D states of ``benchmarks/work/states3d`` (6,651 spheres,
 git) when present, and the two of ``tests/data``. Every solver starts from
 the same warm start and stops on the same test, Eq. 15: a whole plain
 Gauss-Seidel sweep over every contact that changes none by more than zeta
-(the global solvers end on such a sweep too). Per state and solver:
+(the global solvers end on such a sweep too). ``anderson`` is the default
+(over the working set of GrainSolver's margin), ``anderson_every`` the same
+over every contact (the default before the working set). Per state and solver:
 
 * ``sweeps``: work in sweeps-equivalent (single-contact solves / contacts;
   for the global solvers a gather or a scatter pass over the contacts
@@ -32,6 +34,7 @@ stamped with the commit and date (:mod:`gransuspension.provenance`).
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import time
 from pathlib import Path
@@ -40,12 +43,14 @@ import numpy as np
 
 from gransuspension import provenance
 from gransuspension.grains import delassus, nscd
-from gransuspension.grains.anderson import solve_contacts_anderson
+from gransuspension.grains.anderson import WORKING_MARGIN, solve_contacts_anderson
 from gransuspension.grains.apgd import solve_contacts_apgd
 from gransuspension.grains.mpgp import solve_contacts_mpgp
 from gransuspension.grains.nscg import solve_contacts_nscg
 
 HERE = Path(__file__).resolve().parent
+#: the captured channel states' gravity [m/s^2] (their free velocities have no other acceleration)
+GRAVITY = 9.81
 ROOT = HERE.parent
 
 
@@ -54,9 +59,17 @@ def _queue(C, ends, G, zh, cap):
     return nscd.solve_contacts(C, ends, G, zh, cap, True, nscd.SWEEP_ABOVE, nscd.QUEUE_BELOW[dim])
 
 
-def _anderson(C, ends, G, zh, cap):
+def _anderson(C, ends, G, zh, cap, h=None):
+    """The default: Anderson over the working set of GrainSolver's margin, WORKING_MARGIN h |g| (the
+    captured channel states: gravity only, |g| = 9.81 m/s^2; ``h`` None: over every contact)."""
     dim = 2 if C.shape[1] == 8 else 3
-    return solve_contacts_anderson(C, ends, G, zh, cap, queue_below=nscd.QUEUE_BELOW[dim])
+    margin = np.inf if h is None else WORKING_MARGIN * h * GRAVITY
+    return solve_contacts_anderson(C, ends, G, zh, cap, queue_below=nscd.QUEUE_BELOW[dim], margin=margin)
+
+
+def _anderson_every(C, ends, G, zh, cap):
+    """Anderson over every contact (the default before the working set)."""
+    return _anderson(C, ends, G, zh, cap)
 
 
 def _plain(C, ends, G, zh, cap):
@@ -68,6 +81,7 @@ SOLVERS = {
     "queue": _queue,
     "plain_sweeps": _plain,
     "anderson": _anderson,
+    "anderson_every": _anderson_every,
     "apgd": solve_contacts_apgd,
     "nscg": solve_contacts_nscg,
     "mpgp": solve_contacts_mpgp,
@@ -134,6 +148,8 @@ def run_state(path, names, cap, zeta):
     answers = {}
     for name in names:
         f = SOLVERS[name] if name in SOLVERS else _ssnewton()
+        if f is _anderson:
+            f = functools.partial(_anderson, h=h)
         f(C.copy(), ends, G.copy(), zh, 1)  # load the compiled kernels
         Ck, Gk = C.copy(), G.copy()
         t = time.process_time()
@@ -168,7 +184,7 @@ def default_states():
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--states", nargs="*", default=None)
-    ap.add_argument("--solvers", default="queue,plain_sweeps,anderson,apgd,nscg,mpgp,ssnewton")
+    ap.add_argument("--solvers", default="queue,plain_sweeps,anderson,anderson_every,apgd,nscg,mpgp,ssnewton")
     ap.add_argument("--cap", type=int, default=1000, help="work cap, sweeps-equivalent per contact")
     ap.add_argument("--zeta", type=float, default=1e-6, help="the states' zeta [m] (h = zeta / (zeta/h))")
     ap.add_argument("--output", default=str(HERE / "results" / "solvers.json"))
