@@ -456,8 +456,9 @@ def solve_contacts_anderson(
     less than zeta per sweep). When a sweep over the region finds none off, a
     sweep over every contact verifies it; the contacts that one finds off make
     the next region. It meets Eq. 15 as well, in 25-40 % fewer solves on the
-    flowing 3D states (0.85 of the time per step of the flowing channel), but
-    it is not the default: the contacts outside the region miss the
+    flowing 3D states (0.85 of the time per step of the flowing channel
+    before the working set; over it, 1.11 and 0.80 of the default's time on
+    the 6.6k and 25k channels, benchmarks/flow.py), but it is not the default: the contacts outside the region miss the
     sub-tolerance changes the plain sweeps keep making, and over the many
     steps of a settling column those are what mobilises the wall friction.
     Measured on the 2D column of ``tests/test_scenes.py`` (zeta = 1e-5 m):
