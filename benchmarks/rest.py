@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flow import CONFIGS, SIZES, stamp
+from flow import CONFIGS, SIZES, solver_options, stamp
 from gransuspension.scenes import channel_scene
 
 
@@ -42,8 +42,12 @@ def main():
             o.append(info.grains.max_overlap)
             e.append(s.grains.kinetic_energy())  # Grains.kinetic_energy: free grains, with rotation
 
+        undo = solver_options(name)  # the config's own options of the Anderson kernel (flow.SOLVER_OPTIONS)
         tic = time.process_time()
-        sc.run(t_end=a.t_rest - 0.5 * sc.params["dt"], callback=record)
+        try:
+            sc.run(t_end=a.t_rest - 0.5 * sc.params["dt"], callback=record)
+        finally:
+            undo()
         cpu = time.process_time() - tic
         gr = sc.grains
         ov, ke_steps = np.array(overlaps), np.array(energies)
