@@ -652,7 +652,7 @@ def test_a_contact_left_out_of_the_working_set_that_closes_is_solved():
             np.array([0.0, 2e-4]), np.zeros(2), np.zeros(2), np.zeros((2, 2)))  # fmt: skip
     C, ends = nscd.pack_contacts(*args, G, 3, h)
     assert list(working_set(C, ends, G, 0.01)) == [0]
-    for margin in (0.01, np.inf):
+    for margin in (0.0, 0.01, np.inf):  # 0: the set of the contacts that carry an impulse, widened from zeta/h
         Ck, Gk = C.copy(), G.copy()
         _, ok = nscd.solve_contacts_anderson(Ck, ends, Gk, zeta / h, 1000, queue_below=nscd.QUEUE_BELOW[2],
                                              margin=margin)  # fmt: skip

@@ -540,7 +540,7 @@ def solve_contacts_anderson(
             return solves, True
         if s < m:
             return solves, False
-        margin *= WORKING_WIDEN
+        margin = max(WORKING_WIDEN * margin, zh)  # (from 0: the tolerance's velocity)
     while how != _CONVERGED and how != _SPENT:
         if how == _STALLED:  # the combinations stopped helping: queue Gauss-Seidel from here
             s, ok, _ = gauss_seidel(C, ends, G, zh, max_solves - solves, True, SWEEP_ABOVE, queue_below,

@@ -460,7 +460,7 @@ class DistributedGrainSolver(GrainSolver):
                 continue
             if verifying:  # a contact left out closed on some rank: wider working sets, a fresh history
                 verifying = False
-                margin *= WORKING_WIDEN
+                margin = max(WORKING_WIDEN * margin, zh)  # (from 0: the tolerance's velocity)
                 work = working_set(C, ends, G, margin)
                 if accelerate:
                     start_history(C, work, x, hist)
