@@ -43,7 +43,7 @@ import numpy as np
 
 from gransuspension import provenance
 from gransuspension.grains import delassus, nscd
-from gransuspension.grains.anderson import WORKING_MARGIN, solve_contacts_anderson
+from gransuspension.grains.anderson import solve_contacts_anderson, working_margin
 from gransuspension.grains.apgd import solve_contacts_apgd
 from gransuspension.grains.mpgp import solve_contacts_mpgp
 from gransuspension.grains.nscg import solve_contacts_nscg
@@ -60,10 +60,10 @@ def _queue(C, ends, G, zh, cap):
 
 
 def _anderson(C, ends, G, zh, cap, h=None):
-    """The default: Anderson over the working set of GrainSolver's margin, WORKING_MARGIN h |g| (the
+    """The default: Anderson over the working set of GrainSolver's margin, working_margin(h, |g|) (the
     captured channel states: gravity only, |g| = 9.81 m/s^2; ``h`` None: over every contact)."""
     dim = 2 if C.shape[1] == 8 else 3
-    margin = np.inf if h is None else WORKING_MARGIN * h * GRAVITY
+    margin = np.inf if h is None else working_margin(h, GRAVITY)
     return solve_contacts_anderson(C, ends, G, zh, cap, queue_below=nscd.QUEUE_BELOW[dim], margin=margin)
 
 

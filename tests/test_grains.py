@@ -10,7 +10,7 @@ import pytest
 from gransuspension import Boundaries, GrainSolver, Grains
 from gransuspension.grains import nscd
 from gransuspension.grains.boundaries import KIND_GRAIN
-from gransuspension.grains.anderson import REGION_BELOW, WORKING_MARGIN, working_set
+from gransuspension.grains.anderson import REGION_BELOW, working_margin, working_set
 from gransuspension.validation import ValidationError
 
 G = 9.81
@@ -618,7 +618,7 @@ def test_the_working_set_meets_eq15_in_fewer_solves_on_a_flowing_state(name):
     st = np.load(DATA / f"{name}.npz")
     C, ends, G, zh = st["C"].astype(float), st["ends"], st["G"].astype(float), float(st["zh"])
     m, dim = len(C), 2 if C.shape[1] == 8 else 3
-    margin = WORKING_MARGIN * 1e-3 * 9.81
+    margin = working_margin(1e-3, 9.81)  # GrainSolver's, at h = 1 ms and |g|
     left_out = np.setdiff1d(np.arange(m), working_set(C, ends, G, margin))
     assert 0.3 * m < len(left_out) < 0.6 * m
     runs = {}

@@ -38,6 +38,8 @@ __all__ = [
     "REGION_BELOW",
     "REGION_HOPS",
     "solve_contacts_anderson",
+    "working_margin",
+    "working_set",
     "new_history",
     "start_history",
     "residual_products",
@@ -111,6 +113,13 @@ WORKING_WIDEN = 4.0
 #: had started at most 28 mm/s from closing; margins of 0, 0.3, 1, 3 and 10 h |g| took 3, 3, 2, 1 and 1
 #: verifying sweeps and 1.0, 1.0, 0.72-0.83, 0.64-0.71 and 0.73-0.75 of the time of sweeping every contact
 WORKING_MARGIN = 3.0
+
+
+def working_margin(h: float, acceleration: float) -> float:
+    """The working set's margin [m/s] for a step of ``h`` [s] whose velocity
+    scale is ``acceleration`` [m/s^2]: ``WORKING_MARGIN h acceleration``."""
+    return WORKING_MARGIN * h * acceleration
+
 
 # how an Anderson pass ended
 _CONVERGED, _FEW_OFF, _STALLED, _SPENT = 0, 1, 2, 3

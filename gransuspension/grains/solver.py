@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from gransuspension.grains.boundaries import KIND_GRAIN, Boundaries
-from gransuspension.grains.anderson import WORKING_MARGIN
+from gransuspension.grains.anderson import working_margin
 from gransuspension.grains.apgd import solve_contacts_apgd
 from gransuspension.grains.contacts import contact_gaps, detect_contacts, warm_start
 from gransuspension.grains.nscd import (
@@ -313,7 +313,7 @@ class GrainSolver:
         of |g| and the grains' rms acceleration), the scale by which a contact
         is pushed towards closing within one step."""
         a = float(np.sqrt(np.mean(np.sum(accel * accel, axis=1)))) if len(accel) else 0.0
-        return WORKING_MARGIN * h * max(float(np.linalg.norm(self.gravity)), a)
+        return working_margin(h, max(float(np.linalg.norm(self.gravity)), a))
 
     def _reduce(self, value, op: str):
         """``value`` combined over the ranks that share the grains (op: "sum",
