@@ -43,7 +43,7 @@ falls below the balance by what the ends take, the core's gradient does not.
 grains of 50 um, cells along the path ``fine`` = 3, 1.5 and 0.75 mm, 100 steps
 of 0.01 s): the cloud's mean vertical velocity at 1 s (``cloud_velocity``) and
 the coupling's CPU seconds per step, for the cell kernel, the smooth kernel
-(default length: two cell diameters here) and the smooth kernel at a fixed
+(default length: 2.5 cell diameters here, the 2D default) and the smooth kernel at a fixed
 length of 3 mm; and MigFlow's (``kernel`` "migflow", benchmarks/migflow_drop.py
 on the same mesh and cloud, its CPU seconds per step of the whole step).
 
@@ -66,6 +66,7 @@ from gransuspension import Grains, GrainSolver
 from gransuspension.coupling import drag_coefficient
 from gransuspension.scenes import fluid_box, flushed_bed
 from gransuspension.guards import SimulationError
+from gransuspension.kernels import CELL_FACTOR, GRAIN_FACTOR
 from gransuspension.simulation import Simulation
 
 from flow import stamp  # noqa: E402  (benchmarks/ is the script's directory)
@@ -135,7 +136,8 @@ def run_case(dim, re, cell_over_d, kernel, self_induced=None):
     h = cell_over_d * D
     dt2 = max(tau / 4, h / (8 * ut))
     travel = ut * (10 * tau + 32 * dt2)
-    reach = max(3 * D, 2 * 1.8 * h) + h  # the smooth kernel's default support (cell diameter <= 1.8 h), and a cell
+    # the smooth kernel's default support (cell diameter <= 1.8 h), and a cell
+    reach = max(GRAIN_FACTOR[dim] * D, CELL_FACTOR[dim] * 1.8 * h) + h
     width = (120 if dim == 2 else 40) * D
     lengths = [width, travel + width] + ([width] if dim == 3 else [])
     x0 = np.full(dim, 0.5 * width + 0.123 * h)

@@ -68,13 +68,25 @@ are clamped. Mirror images of the kernel at the walls would remove this; not don
 the grain diameter and h(x) the local cell diameter (the P1 field of the
 cells' diameters, lumped L2 projection, averaged over two more layers of cells
 (:data:`~gransuspension.nodal.CELL_SIZE_SMOOTHING`), taken at the grain:
-continuous as it moves), a = ``grain_factor``, b = ``cell_factor``. The
+continuous as it moves), a = ``grain_factor``, b = ``cell_factor``: by
+default a = 3, b = 2 in 3D and a = 4, b = 2.5 in 2D (:data:`GRAIN_FACTOR`,
+:data:`CELL_FACTOR`). In 2D the grain's own part is 2 to 5 times its 3D share
+(the Stokes paradox), and so is what the own-part model gets wrong: one 2D
+grain settling (``benchmarks/coupling_mesh.py``, cells 4 d to d/4) with a = 3,
+b = 2 fell 1.03-1.14 % too slowly at Re 10 from cells of 2 d down (support
+3 d, or 2 cells at 2 d) and jittered by 0.58 % at Re 0.1 on cells of 4 d
+(support 2 cells: the grid mode, probed at one place in a cell, stands for
+every place only over a wider support); with a = 4, b = 2.5 every 2D case is
+within 0.42 % and jitters by at most 0.41 % (3D: within 0.19 %, 0.12 %, at
+a = 3, b = 2). The price: (4/3)^2 = 1.8 times the nodes per grain where a d
+wins and 1.56 times where b h does, in 2D only. The
 averaging matters where b h wins: the diameters of an unstructured mesh's
 cells differ by 20-40 % from one to the next, and with the projection alone R
 swung between 3.2 and 3.5 d along a 3D grain's path on cells of d, which made
 its velocity jitter by 0.60 % (0.12 % with the two layers, 0.04 % at a fixed
 length; Re 0.1, ``benchmarks/coupling_mesh.py``); or a fixed ``length`` [m]
-given by the user, raised to :math:`b\,h(x_k)` where the mesh is coarser (a
+given by the user, raised to :data:`LENGTH_CELLS` :math:`h(x_k)` (or
+:math:`b\,h(x_k)` with a ``cell_factor`` given) where the mesh is coarser (a
 support shorter than a cell would miss the grain's own nodes).
 
 **MPI** (the fluid distributed, the grains replicated on every rank): each rank
@@ -100,10 +112,26 @@ from mpi4py import MPI
 
 from gransuspension.validation import invalid, number, optional_number
 
-__all__ = ["KERNELS", "NodeWeights", "SpreadingKernel", "grain_sums", "smooth_peak_solid_fraction", "sum_over_ranks"]
+__all__ = [
+    "CELL_FACTOR",
+    "GRAIN_FACTOR",
+    "KERNELS",
+    "LENGTH_CELLS",
+    "NodeWeights",
+    "SpreadingKernel",
+    "grain_sums",
+    "smooth_peak_solid_fraction",
+    "sum_over_ranks",
+]
 
 #: The kernels a user can choose (module docstring).
 KERNELS = ("cell", "exact", "smooth")
+#: a of the smooth kernel's default support radius max(a d, b h), per dimension (module docstring)
+GRAIN_FACTOR = {2: 4.0, 3: 3.0}
+#: b of the smooth kernel's default support radius, per dimension (module docstring)
+CELL_FACTOR = {2: 2.5, 3: 2.0}
+#: a support radius given as a length is raised to this many cell sizes at the grain
+LENGTH_CELLS = 2.0
 
 
 class NodeWeights(typing.NamedTuple):
@@ -218,11 +246,15 @@ class SpreadingKernel:
         the smooth kernel's support radius [m] (None: from the grain
         and cell sizes).
     grain_factor, cell_factor
-        a and b of the default support radius.
+        a and b of the default support radius (None:
+        :data:`GRAIN_FACTOR` and :data:`CELL_FACTOR` of the dimension).
+        A given ``length`` is raised to ``cell_factor h`` if given, else to
+        :data:`LENGTH_CELLS` ``h``.
     """
 
     def __init__(self, kind: str, *, comm, dim, node_x, n_owned, nodal_volume, node_cell_size, cell_nodes, x0, Jinv,
-                 length: float | None = None, grain_factor: float = 3.0, cell_factor: float = 2.0):  # fmt: skip
+                 length: float | None = None, grain_factor: float | None = None,
+                 cell_factor: float | None = None):  # fmt: skip
         if kind not in KERNELS:
             raise invalid("kernel", kind, f"one of {KERNELS}")
         if kind == "exact" and dim != 2:
@@ -230,8 +262,12 @@ class SpreadingKernel:
             raise invalid("kernel", kind, "'smooth' or 'cell' in 3D", why)
         self.kind, self.comm, self.dim = kind, comm, dim
         self.length = optional_number("kernel_length", length, 0, lo_open=True, unit="m")
-        self.grain_factor = number("grain_factor", grain_factor, 0, lo_open=True)
-        self.cell_factor = number("cell_factor", cell_factor, 0, lo_open=True)
+        self.grain_factor = number("grain_factor", GRAIN_FACTOR[dim] if grain_factor is None else grain_factor, 0,
+                                   lo_open=True)  # fmt: skip
+        self.cell_factor = number("cell_factor", CELL_FACTOR[dim] if cell_factor is None else cell_factor, 0,
+                                  lo_open=True)  # fmt: skip
+        #: the least support of a given ``length``, in cell sizes at the grain
+        self.length_cells = LENGTH_CELLS if cell_factor is None else self.cell_factor
         self.n_nodes = node_x.shape[0]
         self._cell_nodes = np.ascontiguousarray(cell_nodes, dtype=np.int64)
         self._x0, self._Jinv = np.ascontiguousarray(x0), np.ascontiguousarray(Jinv)
@@ -261,8 +297,11 @@ class SpreadingKernel:
         if owned.size:
             h[owned] = np.einsum("ki,ki->k", bary[owned], self.node_cell_size[self._cell_nodes[cell[owned]]])
         h = self._total(total, h)
-        base = self.grain_factor * d if self.length is None else np.full(d.shape[0], self.length)
-        return np.where(h > 0, np.maximum(base, self.cell_factor * h), 0.0)
+        if self.length is None:
+            base, b = self.grain_factor * d, self.cell_factor
+        else:
+            base, b = np.full(d.shape[0], self.length), self.length_cells
+        return np.where(h > 0, np.maximum(base, b * h), 0.0)
 
     def weights(self, x: np.ndarray, d: np.ndarray, cell: np.ndarray, bary: np.ndarray,
                 owned: np.ndarray, total=None) -> NodeWeights:  # fmt: skip

@@ -258,11 +258,14 @@ def test_homogeneous_suspension_settles_at_eq19(mass_source):
     assert slip.mean() == pytest.approx(expected, rel=0.05)
 
 
+DENSE_ROWS = 13  # rows of dense_bed
+
+
 def dense_bed(fluid: bool, mass_source: str = "porosity"):
     """A 2D bed of 13 hexagonal rows of disks (r = 0.5 mm, 1 % gaps: porosity
     ~0.1) at the bottom of a closed 20 x 30 mm box, dry or in water."""
     r, width, height, spacing = 5e-4, 0.02, 0.03, 2.02 * 5e-4
-    rows = 13
+    rows = DENSE_ROWS
     i, j = np.divmod(np.arange(19 * rows), 19)
     x = np.column_stack([1.01 * r + spacing * j + 0.5 * spacing * (i % 2), 1.01 * r + np.sqrt(3) / 2 * spacing * i])
     x = x[x[:, 0] < width - 1.01 * r]
@@ -281,11 +284,15 @@ def test_dense_immersed_bed_consolidates_with_the_solid_flux():
     """A dense 2D bed in water (porosity ~0.1) must consolidate slowly towards
     the dry bed's height: no grain faster than the free fall over the bed's
     total gap, sqrt(2 g * 13 gaps) = 0.050 m/s (the fluid only resists), and
-    the bed never below the dry bed. Measured with the solid flux: at most
-    0.035 m/s, mean height 5.69 -> 5.58 mm in 0.2 s (dry: 5.384 mm within
-    0.05 s). With the porosity source of Eq. 20 (one step late) the same bed
-    jitters at 0.4-3.3 m/s and expands (mean height 7.7 mm): the reason 2D
-    immersed scenes use the solid flux."""
+    the bed never below the dry bed but for what the overlaps allow (each
+    contact may overlap by up to the solver's ``overlap_limit``, 5 zeta =
+    2.5 um; row k rests on k of them, sqrt(3)/2 of each vertical: the mean
+    height may fall by up to (rows - 1)/2 sqrt(3)/2 of the limit, 13 um).
+    Measured with the solid flux: at most 0.018 m/s, mean height 5.753 ->
+    5.633 mm in 0.2 s (dry: 5.641 mm in 0.1 s; the largest overlap 2.6 um
+    immersed, 1.9 um dry). With the porosity source of Eq. 20 (one step late)
+    the same bed jitters at 0.4-3.3 m/s and expands (mean height 7.7 mm): the
+    reason 2D immersed scenes use the solid flux."""
     dry, _ = dense_bed(fluid=False)
     dry.run(0.1, 1e-3)
     h_dry = float(dry.grains.grains.x[:, 1].mean())
@@ -296,7 +303,8 @@ def test_dense_immersed_bed_consolidates_with_the_solid_flux():
     sim.run(0.2, 1e-3, callback=lambda s, i: (speeds.append(np.linalg.norm(g.u, axis=1).max()),
                                               heights.append(g.x[:, 1].mean())))  # fmt: skip
     assert max(speeds) < np.sqrt(2 * G * gaps)
-    assert h_dry - 1e-7 <= min(heights) and heights[-1] < h0  # slower than dry, but consolidating
+    overlaps = 0.5 * (DENSE_ROWS - 1) * 0.5 * np.sqrt(3) * sim.grains.overlap_limit
+    assert h_dry - overlaps <= min(heights) and heights[-1] < h0  # slower than dry, but consolidating
 
 
 def test_mpi_two_ranks_match_one(tmp_path):

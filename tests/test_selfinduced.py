@@ -84,19 +84,15 @@ def test_radius_of_overlap_inverts_the_overlap_and_structure_factor_limits():
 # The benchmark's terminal cases (benchmarks/coupling_mesh.py: one grain settling
 # for 10 relaxation times on a mesh graded around its path, default smooth kernel
 # with the correction and its grid mode, gransuspension/ownresponse.py) within 1 %
-# of Eq. 18-19's balance. 2D on a coarse mesh (cells 2 d, support 2 cells: +6.3 %
-# at Re 0.1 with the continuum model alone, the discrete fluid answering the
-# grain's force with 1.2-1.55 times its flow; now +0.31 %, Re 100 +0.56 %) and a
-# fine one (cells d/2: +0.40 %), 3D on a coarse one (cells 4 d: +0.02 %).
-# 2D Re 10 stays -1.03 to -1.14 % on every mesh from 2 d to d/4, also at d/4
-# where the probe finds no grid mode (C ~ 1e-4; main there: -1.23 %): the
-# continuum model's own bias, set by the speed its wake modes are advected with
-# (the slip to the sampled fluid; the slip to the undisturbed fluid instead
-# gives +3.2 % at d/2), xfail.
+# of Eq. 18-19's balance. 2D on a coarse mesh (cells 2 d: +6.3 % at Re 0.1 with
+# the continuum model alone, the discrete fluid answering the grain's force with
+# 1.2-1.55 times its flow) and a fine one (cells d/2), 3D on a coarse one (cells
+# 4 d: +0.02 %). 2D Re 10 was -1.03 to -1.14 % on every mesh from 2 d to d/4 with
+# the 3D support (max(3 d, 2 h)); with the 2D one, max(4 d, 2.5 h), every 2D case
+# is within 0.42 % (gransuspension/kernels.py).
 @pytest.mark.parametrize(
     "dim,re,cells_over_d",
-    [(2, 0.1, 2.0), (2, 100.0, 2.0), (2, 0.1, 0.5), (3, 10.0, 4.0),
-     pytest.param(2, 10.0, 0.5, marks=pytest.mark.xfail(strict=True, reason="2D Re 10: -1.04 % (the model's wake advection)"))],
+    [(2, 0.1, 2.0), (2, 100.0, 2.0), (2, 0.1, 0.5), (3, 10.0, 4.0), (2, 10.0, 0.5), (2, 10.0, 2.0)],
 )  # fmt: skip
 def test_benchmark_terminal_velocity_within_one_percent(dim, re, cells_over_d):
     import sys
