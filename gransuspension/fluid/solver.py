@@ -452,7 +452,12 @@ class FluidSolver:
         xarr[rows] = vals
 
     def _update_views(self) -> None:
-        """v and total p from the blocked solution (pressure shifted when closed)."""
+        """v and total p from the blocked solution. Closed: the view's pressure
+        is shifted to its mean; the solution keeps the pin's value (shifted too,
+        the next step's change ``|b - A w^n|``, the linear solver's stopping
+        scale, held the pin's residual, ~ the hydrostatic pressure: on a 2D
+        box the iterative solver stopped at 1e-7 of it, and a grain's probe of
+        the fluid's own answer, ``ownresponse``, got 300 times its flow)."""
         bs = self.gdim + 1
         arr = self.w.x.array.reshape(-1, bs)
         self.v.x.array.reshape(-1, self.gdim)[:] = arr[:, : self.gdim]
@@ -461,7 +466,6 @@ class FluidSolver:
             mean = self.comm.allreduce(dolfinx.fem.assemble_scalar(self._mean_form), op=MPI.SUM)
             shift = self.mean_pressure - mean / self._volume
             self.p.x.array[:] += shift
-            arr[:, self.gdim] += shift
 
     # ------------------------------------------------------------ diagnostics
 
