@@ -18,7 +18,8 @@ with the commit, date and machine.
 
 The settled state is cached in ``benchmarks/work/flow_<size>.pkl`` (the
 scene pickled when its bed starts moving; the rest is run with the queue
-solver, the paper's algorithm, so that every solver starts from it).
+solver, the paper's algorithm, so that every solver starts from it; the
+100k rest with the default solver, :data:`SETTLE_SOLVER`).
 
 MigFlow's flowing scene is not in this file yet (see the README): its
 numbers are ``null``.
@@ -109,15 +110,23 @@ def stamp() -> dict:
     return provenance.stamp(ROOT)
 
 
+#: the contact solver of each size's rest (every config then starts from it): the queue, the paper's
+#: algorithm, but for 100k, whose pour took 4 s a step with it here (~2 h of settling; the default solver
+#: settles it in a third of that)
+SETTLE_SOLVER = {"6.6k": "queue", "25k": "queue", "100k": "anderson"}
+
+
 def settled(size: str, t_rest: float, tolerance: float):
-    """The channel at the start of its flow (cached)."""
-    path = WORK / f"flow_{size}_{t_rest:g}_{tolerance:g}.pkl"
+    """The channel at the start of its flow (cached), its rest run with :data:`SETTLE_SOLVER`."""
+    solver = SETTLE_SOLVER[size]
+    tag = "" if solver == "queue" else f"_{solver}"
+    path = WORK / f"flow_{size}_{t_rest:g}_{tolerance:g}{tag}.pkl"
     if path.exists():
         with open(path, "rb") as f:
             return pickle.load(f)
     WORK.mkdir(parents=True, exist_ok=True)
     sc = channel_scene(3, t_rest=t_rest, t_flow=10.0, tolerance=tolerance, progress_every=100, **SIZES[size])
-    sc.solver.solver = "queue"
+    sc.solver.solver = solver
     sc.solver.set_overlap_limit(float("inf"))  # the rest as before the limit: every config starts from it
     tic = time.perf_counter()
     sc.run(t_end=t_rest + 0.5 * sc.params["dt"])
