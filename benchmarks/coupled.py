@@ -64,7 +64,7 @@ def ours(steps: int, seed: int):
     WORK.mkdir(parents=True, exist_ok=True)
     mesh = WORK / "drop.msh"
     fluid, solver = drop.build(mesh, seed=seed)
-    sim = Simulation(solver, fluid)
+    sim = Simulation(solver, fluid, kernel_length=drop.KERNEL_LENGTH)
     cpu, t, v = [], [], []
     for k in range(steps):
         tic = time.process_time()

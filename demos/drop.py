@@ -38,6 +38,14 @@ RHO_F, ETA = 1030.0, 1.17 / 2  # fluid density [kg/m^3], viscosity [Pa s]
 CLOUD_RADIUS, SOLID_FRACTION = 3.3e-3, 0.2
 CENTRE = (0.0, 0.95)  # the cloud's centre [m] in the box [-0.05, 0.05] x [-1, 1]
 GRAVITY = (0.0, -9.81)
+# The smooth kernel's support radius [m]. The grains are 60 times smaller than
+# the cells, so the default support (3 cells in 2D) would follow the mesh, not
+# the cloud: the cloud's edge smoothed over more the coarser the cells. A
+# length of the cloud's own scale makes the result converge under refinement
+# (benchmarks/coupling_mesh.py --drop: 26.64 and 26.58 mm/s at t = 1 s on
+# cells of 1.5 and 0.75 mm); on cells coarser than 1.5 mm it is raised to 2
+# cells.
+KERNEL_LENGTH = 3e-3
 
 
 def cloud(radius=RADIUS, cloud_radius=CLOUD_RADIUS, fraction=SOLID_FRACTION, centre=CENTRE, seed=0):
@@ -93,7 +101,7 @@ def main(t_end=1.0, dt=1e-2, output="output/drop", seed=0, plot=True, verbose=Tr
     out.mkdir(parents=True, exist_ok=True)
     fluid, solver = build(out / "drop.msh", seed=seed, **mesh)
     steps = int(round(t_end / dt))
-    sim = Simulation(solver, fluid, output=out, output_every=max(1, steps // 20),
+    sim = Simulation(solver, fluid, kernel_length=KERNEL_LENGTH, output=out, output_every=max(1, steps // 20),
                      progress_every=max(1, steps // 10) if verbose else 0)  # fmt: skip
     history = []
     start = time.perf_counter()

@@ -69,17 +69,20 @@ the grain diameter and h(x) the local cell diameter (the P1 field of the
 cells' diameters, lumped L2 projection, averaged over two more layers of cells
 (:data:`~gransuspension.nodal.CELL_SIZE_SMOOTHING`), taken at the grain:
 continuous as it moves), a = ``grain_factor``, b = ``cell_factor``: by
-default a = 3, b = 2 in 3D and a = 4, b = 2.5 in 2D (:data:`GRAIN_FACTOR`,
+default a = 3, b = 2 in 3D and a = 4, b = 3 in 2D (:data:`GRAIN_FACTOR`,
 :data:`CELL_FACTOR`). In 2D the grain's own part is 2 to 5 times its 3D share
 (the Stokes paradox), and so is what the own-part model gets wrong: one 2D
-grain settling (``benchmarks/coupling_mesh.py``, cells 4 d to d/4) with a = 3,
-b = 2 fell 1.03-1.14 % too slowly at Re 10 from cells of 2 d down (support
-3 d, or 2 cells at 2 d) and jittered by 0.58 % at Re 0.1 on cells of 4 d
-(support 2 cells: the grid mode, probed at one place in a cell, stands for
-every place only over a wider support); with a = 4, b = 2.5 every 2D case is
-within 0.42 % and jitters by at most 0.41 % (3D: within 0.19 %, 0.12 %, at
-a = 3, b = 2). The price: (4/3)^2 = 1.8 times the nodes per grain where a d
-wins and 1.56 times where b h does, in 2D only. The
+grain settling (``benchmarks/coupling_mesh.py``, cells 4 d to d/4, Re 0.1 to
+100) with a = 3, b = 2 fell 1.03-1.14 % too slowly at Re 10 from cells of 2 d
+down (support 3 d, or 2 cells at 2 d) and jittered by 0.58 % at Re 0.1 on
+cells of 4 d (support 2 cells: the grid mode, probed at one place in a cell,
+stands for every place only over a wider support); with a = 4 every case is
+within 0.48 %, and the jitter at Re 0.1 on cells of 1.5 to 4 d is 0.39-0.58 %
+with b = 2.5, 0.26-0.45 % with b = 3 (3D: within 0.19 % and 0.12 % at a = 3,
+b = 2). The price, in 2D only: (4/3)^2 = 1.8 times the nodes per grain where
+a d wins, 2.25 times where b h does; a scene whose grains are much smaller
+than its cells (the drop, ``demos/drop.py``) is better served by a fixed
+``length`` of its own scale. The
 averaging matters where b h wins: the diameters of an unstructured mesh's
 cells differ by 20-40 % from one to the next, and with the projection alone R
 swung between 3.2 and 3.5 d along a 3D grain's path on cells of d, which made
@@ -129,7 +132,7 @@ KERNELS = ("cell", "exact", "smooth")
 #: a of the smooth kernel's default support radius max(a d, b h), per dimension (module docstring)
 GRAIN_FACTOR = {2: 4.0, 3: 3.0}
 #: b of the smooth kernel's default support radius, per dimension (module docstring)
-CELL_FACTOR = {2: 2.5, 3: 2.0}
+CELL_FACTOR = {2: 3.0, 3: 2.0}
 #: a support radius given as a length is raised to this many cell sizes at the grain
 LENGTH_CELLS = 2.0
 

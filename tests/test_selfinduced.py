@@ -88,8 +88,8 @@ def test_radius_of_overlap_inverts_the_overlap_and_structure_factor_limits():
 # the continuum model alone, the discrete fluid answering the grain's force with
 # 1.2-1.55 times its flow) and a fine one (cells d/2), 3D on a coarse one (cells
 # 4 d: +0.02 %). 2D Re 10 was -1.03 to -1.14 % on every mesh from 2 d to d/4 with
-# the 3D support (max(3 d, 2 h)); with the 2D one, max(4 d, 2.5 h), every 2D case
-# is within 0.42 % (gransuspension/kernels.py).
+# the 3D support (max(3 d, 2 h)); with the 2D one, max(4 d, 3 h), every 2D case
+# is within 0.48 % (gransuspension/kernels.py).
 @pytest.mark.parametrize(
     "dim,re,cells_over_d",
     [(2, 0.1, 2.0), (2, 100.0, 2.0), (2, 0.1, 0.5), (3, 10.0, 4.0), (2, 10.0, 0.5), (2, 10.0, 2.0)],
@@ -109,11 +109,11 @@ def test_benchmark_terminal_velocity_within_one_percent(dim, re, cells_over_d):
 
 def test_grid_mode_probe_restores_the_fluid_and_is_kept_per_key():
     """The probe of the discrete fluid's answer (gransuspension/ownresponse.py)
-    on a coarse 2D mesh (cells 2 d, support 2 cells): none at the first step
+    on a coarse 2D mesh (cells 2 d, support 3 cells, the 2D default): none at the first step
     (the others' drag, the screening, is not known yet), one at the second for
     the two grains of one key; the fluid's every field and its clock are put
     back bit for bit; the fluid answers with more flow than the continuum
-    model (C > 0: the measured 1.2-1.55 times); the key is not probed again;
+    model (C > 0: measured 1.18 times at 3 cells); the key is not probed again;
     the table survives the coupling's state. A grain within 3 supports of a
     wall is not probed (the probe would measure the wall): no grid mode."""
     from gransuspension import Grains, GrainSolver
@@ -124,12 +124,12 @@ def test_grid_mode_probe_restores_the_fluid_and_is_kept_per_key():
     d, h = 1e-3, 2e-3
 
     def build(x):
-        fluid = fluid_box([40 * d, 40 * d], h, density=1000.0, viscosity=1e-3, gravity=[0.0, -9.81])
+        fluid = fluid_box([60 * d, 60 * d], h, density=1000.0, viscosity=1e-3, gravity=[0.0, -9.81])
         grains = Grains(2)
         grains.add(np.array(x), np.full(len(x), d / 2), density=2500.0)
         return Simulation(GrainSolver(grains, gravity=np.array([0.0, -9.81])), fluid, validate=False), fluid, grains
 
-    sim, fluid, grains = build([[15.1e-3, 20.3e-3], [25.2e-3, 20.1e-3]])
+    sim, fluid, grains = build([[25.1e-3, 30.3e-3], [35.2e-3, 30.1e-3]])
     sim.step(1e-3)
     cp = sim.coupling
     assert cp.own_response.probes == 0
@@ -148,7 +148,7 @@ def test_grid_mode_probe_restores_the_fluid_and_is_kept_per_key():
     table = cp.state_dict()["own_response"]
     assert np.array_equal(table["keys"], cp.own_response.keys)
 
-    sim, fluid, grains = build([[3e-3, 20.3e-3]])
+    sim, fluid, grains = build([[3e-3, 30.3e-3]])
     for _ in range(3):
         sim.step(1e-3)
     R = sim.coupling.own_response
