@@ -39,7 +39,7 @@ CLOUD_RADIUS, SOLID_FRACTION = 3.3e-3, 0.2
 CENTRE = (0.0, 0.95)  # the cloud's centre [m] in the box [-0.05, 0.05] x [-1, 1]
 GRAVITY = (0.0, -9.81)
 # The smooth kernel's support radius [m]. The grains are 60 times smaller than
-# the cells, so the default support (3 cells in 2D) would follow the mesh, not
+# the cells, so the default support (2.5 cells in 2D) would follow the mesh, not
 # the cloud: the cloud's edge smoothed over more the coarser the cells. A
 # length of the cloud's own scale makes the result converge under refinement
 # (benchmarks/coupling_mesh.py --drop: 26.64 and 26.58 mm/s at t = 1 s on

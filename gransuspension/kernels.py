@@ -69,18 +69,21 @@ the grain diameter and h(x) the local cell diameter (the P1 field of the
 cells' diameters, lumped L2 projection, averaged over two more layers of cells
 (:data:`~gransuspension.nodal.CELL_SIZE_SMOOTHING`), taken at the grain:
 continuous as it moves), a = ``grain_factor``, b = ``cell_factor``: by
-default a = 3, b = 2 in 3D and a = 4, b = 3 in 2D (:data:`GRAIN_FACTOR`,
+default a = 3, b = 2 in 3D and a = 4, b = 2.5 in 2D (:data:`GRAIN_FACTOR`,
 :data:`CELL_FACTOR`). In 2D the grain's own part is 2 to 5 times its 3D share
 (the Stokes paradox), and so is what the own-part model gets wrong: one 2D
 grain settling (``benchmarks/coupling_mesh.py``, cells 4 d to d/4, Re 0.1 to
 100) with a = 3, b = 2 fell 1.03-1.14 % too slowly at Re 10 from cells of 2 d
-down (support 3 d, or 2 cells at 2 d) and jittered by 0.58 % at Re 0.1 on
-cells of 4 d (support 2 cells: the grid mode, probed at one place in a cell,
-stands for every place only over a wider support); with a = 4 every case is
-within 0.48 %, and the jitter at Re 0.1 on cells of 1.5 to 4 d is 0.39-0.58 %
-with b = 2.5, 0.26-0.45 % with b = 3 (3D: within 0.19 % and 0.12 % at a = 3,
-b = 2). The price, in 2D only: (4/3)^2 = 1.8 times the nodes per grain where
-a d wins, 2.25 times where b h does; a scene whose grains are much smaller
+down (support 3 d, or 2 cells at 2 d); with a = 4, b = 2.5 every case is
+within 0.48 %. What b does not settle: at Re 0.1 an isolated 2D grain's
+velocity jitters by 0.4-0.6 % as it crosses cells wherever the support spans
+2 to 3 cells (cells of 1.5 to 4 d; b = 2: 0.58 % on 4 d; 2.5: 0.39-0.58 %;
+2.75: 0.50-0.58 %; 3: 0.26-0.45 %, no trend), and a wider support blurs a
+bed's ends: the core of a 2D porous block of 10 cells (``tests/test_fluid_benchmarks.py``)
+has the drag law's pressure gradient within +0.29, -0.38 and -1.6 % at
+b = 2, 2.5 and 3. (3D: within 0.19 % and jitter 0.12 % at a = 3, b = 2.)
+The price of the 2D factors: (4/3)^2 = 1.8 times the nodes per grain where
+a d wins, 1.56 times where b h does; a scene whose grains are much smaller
 than its cells (the drop, ``demos/drop.py``) is better served by a fixed
 ``length`` of its own scale. The
 averaging matters where b h wins: the diameters of an unstructured mesh's
@@ -132,7 +135,7 @@ KERNELS = ("cell", "exact", "smooth")
 #: a of the smooth kernel's default support radius max(a d, b h), per dimension (module docstring)
 GRAIN_FACTOR = {2: 4.0, 3: 3.0}
 #: b of the smooth kernel's default support radius, per dimension (module docstring)
-CELL_FACTOR = {2: 3.0, 3: 2.0}
+CELL_FACTOR = {2: 2.5, 3: 2.0}
 #: a support radius given as a length is raised to this many cell sizes at the grain
 LENGTH_CELLS = 2.0
 

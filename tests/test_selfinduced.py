@@ -88,7 +88,7 @@ def test_radius_of_overlap_inverts_the_overlap_and_structure_factor_limits():
 # the continuum model alone, the discrete fluid answering the grain's force with
 # 1.2-1.55 times its flow) and a fine one (cells d/2), 3D on a coarse one (cells
 # 4 d: +0.02 %). 2D Re 10 was -1.03 to -1.14 % on every mesh from 2 d to d/4 with
-# the 3D support (max(3 d, 2 h)); with the 2D one, max(4 d, 3 h), every 2D case
+# the 3D support (max(3 d, 2 h)); with the 2D one, max(4 d, 2.5 h), every 2D case
 # is within 0.48 % (gransuspension/kernels.py).
 @pytest.mark.parametrize(
     "dim,re,cells_over_d",
@@ -109,11 +109,11 @@ def test_benchmark_terminal_velocity_within_one_percent(dim, re, cells_over_d):
 
 def test_grid_mode_probe_restores_the_fluid_and_is_kept_per_key():
     """The probe of the discrete fluid's answer (gransuspension/ownresponse.py)
-    on a coarse 2D mesh (cells 2 d, support 3 cells, the 2D default): none at the first step
+    on a coarse 2D mesh (cells 2 d, support 2.5 cells, the 2D default): none at the first step
     (the others' drag, the screening, is not known yet), one at the second for
     the two grains of one key; the fluid's every field and its clock are put
     back bit for bit; the fluid answers with more flow than the continuum
-    model (C > 0: measured 1.18 times at 3 cells); the key is not probed again;
+    model (C > 0: measured 1.2-1.55 times at 2 cells, 1.18 at 3); the key is not probed again;
     the table survives the coupling's state. A grain within 3 supports of a
     wall is not probed (the probe would measure the wall): no grid mode."""
     from gransuspension import Grains, GrainSolver
