@@ -95,8 +95,13 @@ def viscosity_for(re, dim):
 
 def graded_fluid(dim, lengths, x_path, y_lo, y_hi, h, reach, eta):
     """A closed box of fluid with cells h within ``reach`` of the segment
-    x = x_path, y in [y_lo, y_hi], growing (slope 0.5) to 8 d away from it
-    (3D: the direct solver; the iterative one diverged on the finest graded meshes)."""
+    x = x_path, y in [y_lo, y_hi], growing (slope 0.5) to 8 d away from it;
+    the fluid's "auto" solver (the iterative one above its vertex count). The
+    3D rows before 2026-12-25 used the direct solver: the iterative one had
+    diverged on the finest graded meshes, while a closed box's pressure shift
+    set its stopping scale (``FluidSolver._update_views``); since, on 3D Re 100
+    on cells of d/2, it gives -0.042 % against the direct solver's -0.043 %,
+    the same jitter (0.041 %), at 2.0 against 9.7 s a step."""
     h_far = max(8 * D, h)
 
     def size(x, y, z):
@@ -107,8 +112,7 @@ def graded_fluid(dim, lengths, x_path, y_lo, y_hi, h, reach, eta):
 
     gv = [0.0] * dim
     gv[1] = -G
-    return fluid_box(lengths, h_far, density=RHO_F, viscosity=eta, gravity=gv, size=size,
-                     solver="direct" if dim == 3 else "auto")  # fmt: skip
+    return fluid_box(lengths, h_far, density=RHO_F, viscosity=eta, gravity=gv, size=size, solver="auto")
 
 
 def time_coupling(cp) -> dict:
