@@ -173,3 +173,31 @@ def test_steady_response_is_the_long_time_limit_of_the_modes():
             u, _ = m.velocity(f, dt, R, np.zeros(2), beta, rho, nu, last=last)
             last = (f, dt, R, np.zeros(2), beta)
         np.testing.assert_allclose(u[:, 0], m.steady(R, beta, rho, nu), rtol=1e-6)
+
+
+def test_grid_mode_probe_does_not_depend_on_the_linear_solver():
+    """The probe's flow is 1e-6 of the grid's viscous speed, so it needs the
+    linear solve to stop on the probe's own change. A closed box's mean-pressure
+    shift once went into the solution too: the pinned pressure then held it,
+    the next step's change |b - A w^n| (the iterative solver's stopping scale)
+    was the pin's residual, about the hydrostatic pressure, and the iterative
+    probe measured the solver's error (C = 777 against -0.0027 with LU, one 2D
+    grain on cells of d/4; here, cells of 2 d: 77 against 0.121). The
+    iterative and the direct solver's probes of the same grain agree to the
+    iterative tolerance's consequence (its rtol 1e-7 of the step's change;
+    measured 7e-9 relative), bound 1e-5 relative."""
+    from gransuspension import Grains, GrainSolver
+    from gransuspension.scenes import fluid_box
+    from gransuspension.simulation import Simulation
+
+    d, h = 1e-3, 2e-3
+    out = {}
+    for solver in ("direct", "iterative"):
+        fluid = fluid_box([60 * d, 60 * d], h, density=1000.0, viscosity=1e-3, gravity=[0.0, -9.81], solver=solver)
+        grains = Grains(2)
+        grains.add(np.array([[30.1e-3, 30.3e-3]]), np.array([d / 2]), density=2500.0)
+        sim = Simulation(GrainSolver(grains, gravity=np.array([0.0, -9.81])), fluid, validate=False)
+        for _ in range(3):
+            sim.step(1e-3)
+        out[solver] = sim.coupling.own_response.probe(grains.x[0], d, h, 1e-3)
+    assert out["iterative"][0] == pytest.approx(out["direct"][0], rel=1e-5)
