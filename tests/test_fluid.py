@@ -243,14 +243,18 @@ def test_mass_balance(solver, tol):
 # --------------------------------------------------------------------- MPI
 
 
-def test_mpi_two_ranks_match_one(tmp_path):
-    """mpirun -n 2 gives the 1-rank solution to solver tolerance (rtol 1e-10)."""
-    one = fluid_parallel.run(MPI.COMM_WORLD, solver="iterative")
+@pytest.mark.parametrize("closed", [False, True])
+def test_mpi_two_ranks_match_one(tmp_path, closed):
+    """mpirun -n 2 gives the 1-rank solution to solver tolerance (rtol 1e-10),
+    open and closed (the pressure pinned on one rank: the iterative solver's
+    Schur approximation zeroed the pin's row on that rank only, a collective
+    call, and 2 ranks hung at the first step)."""
+    one = fluid_parallel.run(MPI.COMM_WORLD, solver="iterative", closed=closed)
     out = tmp_path / "two.json"
     mpirun = Path(sys.executable).parent / "mpirun"
     script = ROOT / "tests" / "mpi" / "fluid_parallel.py"
     proc = subprocess.run(
-        [str(mpirun), "-n", "2", sys.executable, str(script), str(out), "iterative"],
+        [str(mpirun), "-n", "2", sys.executable, str(script), str(out), "iterative"] + (["closed"] if closed else []),
         capture_output=True, text=True, timeout=300, cwd=ROOT,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -262,8 +266,8 @@ def test_mpi_two_ranks_match_one(tmp_path):
     dv = np.abs(v1 - v2).max() / np.abs(v1).max()
     dp = np.abs(p1 - p2).max() / np.abs(p1).max()
     print(f"1 vs 2 ranks: velocity {dv:.2e}, pressure {dp:.2e}")
-    assert dv < 1e-8 and dp < 1e-8  # measured 1.1e-10, 1.8e-10
-    for st in two["steps"]:
+    assert dv < 1e-8 and dp < 1e-8  # measured 1.1e-10, 1.8e-10 (open)
+    for st in two["steps"] if not closed else []:
         assert abs(st["source"] + st["flux"]) / st["inflow"] < 1e-8
 
 

@@ -289,8 +289,9 @@ class LinearSolver:
             self.Sp.zeroEntries()
             dolfinx.fem.petsc.assemble_matrix(self.Sp, self._a_schur)
             self.Sp.assemble()
-            if fl.bcs.pin is not None:
-                self.Sp.zeroRowsLocal(np.array([fl.bcs.pin], np.int32), diag=1.0)
+            if fl.closed:  # MatZeroRows is collective: every rank, the pin's or none
+                pin = [] if fl.bcs.pin is None else [fl.bcs.pin]
+                self.Sp.zeroRowsLocal(np.array(pin, np.int32), diag=1.0)
 
     def initial_guess(self, dt: float) -> None:
         """Set the fluid's solution, holding the previous step's, to the initial
