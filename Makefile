@@ -50,7 +50,8 @@ test-mpi: $(VENV)/.installed
 
 # Timings against MigFlow, written to benchmarks/results/*.json (a few hours here).
 # flow.py (the flowing 3D channel, each contact solver) and silo.py (a discharging
-# silo in both codes) are the grain solver's claims; rest.py the resting overlaps.
+# silo in both codes) are the grain solver's claims; rest.py the resting overlaps;
+# immersed_ranks.py a pile in a fluid on 1 and 2 ranks.
 bench: $(VENV)/.installed $(MIGFLOW_VENV)/.installed
 	$(PY) benchmarks/flow.py --sizes 6.6k,25k
 	$(PY) benchmarks/silo.py
@@ -59,6 +60,7 @@ bench: $(VENV)/.installed $(MIGFLOW_VENV)/.installed
 	$(PY) benchmarks/fluid.py
 	$(PY) benchmarks/accuracy.py
 	$(PY) benchmarks/coupled.py
+	$(PY) benchmarks/immersed_ranks.py
 
 # The tables of docs/results.md rebuilt from the sweep rows in docs/data/.
 results: $(VENV)/.installed
