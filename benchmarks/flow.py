@@ -111,8 +111,10 @@ def stamp() -> dict:
 
 
 #: the contact solver of each size's rest (every config then starts from it): the queue, the paper's
-#: algorithm, but for 100k, whose pour took 4 s a step with it here (~2 h of settling; the default solver
-#: settles it in a third of that)
+#: algorithm, but for 100k, whose pour took 4 s a step with it over the first 100 steps here (494 sweeps);
+#: the default solver took 0.8 s (24 sweeps) there, then 5-17 s a step from 0.15 s on, the poured grains
+#: landing at up to 1.9 m/s (3 sub-steps, 136 sweeps each over 640k contacts): the settle was stopped at
+#: 0.19 s, a projected 2-3 h on this machine
 SETTLE_SOLVER = {"6.6k": "queue", "25k": "queue", "100k": "anderson"}
 
 
