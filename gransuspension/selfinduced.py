@@ -178,38 +178,72 @@ def _inverse(dt, nu, q, R, W, mu, beta):
     return (1.0 + lam) / den, -om / den
 
 
-@nb.njit(cache=True)
+#: LLVM's fast-math flags short of "no NaNs/infs" (a NaN still reaches the
+#: guards): reassociation lets the mode sums vectorise. Measured on 3,484
+#: grains x 84 modes: 2.4-2.8 ms a call, against 4.8 ms (cached factors) and
+#: 8.9 ms (not cached) with strict IEEE order; results equal to 1e-15.
+_FAST = {"nsz", "arcp", "contract", "reassoc"}
+
+
+@nb.njit(cache=True, fastmath=_FAST)
 def _modes(amp, fac, old, cached, f0, dt0, R0, W0, b0, f1, dt1, R1, W1, b1, nu, q, mu, c, dim):
     """With ``old``: advance the amplitudes over the last step (force f0, dt0,
     R0, W0, b0), in place; then return (N, dim) the velocity sum_j c_j
     Re[(a_j + dt1 f1) / (1 + dt1 (nu q^2/R1^2 + b1 + i q W1 mu/R1))] / R1^dim
     of the new step (times 1/rho by the caller), in one pass; the last column:
     the response to the new step's own force, sum_j c_j dt1 Re[1/(...)] / R1^dim.
+    ``amp`` (N, M, dim, 2): the complex amplitudes as (real, imaginary) pairs.
     ``fac`` (N, M, 2) keeps the new step's factors 1/(...): with ``cached``
     (the last step's inputs are those of the last call's new step) the
     advance reads them instead of computing them again."""
-    n, m, nd = amp.shape
+    n, m, nd, _ = amp.shape
     out = np.zeros((n, nd + 1))
     for k in range(n):
-        Rd = R1[k] ** dim if R1[k] > 0.0 else 1.0
-        for j in range(m):
-            if old and R0[k] > 0.0:
+        if old and R0[k] > 0.0:
+            # 1 / (1 + lam + i om) with lam = a0 q^2 + a1 and om = a2 q mu
+            a0, a1, a2 = dt0 * nu / R0[k] ** 2, dt0 * b0[k], dt0 * W0[k] / R0[k]
+            for j in range(m):
                 if cached:
                     fr, fi = fac[k, j, 0], fac[k, j, 1]
                 else:
-                    fr, fi = _inverse(dt0, nu, q[j], R0[k], W0[k], mu[j], b0[k])
+                    lam, om = 1.0 + a0 * q[j] * q[j] + a1, a2 * q[j] * mu[j]
+                    inv = 1.0 / (lam * lam + om * om)
+                    fr, fi = lam * inv, -om * inv
                 for b in range(nd):
-                    ar = amp[k, j, b].real + dt0 * f0[k, b]
-                    ai = amp[k, j, b].imag
-                    amp[k, j, b] = complex(ar * fr - ai * fi, ar * fi + ai * fr)
-            if R1[k] > 0.0:
-                fr, fi = _inverse(dt1, nu, q[j], R1[k], W1[k], mu[j], b1[k])
+                    ar = amp[k, j, b, 0] + dt0 * f0[k, b]
+                    ai = amp[k, j, b, 1]
+                    amp[k, j, b, 0] = ar * fr - ai * fi
+                    amp[k, j, b, 1] = ar * fi + ai * fr
+        if R1[k] > 0.0:
+            a0, a1, a2 = dt1 * nu / R1[k] ** 2, dt1 * b1[k], dt1 * W1[k] / R1[k]
+            s0 = s1 = s2 = s3 = 0.0
+            for j in range(m):
+                lam, om = 1.0 + a0 * q[j] * q[j] + a1, a2 * q[j] * mu[j]
+                inv = 1.0 / (lam * lam + om * om)
+                fr, fi = lam * inv, -om * inv
                 fac[k, j, 0], fac[k, j, 1] = fr, fi
-                w = c[j] / Rd
-                for b in range(nd):
-                    ar = amp[k, j, b].real + dt1 * f1[k, b]
-                    out[k, b] += w * (ar * fr - amp[k, j, b].imag * fi)
-                out[k, nd] += w * dt1 * fr
+                s0 += c[j] * ((amp[k, j, 0, 0] + dt1 * f1[k, 0]) * fr - amp[k, j, 0, 1] * fi)
+                s1 += c[j] * ((amp[k, j, 1, 0] + dt1 * f1[k, 1]) * fr - amp[k, j, 1, 1] * fi)
+                if nd == 3:
+                    s2 += c[j] * ((amp[k, j, 2, 0] + dt1 * f1[k, 2]) * fr - amp[k, j, 2, 1] * fi)
+                s3 += c[j] * fr
+            Rd = R1[k] ** dim
+            out[k, 0], out[k, 1], out[k, nd] = s0 / Rd, s1 / Rd, dt1 * s3 / Rd
+            if nd == 3:
+                out[k, 2] = s2 / Rd
+    return out
+
+
+@nb.njit(cache=True, fastmath=_FAST)
+def _steady(R, beta, nu, q, c, dim):
+    """(N,) sum_j c_j / (nu q_j^2/R^2 + beta) / R^dim of :meth:`SelfInduced.steady` (times 1/rho by the caller)."""
+    out = np.empty(R.shape[0])
+    for k in range(R.shape[0]):
+        a = nu / R[k] ** 2
+        s = 0.0
+        for j in range(q.shape[0]):
+            s += c[j] / (a * q[j] * q[j] + beta[k])
+        out[k] = s / R[k] ** dim
     return out
 
 
@@ -275,9 +309,8 @@ class SelfInduced:
         ``beta`` (N,) [1/s], fluid density ``rho`` [kg/m^3] and kinematic
         viscosity ``nu`` [m^2/s], without advection (an upper bound: the slip's
         advection only lowers it): sum_j c_j / (nu q_j^2/R^2 + beta) / (rho R^dim)."""
-        R = np.asarray(radius, dtype=float)[:, None]
-        rate = nu * (self.q[None] / R) ** 2 + np.asarray(beta, dtype=float)[:, None]
-        return (self.c[None] / rate).sum(axis=1) / (rho * R[:, 0] ** self.dim)
+        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+        return _steady(f64(radius), f64(beta), float(nu), self.q, self.c, self.dim) / rho
 
     def velocity(self, force, dt, radius, slip, beta, rho, nu, *, last=None) -> tuple[np.ndarray, np.ndarray]:
         """(N, dim) the grains' own velocity [m/s] after a step ``dt`` [s] with the force
@@ -296,8 +329,11 @@ class SelfInduced:
         prev = self._last_new
         cached = last is not None and prev is not None and prev[0] == old[1] and prev[4] == float(nu)
         cached = cached and all(np.array_equal(a, b) for a, b in zip(prev[1:4], old[2:]))
-        u = _modes(self.amplitudes, self._factors, last is not None, cached, *old, *new, float(nu), self.q, self.mu,
-                   self.c, self.dim)  # fmt: skip
+        if self.amplitudes.dtype != np.complex128 or not self.amplitudes.flags.c_contiguous:
+            self.amplitudes = np.ascontiguousarray(self.amplitudes, dtype=np.complex128)
+        pairs = self.amplitudes.view(np.float64).reshape(self.amplitudes.shape + (2,))
+        u = _modes(pairs, self._factors, last is not None, cached, *old, *new, float(nu), self.q, self.mu, self.c,
+                   self.dim)  # fmt: skip
         self._last_new = (new[1], new[2], new[3], new[4], float(nu))
         return u[:, :-1] / rho, u[:, -1] / rho
 
