@@ -129,3 +129,24 @@ def test_no_import_runs_back_up_the_layers():
             elif level[name] > level[own] or (level[name] == level[own] == 1):
                 problems.append(f"{rel} ({own}) imports gransuspension.{name}, a layer above or beside it")
     assert not problems, "\n".join(problems)
+
+
+def test_native_kernels_are_keyed_by_the_host_and_can_be_turned_off():
+    """The fluid kernels' flags: ``-march=native`` with a define naming the
+    host CPU (it enters the JIT cache's module names, so a cache shared
+    between machines keeps one module per CPU), none of it with
+    ``GRANSUSPENSION_NATIVE_JIT=0``."""
+    probe = "import json; from gransuspension.fluid import JIT_OPTIONS as o; print(json.dumps(o))"
+    out = {}
+    for value in ("1", "0"):
+        env = dict(os.environ, GRANSUSPENSION_NATIVE_JIT=value)
+        run = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=120)
+        assert run.returncode == 0, run.stderr
+        out[value] = json.loads(run.stdout.strip().splitlines()[-1])["cffi_extra_compile_args"]
+    import platform
+
+    if platform.machine().lower() in ("x86_64", "amd64", "aarch64", "arm64"):
+        assert "-march=native" in out["1"]
+        assert sum(f.startswith("-DGRANSUSPENSION_HOST_") for f in out["1"]) == 1
+    assert not any(f.startswith(("-march", "-DGRANSUSPENSION_HOST_")) for f in out["0"])
+    assert [f for f in out["1"] if not f.startswith(("-march", "-DGRANSUSPENSION_HOST_"))] == out["0"]

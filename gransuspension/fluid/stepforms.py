@@ -18,6 +18,10 @@ to no axis, from the solver's :class:`~gransuspension.fluid.boundaries.BoundaryC
 
 from __future__ import annotations
 
+import hashlib
+import os
+import platform
+
 import basix.ufl
 import numpy as np
 import ufl
@@ -28,16 +32,40 @@ import dolfinx
 import dolfinx.fem.petsc
 from gransuspension.forms import vans
 
-__all__ = ["JIT_OPTIONS", "StepForms", "compile_form"]
+__all__ = ["JIT_OPTIONS", "NATIVE_ENV", "StepForms", "compile_form", "native_flags"]
 
-#: compiler flags of the step's kernels: -O3 and the fast-math flags short of
+#: the variable that turns off the host-specific code of the step's kernels
+#: (``GRANSUSPENSION_NATIVE_JIT=0``: portable -O3 code only)
+NATIVE_ENV = "GRANSUSPENSION_NATIVE_JIT"
+
+
+def native_flags() -> list[str]:
+    """``-march=native`` and a define naming the host CPU (LLVM's name and
+    feature string, hashed, as Numba keys its own cache): the define enters
+    the JIT cache's module name, so a cache shared between machines (a
+    cluster's home directory) never hands one CPU's instructions to another.
+    Empty off x86-64 and AArch64, or with ``GRANSUSPENSION_NATIVE_JIT=0``."""
+    if os.environ.get(NATIVE_ENV, "1").strip() == "0":
+        return []
+    if platform.machine().lower() not in ("x86_64", "amd64", "aarch64", "arm64"):
+        return []
+    import llvmlite.binding as llvm  # Numba's
+
+    host = llvm.get_host_cpu_name() + llvm.get_host_cpu_features().flatten()
+    return ["-march=native", f"-DGRANSUSPENSION_HOST_{hashlib.sha1(host.encode()).hexdigest()[:16]}"]
+
+
+#: compiler flags of the step's kernels: -O3, the fast-math flags short of
 #: -ffinite-math-only (NaN and inf keep their meaning, so the NaN guards still
-#: see them). Measured on the drop scene's matrix (13k cells): 12.2 ms with
-#: dolfinx's default -O2, 8.5 ms with these; round-off level differences only.
+#: see them) and :func:`native_flags`. Measured on the drop scene's matrix
+#: (13k cells, P1-P1 blocked): 12.2 ms with dolfinx's default -O2, 8.5 ms with
+#: the -O3 and fast-math flags (before the self-induced fields: 15.1 ms since),
+#: 11.6 against 15.1 ms with -march=native (the subscale 2.3 against 3.0 ms);
+#: round-off level differences only.
 JIT_OPTIONS = {
     "cffi_extra_compile_args": [
         "-O3", "-g0", "-fno-math-errno", "-fno-trapping-math", "-fassociative-math",
-        "-fno-signed-zeros", "-freciprocal-math",
+        "-fno-signed-zeros", "-freciprocal-math", *native_flags(),
     ]
 }  # fmt: skip
 
@@ -136,7 +164,13 @@ class StepForms:
         self._subscale_expr = dolfinx.fem.Expression(
             self.forms.subscale, self.subscale.function_space.element.interpolation_points, jit_options=JIT_OPTIONS
         )
-        self._subscale_cells = np.arange(self.subscale.function_space.dofmap.list.shape[0], dtype=np.int32)
+        dofs = self.subscale.function_space.dofmap.list
+        self._subscale_cells = np.arange(dofs.shape[0], dtype=np.int32)
+        # the quadrature space numbers its dofs cell by cell (always, in 0.11):
+        # the expression then writes straight into the field's array
+        self._subscale_in_place = dofs.size * gdim == self.subscale.x.array.size and np.array_equal(
+            dofs.ravel(), np.arange(dofs.size)
+        )
 
     def recover_viscous_stress(self) -> None:
         """The nodal viscous stress of v^n [Pa]: lumped L2 projection (one vector assembly); nothing without it."""
@@ -155,8 +189,12 @@ class StepForms:
     def update_subscale(self) -> None:
         """v'^{n+1} at the quadrature points from the new solution (evaluated
         before it is written: the expression reads v'^n)."""
-        V = self.subscale.function_space
-        values = self._subscale_expr.eval(self.mesh, self._subscale_cells)
+        V, cells = self.subscale.function_space, self._subscale_cells
+        if self._subscale_in_place:  # the coefficients are packed (copied) before the values are written
+            values = self.subscale.x.array.reshape(cells.size, -1, self.gdim)
+            self._subscale_expr.eval(self.mesh, cells, values=values)
+            return
+        values = self._subscale_expr.eval(self.mesh, cells)
         self.subscale.x.array.reshape(-1, self.gdim)[V.dofmap.list.ravel()] = values.reshape(-1, self.gdim)
 
     def destroy(self) -> None:

@@ -422,7 +422,6 @@ def _anderson_pass(
     return solves, _SPENT, n_off
 
 
-@nb.njit(cache=True, error_model="numpy")
 def solve_contacts_anderson(
     C,
     ends,
@@ -514,6 +513,16 @@ def solve_contacts_anderson(
     answer is the plain sweep's; on the 3D states single precision took the
     same sweeps and cut the combination's cost by 15 %).
     """
+    # the kernel takes every argument by position: numba's dispatcher types a
+    # call with keywords or omitted defaults in Python (0.45 ms a call, 1 % of
+    # the coupled drop's step), a positional one in C
+    return _anderson_kernel(C, ends, G, float(zh), int(max_solves), int(depth), float(restart), int(every),
+                            int(stall), float(queue_below), float(region_below), int(hops), float(margin))  # fmt: skip
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _anderson_kernel(C, ends, G, zh, max_solves, depth, restart, every, stall, queue_below, region_below, hops, margin):
+    """:func:`solve_contacts_anderson`'s solve, every argument given."""
     m = C.shape[0]
     if m == 0:
         return 0, True
