@@ -4,7 +4,8 @@ testcase with the same parameters, the same mesh and the same initial cloud.
 Both run ``--steps`` steps of dt = 0.01 s on one core (MigFlow in
 ``.venv-migflow`` through benchmarks/migflow_drop.py, ``MKL_NUM_THREADS=1``),
 in the same run. Measured: CPU seconds per step (median over the steps after
-the first 5), and the cloud's mean vertical velocity against time for both
+the first 5; each code run ``--repeats`` times, alternated, and the median of
+the runs kept), and the cloud's mean vertical velocity against time for both
 codes; their largest difference after the first 0.1 s, relative to MigFlow's
 velocity at that time, is the error measure. Writes
 ``benchmarks/results/coupled.json``::
@@ -108,25 +109,38 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="runs of each code, alternated; the times are the medians over them (noise)")  # fmt: skip
     args = parser.parse_args()
     from gransuspension import provenance
 
     st = provenance.stamp(Path(__file__).resolve().parent)  # the code that runs: taken before the runs
-    t, v, cpu, n, nv, mesh = ours(args.steps, args.seed)
-    ours_s = float(np.median(cpu[5:] if len(cpu) > 10 else cpu))
-    print(f"ours: {n} grains, {nv} vertices, {ours_s:.4f} CPU s/step", flush=True)
-    mig = migflow(mesh)
+    per_step = lambda cpu: float(np.median(cpu[5:] if len(cpu) > 10 else cpu))  # noqa: E731
+    ours_runs, mig_runs, mig = [], [], None
+    for k in range(max(args.repeats, 1)):
+        t, v, cpu, n, nv, mesh = ours(args.steps, args.seed)  # the same cloud and answer every run
+        ours_runs.append(per_step(cpu))
+        print(f"ours (run {k + 1}): {n} grains, {nv} vertices, {ours_runs[-1]:.4f} CPU s/step", flush=True)
+        run = migflow(mesh)
+        if run is not None:
+            mig = run
+            mig_runs.append(per_step(run["cpu_seconds_all"]))
+            print(f"MigFlow (run {k + 1}): {mig_runs[-1]:.4f} CPU s/step", flush=True)
+    ours_s = float(np.median(ours_runs))
     case = {"dim": 2, "n_grains": n, "vertices": nv, "steps": args.steps, "dt": DT,
-            "ours": {"seconds_per_step": ours_s}, "time": t.tolist(), "cloud_velocity": {"ours": v.tolist()}}  # fmt: skip
+            "ours": {"seconds_per_step": ours_s, "runs": ours_runs}, "time": t.tolist(),
+            "cloud_velocity": {"ours": v.tolist()}}  # fmt: skip
     if mig is not None:
-        mcpu = mig["cpu_seconds_all"]
-        mig_s = float(np.median(mcpu[5:] if len(mcpu) > 10 else mcpu))
+        mig_s = float(np.median(mig_runs))
         vm = np.array(mig["cloud_velocity"])
         late = t > 0.1 + 1e-9
         diff = float(np.max(np.abs(v[late] - vm[late]) / np.abs(vm[late]))) if late.any() else float("nan")
+        ratios = [a / b for a, b in zip(ours_runs, mig_runs)]
         case.update(
-            migflow={"seconds_per_step": mig_s}, ratio=ours_s / mig_s, cloud_velocity_max_rel_diff=diff,
+            migflow={"seconds_per_step": mig_s, "runs": mig_runs}, ratio=ours_s / mig_s,
+            ratio_runs=ratios, cloud_velocity_max_rel_diff=diff,
         )  # fmt: skip
+        print(f"ratio of the medians {ours_s / mig_s:.3f}; each run's: {', '.join(f'{r:.3f}' for r in ratios)}")
         case["cloud_velocity"]["migflow"] = vm.tolist()
         print(f"MigFlow: {mig_s:.4f} CPU s/step; ratio {ours_s / mig_s:.3f}; "
               f"cloud velocity max rel. difference after 0.1 s: {diff:.4f}")  # fmt: skip
