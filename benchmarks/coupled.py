@@ -5,7 +5,8 @@ Both run ``--steps`` steps of dt = 0.01 s on one core (MigFlow in
 ``.venv-migflow`` through benchmarks/migflow_drop.py, ``MKL_NUM_THREADS=1``),
 in the same run. Measured: CPU seconds per step (median over the steps after
 the first 5; each code run ``--repeats`` times, alternated, and the median of
-the runs kept), and the cloud's mean vertical velocity against time for both
+the runs kept; the ratio is the median of the runs' ratios, each of two runs
+made one after the other: this machine's load changes over a minute), and the cloud's mean vertical velocity against time for both
 codes; their largest difference after the first 0.1 s, relative to MigFlow's
 velocity at that time, is the error measure. Writes
 ``benchmarks/results/coupled.json``::
@@ -109,8 +110,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--repeats", type=int, default=3,
-                        help="runs of each code, alternated; the times are the medians over them (noise)")  # fmt: skip
+    parser.add_argument("--repeats", type=int, default=5,
+                        help="runs of each code, alternated; times and ratio: medians over them (noise)")  # fmt: skip
     args = parser.parse_args()
     from gransuspension import provenance
 
@@ -137,10 +138,11 @@ def main():
         diff = float(np.max(np.abs(v[late] - vm[late]) / np.abs(vm[late]))) if late.any() else float("nan")
         ratios = [a / b for a, b in zip(ours_runs, mig_runs)]
         case.update(
-            migflow={"seconds_per_step": mig_s, "runs": mig_runs}, ratio=ours_s / mig_s,
-            ratio_runs=ratios, cloud_velocity_max_rel_diff=diff,
+            migflow={"seconds_per_step": mig_s, "runs": mig_runs}, ratio=float(np.median(ratios)),
+            ratio_runs=ratios, ratio_of_medians=ours_s / mig_s, cloud_velocity_max_rel_diff=diff,
         )  # fmt: skip
-        print(f"ratio of the medians {ours_s / mig_s:.3f}; each run's: {', '.join(f'{r:.3f}' for r in ratios)}")
+        print(f"ratio: median {np.median(ratios):.3f} of each run's {', '.join(f'{r:.3f}' for r in ratios)} "
+              f"(of the medians {ours_s / mig_s:.3f})")  # fmt: skip
         case["cloud_velocity"]["migflow"] = vm.tolist()
         print(f"MigFlow: {mig_s:.4f} CPU s/step; ratio {ours_s / mig_s:.3f}; "
               f"cloud velocity max rel. difference after 0.1 s: {diff:.4f}")  # fmt: skip
