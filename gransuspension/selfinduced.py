@@ -200,7 +200,7 @@ def _modes(amp, fac, old, cached, f0, dt0, R0, W0, b0, f1, dt1, R1, W1, b1, nu, 
     out = np.zeros((n, nd + 1))
     for k in range(n):
         if old and R0[k] > 0.0:
-            # 1 / (1 + lam + i om) with lam = a0 q^2 + a1 and om = a2 q mu
+            # the factor 1 / (lam + i om), lam = 1 + a0 q^2 + a1 and om = a2 q mu
             a0, a1, a2 = dt0 * nu / R0[k] ** 2, dt0 * b0[k], dt0 * W0[k] / R0[k]
             for j in range(m):
                 if cached:
