@@ -169,13 +169,22 @@ def _mode_weights(dim: int):
     return Q.ravel().copy(), MU.ravel().copy(), C.ravel().copy()
 
 
+def _f64(a) -> np.ndarray:
+    """``a`` as a C-contiguous float64 array (what the kernels take)."""
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+@nb.njit(cache=True, inline="always")
+def _reciprocal(lam, om):
+    """Real and imaginary parts of 1 / (lam + i om)."""
+    inv = 1.0 / (lam * lam + om * om)
+    return lam * inv, -om * inv
+
+
 @nb.njit(cache=True, inline="always")
 def _inverse(dt, nu, q, R, W, mu, beta):
     """Real and imaginary parts of 1 / (1 + dt (nu q^2/R^2 + beta + i q W mu / R))."""
-    lam = dt * (nu * (q / R) ** 2 + beta)
-    om = dt * q * W * mu / R
-    den = (1.0 + lam) ** 2 + om * om
-    return (1.0 + lam) / den, -om / den
+    return _reciprocal(1.0 + dt * (nu * (q / R) ** 2 + beta), dt * q * W * mu / R)
 
 
 #: LLVM's fast-math flags short of "no NaNs/infs" (a NaN still reaches the
@@ -200,15 +209,13 @@ def _modes(amp, fac, old, cached, f0, dt0, R0, W0, b0, f1, dt1, R1, W1, b1, nu, 
     out = np.zeros((n, nd + 1))
     for k in range(n):
         if old and R0[k] > 0.0:
-            # the factor 1 / (lam + i om), lam = 1 + a0 q^2 + a1 and om = a2 q mu
+            # the factor 1 / (1 + a0 q^2 + a1 + i a2 q mu)
             a0, a1, a2 = dt0 * nu / R0[k] ** 2, dt0 * b0[k], dt0 * W0[k] / R0[k]
             for j in range(m):
                 if cached:
                     fr, fi = fac[k, j, 0], fac[k, j, 1]
                 else:
-                    lam, om = 1.0 + a0 * q[j] * q[j] + a1, a2 * q[j] * mu[j]
-                    inv = 1.0 / (lam * lam + om * om)
-                    fr, fi = lam * inv, -om * inv
+                    fr, fi = _reciprocal(1.0 + a0 * q[j] * q[j] + a1, a2 * q[j] * mu[j])
                 for b in range(nd):
                     ar = amp[k, j, b, 0] + dt0 * f0[k, b]
                     ai = amp[k, j, b, 1]
@@ -218,9 +225,7 @@ def _modes(amp, fac, old, cached, f0, dt0, R0, W0, b0, f1, dt1, R1, W1, b1, nu, 
             a0, a1, a2 = dt1 * nu / R1[k] ** 2, dt1 * b1[k], dt1 * W1[k] / R1[k]
             s0 = s1 = s2 = s3 = 0.0
             for j in range(m):
-                lam, om = 1.0 + a0 * q[j] * q[j] + a1, a2 * q[j] * mu[j]
-                inv = 1.0 / (lam * lam + om * om)
-                fr, fi = lam * inv, -om * inv
+                fr, fi = _reciprocal(1.0 + a0 * q[j] * q[j] + a1, a2 * q[j] * mu[j])
                 fac[k, j, 0], fac[k, j, 1] = fr, fi
                 s0 += c[j] * ((amp[k, j, 0, 0] + dt1 * f1[k, 0]) * fr - amp[k, j, 0, 1] * fi)
                 s1 += c[j] * ((amp[k, j, 1, 0] + dt1 * f1[k, 1]) * fr - amp[k, j, 1, 1] * fi)
@@ -309,8 +314,7 @@ class SelfInduced:
         ``beta`` (N,) [1/s], fluid density ``rho`` [kg/m^3] and kinematic
         viscosity ``nu`` [m^2/s], without advection (an upper bound: the slip's
         advection only lowers it): sum_j c_j / (nu q_j^2/R^2 + beta) / (rho R^dim)."""
-        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
-        return _steady(f64(radius), f64(beta), float(nu), self.q, self.c, self.dim) / rho
+        return _steady(_f64(radius), _f64(beta), float(nu), self.q, self.c, self.dim) / rho
 
     def velocity(self, force, dt, radius, slip, beta, rho, nu, *, last=None) -> tuple[np.ndarray, np.ndarray]:
         """(N, dim) the grains' own velocity [m/s] after a step ``dt`` [s] with the force
@@ -321,9 +325,8 @@ class SelfInduced:
         since the last call, to advance the amplitudes with first (None: none).
         Also returns (N,) the part per unit force of the new step [m/(N s)]
         (2D: m^2/(N s)): the velocity is linear in ``force``, with this slope."""
-        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
-        new = (f64(force), float(dt), f64(radius), f64(slip), f64(beta))
-        old = new if last is None else (f64(last[0]), float(last[1]), f64(last[2]), f64(last[3]), f64(last[4]))
+        new = (_f64(force), float(dt), _f64(radius), _f64(slip), _f64(beta))
+        old = new if last is None else (_f64(last[0]), float(last[1]), _f64(last[2]), _f64(last[3]), _f64(last[4]))
         if self._factors.shape[:2] != self.amplitudes.shape[:2]:  # amplitudes set from a checkpoint
             self._factors, self._last_new = np.zeros(self.amplitudes.shape[:2] + (2,)), None
         prev = self._last_new
@@ -470,11 +473,11 @@ class OwnPart:
         k[act], weight[act] = np.sqrt(lam) / h, C / R[act] ** dim
         if self.grid.shape[0] != n or self.grid_k.shape[0] != n:
             self.grid, self.grid_k = np.zeros((n, N_MU, dim), dtype=np.complex128), np.zeros(n)
-        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
         old = self.last is not None
         f0, dt0, _, W0, b0 = self.last if old else (np.zeros((n, dim)), dt, R, W, beta)
-        out = _grid_modes(self.grid, old, f64(f0), float(dt0), self.grid_k, f64(W0), f64(b0), np.zeros((n, dim)),
-                          float(dt), k, f64(W), f64(beta), weight, eta / rho, self._grid_mu, self._grid_w)  # fmt: skip
+        out = _grid_modes(self.grid, old, _f64(f0), float(dt0), self.grid_k, _f64(W0), _f64(b0),
+                          np.zeros((n, dim)), float(dt), k, _f64(W), _f64(beta), weight, eta / rho, self._grid_mu,
+                          self._grid_w)  # fmt: skip
         self.grid_k = k
         self.grid[weight == 0.0] = 0.0  # the grains without a grid mode: none kept (it starts from rest)
         return out[:, :dim] / rho, out[:, dim] / rho
