@@ -6,14 +6,15 @@ Both run ``--steps`` steps of dt = 0.01 s on one core (MigFlow in
 in the same run. Measured: CPU seconds per step (median over the steps after
 the first 5; each code run ``--repeats`` times, alternated, and the median of
 the runs kept; the ratio is the median of the runs' ratios, each of two runs
-made one after the other: this machine's load changes over a minute), and the cloud's mean vertical velocity against time for both
-codes; their largest difference after the first 0.1 s, relative to MigFlow's
+made one after the other: this machine's load changes over a minute), and
+the cloud's mean vertical velocity against time for both codes; their largest difference after the first 0.1 s, relative to MigFlow's
 velocity at that time, is the error measure. Writes
 ``benchmarks/results/coupled.json``::
 
     {"cases": [{"dim": 2, "n_grains": ..., "vertices": ..., "steps": ...,
-                "ours": {"seconds_per_step": ...}, "migflow": {"seconds_per_step": ...},
-                "ratio": ours/migflow, "cloud_velocity_max_rel_diff": ...,
+                "ours": {"seconds_per_step": ..., "runs": [...]}, "migflow": {...},
+                "ratio": median of ratio_runs, "ratio_runs": [ours/migflow per run],
+                "ratio_of_medians": ..., "cloud_velocity_max_rel_diff": ...,
                 "time": [...], "cloud_velocity": {"ours": [...], "migflow": [...]}}]}
 
 Run: ``make bench`` or ``.venv/bin/python benchmarks/coupled.py [--steps 100]``.
@@ -141,11 +142,10 @@ def main():
             migflow={"seconds_per_step": mig_s, "runs": mig_runs}, ratio=float(np.median(ratios)),
             ratio_runs=ratios, ratio_of_medians=ours_s / mig_s, cloud_velocity_max_rel_diff=diff,
         )  # fmt: skip
-        print(f"ratio: median {np.median(ratios):.3f} of each run's {', '.join(f'{r:.3f}' for r in ratios)} "
-              f"(of the medians {ours_s / mig_s:.3f})")  # fmt: skip
         case["cloud_velocity"]["migflow"] = vm.tolist()
-        print(f"MigFlow: {mig_s:.4f} CPU s/step; ratio {ours_s / mig_s:.3f}; "
-              f"cloud velocity max rel. difference after 0.1 s: {diff:.4f}")  # fmt: skip
+        print(f"ours {ours_s:.4f}, MigFlow {mig_s:.4f} CPU s/step (medians); ratio {case['ratio']:.3f}, the median "
+              f"of each run's {', '.join(f'{r:.3f}' for r in ratios)}; cloud velocity max rel. difference after "
+              f"0.1 s: {diff:.4f}")  # fmt: skip
         for k in range(9, len(t), 10):
             print(f"  t = {t[k]:.2f} s: ours {-v[k] * 1e3:7.3f} mm/s, MigFlow {-vm[k] * 1e3:7.3f} mm/s")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
