@@ -28,6 +28,22 @@ ROOT = HERE.parent
 #: common to the 2D channel sweeps at the paper's tolerance
 CHANNEL_2D = {"dim": 2, "tolerance": 1e-6, "t_flow": 2.0, "transient": 0.5}
 
+#: the 3D channel of the sweeps of sections 3-4 and 6 (6,651 spheres), at the paper's tolerance
+CHANNEL_3D = {
+    "dim": 3,
+    "width": 0.1,
+    "depth": 0.05,
+    "fill_height": 0.25,
+    "cylinder_height": 0.08,
+    "tolerance": 1e-6,
+    "t_rest": 2.0,
+    "t_flow": 1.0,
+    "transient": 0.3,
+    "rest_viscosity": 1e-3,
+}
+#: the fluids and bed velocities of the 3D sweep
+FLUIDS_3D = {"fluid_density": [1000.0], "fluid_viscosity": [1e-3, 1.0], "V": [0.032, 0.128]}
+
 #: name -> (CSV file in docs/data, grid, seeds, fixed parameters)
 SWEEPS = {
     # section 2: the dry drag against V
@@ -102,24 +118,10 @@ SWEEPS = {
     ),
     # the 3D channel of sections 3-4 (6,651 spheres, W = 0.1 m, L = 50 mm, 0.25 m of grains, cells 12.5 mm;
     # 420-570 s a case in water there; 600 s in water, 1000 s and more at 1 Pa s here): the lightest and the
-    # most viscous fluid at two velocities, one seed, rest in water (1000 kg/m^3), flow 1 s, mean over its last 0.7 s
-    "fluids3d_settled": (
-        "fluids3d_settled_zeta1e-6.csv",
-        {"fluid_density": [1000.0], "fluid_viscosity": [1e-3, 1.0], "V": [0.032, 0.128]},
-        [0],
-        {
-            "dim": 3,
-            "width": 0.1,
-            "depth": 0.05,
-            "fill_height": 0.25,
-            "cylinder_height": 0.08,
-            "tolerance": 1e-6,
-            "t_rest": 2.0,
-            "t_flow": 1.0,
-            "transient": 0.3,
-            "rest_viscosity": 1e-3,
-        },
-    ),
+    # most viscous fluid at two velocities, rest in water (1000 kg/m^3), flow 1 s, mean over its last 0.7 s
+    "fluids3d_settled": ("fluids3d_settled_zeta1e-6.csv", FLUIDS_3D, [0], CHANNEL_3D),
+    # the same points' second seed, run later (on the working-set solver of issue 12): the same file, its own stamp
+    "fluids3d_settled_seed1": ("fluids3d_settled_zeta1e-6.csv", FLUIDS_3D, [1], CHANNEL_3D),
 }
 
 
