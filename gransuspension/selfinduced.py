@@ -194,48 +194,64 @@ def _inverse(dt, nu, q, R, W, mu, beta):
 _FAST = {"nsz", "arcp", "contract", "reassoc"}
 
 
+@nb.njit(cache=True, inline="always", fastmath=_FAST)
+def _mode_factors(re, im, dt, nu, R, W, beta, qq, qmu):
+    """Fill ``re``, ``im`` with each mode's factor 1 / (1 + dt (nu q^2/R^2 + beta + i q W mu / R))
+    (``qq`` = q^2, ``qmu`` = q mu per mode)."""
+    a0, a1, a2 = dt * nu / (R * R), 1.0 + dt * beta, dt * W / R
+    for j in range(qq.shape[0]):
+        re[j], im[j] = _reciprocal(a1 + a0 * qq[j], a2 * qmu[j])
+
+
+#: The mode sums stream the amplitudes once a step (N x 84 x dim complex: 9.4 MB
+#: for the drop scene's 3,484 disks, read and written), so they are bound by the
+#: memory, not the arithmetic: the modes are the fastest index (each grain's
+#: dimension's real and imaginary parts contiguous runs of the 84 modes) and the
+#: factors are computed again, two divisions a mode, rather than kept (another
+#: N x 84 complex array through the memory). Measured on 3,484 grains, the other
+#: core busy: 1.66 against 2.07 ms in 2D and 2.08 against 2.63 ms in 3D for the
+#: (N, modes, dim) layout with the new step's factors kept for the next advance.
 @nb.njit(cache=True, fastmath=_FAST)
-def _modes(amp, fac, old, cached, f0, dt0, R0, W0, b0, f1, dt1, R1, W1, b1, nu, q, mu, c, dim):
+def _modes(amp, old, f0, dt0, R0, W0, b0, f1, dt1, R1, W1, b1, nu, q, mu, c, dim):
     """With ``old``: advance the amplitudes over the last step (force f0, dt0,
     R0, W0, b0), in place; then return (N, dim) the velocity sum_j c_j
     Re[(a_j + dt1 f1) / (1 + dt1 (nu q^2/R1^2 + b1 + i q W1 mu/R1))] / R1^dim
     of the new step (times 1/rho by the caller), in one pass; the last column:
     the response to the new step's own force, sum_j c_j dt1 Re[1/(...)] / R1^dim.
-    ``amp`` (N, M, dim, 2): the complex amplitudes as (real, imaginary) pairs.
-    ``fac`` (N, M, 2) keeps the new step's factors 1/(...): with ``cached``
-    (the last step's inputs are those of the last call's new step) the
-    advance reads them instead of computing them again."""
-    n, m, nd, _ = amp.shape
+    ``amp`` (N, dim, 2, M): the complex amplitudes' real (``[:, :, 0]``) and
+    imaginary (``[:, :, 1]``) parts, mode by mode."""
+    n, nd, _, m = amp.shape
     out = np.zeros((n, nd + 1))
+    qq, qmu = q * q, q * mu
+    g0r, g0i, g1r, g1i = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     for k in range(n):
-        if old and R0[k] > 0.0:
-            # the factor 1 / (1 + a0 q^2 + a1 + i a2 q mu)
-            a0, a1, a2 = dt0 * nu / R0[k] ** 2, dt0 * b0[k], dt0 * W0[k] / R0[k]
+        advance = old and R0[k] > 0.0
+        new = R1[k] > 0.0
+        Rd = 1.0
+        if advance:
+            _mode_factors(g0r, g0i, dt0, nu, R0[k], W0[k], b0[k], qq, qmu)
+        if new:
+            _mode_factors(g1r, g1i, dt1, nu, R1[k], W1[k], b1[k], qq, qmu)
+            s = 0.0
             for j in range(m):
-                if cached:
-                    fr, fi = fac[k, j, 0], fac[k, j, 1]
-                else:
-                    fr, fi = _reciprocal(1.0 + a0 * q[j] * q[j] + a1, a2 * q[j] * mu[j])
-                for b in range(nd):
-                    ar = amp[k, j, b, 0] + dt0 * f0[k, b]
-                    ai = amp[k, j, b, 1]
-                    amp[k, j, b, 0] = ar * fr - ai * fi
-                    amp[k, j, b, 1] = ar * fi + ai * fr
-        if R1[k] > 0.0:
-            a0, a1, a2 = dt1 * nu / R1[k] ** 2, dt1 * b1[k], dt1 * W1[k] / R1[k]
-            s0 = s1 = s2 = s3 = 0.0
-            for j in range(m):
-                fr, fi = _reciprocal(1.0 + a0 * q[j] * q[j] + a1, a2 * q[j] * mu[j])
-                fac[k, j, 0], fac[k, j, 1] = fr, fi
-                s0 += c[j] * ((amp[k, j, 0, 0] + dt1 * f1[k, 0]) * fr - amp[k, j, 0, 1] * fi)
-                s1 += c[j] * ((amp[k, j, 1, 0] + dt1 * f1[k, 1]) * fr - amp[k, j, 1, 1] * fi)
-                if nd == 3:
-                    s2 += c[j] * ((amp[k, j, 2, 0] + dt1 * f1[k, 2]) * fr - amp[k, j, 2, 1] * fi)
-                s3 += c[j] * fr
+                s += c[j] * g1r[j]
             Rd = R1[k] ** dim
-            out[k, 0], out[k, 1], out[k, nd] = s0 / Rd, s1 / Rd, dt1 * s3 / Rd
-            if nd == 3:
-                out[k, 2] = s2 / Rd
+            out[k, nd] = dt1 * s / Rd
+        for b in range(nd):
+            ar, ai = amp[k, b, 0], amp[k, b, 1]
+            if advance:
+                df = dt0 * f0[k, b]
+                for j in range(m):
+                    xr = ar[j] + df
+                    xi = ai[j]
+                    ar[j] = xr * g0r[j] - xi * g0i[j]
+                    ai[j] = xr * g0i[j] + xi * g0r[j]
+            if new:
+                df = dt1 * f1[k, b]
+                s = 0.0
+                for j in range(m):
+                    s += c[j] * ((ar[j] + df) * g1r[j] - ai[j] * g1i[j])
+                out[k, b] = s / Rd
     return out
 
 
@@ -291,22 +307,37 @@ class SelfInduced:
     Attributes
     ----------
     amplitudes
-        (N, N_Q * N_MU, dim) complex mode amplitudes [N s] (2D: N s/m).
+        (N, dim, 2, N_Q * N_MU) the complex mode amplitudes [N s] (2D: N s/m):
+        real (``[:, :, 0]``) and imaginary (``[:, :, 1]``) parts, mode by mode.
+        Set it to that or to the complex (N, N_Q * N_MU, dim) array of a
+        checkpoint of before 2026-12-25 (converted).
     """
 
     def __init__(self, dim: int):
         self.dim = dim
         self.q, self.mu, self.c = _mode_weights(dim)
-        self.amplitudes = np.zeros((0, self.q.size, dim), dtype=np.complex128)
-        self._factors = np.zeros((0, self.q.size, 2))
-        self._last_new = None  # the last call's new-step inputs (dt, R, W, beta), whose factors _factors holds
+        self.amplitudes = np.zeros((0, dim, 2, self.q.size))
+
+    @property
+    def amplitudes(self) -> np.ndarray:
+        """(N, dim, 2, N_Q * N_MU) the mode amplitudes' real and imaginary parts [N s] (2D: N s/m)."""
+        return self._amplitudes
+
+    @amplitudes.setter
+    def amplitudes(self, value) -> None:
+        a = np.asarray(value)
+        m = self.q.size
+        if np.iscomplexobj(a) and a.ndim == 3 and a.shape[1:] == (m, self.dim):  # the layout of before
+            a = np.stack([a.real, a.imag], axis=-1).transpose(0, 2, 3, 1)
+        if a.ndim != 4 or a.shape[1:] != (self.dim, 2, m) or np.iscomplexobj(a):
+            raise ValueError(f"SelfInduced.amplitudes: an array of shape {a.shape} ({a.dtype}); allowed: real "
+                             f"(N, {self.dim}, 2, {m}) or complex (N, {m}, {self.dim})")  # fmt: skip
+        self._amplitudes = np.ascontiguousarray(a, dtype=np.float64)
 
     def resize(self, n: int) -> None:
         """Start afresh for ``n`` grains (no disturbance yet) if the count changed."""
         if self.amplitudes.shape[0] != n:
-            self.amplitudes = np.zeros((n, self.q.size, self.dim), dtype=np.complex128)
-            self._factors = np.zeros((n, self.q.size, 2))
-            self._last_new = None
+            self.amplitudes = np.zeros((n, self.dim, 2, self.q.size))
 
     def steady(self, radius, beta, rho, nu) -> np.ndarray:
         """(N,) the steady velocity per unit of a constant force [m/(N s)] (2D:
@@ -327,17 +358,7 @@ class SelfInduced:
         (2D: m^2/(N s)): the velocity is linear in ``force``, with this slope."""
         new = (_f64(force), float(dt), _f64(radius), _f64(slip), _f64(beta))
         old = new if last is None else (_f64(last[0]), float(last[1]), _f64(last[2]), _f64(last[3]), _f64(last[4]))
-        if self._factors.shape[:2] != self.amplitudes.shape[:2]:  # amplitudes set from a checkpoint
-            self._factors, self._last_new = np.zeros(self.amplitudes.shape[:2] + (2,)), None
-        prev = self._last_new
-        cached = last is not None and prev is not None and prev[0] == old[1] and prev[4] == float(nu)
-        cached = cached and all(np.array_equal(a, b) for a, b in zip(prev[1:4], old[2:]))
-        if self.amplitudes.dtype != np.complex128 or not self.amplitudes.flags.c_contiguous:
-            self.amplitudes = np.ascontiguousarray(self.amplitudes, dtype=np.complex128)
-        pairs = self.amplitudes.view(np.float64).reshape(self.amplitudes.shape + (2,))
-        u = _modes(pairs, self._factors, last is not None, cached, *old, *new, float(nu), self.q, self.mu, self.c,
-                   self.dim)  # fmt: skip
-        self._last_new = (new[1], new[2], new[3], new[4], float(nu))
+        u = _modes(self.amplitudes, last is not None, *old, *new, float(nu), self.q, self.mu, self.c, self.dim)
         return u[:, :-1] / rho, u[:, -1] / rho
 
 
@@ -511,7 +532,6 @@ class OwnPart:
             self.revision = None
             return
         dt = self.pending[0] if pending_dt is None and self.pending is not None else pending_dt
-        self.modes.resize(0)  # forget the kept factors
         self.modes.amplitudes = np.array(rows["amplitudes"], copy=True)
         self.overlap, self.beta = np.array(rows["overlap"], copy=True), np.array(rows["beta"], copy=True)
         self._put_grid(rows)
@@ -539,7 +559,6 @@ class OwnPart:
         if state is None:
             self.revision = None
             return
-        self.modes.resize(0)  # forget the kept factors
         self.modes.amplitudes = np.array(state["amplitudes"], copy=True)
         self.pending, self.drag = state["pending"], state["drag"]
         self.overlap = np.array(state["overlap"], copy=True)

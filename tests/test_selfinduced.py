@@ -201,3 +201,29 @@ def test_grid_mode_probe_does_not_depend_on_the_linear_solver():
             sim.step(1e-3)
         out[solver] = sim.coupling.own_response.probe(grains.x[0], d, h, 1e-3)
     assert out["iterative"][0] == pytest.approx(out["direct"][0], rel=1e-5)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_amplitudes_of_the_complex_layout_load_and_give_the_same_velocities(dim):
+    """A checkpoint of before the mode-major layout holds the amplitudes as a
+    complex (N, modes, dim) array: loaded, the modes go on as if never saved
+    (the same velocities to round-off), and an array of any other shape is
+    refused with its shape and the two allowed ones named."""
+    rng = np.random.default_rng(3)
+    n, nu, rho, dt = 5, 1e-6, 1000.0, 1e-3
+    args = dict(radius=rng.uniform(2e-3, 3e-3, n), slip=rng.uniform(0, 1e-2, n), beta=rng.uniform(0, 5, n))
+    run, resumed = SelfInduced(dim), SelfInduced(dim)
+    run.resize(n)
+    last = None
+    for _ in range(4):
+        f = rng.normal(size=(n, dim))
+        run.velocity(f, dt, rho=rho, nu=nu, last=last, **args)
+        last = (f, dt, args["radius"], args["slip"], args["beta"])
+    pairs = run.amplitudes
+    resumed.amplitudes = (pairs[:, :, 0] + 1j * pairs[:, :, 1]).transpose(0, 2, 1)  # (N, modes, dim) complex
+    f = rng.normal(size=(n, dim))
+    u, slope = run.velocity(f, dt, rho=rho, nu=nu, last=last, **args)
+    u2, slope2 = resumed.velocity(f, dt, rho=rho, nu=nu, last=last, **args)
+    assert np.abs(u2 - u).max() <= 1e-14 * np.abs(u).max() and np.abs(slope2 - slope).max() <= 1e-14 * slope.max()
+    with pytest.raises(ValueError, match=r"amplitudes.*\(5, 3\).*allowed"):
+        resumed.amplitudes = np.zeros((5, 3))
