@@ -10,8 +10,9 @@ and with which weights (:mod:`gransuspension.kernels`):
   the barycentric functions and the cells' volumes [m^3] (2D: m^2);
 - the lumped nodal volumes ``m_i = int psi_i`` [m^3] of the P1 space and the
   local cell size at the nodes [m];
-- :meth:`NodalMesh.find_cells`: the owned cell holding each point (last step's
-  cell first, the bounding-box tree for the others);
+- :meth:`NodalMesh.find_cells`: the owned cell holding each point (a walk
+  from last step's cell across the faces the point lies beyond, the
+  bounding-box tree for the others);
 - :meth:`NodalMesh.nodal_density`: nodal sums summed over the ranks (reverse
   scatter) and divided by ``m_i``; :meth:`NodalMesh.to_dg` /
   :meth:`NodalMesh.from_dg`: nodal values into and out of a DG1 field;
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 from mpi4py import MPI
 
@@ -38,6 +40,13 @@ import dolfinx.geometry
 import ufl
 
 __all__ = ["NodalMesh", "partition_of_unity", "CELL_SIZE_SMOOTHING"]
+
+#: faces a point may be walked across from its guessed cell before the bounding-box tree is searched for it
+#: (a grain moves less than a cell a step: on the drop scene, 3,485 grains, 1.5 mm cells, one hop found
+#: every relocated grain)
+WALK_HOPS = 4
+#: the barycentric tolerance of "inside a cell" (a point on a shared face is in both)
+INSIDE_EPS = 1e-12
 
 #: passes of :meth:`NodalMesh.smoothed` over the local cell size: the smooth kernel's support radius
 #: follows it (R = max(3 d, 2 h)), and on an unstructured mesh the cell diameters differ by 20-40 % from
@@ -50,6 +59,64 @@ def partition_of_unity(lam: np.ndarray) -> np.ndarray:
     clipped to [0, 1] and summing to 1 (a kernel built on them stays a partition of unity)."""
     lam = np.clip(lam, 0.0, None)
     return lam / lam.sum(axis=1, keepdims=True)
+
+
+def facet_neighbours(mesh, n_cells: int) -> np.ndarray:
+    """(n_cells, d+1) int32: the owned cell across the face opposite each
+    cell's local vertex i (the face where the barycentric coordinate
+    lambda_i vanishes), -1 where there is none (the boundary, or a ghost cell)."""
+    top = mesh.topology
+    tdim = top.dim
+    for a, b in ((tdim, tdim - 1), (tdim - 1, tdim), (tdim - 1, 0), (tdim, 0)):
+        top.create_connectivity(a, b)
+    nv = tdim + 1
+    c2f = top.connectivity(tdim, tdim - 1).array.reshape(-1, nv)[:n_cells]
+    c2v = top.connectivity(tdim, 0).array.reshape(-1, nv)[:n_cells]
+    f2v = top.connectivity(tdim - 1, 0).array.reshape(-1, tdim)
+    # the face opposite vertex i: the one of the cell's faces without it
+    holds = (f2v[c2f][:, None, :, :] == c2v[:, :, None, None]).any(axis=3)  # (C, vertex i, face j)
+    opposite = np.take_along_axis(c2f, np.argmin(holds, axis=2), axis=1)  # (C, d+1) face ids
+    f2c = top.connectivity(tdim - 1, tdim)
+    off, cells = f2c.offsets, f2c.array
+    first = cells[off[opposite]]
+    second = np.where(off[opposite + 1] - off[opposite] == 2, cells[np.minimum(off[opposite] + 1, cells.size - 1)], -1)
+    own = np.arange(n_cells)[:, None]
+    other = np.where(first == own, second, first)
+    other[(other >= n_cells) | (other == own)] = -1
+    return other.astype(np.int32)
+
+
+@nb.njit(cache=True)
+def _walk(Jinv, x0, neighbours, cell, x, eps, hops, lam):
+    """From each point's guessed ``cell`` (-1: none), walk across the face
+    of its most negative barycentric coordinate until a cell holds it (up to
+    ``hops`` faces): the cell found, -1 where none (walked off the owned cells,
+    or too far); ``lam`` (n, d+1) gets the barycentric coordinates there."""
+    n, d = x.shape
+    out = np.full(n, -1, dtype=np.int64)
+    for p in range(n):
+        c = cell[p]
+        for _ in range(hops + 1):
+            if c < 0:
+                break
+            s = 0.0
+            worst, low = 0, 0.0
+            for i in range(d):
+                v = 0.0
+                for j in range(d):
+                    v += Jinv[c, i, j] * (x[p, j] - x0[c, j])
+                lam[p, i + 1] = v
+                s += v
+                if v < low:
+                    worst, low = i + 1, v
+            lam[p, 0] = 1.0 - s
+            if lam[p, 0] < low:
+                worst, low = 0, lam[p, 0]
+            if low >= -eps:
+                out[p] = c
+                break
+            c = neighbours[c, worst]
+    return out
 
 
 class NodalMesh:
@@ -97,6 +164,7 @@ class NodalMesh:
         #: lumped nodal volumes m_i [m^3] (2D: m^2), local nodes with ghosts
         self.nodal_volume = m.x.array.copy()
         self._tree = dolfinx.geometry.bb_tree(mesh, tdim, entities=np.arange(n_cells, dtype=np.int32))
+        self._neighbours = facet_neighbours(mesh, n_cells)
         # the local cell size at the nodes: lumped L2 projection of the cell diameters
         diam = mesh.h(tdim, np.arange(n_cells, dtype=np.int32)) if n_cells else np.zeros(0)
         h = self.cells_to_nodes(diam)
@@ -133,7 +201,9 @@ class NodalMesh:
             (n, dim) points [m].
         guess
             (n,) a cell per point to try first (-1: none), as last step's cells;
-            kept where it still holds the point, else the bounding-box tree is searched.
+            kept where it still holds the point, else walked from across the face
+            the point lies beyond (up to :data:`WALK_HOPS` faces, owned cells only);
+            the bounding-box tree is searched for the points the walk does not place.
 
         Returns
         -------
@@ -142,18 +212,15 @@ class NodalMesh:
         lam : (n, dim + 1)
             The point's barycentric coordinates in ``cell`` (rows of -1 cells: 0).
         searched : int
-            How many points the tree was searched for (their guess failed or was -1).
+            How many points the tree was searched for (their walk failed or the guess was -1).
         """
-        n, eps = x.shape[0], 1e-12
-        cell = np.full(n, -1, dtype=np.int64) if guess is None else np.array(guess, dtype=np.int64)
+        n, eps = x.shape[0], INSIDE_EPS
+        guess = np.full(n, -1, dtype=np.int64) if guess is None else np.asarray(guess, dtype=np.int64)
         lam_all = np.zeros((n, self.dim + 1))
-        have = np.flatnonzero(cell >= 0)
-        ok = np.zeros(n, dtype=bool)
-        if have.size:
-            lam = self.barycentric(cell[have], x[have])
-            inside = lam.min(axis=1) >= -eps
-            ok[have[inside]] = True
-            lam_all[have[inside]] = lam[inside]
+        cell = _walk(self.Jinv, self.x0, self._neighbours, guess, np.ascontiguousarray(x, dtype=np.float64), eps,
+                     WALK_HOPS, lam_all)  # fmt: skip
+        ok = cell >= 0
+        lam_all[~ok] = 0.0
         todo = np.flatnonzero(~ok)
         cell[todo] = -1
         if todo.size:

@@ -178,6 +178,41 @@ def test_find_cells_and_outside_leave_the_location_cache_alone():
     assert np.array_equal(cp.cell, cell) and np.array_equal(cp.bary, bary)
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_walk_from_last_steps_cell_finds_the_cell_that_holds_the_point(dim):
+    """NodalMesh.find_cells walks from each guessed cell across the face the
+    point lies beyond: the face neighbours share the face opposite each
+    vertex, every point moved by up to one cell size from its old cell is
+    found in a cell whose barycentric coordinates give the point back
+    (sum_i lambda_i X_i = x to round-off, all lambda_i >= -1e-12), and the
+    walk places nearly all of them (the bounding-box tree only for the few
+    that would cross more than WALK_HOPS faces, and for points outside)."""
+    from gransuspension.nodal import NodalMesh
+
+    rng = np.random.default_rng(11)
+    lengths, h = [0.04, 0.03, 0.02][:dim], 0.006
+    fluid = fluid_box(lengths, h, density=1000.0, viscosity=1e-3)
+    nm = NodalMesh(fluid.Q, fluid.porosity.function_space)
+    nb_, verts = nm._neighbours, fluid.mesh.topology.connectivity(dim, 0).array.reshape(-1, dim + 1)
+    c, i = np.nonzero(nb_ >= 0)
+    face = [set(verts[a]) - {verts[a, b]} for a, b in zip(c, i)]
+    assert all(f <= set(verts[o]) for f, o in zip(face, nb_[c, i])) and c.size > 0
+    x = rng.uniform(0.05, 0.95, (400, dim)) * lengths
+    cell, _, searched = nm.find_cells(x)
+    assert searched == 400 and (cell >= 0).all()
+    step = rng.normal(size=(400, dim))
+    moved = np.clip(x + h * rng.uniform(0, 1, (400, 1)) * step / np.linalg.norm(step, axis=1, keepdims=True),
+                    0.0, lengths)  # fmt: skip
+    moved[:3] = -0.01  # outside: no cell, after the tree's search
+    found, lam, searched = nm.find_cells(moved, cell)
+    X = fluid.mesh.geometry.x[:, :dim][fluid.mesh.geometry.dofmaps[0]]
+    inside = found >= 0
+    assert not inside[:3].any() and inside[3:].all()
+    assert np.allclose(np.einsum("ki,kid->kd", lam[inside], X[found[inside]]), moved[inside], rtol=0, atol=1e-12)
+    assert lam[inside].min() >= -1e-12
+    assert 3 <= searched <= 3 + 0.05 * 400
+
+
 def test_bad_fluid_is_refused():
     fluid = fluid_box([0.02, 0.02], 0.01, density=1000.0, viscosity=1e-3, interaction=False)
     grains = Grains(2)
