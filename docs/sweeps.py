@@ -122,6 +122,13 @@ SWEEPS = {
     "fluids3d_settled": ("fluids3d_settled_zeta1e-6.csv", FLUIDS_3D, [0], CHANNEL_3D),
     # the same points' second seed, run later (on the working-set solver of issue 12): the same file, its own stamp
     "fluids3d_settled_seed1": ("fluids3d_settled_zeta1e-6.csv", FLUIDS_3D, [1], CHANNEL_3D),
+    # the two fluids between them (0.01 and 0.1 Pa s), the same velocities, one seed: the same file
+    "fluids3d_settled_mid": (
+        "fluids3d_settled_zeta1e-6.csv",
+        {**FLUIDS_3D, "fluid_viscosity": [1e-2, 1e-1]},
+        [0],
+        CHANNEL_3D,
+    ),
 }
 
 
