@@ -303,8 +303,8 @@ def figures(directory: Path = HERE) -> list[Path]:
     return list(plots.plot_fig10(runs, directory / "fig10_settled", fits=best)) + figure11(directory)
 
 
-#: Fig. 11's two runs (docs/sweeps.py FIELDS): label -> folder under docs/data/fig11
-REGIMES = {"quasi-static": "quasi_static", "fluidised": "fluidised"}
+#: Fig. 11's runs (docs/sweeps.py FIELDS): label -> folder under docs/data/fig11
+REGIMES = {"quasi-static": "quasi_static", "fluidised": "fluidised", "strongly fluidised": "fluidised_fast"}
 
 
 def regime_fields(label: str) -> dict:
@@ -332,7 +332,7 @@ def regime_fields(label: str) -> dict:
 
 
 def table_regimes() -> str:
-    """Section 7: the two Fig. 11 runs: I_m, F*, the shear zone's elongation
+    """Section 7: the Fig. 11 runs: I_m, F*, the shear zone's elongation
     along the flow (:func:`analysis.shear_zone_aspect`, 1 = circular) and
     the grains' speed beside the cylinder over V."""
     from gransuspension import analysis

@@ -11,7 +11,7 @@ rebuilds the tables.
 
     python docs/sweeps.py water2d          # run one sweep (2 processes)
     python docs/sweeps.py --list           # the sweeps, their cases and files
-    python docs/sweeps.py fig11            # copy the fields of Fig. 11's two runs to docs/data/fig11
+    python docs/sweeps.py fig11            # run Fig. 11's runs missing from docs/data/fig11 and copy their fields there
 """
 
 from __future__ import annotations
@@ -132,34 +132,50 @@ SWEEPS = {
 }
 
 
-#: Fig. 11: one run per regime of the consolidated sweep (label -> its parameters); their flow.csv,
-#: stress_flowing.csv and summary.json go to docs/data/fig11/<label>/
+#: Fig. 11: one run per regime (label -> the sweep whose settings it takes, its parameters); each is run on
+#: its own into output/docs_sweeps/fig11/<label>/ (the same case as in its sweep), and its flow.csv,
+#: stress_flowing.csv and summary.json go to docs/data/fig11/<label>/. The 512 mm/s run is the fluidised
+#: regime further past the transition (I_m 0.34 against 0.19 at 128 mm/s, 90 s a run against 1,700)
 FIELDS = {
-    "quasi_static": {"fluid_density": 1000.0, "fluid_viscosity": 1e-3, "V": 0.128, "seed": 0},
-    "fluidised": {"fluid_density": 1000.0, "fluid_viscosity": 1.0, "V": 0.128, "seed": 0},
+    "quasi_static": ("fluids2d_settled", {"fluid_density": 1000.0, "fluid_viscosity": 1e-3, "V": 0.128, "seed": 0}),
+    "fluidised": ("fluids2d_settled", {"fluid_density": 1000.0, "fluid_viscosity": 1.0, "V": 0.128, "seed": 0}),
+    "fluidised_fast": (
+        "fluids2d_settled_fast",
+        {"fluid_density": 1000.0, "fluid_viscosity": 1.0, "V": 0.512, "seed": 0},
+    ),
 }
-FIELDS_SWEEP = "fluids2d_settled"
 
 
-def copy_fields() -> list[Path]:
-    """Copy the field tables of the Fig. 11 runs (:data:`FIELDS`) from the
-    output of their sweep (run it first) to docs/data/fig11/<label>/."""
-    from gransuspension.sweeps import read_table
+FIELD_FILES = ("flow.csv", "stress_flowing.csv", "summary.json")
 
-    root = ROOT / "output" / "docs_sweeps" / FIELDS_SWEEP
-    rows = read_table(root / "results.csv")
+
+def run_fields(processes: int = 2, rerun: bool = False) -> list[Path]:
+    """Run the Fig. 11 cases (:data:`FIELDS`) whose fields are not in
+    docs/data/fig11/<label>/ yet (every one with ``rerun``), each with its
+    sweep's settings, and copy their field tables there, with the commit it
+    ran on, its sweep and parameters in ``provenance.json``."""
+    from gransuspension import provenance
+    from gransuspension.sweeps import read_table, run_sweep
+
     out = []
-    for label, params in FIELDS.items():
-        match = [r for r in rows if r.get("status") == "done" and all(float(r[k]) == v for k, v in params.items())]
-        if not match:
-            raise SystemExit(
-                f"fig11: no finished run of {params} in {root} (run: python docs/sweeps.py {FIELDS_SWEEP})"
-            )
-        source = root / "runs" / match[0]["case"]
+    for label, (sweep, params) in FIELDS.items():
         target = HERE / "data" / "fig11" / label
+        if not rerun and all((target / name).exists() for name in FIELD_FILES):
+            continue
+        _file, _grid, _seeds, fixed = SWEEPS[sweep]
+        grid = {k: [v] for k, v in params.items() if k != "seed"}
+        root = ROOT / "output" / "docs_sweeps" / "fig11" / label
+        run_sweep("gransuspension.scenes:channel_drag_case", grid, seeds=[params["seed"]], directory=root,
+                  fixed=fixed, processes=processes, output_dirs=True)  # fmt: skip
+        done = [r for r in read_table(root / "results.csv") if r.get("status") == "done"]
+        if not done:
+            raise SystemExit(f"fig11: the run {label} ({params}) did not finish: see {root / 'cases'}")
+        source = root / "runs" / done[0]["case"]
         target.mkdir(parents=True, exist_ok=True)
-        for name in ("flow.csv", "stress_flowing.csv", "summary.json"):
+        for name in FIELD_FILES:
             shutil.copy(source / name, target / name)
+        record = {**provenance.stamp(ROOT), "sweep": sweep, "params": params, "fixed": fixed}
+        (target / "provenance.json").write_text(json.dumps(record, indent=1) + "\n")
         out.append(target)
     return out
 
@@ -204,6 +220,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweep", nargs="?", choices=sorted(SWEEPS) + ["fig11"], help="the sweep to run")
     parser.add_argument("--list", action="store_true", help="list the sweeps")
+    parser.add_argument("--rerun", action="store_true", help="fig11: run every regime again, not only the missing")
     parser.add_argument("--processes", type=int, default=2, help="cases at a time (default: %(default)s)")
     args = parser.parse_args(argv)
     if args.list or args.sweep is None:
@@ -214,7 +231,7 @@ def main(argv=None) -> int:
             print(f"{name:>14}: {n:2d} cases -> docs/data/{file}  grid {grid} seeds {seeds}")
         return 0
     if args.sweep == "fig11":
-        for path in copy_fields():
+        for path in run_fields(args.processes, rerun=args.rerun):
             print(f"wrote {path}")
         return 0
     print(f"wrote {run(args.sweep, args.processes)}")
