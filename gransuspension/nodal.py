@@ -42,8 +42,8 @@ import ufl
 __all__ = ["NodalMesh", "partition_of_unity", "CELL_SIZE_SMOOTHING"]
 
 #: faces a point may be walked across from its guessed cell before the bounding-box tree is searched for it
-#: (a grain moves less than a cell a step: on the drop scene, 3,485 grains, 1.5 mm cells, one hop found
-#: every relocated grain)
+#: (a grain moves less than a cell a step: on the drop scene, 3,484 grains on 1.5 mm cells, the walk placed
+#: all 1,855 grains that had changed cell in a step, none was left to the tree)
 WALK_HOPS = 4
 #: the barycentric tolerance of "inside a cell" (a point on a shared face is in both)
 INSIDE_EPS = 1e-12
@@ -216,6 +216,7 @@ class NodalMesh:
         """
         n, eps = x.shape[0], INSIDE_EPS
         guess = np.full(n, -1, dtype=np.int64) if guess is None else np.asarray(guess, dtype=np.int64)
+        guess = np.where(guess < self.n_cells, guess, -1)  # an owned cell or none: the walk reads its rows
         lam_all = np.zeros((n, self.dim + 1))
         cell = _walk(self.Jinv, self.x0, self._neighbours, guess, np.ascontiguousarray(x, dtype=np.float64), eps,
                      WALK_HOPS, lam_all)  # fmt: skip
