@@ -109,19 +109,31 @@ def test_immersed_2d_channel_fluid_force_is_negligible():
     the grains' drag (the paper: 3 to 4 orders below). A 2D channel with 0.4 m
     of grains in water, 2 s of rest, 2 s of flow, the scene's defaults (free-
     slip walls and cylinder, the fluid seeing 0.7 of each disk, 12.5 mm
-    cells). Measured: -0.04 N/m along a drag of 150 N/m (-0.02 %), the force's
-    fluctuations 6.2 N/m (the pressure noise of grains crossing cells), the
-    fluid moving with the grains (63 mm/s in the column for V = 64 mm/s).
-    Bound: 1 % of the drag. The paper's no-slip walls with the disks' own
-    volume give 14 % on the full channel (docs/results.md)."""
-    sc = channel_scene(2, fill_height=0.4, cylinder_height=0.12, t_rest=2.0, t_flow=2.0, transient=0.5,
-                       tolerance=1e-5, seed=0, fluid_density=1000.0, fluid_viscosity=1e-3)  # fmt: skip
-    s = sc.run().summary
-    print(f"drag {s['drag_mean']:.4g} N/m, fluid's own force {s['fluid_force_mean']:.3g} +- "
-          f"{s['fluid_force_std']:.3g} N/m, fluid velocity {s['V_fluid']:.4g} m/s")  # fmt: skip
-    assert s["drag_mean"] > 50.0
-    assert abs(s["fluid_force_mean"]) < 0.01 * s["drag_mean"]
-    assert s["V_fluid"] == pytest.approx(sc.params["V"], rel=0.05)
+    cells), two packings. Measured: a drag of 144 and 150 N/m, the fluid's
+    own force -0.6 and +0.2 N/m, its fluctuations 6-7 N/m (the pressure noise
+    of grains crossing cells). Bound: 1 % of the drag, on each packing.
+
+    The fluid moves with the mixture: the injected flux is V times the
+    inlet, so the fluid's mean interstitial velocity in the column is the
+    grains', V, but for the column's dilation and stick-slip over the window.
+    One run's mean is one realisation of a chaotic flow: seeds 0, 1 and 2 gave
+    60.7, 63.6 and 64.5 mm/s, and seed 0 65.5 mm/s before the own part's mode
+    sums were reordered (a change of 1e-15 in its velocity: another
+    realisation), for V = 64 mm/s, a spread of 3.3 % (sample standard
+    deviation). Bound: the mean of the two packings within 5 % of V, over
+    twice that spread of the mean. The paper's no-slip walls with the disks'
+    own volume give 14 % on the full channel (docs/results.md)."""
+    speeds = []
+    for seed in (0, 1):
+        sc = channel_scene(2, fill_height=0.4, cylinder_height=0.12, t_rest=2.0, t_flow=2.0, transient=0.5,
+                           tolerance=1e-5, seed=seed, fluid_density=1000.0, fluid_viscosity=1e-3)  # fmt: skip
+        s = sc.run().summary
+        print(f"seed {seed}: drag {s['drag_mean']:.4g} N/m, fluid's own force {s['fluid_force_mean']:.3g} +- "
+              f"{s['fluid_force_std']:.3g} N/m, fluid velocity {s['V_fluid']:.4g} m/s")  # fmt: skip
+        assert s["drag_mean"] > 50.0
+        assert abs(s["fluid_force_mean"]) < 0.01 * s["drag_mean"]
+        speeds.append(s["V_fluid"])
+    assert np.mean(speeds) == pytest.approx(sc.params["V"], rel=0.05)
 
 
 def test_rest_viscosity_holds_for_the_rest_and_the_study_viscosity_from_the_flow():
