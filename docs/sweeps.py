@@ -129,6 +129,12 @@ SWEEPS = {
         [0],
         CHANNEL_3D,
     ),
+    "fluids3d_settled_mid_seed1": (
+        "fluids3d_settled_zeta1e-6.csv",
+        {**FLUIDS_3D, "fluid_viscosity": [1e-2, 1e-1]},
+        [1],
+        CHANNEL_3D,
+    ),
 }
 
 
