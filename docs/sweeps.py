@@ -41,8 +41,9 @@ CHANNEL_3D = {
     "transient": 0.3,
     "rest_viscosity": 1e-3,
 }
-#: the fluids and bed velocities of the 3D sweep
+#: the fluids and bed velocities of the 3D sweep, and the two fluids between them (0.01 and 0.1 Pa s)
 FLUIDS_3D = {"fluid_density": [1000.0], "fluid_viscosity": [1e-3, 1.0], "V": [0.032, 0.128]}
+FLUIDS_3D_MID = {**FLUIDS_3D, "fluid_viscosity": [1e-2, 1e-1]}
 
 #: name -> (CSV file in docs/data, grid, seeds, fixed parameters)
 SWEEPS = {
@@ -123,25 +124,15 @@ SWEEPS = {
     # the same points' second seed, run later (on the working-set solver of issue 12): the same file, its own stamp
     "fluids3d_settled_seed1": ("fluids3d_settled_zeta1e-6.csv", FLUIDS_3D, [1], CHANNEL_3D),
     # the two fluids between them (0.01 and 0.1 Pa s), the same velocities, one seed: the same file
-    "fluids3d_settled_mid": (
-        "fluids3d_settled_zeta1e-6.csv",
-        {**FLUIDS_3D, "fluid_viscosity": [1e-2, 1e-1]},
-        [0],
-        CHANNEL_3D,
-    ),
-    "fluids3d_settled_mid_seed1": (
-        "fluids3d_settled_zeta1e-6.csv",
-        {**FLUIDS_3D, "fluid_viscosity": [1e-2, 1e-1]},
-        [1],
-        CHANNEL_3D,
-    ),
+    "fluids3d_settled_mid": ("fluids3d_settled_zeta1e-6.csv", FLUIDS_3D_MID, [0], CHANNEL_3D),
+    "fluids3d_settled_mid_seed1": ("fluids3d_settled_zeta1e-6.csv", FLUIDS_3D_MID, [1], CHANNEL_3D),
 }
 
 
 #: Fig. 11: one run per regime (label -> the sweep whose settings it takes, its parameters); each is run on
 #: its own into output/docs_sweeps/fig11/<label>/ (the same case as in its sweep), and its flow.csv,
 #: stress_flowing.csv and summary.json go to docs/data/fig11/<label>/. The 512 mm/s run is the fluidised
-#: regime further past the transition (I_m 0.34 against 0.19 at 128 mm/s, 90 s a run against 1,700)
+#: regime further past the transition (in the sweep I_m 0.34 against 0.19 at 128 mm/s; 100 s a run against 1,700)
 FIELDS = {
     "quasi_static": ("fluids2d_settled", {"fluid_density": 1000.0, "fluid_viscosity": 1e-3, "V": 0.128, "seed": 0}),
     "fluidised": ("fluids2d_settled", {"fluid_density": 1000.0, "fluid_viscosity": 1.0, "V": 0.128, "seed": 0}),

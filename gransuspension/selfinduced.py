@@ -189,8 +189,9 @@ def _inverse(dt, nu, q, R, W, mu, beta):
 
 #: LLVM's fast-math flags short of "no NaNs/infs" (a NaN still reaches the
 #: guards): reassociation lets the mode sums vectorise. Measured on 3,484
-#: grains x 84 modes: 2.4-2.8 ms a call, against 4.8 ms (cached factors) and
-#: 8.9 ms (not cached) with strict IEEE order; results equal to 1e-15.
+#: grains x 84 modes in the (N, modes, dim) layout of before: 2.4-2.8 ms a call,
+#: against 4.8 ms (cached factors) and 8.9 ms (not cached) with strict IEEE
+#: order; results equal to 1e-15.
 _FAST = {"nsz", "arcp", "contract", "reassoc"}
 
 
